@@ -1,0 +1,32 @@
+"""ament_python package degwec_mpc: also installable with pip into a virtual environment."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'degwec_mpc'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+    ],
+    # rclpy and the message packages come from the ROS distribution (or the
+    # ros-jazzy-* wheels); only plain Python dependencies are listed here.
+    install_requires=['setuptools', 'numpy', 'casadi', 'pyyaml'],
+    zip_safe=True,
+    maintainer='DEG-WEC MPC maintainers',
+    maintainer_email='degwec-maintainers@users.noreply.github.com',
+    description='Receding-horizon multi-objective MPC of the DEG-WEC (CasADi) with its ROS 2 node.',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    entry_points={
+        'console_scripts': [
+            'degwec-mpc = degwec_mpc.mpc_node:main',
+        ],
+    },
+)
