@@ -1,0 +1,54 @@
+"""``degwec``: the project's command line (simulate, run, record, replay, report, bench ...).
+
+Each sub-command lives in its own module which provides ``add_arguments(parser)`` and
+``main(args) -> int``; this module only registers them and imports them lazily, so that
+``degwec --help`` stays fast and a broken optional dependency only affects its own command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+__all__ = ["main", "COMMANDS"]
+
+#: sub-command -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "simulate": ("degwec_mpc.cli_simulate", "offline closed loop (no ROS): MPC + plant + waves"),
+}
+
+
+def _register(name: str, module: str, help_text: str, subparsers) -> None:
+    parser = subparsers.add_parser(name, help=help_text, description=help_text)
+    mod = importlib.import_module(module)
+    mod.add_arguments(parser)
+    parser.set_defaults(_module=mod)
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="degwec",
+        description="Multi-objective MPC of a dielectric-elastomer wave energy converter.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_text) in COMMANDS.items():
+        if command is None or name == command:
+            _register(name, module, help_text, sub)
+        else:
+            sub.add_parser(name, help=help_text)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command if command in COMMANDS else None)
+    args = parser.parse_args(argv)
+    if not getattr(args, "_module", None):
+        parser.print_help()
+        return 2
+    return int(args._module.main(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
