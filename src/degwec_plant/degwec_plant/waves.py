@@ -265,7 +265,7 @@ class ExcitationSource(Protocol):
 def _times(t: Any) -> np.ndarray:
     arr = np.asarray(t, dtype=float)
     if not np.all(np.isfinite(arr)):
-        bad = arr[~np.isfinite(arr)].ravel()[0]
+        bad = float(arr[~np.isfinite(arr)].ravel()[0])
         raise WaveError(f"time {bad!r} s: expected finite times")
     return arr
 
@@ -713,7 +713,7 @@ def _validate_samples(t: np.ndarray, d: np.ndarray, *, origin: str, column: str,
         if bad.size:
             k = int(bad[0])
             raise RecordFormatError(
-                f"{origin}, {where(k)}, column {name!r}: value {arr[k]!r} is not finite: "
+                f"{origin}, {where(k)}, column {name!r}: value {float(arr[k])!r} is not finite: "
                 "expected a finite number")
     steps = np.diff(t)
     bad = np.flatnonzero(steps <= 0)
@@ -721,7 +721,8 @@ def _validate_samples(t: np.ndarray, d: np.ndarray, *, origin: str, column: str,
         k = int(bad[0]) + 1
         kind = "duplicate time" if steps[k - 1] == 0 else "time goes backwards"
         raise RecordFormatError(
-            f"{origin}, {where(k)}: {kind}: {time_name} = {t[k]!r} s after {t[k - 1]!r} s on "
+            f"{origin}, {where(k)}: {kind}: {time_name} = {float(t[k])!r} s after "
+            f"{float(t[k - 1])!r} s on "
             f"{where(k - 1)}: expected strictly increasing times")
 
 
@@ -770,16 +771,19 @@ def check_forecast_window(source: ExcitationSource, t0: float, step_s: float,
         return
     t_start = float(getattr(source, "t_start", -math.inf))
     t_end = float(source.t_end)
-    horizon = float(step_s) * int(n_intervals)
-    window_end = float(t0) + horizon
-    message = (f"forecast window [{float(t0)!r}, {window_end!r}] s ({n_intervals} x "
-               f"{float(step_s)!r} s) is not covered by the source's time range "
-               f"[{t_start!r}, {t_end!r}] s")
-    if t_end - t_start < horizon:
-        message += (f": the record lasts {t_end - t_start!r} s, shorter than the "
-                    f"{horizon!r} s horizon")
+    times = _horizon_times(t0, step_s, n_intervals)
+    window_end = float(times[-1])
+    horizon = window_end - float(t0)
+    slack = _RECORD_TIME_SLACK * max(1.0, abs(t_start), abs(t_end))
+    message = (f"forecast window [{float(t0):.9g}, {window_end:.9g}] s ({n_intervals} x "
+               f"{float(step_s):.9g} s) is not covered by the source's time range "
+               f"[{t_start:.9g}, {t_end:.9g}] s")
+    if t_end - t_start < horizon - slack:
+        message += (f": the record lasts {t_end - t_start:.9g} s, shorter than the "
+                    f"{horizon:.9g} s horizon")
     elif window_end > t_end:
-        message += f": the latest start with this horizon is {t_end - horizon!r} s"
+        message += (f": the latest start with this horizon is "
+                    f"{max(t_start, t_end - horizon):.9g} s")
     raise OutOfRecordError(message)
 
 

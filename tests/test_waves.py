@@ -1,0 +1,418 @@
+"""Known-answer tests of the wave excitation core (degwec_plant.waves): synthesised sea,
+recorded sea and forecasts."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from degwec_plant.params import default_params
+from degwec_plant.waves import (
+    MAX_RECORD_FILE_BYTES,
+    BretschneiderConfig,
+    BretschneiderSea,
+    ExcitationSource,
+    Forecaster,
+    OutOfRecordError,
+    RecordFormatError,
+    WaveError,
+    WaveRecord,
+    bretschneider_spectrum,
+    check_forecast_window,
+    excitation_coefficient,
+    forecast_window_ok,
+)
+from scipy.signal import welch
+
+REFERENCE_CSV = Path(__file__).resolve().parents[2] / "shared" / "reference" / "wave_records.csv"
+
+LONG_DT_S = 0.5
+LONG_DURATION_S = 20000.0
+
+
+@pytest.fixture(scope="module")
+def sea() -> BretschneiderSea:
+    return BretschneiderSea(BretschneiderConfig(), default_params(), seed=7)
+
+
+@pytest.fixture(scope="module")
+def long_record(sea) -> tuple[np.ndarray, np.ndarray]:
+    t = np.arange(0.0, LONG_DURATION_S, LONG_DT_S)
+    return t, sea.excitation(t)
+
+
+# ---- configuration -----------------------------------------------------------------------
+
+def test_config_defaults_are_the_papers():
+    cfg = BretschneiderConfig()
+    assert cfg.n_frequencies == 50
+    assert cfg.omega_0_rad_s == pytest.approx(2 * math.pi * 0.1)
+    assert cfg.delta_omega_rad_s == pytest.approx(2 * math.pi * 0.006)
+    assert (cfg.A_B, cfg.B_B, cfg.scale) == (0.0032, 0.1054, 1.0)
+    np.testing.assert_allclose(cfg.omegas_rad_s[[0, 49]],
+                               2 * math.pi * np.array([0.1, 0.1 + 49 * 0.006]))
+
+
+@pytest.mark.parametrize("field, value", [
+    ("n_frequencies", 0), ("n_frequencies", 2.5), ("n_frequencies", True),
+    ("omega_0_rad_s", 0.0), ("omega_0_rad_s", -1.0), ("omega_0_rad_s", math.nan),
+    ("delta_omega_rad_s", 0.0), ("delta_omega_rad_s", math.inf),
+    ("A_B", -0.1), ("A_B", "0.0032"), ("B_B", 0.0), ("B_B", math.nan),
+    ("scale", -1.0), ("phase_drift_rad", -0.1), ("phase_drift_terms", 0),
+    ("phase_drift_period_min_s", 0.0), ("phase_drift_period_max_s", math.inf),
+])
+def test_config_rejects_bad_values_naming_field_and_value(field, value):
+    with pytest.raises(WaveError) as info:
+        BretschneiderConfig(**{field: value})
+    message = str(info.value)
+    assert field in message and repr(value) in message and "expected" in message
+
+
+def test_config_rejects_inverted_drift_periods():
+    with pytest.raises(WaveError, match="phase_drift_period_max_s = 100.0: expected >="):
+        BretschneiderConfig(phase_drift_period_min_s=200.0, phase_drift_period_max_s=100.0)
+
+
+def test_config_from_mapping():
+    cfg = BretschneiderConfig.from_mapping({"n_frequencies": 10, "scale": 0.5})
+    assert cfg == BretschneiderConfig(n_frequencies=10, scale=0.5)
+    with pytest.raises(WaveError, match=r"unknown wave configuration key\(s\) \['nf'\]"):
+        BretschneiderConfig.from_mapping({"nf": 10})
+
+
+def test_sea_rejects_bad_seed():
+    with pytest.raises(WaveError, match="seed = -1"):
+        BretschneiderSea(seed=-1)
+
+
+# ---- spectrum, coefficients, harmonic tables ----------------------------------------------
+
+def test_bretschneider_spectrum_formula_and_peak():
+    w = np.array([-1.0, 0.0, 0.5, 1.0])
+    expected = 0.0032 * w[2:] ** -5 * np.exp(-0.1054 * w[2:] ** -4)
+    np.testing.assert_allclose(bretschneider_spectrum(w, 0.0032, 0.1054),
+                               [0.0, 0.0, *expected])
+    grid = np.linspace(0.2, 2.0, 200001)
+    peak = grid[np.argmax(bretschneider_spectrum(grid, 0.0032, 0.1054))]
+    assert peak == pytest.approx((0.8 * 0.1054) ** 0.25, abs=1e-4)
+
+
+def test_excitation_coefficient_interpolates_and_holds_ends():
+    params = default_params()
+    wt, gt = params.gamma_omega, params.gamma_values
+    np.testing.assert_allclose(excitation_coefficient(params, wt), gt)
+    mid = 0.5 * (wt[10] + wt[11])
+    assert excitation_coefficient(params, mid) == pytest.approx(0.5 * (gt[10] + gt[11]))
+    np.testing.assert_array_equal(excitation_coefficient(params, [0.0, wt[0] / 2]), gt[0])
+    np.testing.assert_array_equal(excitation_coefficient(params, [wt[-1] * 1.5, 100.0]),
+                                  gt[-1])
+
+
+def test_harmonic_tables(sea):
+    cfg = sea.config
+    np.testing.assert_allclose(sea.omegas, cfg.omegas_rad_s)
+    np.testing.assert_allclose(
+        sea.amplitudes, np.sqrt(2 * sea.spectrum(sea.omegas) * cfg.delta_omega_rad_s))
+    np.testing.assert_allclose(
+        sea.torque_amplitudes, excitation_coefficient(sea.params, sea.omegas) * sea.amplitudes)
+    # A_i^2 / 2 = S(w_i) dw, so the line powers are a Riemann sum of the torque spectrum.
+    assert sea.variance_Nm2 == pytest.approx(
+        np.sum(sea.torque_spectrum(sea.omegas)) * cfg.delta_omega_rad_s, rel=1e-12)
+    with pytest.raises(ValueError):
+        sea.omegas[0] = 1.0
+
+
+def test_dominant_frequency_is_argmax_of_amplitudes(sea):
+    assert sea.dominant_frequency_rad_s == sea.omegas[np.argmax(sea.amplitudes)]
+    # With the paper's values the spectral peak (0.54 rad/s) lies below w_0, so the first
+    # harmonic dominates.
+    assert sea.dominant_frequency_rad_s == pytest.approx(2 * math.pi * 0.1)
+    # A comb that straddles the peak picks the line nearest to (4 B_B / 5)^(1/4).
+    wide = BretschneiderSea(BretschneiderConfig(omega_0_rad_s=0.3, delta_omega_rad_s=0.01))
+    peak = (0.8 * 0.1054) ** 0.25
+    assert abs(wide.dominant_frequency_rad_s - peak) <= 0.005 + 1e-12
+    assert wide.dominant_frequency_hz == pytest.approx(wide.dominant_frequency_rad_s / 2 / np.pi)
+
+
+def test_scale_multiplies_torque_and_spectrum():
+    t = np.linspace(0.0, 300.0, 601)
+    base = BretschneiderSea(seed=3)
+    double = BretschneiderSea(BretschneiderConfig(scale=2.0), seed=3)
+    np.testing.assert_allclose(double.excitation(t), 2.0 * base.excitation(t), rtol=1e-12)
+    np.testing.assert_allclose(double.torque_spectrum(base.omegas),
+                               4.0 * base.torque_spectrum(base.omegas), rtol=1e-12)
+    np.testing.assert_array_equal(BretschneiderSea(BretschneiderConfig(scale=0.0))
+                                  .excitation(t), 0.0)
+
+
+# ---- time domain -------------------------------------------------------------------------
+
+def test_excitation_is_the_sum_of_harmonics(sea):
+    t = np.array([0.0, 12.3, 4567.8])
+    phases = sea.phases(t)
+    expected = np.sin(t[:, None] * sea.omegas + phases) @ sea.torque_amplitudes
+    np.testing.assert_allclose(sea.excitation(t), expected, rtol=1e-12)
+    np.testing.assert_allclose(phases[0], sea.initial_phases + sea.config.phase_drift_rad
+                               * np.sin(2 * np.pi / sea.drift_periods_s * 0.0
+                                        + sea._drift_phase).sum(axis=1))
+
+
+def test_excitation_is_vectorised_and_pointwise(sea):
+    t = np.linspace(-50.0, 50.0, 12).reshape(3, 4)
+    d = sea.excitation(t)
+    assert d.shape == (3, 4)
+    pointwise = np.array([float(sea.excitation(float(tk))) for tk in t.ravel()])
+    np.testing.assert_allclose(d.ravel(), pointwise, rtol=1e-12, atol=1e-6)
+    assert np.shape(sea.excitation(1.0)) == ()
+    with pytest.raises(WaveError, match="time nan s: expected finite times"):
+        sea.excitation([0.0, math.nan])
+
+
+def test_same_seed_same_wave_different_seed_different_wave():
+    t = np.arange(0.0, 600.0, 0.5)
+    a = BretschneiderSea(seed=11).excitation(t)
+    b = BretschneiderSea(seed=11).excitation(t)
+    c = BretschneiderSea(seed=12).excitation(t)
+    np.testing.assert_array_equal(a, b)
+    assert np.std(a - c) > 0.5 * np.std(a)
+    assert abs(np.corrcoef(a, c)[0, 1]) < 0.5
+
+
+def test_same_wave_in_another_process():
+    code = ("import numpy as np\n"
+            "from degwec_plant.waves import BretschneiderSea, Forecaster\n"
+            "s = BretschneiderSea(seed=5)\n"
+            "d = s.excitation(np.arange(0.0, 100.0, 0.5))\n"
+            "f = Forecaster(s, relative_error=0.2, seed=9).forecast(33.5, 0.5, 120)\n"
+            "print(repr(float(d.sum())), repr(float(f.sum())))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120).stdout.split()
+    sea = BretschneiderSea(seed=5)
+    here_d = float(sea.excitation(np.arange(0.0, 100.0, 0.5)).sum())
+    here_f = float(Forecaster(sea, relative_error=0.2, seed=9).forecast(33.5, 0.5, 120).sum())
+    assert [float(x) for x in out] == [here_d, here_f]
+
+
+def _autocorrelation(d: np.ndarray, lag_samples: int) -> float:
+    return float(np.mean(d[:-lag_samples] * d[lag_samples:]) / np.mean(d * d))
+
+
+def test_without_drift_the_sea_is_periodic():
+    # w_0 = 2 pi 0.1 and dw = 2 pi 0.006 share the fundamental 2 pi 0.002 rad/s: period 500 s.
+    sea = BretschneiderSea(BretschneiderConfig(phase_drift_rad=0.0), seed=2)
+    t = np.linspace(0.0, 200.0, 401)
+    np.testing.assert_allclose(sea.excitation(t + 500.0), sea.excitation(t),
+                               atol=1e-6 * sea.rms_Nm)
+
+
+def test_drifting_phases_remove_periodicity(long_record):
+    _, d = long_record
+    lags_s = np.arange(500.0, 5001.0, 500.0)
+    rho = [_autocorrelation(d, round(lag / LONG_DT_S)) for lag in lags_s]
+    assert max(abs(r) for r in rho) < 0.2, rho
+    assert _autocorrelation(d, 1) > 0.8  # sanity: strongly correlated over one sample
+
+
+def test_long_record_recovers_total_variance(sea, long_record):
+    _, d = long_record
+    assert abs(np.mean(d)) < 0.02 * sea.rms_Nm
+    assert np.var(d) == pytest.approx(sea.variance_Nm2, rel=0.05)
+
+
+def test_long_record_recovers_band_powers(sea, long_record):
+    _, d = long_record
+    f_hz, pxx = welch(d, fs=1.0 / LONG_DT_S, nperseg=4096, detrend=False)
+    w_rad_s = 2 * np.pi * f_hz
+    df_hz = f_hz[1] - f_hz[0]
+    cfg = sea.config
+    line_edges = cfg.omega_0_rad_s + cfg.delta_omega_rad_s * np.array(
+        [-0.5, 9.5, 19.5, 29.5, cfg.n_frequencies - 0.5])
+    # Power that drifted below the first line belongs to the first band.
+    welch_edges = line_edges.copy()
+    welch_edges[0], welch_edges[-1] = 0.0, w_rad_s[-1] + 1.0
+    line_power = sea.torque_amplitudes ** 2 / 2
+    for k in range(len(line_edges) - 1):
+        in_welch = (w_rad_s >= welch_edges[k]) & (w_rad_s < welch_edges[k + 1])
+        welch_power = np.sum(pxx[in_welch]) * df_hz
+        in_lines = (sea.omegas > line_edges[k]) & (sea.omegas < line_edges[k + 1])
+        lines = np.sum(line_power[in_lines])
+        grid = np.linspace(line_edges[k], line_edges[k + 1], 2001)
+        integral = np.trapezoid(sea.torque_spectrum(grid), grid)
+        # The drift spreads each line over about +-0.5 dw, so a little power crosses band
+        # edges: over 10 seeds the deviation stays below 7 %.
+        assert welch_power == pytest.approx(lines, rel=0.12), (k, welch_power, lines)
+        assert welch_power == pytest.approx(integral, rel=0.12), (k, welch_power, integral)
+    assert np.sum(pxx) * df_hz == pytest.approx(sea.variance_Nm2, rel=0.05)
+
+
+# ---- wave records ------------------------------------------------------------------------
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture
+def record_csv(tmp_path) -> Path:
+    return _write(tmp_path / "waves.csv",
+                  "time_s,seed_1_Nm,seed_2_Nm\n"
+                  "0,0,10\n"
+                  "0.2,100,20\n"
+                  "0.4,-100,30\n"
+                  "0.6,50,40\n")
+
+
+def test_record_interpolation_exact_at_samples_and_linear_between(record_csv):
+    rec = WaveRecord.from_csv(record_csv, "seed_1_Nm")
+    assert (rec.t_start, rec.t_end, rec.column) == (0.0, 0.6, "seed_1_Nm")
+    assert rec.columns == ("seed_1_Nm", "seed_2_Nm")
+    np.testing.assert_array_equal(rec.excitation([0.0, 0.2, 0.4, 0.6]), [0, 100, -100, 50])
+    np.testing.assert_allclose(rec.excitation([0.1, 0.3, 0.35, 0.5]), [50, 0, -50, -25],
+                               atol=1e-9)
+    assert rec.rms_Nm == pytest.approx(math.sqrt((100**2 + 100**2 + 50**2) / 4))
+    assert isinstance(rec, ExcitationSource)
+
+
+def test_record_column_by_index_and_default(record_csv):
+    np.testing.assert_array_equal(WaveRecord.from_csv(record_csv, 2).torque_Nm, [10, 20, 30, 40])
+    assert WaveRecord.from_csv(record_csv).column == "seed_1_Nm"
+    with pytest.raises(RecordFormatError, match="column 0 .* is the time column"):
+        WaveRecord.from_csv(record_csv, 0)
+    with pytest.raises(RecordFormatError, match="column index 3 does not exist"):
+        WaveRecord.from_csv(record_csv, 3)
+
+
+def test_record_missing_column_lists_available(record_csv):
+    with pytest.raises(RecordFormatError,
+                       match="'seed_4_Nm' not found; available torque columns: seed_1_Nm, "
+                             "seed_2_Nm"):
+        WaveRecord.from_csv(record_csv, "seed_4_Nm")
+
+
+def test_record_without_header_and_with_comments(tmp_path):
+    path = _write(tmp_path / "plain.csv", "# exported torque\n\n0,1\n1,3\n")
+    rec = WaveRecord.from_csv(path)
+    assert rec.column == "column_1"
+    assert float(rec.excitation(0.5)) == 2.0
+
+
+@pytest.mark.parametrize("body, pattern", [
+    ("time_s,d\n0,1\n0.4,2\n0.2,3\n",
+     r"line 4: time goes backwards: time_s = 0.2 s after 0.4 s on line 3: expected strictly"),
+    ("time_s,d\n0,1\n0.2,2\n0.2,3\n", r"line 4: duplicate time: time_s = 0.2 s after 0.2 s"),
+    ("time_s,d\n0,1\n", r"1 data row\(s\): expected at least 2"),
+    ("time_s,d\n", r"0 data row\(s\): expected at least 2"),
+    ("", r"no data"),
+    ("time_s,d\n0,1\n0.2,nan\n", r"line 3, column 'd': value 'nan' is not finite"),
+    ("time_s,d\n0,1\ninf,2\n", r"line 3, column 'time_s': value 'inf' is not finite"),
+    ("time_s,d\n0,1\n0.2,abc\n", r"line 3, column 'd': 'abc' is not a number"),
+    ("time_s,d\n0,1\n0.2,2,3\n", r"line 3: found 3 fields: expected 2"),
+    ("time_s\n0\n1\n", r"line 1: found 1 column: expected a time column"),
+    ("time_s,d,d\n0,1,2\n1,2,3\n", r"column name 'd' appears twice"),
+    ("time_s,__import__('os')\n0,1\n", r"1 data row"),
+])
+def test_record_format_errors(tmp_path, body, pattern):
+    path = _write(tmp_path / "bad.csv", body)
+    with pytest.raises(RecordFormatError, match=pattern):
+        WaveRecord.from_csv(path)
+
+
+def test_record_refuses_oversized_and_missing_files(record_csv, tmp_path):
+    with pytest.raises(RecordFormatError, match=r"bytes: expected at most 10 bytes"):
+        WaveRecord.from_csv(record_csv, max_bytes=10)
+    assert MAX_RECORD_FILE_BYTES >= 10_000_000
+    with pytest.raises(RecordFormatError, match="does not exist"):
+        WaveRecord.from_csv(tmp_path / "nope.csv")
+
+
+def test_record_from_arrays_is_validated():
+    with pytest.raises(RecordFormatError, match="sample 2: time goes backwards"):
+        WaveRecord([0.0, 1.0, 0.5], [1.0, 2.0, 3.0])
+    with pytest.raises(RecordFormatError, match="expected two 1-D arrays of the same length"):
+        WaveRecord([0.0, 1.0], [1.0])
+
+
+def test_record_evaluation_outside_range_names_time_and_range(record_csv):
+    rec = WaveRecord.from_csv(record_csv, "seed_2_Nm")
+    with pytest.raises(OutOfRecordError,
+                       match=r"requested time 0.7 s lies outside the recorded range "
+                             r"\[0.0, 0.6\] s"):
+        rec.excitation([0.1, 0.7])
+    with pytest.raises(OutOfRecordError, match="requested time -0.1 s"):
+        rec.excitation(-0.1)
+    # Rounding of t0 + k * step at the very end is tolerated.
+    assert float(rec.excitation(0.6 + 1e-12)) == 40.0
+
+
+@pytest.mark.skipif(not REFERENCE_CSV.is_file(), reason="reference records not available")
+def test_reference_record_file_loads():
+    rec = WaveRecord.from_csv(REFERENCE_CSV, "seed_4_Nm")
+    assert rec.columns == tuple(f"seed_{k}_Nm" for k in range(1, 11))
+    assert (rec.t_start, rec.t_end, rec.time_s.size) == (0.0, 3000.0, 15001)
+    assert 1.4e6 < np.std(rec.torque_Nm) < 1.7e6
+    np.testing.assert_array_equal(WaveRecord.from_csv(REFERENCE_CSV, 4).torque_Nm,
+                                  rec.torque_Nm)
+
+
+# ---- forecast ----------------------------------------------------------------------------
+
+def test_perfect_forecast_equals_source(sea, record_csv):
+    forecast = Forecaster(sea).forecast(100.0, 0.5, 120)
+    np.testing.assert_array_equal(forecast, sea.excitation(100.0 + 0.5 * np.arange(121)))
+    rec = WaveRecord.from_csv(record_csv)
+    np.testing.assert_array_equal(Forecaster(rec).forecast(0.1, 0.1, 5),
+                                  rec.excitation(0.1 + 0.1 * np.arange(6)))
+
+
+def test_noisy_forecast_zero_at_present_and_reproducible(sea):
+    truth = sea.excitation(250.0 + 0.5 * np.arange(121))
+    a = Forecaster(sea, relative_error=0.3, seed=4).forecast(250.0, 0.5, 120)
+    b = Forecaster(sea, relative_error=0.3, seed=4).forecast(250.0, 0.5, 120)
+    c = Forecaster(sea, relative_error=0.3, seed=5).forecast(250.0, 0.5, 120)
+    d = Forecaster(sea, relative_error=0.3, seed=4).forecast(250.5, 0.5, 120)
+    np.testing.assert_array_equal(a, b)
+    assert a[0] == truth[0]
+    assert not np.allclose(a, c) and not np.allclose(a[1:], d[:-1])
+
+
+def test_noisy_forecast_error_std_matches_model(sea):
+    relative_error, n = 0.25, 40
+    forecaster = Forecaster(sea, relative_error=relative_error, seed=1)
+    starts = np.arange(600) * 7.3
+    errors = np.array([forecaster.forecast(t0, 0.5, n)
+                       - sea.excitation(t0 + 0.5 * np.arange(n + 1)) for t0 in starts])
+    expected = relative_error * sea.rms_Nm
+    assert forecaster.error_std_end_Nm == pytest.approx(expected)
+    np.testing.assert_allclose(forecaster.error_std(n), expected * np.sqrt(np.arange(n + 1) / n))
+    assert np.all(errors[:, 0] == 0.0)
+    std = errors.std(axis=0)
+    assert std[n] == pytest.approx(expected, rel=0.1)
+    assert std[n // 4] == pytest.approx(expected / 2, rel=0.15)
+    assert np.all(np.diff(std[::10]) > 0)
+
+
+def test_forecaster_validation(sea):
+    with pytest.raises(WaveError, match="relative_error = -0.1"):
+        Forecaster(sea, relative_error=-0.1)
+    with pytest.raises(WaveError, match="expected an ExcitationSource"):
+        Forecaster(object())
+    with pytest.raises(WaveError, match="step_s = 0.0"):
+        Forecaster(sea).forecast(0.0, 0.0, 10)
+    with pytest.raises(WaveError, match="n_intervals = 0"):
+        Forecaster(sea).forecast(0.0, 0.5, 0)
+
+
+def test_forecast_window_on_a_short_record(record_csv, sea):
+    rec = WaveRecord.from_csv(record_csv)
+    assert forecast_window_ok(rec, 0.0, 0.2, 3)
+    assert not forecast_window_ok(rec, 0.2, 0.2, 3)
+    assert forecast_window_ok(sea, 1e6, 0.5, 120)
+    with pytest.raises(OutOfRecordError, match=r"latest start with this horizon is 0 s"):
+        Forecaster(rec).forecast(0.2, 0.2, 3)
+    with pytest.raises(OutOfRecordError, match=r"shorter than the 60 s horizon"):
+        check_forecast_window(rec, 0.0, 0.5, 120)
+    assert isinstance(sea, ExcitationSource) and sea.t_end == math.inf
