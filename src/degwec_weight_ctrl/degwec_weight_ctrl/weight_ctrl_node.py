@@ -1,0 +1,418 @@
+"""ROS 2 node ``weight_ctrl``: the weight-index supervisor around :mod:`.heuristic`.
+
+The node is thin glue: it converts ``plant/costs`` messages into calls of
+:meth:`~degwec_weight_ctrl.heuristic.WeightController.update` and publishes the result.
+
+Topics (absolute names under the read-only parameter ``topic_prefix``, default ``/degwec``)
+-------------------------------------------------------------------------------------------
+``plant/costs`` (sensor_msgs/JointState, ``CONTROL_STREAM``) in
+    ``position`` laid out as ``COST_JOINT_NAMES``; ``header.stamp`` = sim time ``t_k`` of the
+    state after ``k`` steps.  The step index is ``k = round((t_k - t_start_s) / step_s)``.
+    The damage is ``J2`` and the activity sample is ``u_applied_kV2`` (the input at the end
+    of the last period, i.e. the sample the MPC applied at ``t_k``).
+``weight_ctrl/weights`` (sensor_msgs/JointState, ``LATCHED``) out
+    ``name = [w1, w2]``, ``position = [w1, w2]``, ``header.stamp`` = the costs stamp.
+``weight_ctrl/index`` (std_msgs/Int32, ``LATCHED``) out
+    The 1-based weight index.
+``weight_ctrl/status`` (diagnostic_msgs/DiagnosticArray, ``STATUS``) out
+    Index, weights, predicted damage, last decision, counters, dropped messages.
+
+All three are published for EVERY accepted costs message, so that a lockstep MPC can wait
+for the decision that belongs to its step.  At start-up the initial weights are published
+once with stamp 0 (or the stamp of the last restored sample), so a late joiner has a value.
+A costs message whose stamp is valid but whose content is malformed is dropped (throttled
+warning, counted) and the unchanged weights are published with its stamp, so that a lockstep
+MPC is not blocked by one bad message.  Messages with a stamp that is not increasing or not on
+the step grid are dropped without an answer.
+
+The node takes every time from message stamps; it never reads the wall clock.  Run it with
+``use_sim_time:=true`` like every node of the system (log stamps then follow ``/clock``).
+
+Parameters
+----------
+See :data:`PARAMETERS` (names, defaults, descriptions); the settings of the heuristic carry
+the field names of :class:`~degwec_weight_ctrl.heuristic.WeightControllerConfig`.  Changes at
+run time are validated as a whole configuration and refused with the reason; the weight set,
+the initial index, the step, the time origin, the topic prefix and the state file are
+read-only.
+
+With ``state_file`` set, the node restores the controller (index and recent damage history)
+from that JSON file at start if it exists, and rewrites it atomically after every evaluation,
+so a restarted supervisor takes over where the previous one stood.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Int32
+
+from degwec_plant.interfaces import (
+    CONTROL_STREAM,
+    COST_JOINT_NAMES,
+    DEFAULT_NAMESPACE,
+    LATCHED,
+    STATUS,
+    TOPIC_COSTS,
+    TOPIC_WEIGHT_INDEX,
+    TOPIC_WEIGHT_STATUS,
+    TOPIC_WEIGHTS,
+    WEIGHT_JOINT_NAMES,
+    topic,
+)
+from degwec_weight_ctrl.heuristic import (
+    ControllerState,
+    Decision,
+    WeightController,
+    WeightControllerConfig,
+)
+
+__all__ = ["NODE_NAME", "PARAMETERS", "WeightCtrlNode", "main"]
+
+NODE_NAME = "weight_ctrl"
+
+#: Period of throttled warnings about malformed input [s].
+WARN_THROTTLE_S = 5.0
+#: A stamp may be off the step grid by this fraction of a step (rounding of sim time).
+STEP_GRID_TOLERANCE = 0.01
+
+_DAMAGE = COST_JOINT_NAMES.index("J2")
+_U_APPLIED = COST_JOINT_NAMES.index("u_applied_kV2")
+_DEFAULTS = WeightControllerConfig()
+
+
+def _float_range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+
+
+def _int_range(low: int, high: int) -> list[IntegerRange]:
+    return [IntegerRange(from_value=low, to_value=high, step=1)]
+
+
+def _descriptor(description: str, *, read_only: bool = False, constraints: str = "",
+                floating: list[FloatingPointRange] | None = None,
+                integer: list[IntegerRange] | None = None) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=description, read_only=read_only, additional_constraints=constraints,
+        floating_point_range=floating or [], integer_range=integer or [])
+
+
+#: name -> (default, descriptor).  Names that are fields of WeightControllerConfig feed it.
+PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
+    "topic_prefix": (DEFAULT_NAMESPACE, _descriptor(
+        "namespace prefix of all DEG-WEC topics", read_only=True)),
+    "n_weights": (_DEFAULTS.n_weights, _descriptor(
+        "number n_w of weight pairs (w1, w2) = (w_i, 1 - w_i)", read_only=True,
+        integer=_int_range(2, 1000))),
+    "w_min": (_DEFAULTS.w_min, _descriptor(
+        "smallest energy weight w1 (index 1 = most damage weight) [-]", read_only=True,
+        constraints="0 < w_min < w_max < 1", floating=_float_range(0.0, 1.0))),
+    "w_max": (_DEFAULTS.w_max, _descriptor(
+        "largest energy weight w1 (index n_weights = least damage weight) [-]",
+        read_only=True, constraints="0 < w_min < w_max < 1", floating=_float_range(0.0, 1.0))),
+    "initial_index": (_DEFAULTS.initial_index, _descriptor(
+        "weight index at start (1-based); the fixed index when adaptive is false",
+        read_only=True, constraints="1 <= initial_index <= n_weights",
+        integer=_int_range(1, 1000))),
+    "eval_interval_steps": (_DEFAULTS.eval_interval_steps, _descriptor(
+        "N_p: MPC steps between evaluations (interval in seconds = N_p * step_s)",
+        integer=_int_range(1, 1_000_000))),
+    "step_s": (_DEFAULTS.step_s, _descriptor(
+        "MPC step / sampling period of the costs messages [s]", read_only=True,
+        floating=_float_range(1e-3, 3600.0))),
+    "damage_target": (_DEFAULTS.damage_target, _descriptor(
+        "J_d: damage budget to reach at target_time_s [-]", constraints="> 0",
+        floating=_float_range(0.0, 1e9))),
+    "target_time_s": (_DEFAULTS.target_time_s, _descriptor(
+        "t_bd: sim time at which the damage should reach damage_target [s]",
+        constraints="> 0", floating=_float_range(0.0, 1e12))),
+    "c_d": (_DEFAULTS.c_d, _descriptor(
+        "increase band: raise the index when the prediction is below c_d * damage_target",
+        floating=_float_range(0.0, 1.0))),
+    "activity_threshold_kV2": (_DEFAULTS.activity_threshold_kV2, _descriptor(
+        "no change when the applied input summed over the interval is below this [kV^2]",
+        floating=_float_range(0.0, 1e12))),
+    "increase_every_evaluations": (_DEFAULTS.increase_every_evaluations, _descriptor(
+        "raise the index only at steps that are multiples of this many intervals",
+        integer=_int_range(1, 1000))),
+    "adaptive": (_DEFAULTS.adaptive, _descriptor(
+        "true: adapt the index; false: keep initial_index (predictions still reported)")),
+    "t_start_s": (0.0, _descriptor(
+        "sim time of step k = 0 [s]", read_only=True, floating=_float_range(-1e12, 1e12))),
+    "state_file": ("", _descriptor(
+        "JSON file to restore the controller state from at start and to save it to after "
+        "every evaluation; empty: no persistence", read_only=True)),
+}
+
+_CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(WeightControllerConfig))
+
+
+def _stamp_s(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _stamp_from_s(time_s: float) -> Time:
+    sec = math.floor(time_s)
+    nanosec = min(round((time_s - sec) * 1e9), 999_999_999)
+    return Time(sec=int(sec), nanosec=int(nanosec))
+
+
+class WeightCtrlNode(Node):
+    """Supervisor that moves the MPC weight index so the damage meets its budget.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context=``, ``parameter_overrides=`` ...).
+
+    Raises
+    ------
+    ValueError
+        If the declared parameters do not form a valid configuration or the state file
+        cannot be read.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        for name, (default, descriptor) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor)
+        config = self._config_from_parameters({})
+        self._controller = self._restore_or_create(config)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+        prefix = self.get_parameter("topic_prefix").value
+        self._pub_weights = self.create_publisher(
+            JointState, topic(prefix, TOPIC_WEIGHTS), LATCHED)
+        self._pub_index = self.create_publisher(Int32, topic(prefix, TOPIC_WEIGHT_INDEX), LATCHED)
+        self._pub_status = self.create_publisher(
+            DiagnosticArray, topic(prefix, TOPIC_WEIGHT_STATUS), STATUS)
+        self._sub_costs = self.create_subscription(
+            JointState, topic(prefix, TOPIC_COSTS), self._on_costs, CONTROL_STREAM)
+
+        self._dropped = 0
+        self._last_problem = ""
+        self._last_stamp_s: float | None = None
+        self._last_evaluation: Decision | None = None
+        history = self._controller.history
+        start_stamp = _stamp_from_s(history[-1].time_s) if history else Time()
+        if history:
+            self._last_stamp_s = history[-1].time_s
+        self._publish(start_stamp, step_index=None, damage=math.nan)
+        w1, w2 = self._controller.weights
+        self.get_logger().info(
+            f"weight index {self._controller.index} (w1={w1:.4g}, w2={w2:.4g}), "
+            f"{'adaptive' if config.adaptive else 'fixed'}; listening on "
+            f"{self._sub_costs.topic_name}")
+
+    # ------------------------------------------------------------------ parameters
+    def _config_from_parameters(self, changes: dict[str, Any]) -> WeightControllerConfig:
+        values = {name: self.get_parameter(name).value for name in _CONFIG_FIELDS}
+        values.update(changes)
+        return WeightControllerConfig(**values)
+
+    def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters if p.name in _CONFIG_FIELDS}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            self._config_from_parameters(changes)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        if not any(p.name in _CONFIG_FIELDS for p in parameters):
+            return
+        self._controller.reconfigure(self._config_from_parameters({}))
+        changed = ", ".join(f"{p.name}={p.value!r}" for p in parameters)
+        self.get_logger().info(f"weight controller reconfigured: {changed}")
+
+    # ------------------------------------------------------------------ persistence
+    @property
+    def _state_path(self) -> Path | None:
+        path = self.get_parameter("state_file").value
+        return Path(path) if path else None
+
+    def _restore_or_create(self, config: WeightControllerConfig) -> WeightController:
+        path = self._state_path
+        if path is None or not path.exists():
+            return WeightController(config)
+        try:
+            state = ControllerState.from_dict(json.loads(path.read_text()))
+            controller = WeightController.from_state(config, state)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"cannot restore weight controller state from {path}: {exc}") from exc
+        self.get_logger().info(
+            f"restored weight controller state from {path}: index {controller.index}, "
+            f"{len(controller.history)} samples up to step {controller.last_step_index}")
+        return controller
+
+    def _save_state(self) -> None:
+        path = self._state_path
+        if path is None:
+            return
+        tmp = path.with_name(path.name + ".tmp")
+        try:
+            tmp.write_text(json.dumps(self._controller.snapshot().to_dict()))
+            os.replace(tmp, path)
+        except OSError as exc:
+            self.get_logger().error(f"cannot save weight controller state to {path}: {exc}",
+                                    throttle_duration_sec=WARN_THROTTLE_S)
+
+    # ------------------------------------------------------------------ input
+    def _drop(self, problem: str) -> None:
+        self._dropped += 1
+        self._last_problem = problem
+        self.get_logger().warning(
+            f"dropped plant/costs message ({self._dropped} so far): {problem}",
+            throttle_duration_sec=WARN_THROTTLE_S)
+
+    def _step_index(self, time_s: float) -> tuple[int | None, str]:
+        """Step index of a stamp, or None and the reason why the stamp is unusable."""
+        step_s = self._controller.config.step_s
+        t_start = self.get_parameter("t_start_s").value
+        if not math.isfinite(time_s):
+            return None, f"stamp {time_s!r} is not finite"
+        if self._last_stamp_s is not None and time_s <= self._last_stamp_s:
+            return None, f"stamp {time_s:.9g} s is not after the last one {self._last_stamp_s:.9g} s"
+        steps = (time_s - t_start) / step_s
+        k = round(steps)
+        if abs(steps - k) > STEP_GRID_TOLERANCE:
+            return None, (f"stamp {time_s:.9g} s is not on the {step_s:g} s step grid "
+                          f"starting at {t_start:g} s")
+        if k < 0:
+            return None, f"stamp {time_s:.9g} s is before t_start_s {t_start:g} s"
+        last_k = self._controller.last_step_index
+        if last_k is not None and k <= last_k:
+            return None, f"step {k} is not after the recorded step {last_k}"
+        return k, ""
+
+    @staticmethod
+    def _content_problem(msg: JointState) -> str:
+        if tuple(msg.name) != COST_JOINT_NAMES:
+            return f"joint names {list(msg.name)} are not {list(COST_JOINT_NAMES)}"
+        if len(msg.position) != len(COST_JOINT_NAMES):
+            return f"{len(msg.position)} positions, expected {len(COST_JOINT_NAMES)}"
+        bad = [n for n, v in zip(COST_JOINT_NAMES, msg.position) if not math.isfinite(v)]
+        if bad:
+            return f"non-finite value(s) for {bad}"
+        return ""
+
+    def _on_costs(self, msg: JointState) -> None:
+        time_s = _stamp_s(msg.header.stamp)
+        k, problem = self._step_index(time_s)
+        if k is None:
+            self._drop(problem)
+            return
+        problem = self._content_problem(msg)
+        if problem:
+            # Answer with the unchanged weights so that a lockstep MPC is not blocked.
+            self._drop(f"{problem} (at t = {time_s:.9g} s; weights kept)")
+            self._last_stamp_s = time_s
+            self._publish(msg.header.stamp, step_index=k, damage=math.nan)
+            return
+        damage = float(msg.position[_DAMAGE])
+        decision = self._controller.update(k, time_s, damage, float(msg.position[_U_APPLIED]))
+        self._last_stamp_s = time_s
+        if decision.evaluated:
+            self._last_evaluation = decision
+            self._save_state()
+        if decision.changed:
+            self.get_logger().info(
+                f"t = {time_s:g} s: weight index {decision.previous_index} -> "
+                f"{decision.index} (w2 = {decision.w2:.4g}): {decision.reason}")
+        self._publish(msg.header.stamp, step_index=k, damage=damage)
+
+    # ------------------------------------------------------------------ output
+    def _publish(self, stamp: Time, step_index: int | None, damage: float) -> None:
+        index = self._controller.index
+        w1, w2 = self._controller.weights
+        weights = JointState()
+        weights.header.stamp = stamp
+        weights.name = list(WEIGHT_JOINT_NAMES)
+        weights.position = [w1, w2]
+        self._pub_weights.publish(weights)
+        self._pub_index.publish(Int32(data=index))
+        self._pub_status.publish(self._status(stamp, step_index, damage))
+
+    def _status(self, stamp: Time, step_index: int | None, damage: float) -> DiagnosticArray:
+        ctrl = self._controller
+        cfg = ctrl.config
+        w1, w2 = ctrl.weights
+        last = self._last_evaluation
+        level = DiagnosticStatus.OK
+        message = last.reason if last is not None else "no evaluation yet"
+        if last is not None and last.predicted_damage > cfg.damage_target and ctrl.index == 1:
+            level = DiagnosticStatus.WARN
+            message = f"damage budget will be exceeded at the lowest index: {last.reason}"
+        values = {
+            "index": str(ctrl.index),
+            "w1": f"{w1:.6g}",
+            "w2": f"{w2:.6g}",
+            "step_index": "" if step_index is None else str(step_index),
+            "damage": f"{damage:.6g}",
+            "predicted_damage": f"{last.predicted_damage:.6g}" if last else "nan",
+            "damage_rate_per_s": f"{last.damage_rate_per_s:.6g}" if last else "nan",
+            "activity_kV2": f"{last.activity_kV2:.6g}" if last else "nan",
+            "last_decision": last.reason if last else "",
+            "last_evaluation_step": str(last.step_index) if last else "",
+            "evaluations": str(ctrl.evaluations),
+            "changes": str(ctrl.changes),
+            "dropped_messages": str(self._dropped),
+            "last_drop_reason": self._last_problem,
+            "adaptive": str(cfg.adaptive).lower(),
+            "damage_target": f"{cfg.damage_target:.6g}",
+            "target_time_s": f"{cfg.target_time_s:.6g}",
+        }
+        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: weight index",
+                                  message=message, hardware_id="degwec")
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray()
+        array.header.stamp = stamp
+        array.status = [status]
+        return array
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``degwec-weight-ctrl``."""
+    rclpy.init(args=args)
+    node = None
+    failed = False
+    try:
+        node = WeightCtrlNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:  # bad configuration: name it, no traceback
+        rclpy.logging.get_logger(NODE_NAME).fatal(str(exc))
+        failed = True
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if failed:
+        raise SystemExit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,263 @@
+"""In-process tests of the ``weight_ctrl`` node: own Context and executor, no fixed sleeps."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from conftest import spin_until  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rcl_interfaces.msg import ParameterType  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Int32  # noqa: E402
+
+from degwec_plant.interfaces import (  # noqa: E402
+    CONTROL_STREAM,
+    COST_JOINT_NAMES,
+    LATCHED,
+    STATUS,
+    TOPIC_COSTS,
+    TOPIC_WEIGHT_INDEX,
+    TOPIC_WEIGHT_STATUS,
+    TOPIC_WEIGHTS,
+    topic,
+)
+from degwec_weight_ctrl.heuristic import WeightSet  # noqa: E402
+from degwec_weight_ctrl.weight_ctrl_node import PARAMETERS, WeightCtrlNode  # noqa: E402
+
+TIMEOUT_S = 10.0
+#: Evaluate every 4 steps of 1 s; budget 1.0 at t = 100 s; default weight set, index 6.
+OVERRIDES = {"eval_interval_steps": 4, "step_s": 1.0, "damage_target": 1.0,
+             "target_time_s": 100.0}
+
+
+def _stamp_s(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+class Harness:
+    """The node under test plus a test node that feeds costs and records the answers."""
+
+    def __init__(self, context, executor, prefix: str, **overrides):
+        params = dict(OVERRIDES, topic_prefix=prefix, **overrides)
+        self.node = WeightCtrlNode(
+            context=context,
+            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        self.peer = self._peer_node(context, prefix)
+        self.executor = executor
+        self.prefix = prefix
+        executor.add_node(self.node)
+        executor.add_node(self.peer)
+        self.weights: list[JointState] = []
+        self.indices: list[int] = []
+        self.status: list[DiagnosticArray] = []
+        self.peer.create_subscription(JointState, topic(prefix, TOPIC_WEIGHTS),
+                                      self.weights.append, LATCHED)
+        self.peer.create_subscription(Int32, topic(prefix, TOPIC_WEIGHT_INDEX),
+                                      lambda m: self.indices.append(m.data), LATCHED)
+        self.peer.create_subscription(DiagnosticArray, topic(prefix, TOPIC_WEIGHT_STATUS),
+                                      self.status.append, STATUS)
+        self.costs = self.peer.create_publisher(JointState, topic(prefix, TOPIC_COSTS),
+                                                CONTROL_STREAM)
+        # the latched start-up value arrives once discovery is done
+        assert self.spin(lambda: self.weights and self.indices
+                         and self.costs.get_subscription_count() > 0)
+
+    @staticmethod
+    def _peer_node(context, prefix):
+        import rclpy
+
+        return rclpy.create_node("weight_ctrl_test_peer", context=context)
+
+    def spin(self, condition) -> bool:
+        return spin_until(self.executor, condition, TIMEOUT_S)
+
+    def send(self, time_s: float, damage: float, u: float = 100.0, *, names=COST_JOINT_NAMES,
+             expect_answer: bool = True) -> JointState | None:
+        msg = JointState()
+        sec = math.floor(time_s)
+        msg.header.stamp.sec = int(sec)
+        msg.header.stamp.nanosec = int(round((time_s - sec) * 1e9))
+        msg.name = list(names)
+        msg.position = [-1.0, -1.0, damage, u, u * (time_s + 1)][: len(names)]
+        counts = len(self.weights), len(self.indices), len(self.status)
+        self.costs.publish(msg)
+        if not expect_answer:
+            return None
+        assert self.spin(lambda: len(self.weights) > counts[0]
+                         and _stamp_s(self.weights[-1]) == pytest.approx(time_s)
+                         and len(self.indices) > counts[1] and len(self.status) > counts[2]
+                         and _stamp_s(self.status[-1]) == pytest.approx(time_s))
+        return self.weights[-1]
+
+    def status_values(self) -> dict[str, str]:
+        return {kv.key: kv.value for kv in self.status[-1].status[0].values}
+
+    def close(self):
+        self.executor.remove_node(self.node)
+        self.executor.remove_node(self.peer)
+        self.node.destroy_node()
+        self.peer.destroy_node()
+
+
+@pytest.fixture
+def harness(ros_context, executor, request):
+    made = []
+
+    def make(**overrides):
+        h = Harness(ros_context, executor, f"/wc_test_{request.node.name[:40]}_{len(made)}",
+                    **overrides)
+        made.append(h)
+        return h
+
+    yield make
+    for h in made:
+        h.close()
+
+
+def _future_result(h: Harness, future):
+    assert h.spin(future.done), "parameter service did not answer"
+    return future.result()
+
+
+def test_start_value_then_decrease_after_overshoot(harness):
+    h = harness()
+    first = h.weights[0]
+    assert _stamp_s(first) == 0.0 and list(first.name) == ["w1", "w2"]
+    assert tuple(first.position) == pytest.approx(WeightSet.linspace().pair(6))
+    assert h.indices[0] == 6
+    # 0.02 per step: prediction at k = 4 is 0.08 + 0.02 * 96 = 2.0 > J_d = 1.0
+    for k in range(4):
+        answer = h.send(float(k), 0.02 * k)
+        assert h.indices[-1] == 6 and tuple(answer.position) == pytest.approx(first.position)
+    answer = h.send(4.0, 0.08)
+    assert h.indices[-1] == 5
+    assert tuple(answer.position) == pytest.approx(WeightSet.linspace().pair(5))
+    values = h.status_values()
+    assert values["index"] == "5" and values["evaluations"] == "1" and values["changes"] == "1"
+    assert float(values["predicted_damage"]) == pytest.approx(2.0)
+    assert values["last_decision"].startswith("decrease: predicted 2 > J_d 1")
+    assert values["dropped_messages"] == "0"
+
+
+def test_late_joiner_gets_latched_value(harness, ros_context):
+    import rclpy
+
+    h = harness()
+    for k in range(5):
+        h.send(float(k), 0.02 * k)
+    late = rclpy.create_node("late_joiner", context=ros_context)
+    h.executor.add_node(late)
+    got_weights, got_index = [], []
+    late.create_subscription(JointState, topic(h.prefix, TOPIC_WEIGHTS), got_weights.append,
+                             LATCHED)
+    late.create_subscription(Int32, topic(h.prefix, TOPIC_WEIGHT_INDEX),
+                             lambda m: got_index.append(m.data), LATCHED)
+    try:
+        assert h.spin(lambda: got_weights and got_index)
+        assert got_index == [5] and len(got_weights) == 1
+        assert _stamp_s(got_weights[0]) == 4.0
+        assert tuple(got_weights[0].position) == pytest.approx(WeightSet.linspace().pair(5))
+    finally:
+        h.executor.remove_node(late)
+        late.destroy_node()
+
+
+def test_malformed_messages_are_dropped_and_counted(harness):
+    h = harness()
+    h.send(0.0, 0.0)
+    # wrong joint names: dropped, but the held weights answer the (valid) stamp
+    h.send(1.0, 0.5, names=("a", "b", "c", "d", "e"))
+    assert h.indices[-1] == 6 and h.status_values()["dropped_messages"] == "1"
+    assert "joint names" in h.status_values()["last_drop_reason"]
+    h.send(2.0, math.nan)
+    assert h.status_values()["dropped_messages"] == "2"
+    assert "non-finite" in h.status_values()["last_drop_reason"]
+    # a stamp that goes backwards gets no answer; the next good message counts it
+    h.send(1.5, 0.1, expect_answer=False)
+    h.send(2.25, 0.1, expect_answer=False)  # off the 1 s step grid
+    h.send(3.0, 0.03)
+    values = h.status_values()
+    assert values["dropped_messages"] == "4" and "step grid" in values["last_drop_reason"]
+    assert values["step_index"] == "3"
+
+
+def test_parameter_services_answer_like_ros2_param(harness):
+    h = harness()
+    client = AsyncParameterClient(h.peer, h.node.get_fully_qualified_name())
+    assert h.spin(client.services_are_ready)
+
+    listed = _future_result(h, client.list_parameters()).result.names
+    assert set(PARAMETERS) <= set(listed) and "use_sim_time" in listed
+
+    described = _future_result(h, client.describe_parameters(["n_weights", "c_d"])).descriptors
+    n_weights, c_d = described
+    assert n_weights.name == "n_weights" and n_weights.read_only
+    assert n_weights.type == ParameterType.PARAMETER_INTEGER
+    assert (n_weights.integer_range[0].from_value, n_weights.integer_range[0].to_value) \
+        == (2, 1000)
+    assert not c_d.read_only and c_d.type == ParameterType.PARAMETER_DOUBLE
+    assert (c_d.floating_point_range[0].from_value, c_d.floating_point_range[0].to_value) \
+        == (0.0, 1.0)
+    assert c_d.description
+
+    # in the descriptor's range but not a valid configuration: refused with the reason
+    result = _future_result(h, client.set_parameters(
+        [Parameter("damage_target", value=0.0)])).results[0]
+    assert not result.successful and "damage_target" in result.reason and "0.0" in result.reason
+    result = _future_result(h, client.set_parameters(
+        [Parameter("n_weights", value=7)])).results[0]
+    assert not result.successful and "read-only" in result.reason.lower().replace("_", "-")
+    got = _future_result(h, client.get_parameters(["damage_target", "n_weights"])).values
+    assert (got[0].double_value, got[1].integer_value) == (1.0, 15)
+    assert h.node._controller.config.damage_target == 1.0
+
+    result = _future_result(h, client.set_parameters([Parameter("c_d", value=0.5)])).results[0]
+    assert result.successful
+    assert h.node._controller.config.c_d == 0.5
+
+
+def test_live_switch_to_fixed_mode_stops_adaptation(harness):
+    h = harness()
+    h.node.set_parameters([Parameter("adaptive", value=False)])
+    for k in range(9):
+        h.send(float(k), 0.02 * k)
+    assert set(h.indices) == {6}
+    assert h.status_values()["adaptive"] == "false"
+    assert "adaptation off" in h.status_values()["last_decision"]
+
+
+def test_fixed_index_from_parameters(harness):
+    h = harness(adaptive=False, initial_index=2)
+    assert h.indices == [2]
+    for k in range(5):
+        h.send(float(k), 0.0)
+    assert set(h.indices) == {2}
+
+
+def test_invalid_startup_configuration_is_refused(ros_context):
+    with pytest.raises(ValueError, match="initial_index"):
+        WeightCtrlNode(context=ros_context,
+                       parameter_overrides=[Parameter("initial_index", value=20)])
+
+
+def test_restart_takes_over_from_state_file(harness, tmp_path):
+    state_file = tmp_path / "weight_state.json"
+    first = harness(state_file=str(state_file))
+    for k in range(5):
+        first.send(float(k), 0.02 * k)
+    assert first.indices[-1] == 5 and state_file.exists()
+    first.close()
+
+    second = harness(state_file=str(state_file))
+    assert second.indices[-1] == 5 and _stamp_s(second.weights[-1]) == 4.0
+    for k in range(5, 8):
+        second.send(float(k), 0.02 * k)
+    second.send(8.0, 0.16)  # rate over steps 4..8 comes from the restored history
+    assert second.indices[-1] == 4
+    assert float(second.status_values()["damage_rate_per_s"]) == pytest.approx(0.02)
