@@ -5,18 +5,16 @@ from __future__ import annotations
 import math
 
 import pytest
+import rclpy
+from conftest import spin_until
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterType
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Int32
 
-pytest.importorskip("rclpy")
-
-from conftest import spin_until  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rcl_interfaces.msg import ParameterType  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Int32  # noqa: E402
-
-from degwec_plant.interfaces import (  # noqa: E402
+from degwec_plant.interfaces import (
     CONTROL_STREAM,
     COST_JOINT_NAMES,
     LATCHED,
@@ -27,8 +25,8 @@ from degwec_plant.interfaces import (  # noqa: E402
     TOPIC_WEIGHTS,
     topic,
 )
-from degwec_weight_ctrl.heuristic import WeightSet  # noqa: E402
-from degwec_weight_ctrl.weight_ctrl_node import PARAMETERS, WeightCtrlNode  # noqa: E402
+from degwec_weight_ctrl.heuristic import WeightSet
+from degwec_weight_ctrl.weight_ctrl_node import PARAMETERS, WeightCtrlNode
 
 TIMEOUT_S = 10.0
 #: Evaluate every 4 steps of 1 s; budget 1.0 at t = 100 s; default weight set, index 6.
@@ -48,7 +46,7 @@ class Harness:
         self.node = WeightCtrlNode(
             context=context,
             parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-        self.peer = self._peer_node(context, prefix)
+        self.peer = rclpy.create_node("weight_ctrl_test_peer", context=context)
         self.executor = executor
         self.prefix = prefix
         executor.add_node(self.node)
@@ -68,12 +66,6 @@ class Harness:
         assert self.spin(lambda: self.weights and self.indices
                          and self.costs.get_subscription_count() > 0)
 
-    @staticmethod
-    def _peer_node(context, prefix):
-        import rclpy
-
-        return rclpy.create_node("weight_ctrl_test_peer", context=context)
-
     def spin(self, condition) -> bool:
         return spin_until(self.executor, condition, TIMEOUT_S)
 
@@ -82,7 +74,7 @@ class Harness:
         msg = JointState()
         sec = math.floor(time_s)
         msg.header.stamp.sec = int(sec)
-        msg.header.stamp.nanosec = int(round((time_s - sec) * 1e9))
+        msg.header.stamp.nanosec = round((time_s - sec) * 1e9)
         msg.name = list(names)
         msg.position = [-1.0, -1.0, damage, u, u * (time_s + 1)][: len(names)]
         counts = len(self.weights), len(self.indices), len(self.status)
@@ -146,8 +138,6 @@ def test_start_value_then_decrease_after_overshoot(harness):
 
 
 def test_late_joiner_gets_latched_value(harness, ros_context):
-    import rclpy
-
     h = harness()
     for k in range(5):
         h.send(float(k), 0.02 * k)
