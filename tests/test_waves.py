@@ -158,7 +158,7 @@ def test_excitation_is_the_sum_of_harmonics(sea):
     np.testing.assert_allclose(sea.excitation(t), expected, rtol=1e-12)
     np.testing.assert_allclose(phases[0], sea.initial_phases + sea.config.phase_drift_rad
                                * np.sin(2 * np.pi / sea.drift_periods_s * 0.0
-                                        + sea._drift_phase).sum(axis=1))
+                                        + sea.drift_phases).sum(axis=1))
 
 
 def test_excitation_is_vectorised_and_pointwise(sea):
@@ -404,6 +404,8 @@ def test_forecaster_validation(sea):
         Forecaster(sea).forecast(0.0, 0.0, 10)
     with pytest.raises(WaveError, match="n_intervals = 0"):
         Forecaster(sea).forecast(0.0, 0.5, 0)
+    with pytest.raises(WaveError, match="t0 = nan: expected a finite time"):
+        Forecaster(sea).forecast(math.nan, 0.5, 10)
 
 
 def test_forecast_window_on_a_short_record(record_csv, sea):

@@ -10,8 +10,9 @@ whose phases drift slowly so that the signal never becomes periodic::
     d(t)   = scale * sum_i Gamma_F(w_i) A_i sin(w_i t + phi_i(t))   [N m]
 
 Every quantity here is a pure function of its inputs: a :class:`BretschneiderSea` built from the
-same configuration, parameters and seed gives bit-identical torques in every process, at any
-time array, so that the plant and the forecaster can evaluate the same sea independently.
+same configuration, parameters and seed gives the same torques in every process (bit-identical
+with the same numpy build), at any time array, so that the plant and the forecaster can evaluate
+the same sea independently.
 
 Public API
 ----------
@@ -31,6 +32,8 @@ bretschneider_spectrum, excitation_coefficient
     The spectrum S_B(w) and the interpolated coefficient Gamma_F(w).
 WaveError, RecordFormatError, OutOfRecordError
     Errors; messages name the offending value and what was expected.
+MAX_RECORD_FILE_BYTES
+    Default size limit of a wave-record file [bytes].
 
 Choices that the paper leaves open (all configurable)
 -----------------------------------------------------
@@ -38,7 +41,9 @@ Choices that the paper leaves open (all configurable)
   published wave records; the paper gives no value.
 * Gamma_F(w) is linearly interpolated in the parameter table and held constant at the first and
   last table value outside the table (no extrapolation).  The packaged table ends at 1 rad/s, so
-  harmonics above it all use the last value.
+  the 40 default harmonics above it all use the last value.
+* With the paper's A_B, B_B the spectral peak ``(4 B_B / 5)^(1/4)`` = 0.54 rad/s lies below
+  w_0, so the dominant frequency w_f is the first harmonic, w_0.
 * The phase drift is ``phi_i(t) = phi_i0 + sum_j a sin(nu_ij t + psi_ij)`` with ``J`` slow terms
   per harmonic: ``phi_i0`` and ``psi_ij`` uniform in [0, 2 pi), the periods ``2 pi / nu_ij``
   uniform in ``[phase_drift_period_min_s, phase_drift_period_max_s]``, and a common amplitude
@@ -369,6 +374,11 @@ class BretschneiderSea:
     def initial_phases(self) -> np.ndarray:
         """Constant part phi_i0 of the phases (n_f,) [rad], read-only."""
         return self._phi0
+
+    @property
+    def drift_phases(self) -> np.ndarray:
+        """Phases psi_ij of the phase-drift terms (n_f, J) [rad], read-only."""
+        return self._drift_phase
 
     @property
     def drift_periods_s(self) -> np.ndarray:
@@ -731,7 +741,8 @@ def _validate_samples(t: np.ndarray, d: np.ndarray, *, origin: str, column: str,
 # --------------------------------------------------------------------------------------------
 
 def _horizon_times(t0: float, step_s: float, n_intervals: int) -> np.ndarray:
-    _check_real("t0", t0, low=-math.inf, strict=True)
+    if isinstance(t0, bool) or not isinstance(t0, numbers.Real) or not math.isfinite(t0):
+        raise WaveError(f"t0 = {t0!r}: expected a finite time [s]")
     _check_real("step_s", step_s, low=0.0, strict=True)
     _check_int("n_intervals", n_intervals, low=1)
     return float(t0) + float(step_s) * np.arange(int(n_intervals) + 1)
