@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -25,7 +26,7 @@ from degwec_plant.interfaces import (
     TOPIC_WEIGHTS,
     topic,
 )
-from degwec_weight_ctrl.heuristic import WeightSet
+from degwec_weight_ctrl.heuristic import WeightControllerConfig, WeightSet
 from degwec_weight_ctrl.weight_ctrl_node import PARAMETERS, WeightCtrlNode
 
 TIMEOUT_S = 10.0
@@ -251,3 +252,16 @@ def test_restart_takes_over_from_state_file(harness, tmp_path):
     second.send(8.0, 0.16)  # rate over steps 4..8 comes from the restored history
     assert second.indices[-1] == 4
     assert float(second.status_values()["damage_rate_per_s"]) == pytest.approx(0.02)
+
+
+def test_shipped_params_file_loads_with_ros_args(ros_context):
+    config_file = (Path(__file__).resolve().parents[1]
+                   / "src" / "degwec_weight_ctrl" / "config" / "weight_ctrl.yaml")
+    node = WeightCtrlNode(context=ros_context,
+                          cli_args=["--ros-args", "--params-file", str(config_file)])
+    try:
+        assert node._controller.config == WeightControllerConfig()
+        assert node.get_parameter("use_sim_time").value is True
+        assert node.get_parameter("topic_prefix").value == "/degwec"
+    finally:
+        node.destroy_node()

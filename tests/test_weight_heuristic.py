@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from degwec_weight_ctrl.heuristic import (
     WeightController,
     WeightControllerConfig,
     WeightSet,
+    load_config,
     replay,
 )
 
@@ -235,3 +237,23 @@ def test_reconfigure_keeps_index_and_history():
     for k in range(6, 9):
         d = ctrl.update(k, float(k), 0.0075 * k, 100.0)
     assert d.action == ACTION_DECREASE  # 0.75 > new J_d 0.5
+
+
+# ---------------------------------------------------------------- parameter file
+CONFIG_FILE = (Path(__file__).resolve().parents[1]
+               / "src" / "degwec_weight_ctrl" / "config" / "weight_ctrl.yaml")
+
+
+def test_shipped_parameter_file_holds_the_defaults():
+    assert load_config(CONFIG_FILE) == WeightControllerConfig()
+
+
+def test_parameter_file_node_entry_overrides_wildcard(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    damage_target: 0.5\n    c_d: 0.7\n"
+                    "weight_ctrl:\n  ros__parameters:\n    c_d: 0.6\n    topic_prefix: /x\n")
+    cfg = load_config(path)
+    assert (cfg.damage_target, cfg.c_d) == (0.5, 0.6)
+    path.write_text("/**:\n  ros__parameters:\n    c_d: 2.0\n")
+    with pytest.raises(ValueError, match="c_d"):
+        load_config(path)

@@ -52,6 +52,8 @@ Decision, DamageSample, ControllerState
     Result of one update, one recorded sample, and a restorable snapshot.
 replay(config, samples)
     Run a fresh controller over a recorded ``(k, t_k, J2, u)`` sequence.
+load_config(path, node_name="weight_ctrl")
+    Read the settings from a ROS parameter YAML file (``--ros-args --params-file``).
 """
 
 from __future__ import annotations
@@ -60,10 +62,12 @@ import collections
 import dataclasses
 import itertools
 import math
+import os
 from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
+import yaml
 
 __all__ = [
     "ACTION_DECREASE",
@@ -76,6 +80,7 @@ __all__ = [
     "WeightController",
     "WeightControllerConfig",
     "WeightSet",
+    "load_config",
     "replay",
 ]
 
@@ -564,3 +569,37 @@ def replay(config: WeightControllerConfig,
     """Run a fresh controller over ``(step_index, time_s, damage, u_applied)`` tuples."""
     ctrl = WeightController(config)
     return [ctrl.update(*s) for s in samples]
+
+
+def load_config(path: str | os.PathLike[str],
+                node_name: str = "weight_ctrl") -> WeightControllerConfig:
+    """Settings from a ROS 2 parameter YAML file, as the node would read them.
+
+    The ``ros__parameters`` of the wildcard entry (``/**``) are merged with those of an entry
+    for ``node_name`` (with or without a leading ``/``); keys that are not settings of the
+    heuristic (``topic_prefix``, ``use_sim_time``, ...) are ignored, missing ones keep their
+    defaults.
+
+    Raises
+    ------
+    ValueError
+        If the file is not a ROS parameter file or a setting is invalid.
+    """
+    with open(path, encoding="utf-8") as stream:
+        data = yaml.safe_load(stream)
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{path}: expected a mapping of node names to ros__parameters")
+    merged: dict[str, Any] = {}
+    for key in ("/**", node_name.lstrip("/"), "/" + node_name.lstrip("/")):
+        entry = data.get(key)
+        if entry is None:
+            continue
+        params = entry.get("ros__parameters") if isinstance(entry, Mapping) else None
+        if not isinstance(params, Mapping):
+            raise ValueError(f"{path}: entry {key!r} has no ros__parameters mapping")
+        merged.update(params)
+    names = {f.name for f in dataclasses.fields(WeightControllerConfig)}
+    try:
+        return WeightControllerConfig(**{k: v for k, v in merged.items() if k in names})
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc

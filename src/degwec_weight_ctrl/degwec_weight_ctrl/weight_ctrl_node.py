@@ -294,7 +294,8 @@ class WeightCtrlNode(Node):
         if not math.isfinite(time_s):
             return None, f"stamp {time_s!r} is not finite"
         if self._last_stamp_s is not None and time_s <= self._last_stamp_s:
-            return None, f"stamp {time_s:.9g} s is not after the last one {self._last_stamp_s:.9g} s"
+            return None, (f"stamp {time_s:.9g} s is not after the last one "
+                          f"{self._last_stamp_s:.9g} s")
         steps = (time_s - t_start) / step_s
         k = round(steps)
         if abs(steps - k) > STEP_GRID_TOLERANCE:
@@ -313,7 +314,8 @@ class WeightCtrlNode(Node):
             return f"joint names {list(msg.name)} are not {list(COST_JOINT_NAMES)}"
         if len(msg.position) != len(COST_JOINT_NAMES):
             return f"{len(msg.position)} positions, expected {len(COST_JOINT_NAMES)}"
-        bad = [n for n, v in zip(COST_JOINT_NAMES, msg.position) if not math.isfinite(v)]
+        bad = [name for name, value in zip(COST_JOINT_NAMES, msg.position, strict=True)
+               if not math.isfinite(value)]
         if bad:
             return f"non-finite value(s) for {bad}"
         return ""
