@@ -1,0 +1,401 @@
+"""``degwec-recorder``: record the system's topics into a rosbag2-compatible MCAP bag.
+
+The node subscribes with raw (serialized) subscriptions to every topic under the namespace
+(plus ``/clock``) or to an explicit list / regular expression, finds late topics by polling
+the ROS graph, and hands each message's bytes with its receive time on the node's clock (sim
+time with ``use_sim_time``) to :class:`~degwec_bringup.bag.BagWriter`.  The callback does
+nothing else: no decoding on the hot path.
+
+QoS follows rosbag2: the subscription is reliable only if every publisher offers reliable and
+transient_local only if every publisher offers transient_local; the offered profiles are
+stored in the bag so a player can offer them again.
+
+Status: ``<namespace>/recorder/status`` (diagnostic_msgs/DiagnosticArray, latched) says which
+topics are recorded, how many messages were written, whether every topic of the
+``expected_topics`` parameter is subscribed (key ``ready``), and any write error.  The node
+also logs ``recording N topics: ...`` each time the set grows.
+
+Stopping: SIGINT/SIGTERM close the bag cleanly (summary, index, ``metadata.yaml``).  After
+SIGKILL, ``degwec bag repair BAG`` recovers everything up to the last written chunk.  A write
+error (disk full, unwritable path) stops recording, is logged and published on the status
+topic, and makes the process exit with status 1; it never touches other processes.
+
+Example::
+
+    degwec-recorder --ros-args -p bag_path:=runs/run1 -p namespace:=/degwec \\
+        -p use_sim_time:=true -p expected_topics:="['/degwec/plant/state']"
+"""
+
+from __future__ import annotations
+
+import datetime
+import re
+import sys
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from degwec_plant import interfaces
+
+from .bag import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter
+from .bag.qos import adapt_request_to_offers
+from .bag.ros_glue import (
+    message_class,
+    offered_profiles,
+    profile_to_rclpy,
+    select_topics,
+)
+from .bag.schema import SchemaError
+
+__all__ = ["RecorderNode", "main", "STATUS_TOPIC", "default_bag_name"]
+
+#: Status topic, relative to the namespace.
+STATUS_TOPIC = "recorder/status"
+
+
+def default_bag_name(now: datetime.datetime | None = None) -> str:
+    """rosbag2-style default bag directory name ``degwec_YYYY_MM_DD-HH_MM_SS``."""
+    now = now or datetime.datetime.now()
+    return now.strftime("degwec_%Y_%m_%d-%H_%M_%S")
+
+
+class RecorderNode(Node):
+    """Record topics into a bag directory; see the module docstring.
+
+    Parameters (ROS, all read-only at run time)
+    -------------------------------------------
+    bag_path : str
+        Bag directory to create (default: ``degwec_<date-time>`` in the working directory).
+    namespace : str
+        Prefix of the topics recorded by default (``/degwec``).
+    topics : str[]
+        Explicit topic list (absolute names); empty: everything under ``namespace``.
+    topic_regex : str
+        Regular expression of topics to record (in addition to ``topics``).
+    exclude_regex : str
+        Regular expression of topics never to record.
+    include_clock : bool
+        Also record ``/clock`` when recording the whole namespace.
+    expected_topics : str[]
+        Topics whose subscription makes the status say ``ready: true``.
+    discovery_period_s : float
+        Graph polling period for late topics [s, steady clock].
+    compression : str
+        Chunk compression: none, zstd, lz4.
+    chunk_size : int
+        Chunk size [bytes].
+    flush_interval_s : float
+        A chunk is written at the latest this long after its first message [s, steady].
+    max_bag_size : int
+        Split into a new file at this size [bytes]; 0: never.
+    max_bag_duration_s : float
+        Split into a new file after this much recorded time [s]; 0: never.
+    qos_depth : int
+        Subscription history depth (large, so bursts are not dropped).
+    fsync : bool
+        fsync each chunk (power-loss safety at a throughput cost).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("degwec_recorder", **kwargs)
+        self._declare_parameters()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        p = {name: self.get_parameter_or(name).value for name in self._PARAMETERS}
+        for name in ("topics", "expected_topics"):
+            p[name] = list(p[name] or [])  # an unset string array reads as None
+        self._check(p)
+        self.namespace_prefix = "/" + str(p["namespace"]).strip("/")
+        self.status_topic = interfaces.topic(self.namespace_prefix, STATUS_TOPIC)
+        self._topics = list(p["topics"])
+        self._regex = str(p["topic_regex"])
+        self._exclude = str(p["exclude_regex"])
+        self._include_clock = bool(p["include_clock"])
+        self._expected = [str(t) for t in p["expected_topics"]]
+        self._depth = int(p["qos_depth"])
+        bag_path = str(p["bag_path"]) or default_bag_name()
+        #: Completed with the process exit status when recording stops by itself.
+        self.done = Future()
+        self.error: str = ""
+        self._subscriptions_by_topic: dict[str, Any] = {}
+        self._types: dict[str, str] = {}
+        self._warned_types: set[str] = set()
+        use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.writer: BagWriter | None = BagWriter(
+            bag_path, chunk_size=int(p["chunk_size"]), compression=str(p["compression"]),
+            flush_interval_s=float(p["flush_interval_s"]), max_file_size=int(p["max_bag_size"]),
+            max_file_duration_ns=int(float(p["max_bag_duration_s"]) * 1e9),
+            fsync=bool(p["fsync"]),
+            custom_data={"recorder": "degwec_bringup.recorder_node",
+                         "namespace": self.namespace_prefix,
+                         "use_sim_time": str(use_sim_time).lower()})
+        self.bag_path = self.writer.path
+        self._status_pub = self.create_publisher(DiagnosticArray, self.status_topic,
+                                                 interfaces.LATCHED)
+        # Graph polling and chunk flushing run on the steady clock: with use_sim_time they
+        # must keep working while sim time stands still (before the first /clock, or when
+        # the plant waits).
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._discovery_timer = self.create_timer(float(p["discovery_period_s"]),
+                                                  self._discover, clock=steady)
+        self._flush_timer = self.create_timer(
+            max(0.05, float(p["flush_interval_s"]) / 2.0) if p["flush_interval_s"] else 1.0,
+            self._flush, clock=steady)
+        self._status_timer = self.create_timer(1.0, self._publish_status, clock=steady)
+        self.get_logger().info(f"recording into {self.bag_path}")
+        self._discover()
+
+    # -- parameters ---------------------------------------------------------------------
+    _PARAMETERS = (
+        "bag_path", "namespace", "topics", "topic_regex", "exclude_regex", "include_clock",
+        "expected_topics", "discovery_period_s", "compression", "chunk_size",
+        "flush_interval_s", "max_bag_size", "max_bag_duration_s", "qos_depth", "fsync")
+
+    def _declare_parameters(self) -> None:
+        def descriptor(text: str, **extra: Any) -> ParameterDescriptor:
+            return ParameterDescriptor(description=text, read_only=True, **extra)
+
+        self.declare_parameter("bag_path", "", descriptor(
+            "bag directory to create (default degwec_<date-time>)"))
+        self.declare_parameter("namespace", interfaces.DEFAULT_NAMESPACE, descriptor(
+            "prefix of the topics recorded by default"))
+        self.declare_parameter("topics", Parameter.Type.STRING_ARRAY, descriptor(
+            "explicit list of absolute topic names (empty: the whole namespace)"))
+        self.declare_parameter("topic_regex", "", descriptor(
+            "regular expression of topic names to record"))
+        self.declare_parameter("exclude_regex", "", descriptor(
+            "regular expression of topic names never to record"))
+        self.declare_parameter("include_clock", True, descriptor(
+            "also record /clock when recording the whole namespace"))
+        self.declare_parameter("expected_topics", Parameter.Type.STRING_ARRAY, descriptor(
+            "topics that must be subscribed before the status reports ready"))
+        self.declare_parameter("discovery_period_s", 0.25, descriptor(
+            "graph polling period for late topics [s]",
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
+        self.declare_parameter("compression", "none", descriptor(
+            f"chunk compression, one of {list(COMPRESSIONS)}"))
+        self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE, descriptor(
+            "chunk size [bytes]",
+            integer_range=[IntegerRange(from_value=1024, to_value=1 << 30, step=1)]))
+        self.declare_parameter("flush_interval_s", 1.0, descriptor(
+            "write a chunk at the latest this long after its first message [s] (0: size only)",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
+        self.declare_parameter("max_bag_size", 0, descriptor(
+            "split into a new file at this size [bytes] (0: never)",
+            integer_range=[IntegerRange(from_value=0, to_value=1 << 62, step=1)]))
+        self.declare_parameter("max_bag_duration_s", 0.0, descriptor(
+            "split into a new file after this much recorded time [s] (0: never)",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)]))
+        self.declare_parameter("qos_depth", 1000, descriptor(
+            "subscription history depth",
+            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
+        self.declare_parameter("fsync", False, descriptor("fsync each written chunk"))
+
+    @staticmethod
+    def _check(p: dict[str, Any]) -> None:
+        """Refuse bad values at start-up with a reason (the descriptors check ranges)."""
+        if p["compression"] not in COMPRESSIONS:
+            raise ValueError(f"parameter compression={p['compression']!r}: expected one of "
+                             f"{list(COMPRESSIONS)}")
+        for key in ("topic_regex", "exclude_regex"):
+            try:
+                re.compile(p[key])
+            except re.error as exc:
+                raise ValueError(f"parameter {key}={p[key]!r} is not a regular expression: "
+                                 f"{exc}") from None
+        for key in ("topics", "expected_topics"):
+            bad = [t for t in p[key] if not str(t).startswith("/")]
+            if bad:
+                raise ValueError(f"parameter {key}: topic names must be absolute, got {bad}")
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        names = [p.name for p in parameters if p.name in self._PARAMETERS]
+        if names:
+            return SetParametersResult(successful=False,
+                                       reason=f"{names} can only be set at start-up")
+        return SetParametersResult(successful=True)
+
+    # -- discovery ----------------------------------------------------------------------
+    def _discover(self) -> None:
+        if self.writer is None:
+            return
+        wanted = select_topics(
+            self.get_topic_names_and_types(), self.namespace_prefix, self._topics,
+            self._regex, self._exclude, self._include_clock,
+            always_exclude=(self.status_topic,))
+        added = []
+        for name, type_name in sorted(wanted.items()):
+            if name not in self._subscriptions_by_topic and self._subscribe(name, type_name):
+                added.append(name)
+        if added:
+            self.get_logger().info(
+                f"recording {len(self._subscriptions_by_topic)} topics: "
+                f"{', '.join(sorted(self._subscriptions_by_topic))}")
+            if self.ready:
+                self.get_logger().info(f"all {len(self._expected)} expected topics subscribed")
+            self._publish_status()
+
+    def _subscribe(self, name: str, type_name: str) -> bool:
+        try:
+            msg_type = message_class(type_name)
+            offers = offered_profiles(self, name)
+            channel_id = self.writer.add_topic(name, type_name, offers)
+        except (SchemaError, BagError) as exc:
+            if name not in self._warned_types:
+                self._warned_types.add(name)
+                self.get_logger().warning(f"not recording {name} ({type_name}): {exc}")
+            if isinstance(exc, BagError) and self.writer.failed is not None:
+                self._stop_on_error(exc)
+            return False
+        qos = profile_to_rclpy(adapt_request_to_offers(offers, self._depth))
+        self._subscriptions_by_topic[name] = self.create_subscription(
+            msg_type, name, self._make_callback(channel_id), qos, raw=True)
+        self._types[name] = type_name
+        return True
+
+    def _make_callback(self, channel_id: int):
+        write = self.writer.write_channel
+        now = self.get_clock().now
+
+        def on_message(data: bytes) -> None:
+            try:
+                write(channel_id, data, now().nanoseconds)
+            except BagError as exc:
+                self._stop_on_error(exc)
+
+        return on_message
+
+    @property
+    def ready(self) -> bool:
+        """True when every expected topic is subscribed."""
+        return all(t in self._subscriptions_by_topic for t in self._expected)
+
+    @property
+    def recorded_topics(self) -> list[str]:
+        """Topics currently subscribed."""
+        return sorted(self._subscriptions_by_topic)
+
+    # -- housekeeping -------------------------------------------------------------------
+    def _flush(self) -> None:
+        if self.writer is None:
+            return
+        try:
+            self.writer.flush_due()
+        except BagError as exc:
+            self._stop_on_error(exc)
+
+    def _status(self) -> DiagnosticStatus:
+        missing = [t for t in self._expected if t not in self._subscriptions_by_topic]
+        level = DiagnosticStatus.ERROR if self.error else (
+            DiagnosticStatus.OK if not missing else DiagnosticStatus.WARN)
+        if self.error:
+            message = f"recording stopped: {self.error}"
+        elif missing:
+            message = f"waiting for {len(missing)} expected topics"
+        else:
+            message = f"recording {len(self._subscriptions_by_topic)} topics"
+        count = self.writer.message_count if self.writer is not None else 0
+        values = {
+            "bag_path": str(self.bag_path), "ready": str(self.ready and not self.error).lower(),
+            "recording": str(self.writer is not None).lower(),
+            "topic_count": str(len(self._subscriptions_by_topic)),
+            "topics": ",".join(self.recorded_topics), "missing": ",".join(missing),
+            "message_count": str(count), "error": self.error}
+        return DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
+                                message=message, hardware_id="",
+                                values=[KeyValue(key=k, value=v) for k, v in values.items()])
+
+    def _publish_status(self) -> None:
+        msg = DiagnosticArray(status=[self._status()])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        try:
+            self._status_pub.publish(msg)
+        except Exception:  # noqa: BLE001 - the context may be shutting down
+            pass
+
+    def _stop_on_error(self, exc: BaseException) -> None:
+        if self.error:
+            return
+        self.error = str(exc)
+        self.get_logger().error(f"recording stopped: {exc}")
+        for subscription in self._subscriptions_by_topic.values():
+            self.destroy_subscription(subscription)
+        self._subscriptions_by_topic.clear()
+        writer, self.writer = self.writer, None
+        if writer is not None:
+            try:
+                writer.close()
+            except BagError:
+                pass
+        self._publish_status()
+        if not self.done.done():
+            self.done.set_result(1)
+
+    # -- shutdown -----------------------------------------------------------------------
+    def close_bag(self) -> None:
+        """Stop recording and close the bag (summary, index, metadata.yaml); idempotent."""
+        writer, self.writer = self.writer, None
+        if writer is None:
+            return
+        for subscription in self._subscriptions_by_topic.values():
+            self.destroy_subscription(subscription)
+        self._subscriptions_by_topic.clear()
+        try:
+            metadata = writer.close()
+        except BagError as exc:
+            self.error = self.error or str(exc)
+            self._say(f"closing the bag failed: {exc}", error=True)
+            return
+        self._say(f"closed {self.bag_path}: {metadata.message_count} messages on "
+                  f"{len(metadata.topics)} topics")
+
+    def _say(self, text: str, error: bool = False) -> None:
+        # after SIGINT/SIGTERM the context is already shut down and /rosout is gone
+        if self.context.ok():
+            (self.get_logger().error if error else self.get_logger().info)(text)
+        else:
+            print(f"[{'ERROR' if error else 'INFO'}] [{self.get_name()}]: {text}",
+                  file=sys.stderr)
+
+    def destroy_node(self) -> None:
+        self.close_bag()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``degwec-recorder``; returns (and exits with) 1 on a write error."""
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = RecorderNode()
+        rclpy.spin_until_future_complete(node, node.done)
+        status = int(node.done.result() or 0) if node.done.done() else 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (BagError, ValueError) as exc:
+        # bad parameters or an unwritable bag path: a clear message, no traceback
+        print(f"degwec-recorder: {exc}", file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+            if node.error:
+                status = 1
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
