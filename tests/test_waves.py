@@ -28,7 +28,7 @@ from degwec_plant.waves import (
 )
 from scipy.signal import welch
 
-REFERENCE_CSV = Path(__file__).resolve().parents[2] / "shared" / "reference" / "wave_records.csv"
+EXCERPT_CSV = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
 
 LONG_DT_S = 0.5
 LONG_DURATION_S = 20000.0
@@ -47,14 +47,32 @@ def long_record(sea) -> tuple[np.ndarray, np.ndarray]:
 
 # ---- configuration -----------------------------------------------------------------------
 
-def test_config_defaults_are_the_papers():
+def test_config_defaults_are_the_papers_and_the_published_generators():
     cfg = BretschneiderConfig()
     assert cfg.n_frequencies == 50
-    assert cfg.omega_0_rad_s == pytest.approx(2 * math.pi * 0.1)
-    assert cfg.delta_omega_rad_s == pytest.approx(2 * math.pi * 0.006)
     assert (cfg.A_B, cfg.B_B, cfg.scale) == (0.0032, 0.1054, 1.0)
-    np.testing.assert_allclose(cfg.omegas_rad_s[[0, 49]],
-                               2 * math.pi * np.array([0.1, 0.1 + 49 * 0.006]))
+    # 50 lines from 0.05 rad/s to 3 x the 0.1 Hz base frequency, A_i with dw_A = pi / 20.
+    np.testing.assert_allclose(cfg.omegas_rad_s[[0, 49]], [0.05, 3 * 2 * math.pi * 0.1])
+    assert cfg.delta_omega_rad_s == pytest.approx(0.0374481, rel=1e-5)
+    assert cfg.amplitude_increment_rad_s == pytest.approx(math.pi / 20)
+    assert BretschneiderConfig(amplitude_delta_omega_rad_s=0.0).amplitude_increment_rad_s \
+        == cfg.delta_omega_rad_s
+    assert cfg.gamma_model == "linear_fit"
+
+
+def test_default_sea_has_the_size_of_the_published_records():
+    # The published records have a torque standard deviation of about 1.57e6 N m.
+    assert BretschneiderSea().rms_Nm == pytest.approx(1.57e6, rel=0.02)
+
+
+def test_gamma_models():
+    params = default_params()
+    fit = excitation_coefficient(params, params.gamma_omega, "linear_fit")
+    np.testing.assert_allclose(fit, params.gamma_values, rtol=0.1, atol=1e6)
+    with pytest.raises(ValueError, match="gamma model = 'cubic'"):
+        excitation_coefficient(params, [1.0], "cubic")
+    with pytest.raises(ValueError, match="gamma_model = 'cubic'"):
+        BretschneiderConfig(gamma_model="cubic")
 
 
 @pytest.mark.parametrize("field, value", [
@@ -116,9 +134,10 @@ def test_harmonic_tables(sea):
     cfg = sea.config
     np.testing.assert_allclose(sea.omegas, cfg.omegas_rad_s)
     np.testing.assert_allclose(
-        sea.amplitudes, np.sqrt(2 * sea.spectrum(sea.omegas) * cfg.delta_omega_rad_s))
+        sea.amplitudes, np.sqrt(2 * sea.spectrum(sea.omegas) * cfg.amplitude_increment_rad_s))
     np.testing.assert_allclose(
-        sea.torque_amplitudes, excitation_coefficient(sea.params, sea.omegas) * sea.amplitudes)
+        sea.torque_amplitudes,
+        excitation_coefficient(sea.params, sea.omegas, cfg.gamma_model) * sea.amplitudes)
     # A_i^2 / 2 = S(w_i) dw, so the line powers are a Riemann sum of the torque spectrum.
     assert sea.variance_Nm2 == pytest.approx(
         np.sum(sea.torque_spectrum(sea.omegas)) * cfg.delta_omega_rad_s, rel=1e-12)
@@ -128,9 +147,12 @@ def test_harmonic_tables(sea):
 
 def test_dominant_frequency_is_argmax_of_amplitudes(sea):
     assert sea.dominant_frequency_rad_s == sea.omegas[np.argmax(sea.amplitudes)]
-    # With the paper's values the spectral peak (0.54 rad/s) lies below w_0, so the first
-    # harmonic dominates.
-    assert sea.dominant_frequency_rad_s == pytest.approx(2 * math.pi * 0.1)
+    # The comb straddles the spectral peak (4 B_B / 5)^(1/4) = 0.539 rad/s.
+    assert abs(sea.dominant_frequency_rad_s - (0.8 * 0.1054) ** 0.25) \
+        <= sea.config.delta_omega_rad_s / 2
+    # A comb that starts above the peak is dominated by its first line.
+    high = BretschneiderSea(BretschneiderConfig(omega_0_rad_s=2 * math.pi * 0.1))
+    assert high.dominant_frequency_rad_s == pytest.approx(2 * math.pi * 0.1)
     # A comb that straddles the peak picks the line nearest to (4 B_B / 5)^(1/4).
     wide = BretschneiderSea(BretschneiderConfig(omega_0_rad_s=0.3, delta_omega_rad_s=0.01))
     peak = (0.8 * 0.1054) ** 0.25
@@ -203,7 +225,9 @@ def _autocorrelation(d: np.ndarray, lag_samples: int) -> float:
 
 def test_without_drift_the_sea_is_periodic():
     # w_0 = 2 pi 0.1 and dw = 2 pi 0.006 share the fundamental 2 pi 0.002 rad/s: period 500 s.
-    sea = BretschneiderSea(BretschneiderConfig(phase_drift_rad=0.0), seed=2)
+    sea = BretschneiderSea(BretschneiderConfig(
+        omega_0_rad_s=2 * math.pi * 0.1, delta_omega_rad_s=2 * math.pi * 0.006,
+        phase_drift_rad=0.0), seed=2)
     t = np.linspace(0.0, 200.0, 401)
     np.testing.assert_allclose(sea.excitation(t + 500.0), sea.excitation(t),
                                atol=1e-6 * sea.rms_Nm)
@@ -229,8 +253,9 @@ def test_long_record_recovers_band_powers(sea, long_record):
     w_rad_s = 2 * np.pi * f_hz
     df_hz = f_hz[1] - f_hz[0]
     cfg = sea.config
+    # Bands of 10+ lines carrying comparable power (the lines below 0.45 rad/s carry < 5 %).
     line_edges = cfg.omega_0_rad_s + cfg.delta_omega_rad_s * np.array(
-        [-0.5, 9.5, 19.5, 29.5, cfg.n_frequencies - 0.5])
+        [-0.5, 13.5, 23.5, 33.5, cfg.n_frequencies - 0.5])
     # Power that drifted below the first line belongs to the first band.
     welch_edges = line_edges.copy()
     welch_edges[0], welch_edges[-1] = 0.0, w_rad_s[-1] + 1.0
@@ -348,13 +373,12 @@ def test_record_evaluation_outside_range_names_time_and_range(record_csv):
     assert float(rec.excitation(0.6 + 1e-12)) == 40.0
 
 
-@pytest.mark.skipif(not REFERENCE_CSV.is_file(), reason="reference records not available")
-def test_reference_record_file_loads():
-    rec = WaveRecord.from_csv(REFERENCE_CSV, "seed_4_Nm")
-    assert rec.columns == tuple(f"seed_{k}_Nm" for k in range(1, 11))
-    assert (rec.t_start, rec.t_end, rec.time_s.size) == (0.0, 3000.0, 15001)
-    assert 1.4e6 < np.std(rec.torque_Nm) < 1.7e6
-    np.testing.assert_array_equal(WaveRecord.from_csv(REFERENCE_CSV, 4).torque_Nm,
+def test_published_record_format_loads():
+    rec = WaveRecord.from_csv(EXCERPT_CSV, "seed_4_Nm")
+    assert rec.columns == ("seed_1_Nm", "seed_4_Nm", "seed_7_Nm")
+    assert (rec.t_start, rec.t_end, rec.time_s.size) == (0.0, 680.0, 3401)
+    assert 1.0e6 < np.std(rec.torque_Nm) < 2.0e6
+    np.testing.assert_array_equal(WaveRecord.from_csv(EXCERPT_CSV, 2).torque_Nm,
                                   rec.torque_Nm)
 
 

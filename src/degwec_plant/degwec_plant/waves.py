@@ -6,7 +6,7 @@ whose phases drift slowly so that the signal never becomes periodic::
 
     S_B(w) = A_B w^-5 exp(-B_B w^-4)                      [m^2 s / rad]
     w_i    = w_0 + i dw,  i = 0 .. n_f - 1                 [rad/s]
-    A_i    = sqrt(2 S_B(w_i) dw)                           [m]
+    A_i    = sqrt(2 S_B(w_i) dw_A)                         [m]
     d(t)   = scale * sum_i Gamma_F(w_i) A_i sin(w_i t + phi_i(t))   [N m]
 
 Every quantity here is a pure function of its inputs: a :class:`BretschneiderSea` built from the
@@ -37,23 +37,33 @@ MAX_RECORD_FILE_BYTES
 
 Choices that the paper leaves open (all configurable)
 -----------------------------------------------------
-* ``dw`` defaults to ``2 pi * 0.006`` rad/s, the line spacing visible in the spectra of the
-  published wave records; the paper gives no value.
-* Gamma_F(w) is linearly interpolated in the parameter table and held constant at the first and
-  last table value outside the table (no extrapolation).  The packaged table ends at 1 rad/s, so
-  the 40 default harmonics above it all use the last value.
-* With the paper's A_B, B_B the spectral peak ``(4 B_B / 5)^(1/4)`` = 0.54 rad/s lies below
-  w_0, so the dominant frequency w_f is the first harmonic, w_0.
+The defaults reproduce the data generator behind the published wave records (the public
+example's ``FBMStochasticWave``; see the project README), which the paper summarises as "50
+harmonics with a base frequency of 0.1 Hz, A_B = 0.0032, B_B = 0.1054":
+
+* The base frequency is the dominant-period parameter ``1 / T_wave`` = 0.1 Hz of that
+  generator: its A_B = 262.9 H^2 / T^4 and B_B = 1054 / T^4 with H = 0.35 m, T = 10 s give the
+  paper's values, and its 50 harmonics are spaced evenly from ``w_0 = 0.05`` rad/s to
+  ``3 * 2 pi / T`` = 1.885 rad/s (``dw`` = 0.03745 rad/s, the 0.006 Hz line spacing visible
+  in the records' spectra).
+* ``A_i = sqrt(2 S_B(w_i) dw_A)`` with the amplitude increment ``dw_A`` =
+  ``amplitude_delta_omega_rad_s`` = pi / 20 rad/s of that generator (not the line spacing);
+  set it to 0 to use ``dw_A = dw``, the textbook discretisation (a sea with about half the
+  torque).  With the defaults the torque's standard deviation is 1.56e6 N m, as in the
+  records (1.57e6 N m).
+* Gamma_F(w): ``gamma_model = "linear_fit"`` (default, as that generator) uses the least-squares
+  straight line through the parameter table, also beyond its end at 1 rad/s;
+  ``"table"`` interpolates linearly in the table and holds the end values outside it.
+* The dominant frequency w_f is the w_i with the largest A_i (0.54 rad/s for the defaults).
 * The phase drift is ``phi_i(t) = phi_i0 + sum_j a sin(nu_ij t + psi_ij)`` with ``J`` slow terms
   per harmonic: ``phi_i0`` and ``psi_ij`` uniform in [0, 2 pi), the periods ``2 pi / nu_ij``
   uniform in ``[phase_drift_period_min_s, phase_drift_period_max_s]``, and a common amplitude
-  ``a = phase_drift_rad``.  With ``a = 0`` the sea is periodic (period ``2 pi / gcd(w_0, dw)``,
-  500 s for the defaults); the random, incommensurate drift periods remove that periodicity.
+  ``a = phase_drift_rad`` (the published generator uses fractional Brownian motion instead; a
+  deterministic drift keeps every process able to evaluate the same sea at any time).
   Phase modulation moves no power between harmonics on average, so the variance of d stays
   ``sum_i (scale Gamma_F(w_i) A_i)^2 / 2``; it only broadens each spectral line (RMS
   instantaneous frequency deviation ``a sqrt(J/2) nu_rms``, about 0.016 rad/s with the
-  defaults, less than half the line spacing).  Defaults a = 2 rad, J = 3, periods 300..3000 s
-  keep the autocorrelation of d below about 0.1 at every lag beyond 500 s.
+  defaults, less than half the line spacing).
 """
 
 from __future__ import annotations
@@ -71,6 +81,7 @@ import numpy as np
 from degwec_plant.params import ModelParams, default_params
 
 __all__ = [
+    "GAMMA_MODELS",
     "MAX_RECORD_FILE_BYTES",
     "BretschneiderConfig",
     "BretschneiderSea",
@@ -138,11 +149,17 @@ def bretschneider_spectrum(omega_rad_s: Any, A_B: float, B_B: float) -> np.ndarr
     return out
 
 
-def excitation_coefficient(params: ModelParams, omega_rad_s: Any) -> np.ndarray:
-    """Excitation coefficient Gamma_F(w) interpolated in the table of ``params``.
+GAMMA_MODELS = ("linear_fit", "table")
 
-    Linear interpolation in ``params.gamma_omega`` / ``params.gamma_values``; outside the
-    table the first or last value is held constant (no extrapolation).
+
+def excitation_coefficient(params: ModelParams, omega_rad_s: Any,
+                           model: str = "table") -> np.ndarray:
+    """Excitation coefficient Gamma_F(w) from the table of ``params``.
+
+    ``model="table"``: linear interpolation in ``params.gamma_omega`` / ``params.gamma_values``;
+    outside the table the first or last value is held constant (no extrapolation).
+    ``model="linear_fit"``: the least-squares straight line through the table, everywhere
+    (what the published wave generator uses; the table is nearly linear).
 
     Parameters
     ----------
@@ -150,6 +167,7 @@ def excitation_coefficient(params: ModelParams, omega_rad_s: Any) -> np.ndarray:
         Model parameters holding the table.
     omega_rad_s : array_like
         Angular frequencies w [rad/s].
+    model : {"table", "linear_fit"}
 
     Returns
     -------
@@ -157,6 +175,11 @@ def excitation_coefficient(params: ModelParams, omega_rad_s: Any) -> np.ndarray:
         Gamma_F(w) [N m / m], same shape as ``omega_rad_s``.
     """
     w = np.asarray(omega_rad_s, dtype=float)
+    if model == "linear_fit":
+        slope, intercept = np.polyfit(params.gamma_omega, params.gamma_values, 1)
+        return slope * w + intercept
+    if model != "table":
+        raise WaveError(f"gamma model = {model!r}: expected one of {list(GAMMA_MODELS)}")
     return np.interp(w, params.gamma_omega, params.gamma_values)
 
 
@@ -189,10 +212,14 @@ class BretschneiderConfig:
 
     n_frequencies: int = 50
     """n_f, number of harmonics."""
-    omega_0_rad_s: float = 2.0 * math.pi * 0.1
-    """w_0, frequency of the first harmonic [rad/s] (paper: 0.1 Hz)."""
-    delta_omega_rad_s: float = 2.0 * math.pi * 0.006
-    """dw, spacing of the harmonics [rad/s] (project choice: line spacing of the records)."""
+    omega_0_rad_s: float = 0.05
+    """w_0, frequency of the first harmonic [rad/s] (published generator)."""
+    delta_omega_rad_s: float = (3.0 * 2.0 * math.pi * 0.1 - 0.05) / 49.0
+    """dw, spacing of the harmonics [rad/s]: 50 lines up to 3 x the 0.1 Hz base frequency."""
+    amplitude_delta_omega_rad_s: float = math.pi / 20.0
+    """dw_A in ``A_i = sqrt(2 S_B(w_i) dw_A)`` [rad/s]; 0 means dw_A = dw."""
+    gamma_model: str = "linear_fit"
+    """Gamma_F(w): ``"linear_fit"`` (line through the table) or ``"table"`` (interpolated)."""
     A_B: float = 0.0032
     """Bretschneider scale A_B [m^2 rad^4 / s^4]."""
     B_B: float = 0.1054
@@ -212,6 +239,11 @@ class BretschneiderConfig:
         _check_int("n_frequencies", self.n_frequencies, low=1)
         _check_real("omega_0_rad_s", self.omega_0_rad_s, low=0.0, strict=True)
         _check_real("delta_omega_rad_s", self.delta_omega_rad_s, low=0.0, strict=True)
+        _check_real("amplitude_delta_omega_rad_s", self.amplitude_delta_omega_rad_s, low=0.0,
+                    strict=False)
+        if self.gamma_model not in GAMMA_MODELS:
+            raise WaveError(f"gamma_model = {self.gamma_model!r}: expected one of "
+                            f"{list(GAMMA_MODELS)}")
         _check_real("A_B", self.A_B, low=0.0, strict=True)
         _check_real("B_B", self.B_B, low=0.0, strict=True)
         _check_real("scale", self.scale, low=0.0, strict=False)
@@ -225,6 +257,11 @@ class BretschneiderConfig:
             raise WaveError(
                 f"phase_drift_period_max_s = {self.phase_drift_period_max_s!r}: expected >= "
                 f"phase_drift_period_min_s ({self.phase_drift_period_min_s!r})")
+
+    @property
+    def amplitude_increment_rad_s(self) -> float:
+        """dw_A actually used in the amplitudes [rad/s]."""
+        return self.amplitude_delta_omega_rad_s or self.delta_omega_rad_s
 
     @property
     def omegas_rad_s(self) -> np.ndarray:
@@ -317,8 +354,8 @@ class BretschneiderSea:
         cfg = config
         omegas = cfg.omegas_rad_s
         amplitudes = np.sqrt(2.0 * bretschneider_spectrum(omegas, cfg.A_B, cfg.B_B)
-                             * cfg.delta_omega_rad_s)
-        gammas = excitation_coefficient(self._params, omegas)
+                             * cfg.amplitude_increment_rad_s)
+        gammas = excitation_coefficient(self._params, omegas, cfg.gamma_model)
         rng = np.random.default_rng(self._seed)
         n, j = cfg.n_frequencies, cfg.phase_drift_terms
         phi0 = rng.uniform(0.0, 2.0 * math.pi, size=n)
@@ -357,7 +394,7 @@ class BretschneiderSea:
 
     @property
     def amplitudes(self) -> np.ndarray:
-        """Wave amplitudes ``A_i = sqrt(2 S_B(w_i) dw)`` (n_f,) [m], read-only."""
+        """Wave amplitudes ``A_i = sqrt(2 S_B(w_i) dw_A)`` (n_f,) [m], read-only."""
         return self._amplitudes
 
     @property
@@ -411,13 +448,16 @@ class BretschneiderSea:
         return bretschneider_spectrum(omega_rad_s, self._config.A_B, self._config.B_B)
 
     def torque_spectrum(self, omega_rad_s: Any) -> np.ndarray:
-        """One-sided PSD of d, ``scale^2 Gamma_F(w)^2 S_B(w)`` [N^2 m^2 s / rad].
+        """One-sided PSD of d, ``scale^2 Gamma_F(w)^2 S_B(w) dw_A / dw`` [N^2 m^2 s / rad].
 
         Integrated over a band of w it gives the torque variance that the harmonics inside the
-        band carry (to the accuracy of the midpoint rule with step dw).
+        band carry (to the accuracy of the midpoint rule with step dw).  The factor
+        ``dw_A / dw`` is 1 for the textbook discretisation.
         """
-        gamma = excitation_coefficient(self._params, omega_rad_s)
-        return self._config.scale ** 2 * gamma ** 2 * self.spectrum(omega_rad_s)
+        cfg = self._config
+        gamma = excitation_coefficient(self._params, omega_rad_s, cfg.gamma_model)
+        ratio = cfg.amplitude_increment_rad_s / cfg.delta_omega_rad_s
+        return cfg.scale ** 2 * gamma ** 2 * self.spectrum(omega_rad_s) * ratio
 
     # ---- time domain ----------------------------------------------------------------------
     def phases(self, t: Any) -> np.ndarray:
