@@ -16,6 +16,10 @@ __all__ = ["main", "COMMANDS"]
 #: sub-command -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("degwec_mpc.cli_simulate", "offline closed loop (no ROS): MPC + plant + waves"),
+    "record": ("degwec_bringup.cli_record", "record the system's topics into a rosbag2 MCAP bag"),
+    "replay": ("degwec_bringup.cli_replay", "replay a bag with its recorded timing"),
+    "bag": ("degwec_bringup.cli_bag", "inspect (info) or recover (repair) a bag directory"),
+    "report": ("degwec_bringup.cli_report", "summary JSON and plots of a recorded run"),
 }
 
 
