@@ -46,7 +46,7 @@ def main(args: argparse.Namespace) -> int:
     from rclpy.parameter import Parameter
 
     from .bag import BagError
-    from .recorder_node import RecorderNode
+    from .recorder_node import RecorderNode, signals_deferred
 
     overrides = [
         Parameter("bag_path", value=args.output),
@@ -78,7 +78,8 @@ def main(args: argparse.Namespace) -> int:
         status = 1
     finally:
         if node is not None:
-            node.destroy_node()
+            with signals_deferred():
+                node.destroy_node()
             status = 1 if node.error else status
         rclpy.try_shutdown()
     return status

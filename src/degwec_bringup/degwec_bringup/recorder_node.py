@@ -28,9 +28,12 @@ Example::
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import re
+import signal
 import sys
+import threading
 from typing import Any
 
 import rclpy
@@ -59,7 +62,7 @@ from .bag.ros_glue import (
 )
 from .bag.schema import SchemaError
 
-__all__ = ["RecorderNode", "main", "STATUS_TOPIC", "default_bag_name"]
+__all__ = ["STATUS_TOPIC", "RecorderNode", "default_bag_name", "main", "signals_deferred"]
 
 #: Status topic, relative to the namespace.
 STATUS_TOPIC = "recorder/status"
@@ -242,7 +245,7 @@ class RecorderNode(Node):
             self.get_logger().info(
                 f"recording {len(self._subscriptions_by_topic)} topics: "
                 f"{', '.join(sorted(self._subscriptions_by_topic))}")
-            if self.ready:
+            if self._expected and self.ready:
                 self.get_logger().info(f"all {len(self._expected)} expected topics subscribed")
             self._publish_status()
 
@@ -390,11 +393,28 @@ def main(args: list[str] | None = None) -> int:
         status = 1
     finally:
         if node is not None:
-            node.destroy_node()
+            with signals_deferred():
+                node.destroy_node()
             if node.error:
                 status = 1
         rclpy.try_shutdown()
     return status
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """Ignore SIGINT/SIGTERM while the bag is being closed (a second Ctrl-C must not leave
+    a half-written summary); restores the previous handlers afterwards."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT,
+                                                                    signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -100,6 +100,7 @@ class BagPlayer(Node):
         self._wait_s = float(p["wait_for_subscribers_s"])
         self._progress = bool(p["progress"])
         self._progress_stream = progress_stream or sys.stderr
+        self._tty = bool(getattr(self._progress_stream, "isatty", lambda: False)())
         self.reader = BagReader(p["bag_path"])
         meta = self.reader.metadata
         self.start_ns = meta.starting_time_ns + int(float(p["start_offset_s"]) * _NS)
@@ -233,7 +234,7 @@ class BagPlayer(Node):
                 self.error = f"{type(exc).__name__}: {exc}"
                 self.get_logger().error(f"playback failed: {self.error}")
         finally:
-            if self._progress:
+            if self._progress and self._tty:
                 self._progress_stream.write("\n")
                 self._progress_stream.flush()
             if not self.done.done():
@@ -264,7 +265,7 @@ class BagPlayer(Node):
             self.published += 1
             if self._progress and now >= next_progress:
                 self._show_progress(message.log_time_ns)
-                next_progress = now + _NS // 4
+                next_progress = now + (_NS // 4 if self._tty else 5 * _NS)
             if self._stop.is_set():
                 return
         if self._progress:
@@ -279,8 +280,9 @@ class BagPlayer(Node):
         meta = self.reader.metadata
         elapsed = (bag_time_ns - meta.starting_time_ns) / _NS
         self._progress_stream.write(
-            f"\r[degwec replay] {elapsed:9.2f} / {meta.duration_ns / _NS:.2f} s  "
-            f"x{self.rate:g}  {self.published} messages")
+            f"{chr(13) if self._tty else ''}[degwec replay] {elapsed:9.2f} / "
+            f"{meta.duration_ns / _NS:.2f} s  x{self.rate:g}  {self.published} messages"
+            f"{'' if self._tty else chr(10)}")
         self._progress_stream.flush()
 
 
