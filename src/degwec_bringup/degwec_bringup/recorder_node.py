@@ -309,12 +309,14 @@ class RecorderNode(Node):
         else:
             message = f"recording {len(self._subscriptions_by_topic)} topics"
         count = self.writer.message_count if self.writer is not None else 0
+        persisted = self.writer.persisted_message_count if self.writer is not None else 0
         values = {
             "bag_path": str(self.bag_path), "ready": str(self.ready and not self.error).lower(),
             "recording": str(self.writer is not None).lower(),
             "topic_count": str(len(self._subscriptions_by_topic)),
             "topics": ",".join(self.recorded_topics), "missing": ",".join(missing),
-            "message_count": str(count), "error": self.error}
+            "message_count": str(count), "persisted_message_count": str(persisted),
+            "error": self.error}
         return DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
                                 message=message, hardware_id="",
                                 values=[KeyValue(key=k, value=v) for k, v in values.items()])

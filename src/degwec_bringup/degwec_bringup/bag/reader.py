@@ -132,8 +132,8 @@ class BagReader:
         wanted = None if topics is None else list(topics)
         for file_path, reader in self._readers:
             try:
-                iterator = reader.iter_messages(topics=wanted, start_time=start_ns,
-                                                end_time=end_ns, log_time_order=True)
+                iterator = reader.iter_messages(topics=wanted, starting_at=start_ns,
+                                                ending_before=end_ns, log_time_order=True)
                 for schema, channel, message in iterator:
                     yield BagMessage(
                         topic=channel.topic,

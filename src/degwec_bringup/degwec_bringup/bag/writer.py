@@ -119,6 +119,7 @@ class _McapFile:
         self._metadata_indexes: list[MetadataIndex] = []
         self.channel_counts: dict[int, int] = {}
         self.message_count = 0
+        self.persisted_count = 0
         self.start_time = 0
         self.end_time = 0
         self._reset_chunk()
@@ -217,6 +218,7 @@ class _McapFile:
             parts.append(part)
         indexes = b"".join(parts)
         self._write(record + indexes)
+        self.persisted_count += self._chunk_messages
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=self._chunk_start, message_end_time=self._chunk_end,
             chunk_start_offset=chunk_start_offset, chunk_length=len(record),
@@ -352,6 +354,7 @@ class BagWriter:
         self._files: list[FileInfo] = []
         self._file: _McapFile | None = None
         self._last_log_time = 0
+        self._persisted_in_closed_files = 0
         self.time_regressions = 0
         self.message_count = 0
         self._start_time: int | None = None
@@ -405,6 +408,14 @@ class BagWriter:
         current.add_metadata("rosbag2", {"serialized_metadata": self._metadata().to_yaml(),
                                          "ROS_DISTRO": "jazzy"})
         current.close()
+        self._persisted_in_closed_files += current.persisted_count
+
+    @property
+    def persisted_message_count(self) -> int:
+        """Messages in chunks already handed to the operating system (these survive a
+        killed process and are recovered by ``degwec bag repair``)."""
+        current = self._file.persisted_count if self._file is not None else 0
+        return self._persisted_in_closed_files + current
 
     def _fail(self, exc: OSError, doing: str) -> BagWriteError:
         error = BagWriteError(f"bag {self.path}: {doing} failed: {exc}")

@@ -1,0 +1,131 @@
+"""The recorder as a separate process: SIGTERM closes cleanly, SIGKILL is repairable,
+an unwritable bag path is a clear error with exit status 1."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+from conftest import spin_until
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from degwec_plant import interfaces  # noqa: E402
+
+from degwec_bringup.bag import BagFormatError, BagReader, read_metadata, repair_bag  # noqa: E402
+
+NS = "/degwec_proc"
+STATE = f"{NS}/plant/state"
+STATUS = f"{NS}/recorder/status"
+
+
+def start_recorder(bag, *extra):
+    cmd = [sys.executable, "-m", "degwec_bringup.recorder_node", "--ros-args",
+           "-p", f"bag_path:={bag}", "-p", f"namespace:={NS}", "-p", "include_clock:=false",
+           "-p", f"expected_topics:=['{STATE}']", "-p", "discovery_period_s:=0.05",
+           "-p", "chunk_size:=2048", "-p", "flush_interval_s:=0.2", *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ))
+
+
+class Status:
+    """Latest recorder status values."""
+
+    def __init__(self, node):
+        self.values: dict[str, str] = {}
+        node.create_subscription(DiagnosticArray, STATUS, self._on, interfaces.LATCHED)
+
+    def _on(self, msg):
+        for status in msg.status:
+            self.values = {kv.key: kv.value for kv in status.values}
+
+    def get(self, key, default="0"):
+        return self.values.get(key, default)
+
+
+@pytest.fixture
+def source(ros_context, executor):
+    node = Node("proc_source", context=ros_context)
+    publisher = node.create_publisher(JointState, STATE, interfaces.CONTROL_STREAM)
+    status = Status(node)
+    executor.add_node(node)
+    yield node, publisher, status
+
+
+def publish_and_wait_persisted(executor, publisher, status, n):
+    assert spin_until(executor, lambda: status.get("ready", "false") == "true"
+                      and publisher.get_subscription_count() > 0, timeout_s=30.0)
+    for i in range(n):
+        msg = JointState(name=["theta"], position=[float(i)])
+        msg.header.stamp.sec = i
+        publisher.publish(msg)
+    assert spin_until(executor, lambda: int(status.get("persisted_message_count")) >= n,
+                      timeout_s=30.0), status.values
+
+
+def stop(proc, sig):
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        out, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+    return proc.returncode, err
+
+
+def stamps(bag):
+    from rclpy.serialization import deserialize_message
+
+    with BagReader(bag) as reader:
+        return [deserialize_message(m.data, JointState).header.stamp.sec
+                for m in reader.messages([STATE])]
+
+
+def test_sigterm_closes_the_bag(source, executor, tmp_path):
+    _, publisher, status = source
+    bag = tmp_path / "term"
+    proc = start_recorder(bag)
+    try:
+        publish_and_wait_persisted(executor, publisher, status, 100)
+    finally:
+        code, err = stop(proc, signal.SIGTERM)
+    assert code == 0, err
+    assert read_metadata(bag).topic(STATE).message_count == 100
+    assert stamps(bag) == list(range(100))
+
+
+def test_sigkill_is_recovered_by_repair(source, executor, tmp_path):
+    _, publisher, status = source
+    bag = tmp_path / "killed"
+    proc = start_recorder(bag)
+    try:
+        publish_and_wait_persisted(executor, publisher, status, 300)
+    finally:
+        code, _ = stop(proc, signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    assert not (bag / "metadata.yaml").exists()
+    with pytest.raises(BagFormatError, match="repair"):
+        BagReader(bag)
+    report = repair_bag(bag)
+    assert report.messages == 300
+    assert stamps(bag) == list(range(300))
+    meta = read_metadata(bag)
+    assert meta.topic(STATE).type == "sensor_msgs/msg/JointState"
+    assert meta.topic(STATE).offered_qos_profiles  # kept from the channel metadata
+
+
+def test_unwritable_path_exits_with_clear_error(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    proc = start_recorder(blocker / "bag")
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert "cannot create bag" in err
