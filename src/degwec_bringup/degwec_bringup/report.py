@@ -347,13 +347,16 @@ def plot_run(data: dict[str, TopicData], out_dir: str | Path,
         return written
     t0 = min(float(series[k][0][0]) for _, keys in panels for k, _, _ in keys
              if series[k][0].size)
+    t_end = max(float(series[k][0][-1]) for _, keys in panels for k, _, _ in keys
+                if series[k][0].size)
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
                              figsize=(10, 1.9 * len(panels) + 0.8))
     for ax, (label, keys) in zip(axes[:, 0], panels):
         for key, name, scale in keys:
             t, v = series[key]
-            if key == "weight_index":
-                ax.step(t - t0, v * scale, where="post", label=name)
+            if key == "weight_index":  # a latched value holds until the end of the run
+                ax.step(np.append(t, max(t_end, t[-1])) - t0, np.append(v, v[-1]) * scale,
+                        where="post", label=name)
             else:
                 ax.plot(t - t0, v * scale, label=name, lw=0.9)
         if label.startswith("input"):
