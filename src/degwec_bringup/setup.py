@@ -18,7 +18,10 @@ setup(
     ],
     # rclpy and the message packages come from the ROS distribution (or the
     # ros-jazzy-* wheels); only plain Python dependencies are listed here.
-    install_requires=['setuptools', 'numpy', 'pyyaml', 'mcap', 'mcap-ros2-support', 'matplotlib'],
+    install_requires=[
+        'setuptools', 'numpy', 'pyyaml', 'mcap', 'mcap-ros2-support', 'zstandard', 'lz4',
+        'matplotlib',
+    ],
     zip_safe=True,
     maintainer='DEG-WEC MPC maintainers',
     maintainer_email='degwec-maintainers@users.noreply.github.com',
