@@ -126,7 +126,7 @@ def summarize(scenario: Scenario, *, J1: float, J1_with_storage: float, J2: floa
               extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """The summary JSON of a closed-loop run (shared by ``simulate`` and ``run``)."""
     index_history = list(index_history)
-    changes = int(sum(1 for a, b in zip(index_history, index_history[1:]) if a != b))
+    changes = int(sum(1 for a, b in zip(index_history, index_history[1:], strict=False) if a != b))
     out: dict[str, Any] = {
         "J1_MJ": float(J1),
         "J1_with_storage_MJ": float(J1_with_storage),

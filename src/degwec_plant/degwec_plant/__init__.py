@@ -1,1 +1,1 @@
-"""DEG-WEC flap model, wave excitation and forecast (pure core) with the wave and plant ROS 2 nodes."""
+"""DEG-WEC flap model, wave excitation and forecast (pure core), wave and plant ROS 2 nodes."""

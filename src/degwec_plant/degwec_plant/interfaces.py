@@ -11,6 +11,7 @@ topic (relative to prefix)     type                             QoS profile
 =============================  ===============================  =======================
 ``wave/excitation``            geometry_msgs/WrenchStamped      ``SENSOR_STREAM``
 ``wave/forecast``              trajectory_msgs/JointTrajectory  ``CONTROL_STREAM``
+``wave/status``                diagnostic_msgs/DiagnosticArray  ``STATUS``
 ``plant/joint_states``         sensor_msgs/JointState           ``SENSOR_STREAM``
 ``plant/state``                sensor_msgs/JointState           ``CONTROL_STREAM``
 ``plant/costs``                sensor_msgs/JointState           ``CONTROL_STREAM``
@@ -38,6 +39,7 @@ __all__ = [
     "DEFAULT_NAMESPACE",
     "TOPIC_EXCITATION",
     "TOPIC_FORECAST",
+    "TOPIC_WAVE_STATUS",
     "TOPIC_JOINT_STATES",
     "TOPIC_STATE",
     "TOPIC_COSTS",
@@ -67,6 +69,7 @@ __all__ = [
 DEFAULT_NAMESPACE = "/degwec"
 
 TOPIC_EXCITATION = "wave/excitation"
+TOPIC_WAVE_STATUS = "wave/status"
 TOPIC_FORECAST = "wave/forecast"
 TOPIC_JOINT_STATES = "plant/joint_states"
 TOPIC_STATE = "plant/state"
@@ -81,8 +84,10 @@ TOPIC_WEIGHT_STATUS = "weight_ctrl/status"
 TOPIC_CLOCK = "/clock"
 
 #: ``plant/state``: JointState.position holds the model state in this order
-#: (theta [rad], delta [rad/s], radiation states z1..z3 [model units]).
-STATE_JOINT_NAMES = ("theta", "delta", "z1", "z2", "z3")
+#: (theta [rad], delta [rad/s], radiation states z1..z3 [model units]) followed by the input
+#: u being applied at the stamp [kV^2] (with first-order hold the input is part of the state:
+#: it is u[0] of the next MPC problem).
+STATE_JOINT_NAMES = ("theta", "delta", "z1", "z2", "z3", "u")
 #: ``plant/costs``: JointState.position holds the accumulated costs and the input applied
 #: over the last period: J1 [MJ] (integral term), J1 with storage [MJ], J2 [-],
 #: u at the end of the last period [kV^2], sum of applied u samples [kV^2].
@@ -97,7 +102,7 @@ INPUT_JOINT = "deg_input_u"
 #: ``wave/forecast``: JointTrajectory with one joint, effort = [d_k] [N m].
 EXCITATION_JOINT = "wave_excitation"
 #: ``mpc/prediction``: JointTrajectory positions = predicted extended state per sample.
-PREDICTION_JOINT_NAMES = STATE_JOINT_NAMES + ("J1_MJ", "J2")
+PREDICTION_JOINT_NAMES = ("theta", "delta", "z1", "z2", "z3", "J1_MJ", "J2")
 
 # Named QoS profiles.  Depths are sized for lockstep operation at up to a few hundred
 # messages per second; nothing here relies on history beyond the latest few samples.

@@ -109,7 +109,7 @@ class ModelParams:
         """C0 in N m per (rad kV^2): PTO torque is ``-torque_gain * theta * u``."""
         return self.capacitance_C0 * 1e6
 
-    def replace(self, **changes: Any) -> "ModelParams":
+    def replace(self, **changes: Any) -> ModelParams:
         """Return a validated copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 

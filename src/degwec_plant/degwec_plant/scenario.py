@@ -153,7 +153,7 @@ class Scenario:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
+    def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
         """Inverse of :meth:`to_dict`; unknown keys are refused by name."""
         data = dict(data)
         names = {f.name for f in dataclasses.fields(cls)}

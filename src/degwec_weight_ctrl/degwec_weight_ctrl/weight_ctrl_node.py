@@ -158,6 +158,10 @@ PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
         "true: adapt the index; false: keep initial_index (predictions still reported)")),
     "t_start_s": (0.0, _descriptor(
         "sim time of step k = 0 [s]", read_only=True, floating=_float_range(-1e12, 1e12))),
+    "fixed_w2": (-1.0, _descriptor(
+        "in [0, 1]: publish the fixed weights (1 - fixed_w2, fixed_w2) with index 0 instead of "
+        "the indexed set (the 'degwec run --w2' case); < 0: use the weight index",
+        read_only=True, floating=_float_range(-1.0, 1.0))),
     "state_file": ("", _descriptor(
         "JSON file to restore the controller state from at start and to save it to after "
         "every evaluation; empty: no persistence", read_only=True)),
@@ -346,9 +350,16 @@ class WeightCtrlNode(Node):
         self._publish(msg.header.stamp, step_index=k, damage=damage)
 
     # ------------------------------------------------------------------ output
-    def _publish(self, stamp: Time, step_index: int | None, damage: float) -> None:
-        index = self._controller.index
+    def _current(self) -> tuple[int, float, float]:
+        """(index, w1, w2) to publish; index 0 with the fixed weights of ``fixed_w2``."""
+        fixed = float(self.get_parameter("fixed_w2").value)
+        if fixed >= 0.0:
+            return 0, 1.0 - fixed, fixed
         w1, w2 = self._controller.weights
+        return self._controller.index, w1, w2
+
+    def _publish(self, stamp: Time, step_index: int | None, damage: float) -> None:
+        index, w1, w2 = self._current()
         weights = JointState()
         weights.header.stamp = stamp
         weights.name = list(WEIGHT_JOINT_NAMES)
@@ -360,7 +371,7 @@ class WeightCtrlNode(Node):
     def _status(self, stamp: Time, step_index: int | None, damage: float) -> DiagnosticArray:
         ctrl = self._controller
         cfg = ctrl.config
-        w1, w2 = ctrl.weights
+        index, w1, w2 = self._current()
         last = self._last_evaluation
         level = DiagnosticStatus.OK
         message = last.reason if last is not None else "no evaluation yet"
@@ -368,7 +379,7 @@ class WeightCtrlNode(Node):
             level = DiagnosticStatus.WARN
             message = f"damage budget will be exceeded at the lowest index: {last.reason}"
         values = {
-            "index": str(ctrl.index),
+            "index": str(index),
             "w1": f"{w1:.6g}",
             "w2": f"{w2:.6g}",
             "step_index": "" if step_index is None else str(step_index),

@@ -1,0 +1,160 @@
+"""Run monitor: a node that collects a closed loop's topics into the summary and trace.
+
+``degwec run`` spins one :class:`RunMonitor` next to the node processes it starts; it turns
+``plant/costs``, ``plant/state``, ``mpc/status`` and ``weight_ctrl/status`` into the same
+:class:`~degwec_mpc.closed_loop.TraceRow` list and summary dictionary as the offline loop, and
+keeps the latest status of every node for the per-node figures.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from degwec_mpc.closed_loop import TraceRow
+from degwec_plant import interfaces as itf
+from degwec_plant.ros_messages import (
+    MessageError,
+    parse_costs,
+    parse_state,
+    status_values,
+    step_index,
+)
+
+__all__ = ["RunMonitor", "MONITOR_QOS"]
+
+#: Latched status topic of the recorder node (relative to the prefix).
+RECORDER_STATUS_TOPIC = "recorder/status"
+
+#: Deep reliable queue: the monitor must never lose a sample even when it lags the plant.
+MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+
+@dataclass
+class _Step:
+    costs: tuple | None = None
+    state: tuple | None = None
+    mpc: dict | None = None
+    weight: dict | None = None
+
+
+class RunMonitor(Node):
+    """Collects the loop's samples by step index.
+
+    Parameters
+    ----------
+    prefix : str
+        Topic prefix of the system.
+    t0, step_s : float
+        Sim time of step 0 and the sampling period [s].
+    """
+
+    def __init__(self, prefix: str, t0: float, step_s: float, expect_recorder: bool = False,
+                 **kwargs) -> None:
+        super().__init__("degwec_run_monitor", **kwargs)
+        self.prefix, self.t0, self.step_s = prefix, float(t0), float(step_s)
+        self.expect_recorder = expect_recorder
+        self.recorder_status: dict[str, str] = {}
+        self.steps: dict[int, _Step] = {}
+        self.node_status: dict[str, dict[str, str]] = {}
+        self.plant_finished = False
+        self.malformed = 0
+        t = lambda name: itf.topic(self.prefix, name)  # noqa: E731
+        self.create_subscription(JointState, t(itf.TOPIC_COSTS), self._on_costs, MONITOR_QOS)
+        self.create_subscription(JointState, t(itf.TOPIC_STATE), self._on_state, MONITOR_QOS)
+        for name in (itf.TOPIC_MPC_STATUS, itf.TOPIC_WEIGHT_STATUS, itf.TOPIC_PLANT_STATUS,
+                     itf.TOPIC_WAVE_STATUS):
+            self.create_subscription(DiagnosticArray, t(name), self._status_callback(name),
+                                     MONITOR_QOS)
+        self.create_subscription(DiagnosticArray, t(RECORDER_STATUS_TOPIC),
+                                 self._on_recorder_status, itf.LATCHED)
+
+    def _status_callback(self, name: str):
+        def callback(msg: DiagnosticArray) -> None:
+            self._on_status(name, msg)
+        return callback
+
+    def _on_recorder_status(self, msg: DiagnosticArray) -> None:
+        self.recorder_status = status_values(msg)
+
+    def recorder_ready(self) -> bool:
+        """True without a recorder, else once the recorder subscribed its expected topics."""
+        return not self.expect_recorder or self.recorder_status.get("ready") == "true"
+
+    def _step(self, stamp) -> _Step | None:
+        try:
+            k = step_index(stamp, self.t0, self.step_s)
+        except MessageError:
+            self.malformed += 1
+            return None
+        return self.steps.setdefault(k, _Step())
+
+    def _on_costs(self, msg: JointState) -> None:
+        entry = self._step(msg.header.stamp)
+        try:
+            values = parse_costs(msg)
+        except MessageError:
+            self.malformed += 1
+            return
+        if entry is not None:
+            entry.costs = tuple(float(v) for v in values)
+
+    def _on_state(self, msg: JointState) -> None:
+        entry = self._step(msg.header.stamp)
+        try:
+            values = parse_state(msg)
+        except MessageError:
+            self.malformed += 1
+            return
+        if entry is not None:
+            entry.state = tuple(float(v) for v in values)
+
+    def _on_status(self, topic_name: str, msg: DiagnosticArray) -> None:
+        values = status_values(msg)
+        node = topic_name.split("/")[0]
+        self.node_status[node] = values
+        if topic_name == itf.TOPIC_PLANT_STATUS and values.get("finished") == "true":
+            self.plant_finished = True
+        if topic_name == itf.TOPIC_MPC_STATUS and "step_index" in values \
+                and "solve_ms" in values and "reason" not in values:
+            self.steps.setdefault(int(values["step_index"]), _Step()).mpc = values
+        if topic_name == itf.TOPIC_WEIGHT_STATUS and values.get("step_index"):
+            self.steps.setdefault(int(values["step_index"]), _Step()).weight = values
+
+    # -- results -------------------------------------------------------------------------
+    def completed_steps(self) -> int:
+        """Number of periods k -> k+1 whose end state and costs were received."""
+        n = 0
+        while n + 1 in self.steps and self.steps[n + 1].costs is not None:
+            n += 1
+        return n
+
+    def rows(self) -> list[TraceRow]:
+        """Trace rows of all completed periods, as the offline loop writes them."""
+        rows = []
+        for k in range(self.completed_steps()):
+            end = self.steps[k + 1]
+            start = self.steps.get(k, _Step())
+            mpc = start.mpc or {}
+            weight = start.weight or {}
+            state = end.state or (float("nan"),) * 6
+            rows.append(TraceRow(
+                time_s=self.t0 + (k + 1) * self.step_s, u_kV2=end.costs[3],
+                theta_rad=state[0], delta_rad_s=state[1], J1_MJ=end.costs[0],
+                J2=end.costs[2], weight_index=int(weight.get("index", 0) or 0),
+                w2=float(mpc.get("w2", "nan")), solve_ms=float(mpc.get("solve_ms", "nan")),
+                iterations=int(mpc.get("iterations", 0) or 0),
+                solver_status=mpc.get("status", "no plan"),
+                fallback="" if mpc.get("fallback", "none") == "none" else mpc["fallback"]))
+        return rows
+
+    def final_costs(self) -> tuple | None:
+        n = self.completed_steps()
+        entry = self.steps.get(n)
+        return entry.costs if entry is not None else None

@@ -1,0 +1,416 @@
+"""``degwec run``: the whole ROS 2 system as separate processes, like a launch file would.
+
+The runner starts ``wave``, ``plant``, ``mpc``, ``weight_ctrl`` (and with a bag the recorder)
+as child processes with parameters derived from one :class:`~degwec_plant.scenario.Scenario`,
+spins a :class:`~degwec_bringup.monitor.RunMonitor` in its own process, waits for the plant to
+report that the scenario has ended, stops everything cleanly and returns the summary (the same
+keys as ``degwec simulate`` plus per-node figures).
+
+Process hygiene: every child runs in its own process group and is asked to die with the
+runner (``PR_SET_PDEATHSIG`` on Linux); on any exit path (end of scenario, Ctrl-C, SIGTERM,
+an exception, a child that dies) the runner sends SIGINT, then SIGTERM, then SIGKILL to each
+group, so no child outlives it.  DDS discovery stays on this host unless ``network`` is set,
+and the run uses its own ``ROS_DOMAIN_ID``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+from degwec_plant.scenario import Scenario
+
+__all__ = ["RunOptions", "SystemRun", "run_system", "node_commands", "RunError"]
+
+STOP_ORDER = ("plant", "wave", "mpc", "weight_ctrl", "recorder")
+
+
+class RunError(RuntimeError):
+    """The system could not be run (a node failed to start or died)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOptions:
+    """How to run the node system (the scenario says what to run)."""
+
+    realtime_factor: float = 0.0
+    """0: lockstep simulated time (default); > 0: real time scaled by this factor."""
+    bag: str = ""
+    """Record every topic into this rosbag2 directory (empty: no recording)."""
+    domain_id: int | None = None
+    """ROS_DOMAIN_ID of the run (default: derived from the process id)."""
+    network: bool = False
+    """Allow DDS discovery beyond this host."""
+    topic_prefix: str = "/degwec"
+    plan_timeout_s: float = 10.0
+    """Lockstep: wall time the plant waits for a plan before it applies u = 0 [s]."""
+    startup_timeout_s: float = 120.0
+    """Wall time allowed for all nodes to come up [s]."""
+    log_dir: str = ""
+    """Where the nodes' stdout/stderr go (default: a temporary directory)."""
+
+
+def _domain_id(options: RunOptions) -> int:
+    if options.domain_id is not None:
+        if not 0 <= options.domain_id <= 232:
+            raise ValueError(f"domain id = {options.domain_id!r}: expected 0..232")
+        return options.domain_id
+    return 1 + os.getpid() % 100
+
+
+def _ros_args(params: dict[str, object]) -> list[str]:
+    args = ["--ros-args"]
+    for name, value in params.items():
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, float):
+            text = repr(value)
+        elif isinstance(value, (list, tuple)):
+            text = "[" + ",".join(repr(float(v)) for v in value) + "]"
+        elif isinstance(value, str):
+            # Values are parsed as YAML: quote strings so '' and '4' stay strings.
+            text = "'" + value.replace("'", "''") + "'"
+        else:
+            text = str(value)
+        args += ["-p", f"{name}:={text}"]
+    return args
+
+
+def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str]]:
+    """Command line of every node process of a run."""
+    wave = scenario.wave
+    prefix = options.topic_prefix
+    sea = {"wave_record": wave.record, "wave_column": wave.column, "wave_seed": wave.seed,
+           "wave_scale": float(wave.scale), "t0": float(scenario.t0)}
+    recording = 1 if options.bag else 0
+    python = [sys.executable, "-m"]
+    commands = {
+        "plant": python + ["degwec_plant.plant_node"] + _ros_args({
+            "topic_prefix": prefix, "step_s": scenario.step_s,
+            "duration_s": float(scenario.duration_s), "plant_mode": scenario.plant,
+            "substeps": scenario.substeps, **sea,
+            "time_mode": "realtime" if options.realtime_factor > 0 else "lockstep",
+            "realtime_factor": float(options.realtime_factor or 1.0),
+            "plan_timeout_s": float(options.plan_timeout_s),
+            # Start only when every reader is matched, so nothing of step 0 is lost:
+            # wave + mpc + monitor (+ recorder) on the state, weight_ctrl + monitor on costs,
+            # wave + mpc + weight_ctrl (use_sim_time) on /clock.
+            "min_state_subscribers": 3 + recording, "min_costs_subscribers": 2 + recording,
+            "min_clock_subscribers": 3 + recording, "min_status_subscribers": 1 + recording,
+            "min_joint_states_subscribers": recording,
+            "start_timeout_s": float(options.startup_timeout_s)}),
+        "wave": python + ["degwec_plant.wave_node"] + _ros_args({
+            "topic_prefix": prefix, "step_s": scenario.step_s,
+            "horizon_s": float(scenario.horizon_s), **sea,
+            "forecast_error": float(wave.forecast_error),
+            "forecast_seed": wave.forecast_seed, "use_sim_time": True}),
+        "mpc": python + ["degwec_mpc.mpc_node"] + _ros_args({
+            "topic_prefix": prefix, "horizon_s": float(scenario.horizon_s),
+            "step_s": scenario.step_s, "t0": float(scenario.t0),
+            "wait_for_weights": options.realtime_factor <= 0,
+            "default_w2": float(scenario.w2), "use_sim_time": True}),
+        "weight_ctrl": python + ["degwec_weight_ctrl.weight_ctrl_node"] + _ros_args({
+            "topic_prefix": prefix, "n_weights": scenario.n_weights,
+            "initial_index": max(scenario.index, 1), "adaptive": scenario.adaptive,
+            "eval_interval_steps": scenario.eval_interval_steps, "step_s": scenario.step_s,
+            "damage_target": float(scenario.damage_target),
+            "target_time_s": float(scenario.target_time_s), "t_start_s": float(scenario.t0),
+            "fixed_w2": float(scenario.w2) if scenario.index == 0 else -1.0,
+            "use_sim_time": True}),
+    }
+    if options.bag:
+        expected = [itf_topic(prefix, name) for name in _PEER_TOPICS]
+        commands["recorder"] = python + ["degwec_bringup.recorder_node"] + _ros_args({
+            "bag_path": options.bag, "namespace": prefix, "use_sim_time": True}) + \
+            ["-p", "expected_topics:=[" + ",".join(f"'{t}'" for t in expected) + "]"]
+    return commands
+
+
+def _die_with_parent() -> None:
+    """Child pre-exec hook: own process group, SIGTERM when the runner dies."""
+    os.setpgid(0, 0)
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:  # pragma: no cover - not Linux
+        pass
+
+
+class SystemRun:
+    """The child processes of one run; a context manager that always cleans up."""
+
+    def __init__(self, commands: dict[str, list[str]], env: dict[str, str], log_dir: Path):
+        self.commands = commands
+        self.env = env
+        self.log_dir = log_dir
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._logs: list = []
+
+    def __enter__(self) -> SystemRun:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        return self
+
+    def start(self, names) -> None:
+        """Start the named children (each once)."""
+        try:
+            for name in names:
+                if name in self.procs:
+                    continue
+                log = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115
+                self._logs.append(log)
+                self.procs[name] = subprocess.Popen(
+                    self.commands[name], env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                    stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+        except BaseException:
+            self.stop()
+            raise
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def dead(self) -> dict[str, int]:
+        """Children that have exited, with their exit codes."""
+        return {name: p.returncode for name, p in self.procs.items() if p.poll() is not None}
+
+    def log_tail(self, name: str, lines: int = 15) -> str:
+        path = self.log_dir / f"{name}.log"
+        try:
+            return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+    def stop(self, grace_s: float = 10.0) -> dict[str, int | None]:
+        """SIGINT every child (recorder last), then SIGTERM, then SIGKILL; wait for all."""
+        order = [n for n in STOP_ORDER if n in self.procs] + \
+            [n for n in self.procs if n not in STOP_ORDER]
+        for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, 3.0),
+                            (signal.SIGKILL, 3.0)):
+            alive = [n for n in order if self.procs[n].poll() is None]
+            if not alive:
+                break
+            for name in alive:
+                if name == "recorder" and sig == signal.SIGINT and len(alive) > 1:
+                    continue  # the recorder stops after the others, so it sees everything
+                _signal_group(self.procs[name], sig)
+            deadline = time.monotonic() + wait_s
+            for name in alive:
+                proc = self.procs[name]
+                try:
+                    proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+            if sig == signal.SIGINT and "recorder" in alive:
+                rec = self.procs["recorder"]
+                if rec.poll() is None:
+                    _signal_group(rec, signal.SIGINT)
+                    try:
+                        rec.wait(timeout=grace_s)
+                    except subprocess.TimeoutExpired:
+                        pass
+        for log in self._logs:
+            log.close()
+        self._logs = []
+        return {name: p.returncode for name, p in self.procs.items()}
+
+
+def _signal_group(proc: subprocess.Popen, sig: int) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def run_system(scenario: Scenario, options: RunOptions,
+               progress: Callable[[int, int], None] | None = None) -> dict:
+    """Run ``scenario`` through the node processes and return the summary dictionary."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from degwec_mpc.closed_loop import summarize
+    from degwec_plant.params import default_params
+    from degwec_plant.scenario import make_wave_source
+    from degwec_plant.waves import check_forecast_window
+
+    from .monitor import RunMonitor
+
+    # Refuse a scenario the sea cannot serve before any process starts.
+    source = make_wave_source(scenario.wave, default_params())
+    check_forecast_window(source, scenario.t0, scenario.step_s,
+                          scenario.n_steps - 1 + int(round(scenario.horizon_s
+                                                           / scenario.step_s)))
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(_domain_id(options))
+    if not options.network:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    log_dir = Path(options.log_dir or tempfile.mkdtemp(prefix="degwec_run_"))
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+    if not options.network:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+    wall_start = time.perf_counter()
+    context = Context()
+    rclpy.init(context=context)
+    interrupted = False
+    previous_term = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, _interrupt)
+    error = ""
+    try:
+        monitor = RunMonitor(options.topic_prefix, scenario.t0, scenario.step_s,
+                             expect_recorder=bool(options.bag), context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(monitor)
+        commands = node_commands(scenario, options)
+        with SystemRun(commands, env, log_dir) as system:
+            try:
+                # Everything but the plant first; the plant (the clock) starts once the
+                # monitor sees the other nodes, and itself waits until its readers match.
+                system.start([n for n in commands if n != "plant"])
+                error = _wait_for_peers(monitor, executor, system, options)
+                if not error:
+                    system.start(["plant"])
+                last_progress = -1
+                started = time.monotonic()
+                while not error and not monitor.plant_finished \
+                        and monitor.completed_steps() < scenario.n_steps:
+                    executor.spin_once(timeout_sec=0.05)
+                    done = monitor.completed_steps()
+                    if progress is not None and done != last_progress:
+                        progress(done, scenario.n_steps)
+                        last_progress = done
+                    dead = system.dead()
+                    if dead:
+                        name, code = next(iter(dead.items()))
+                        error = (f"node '{name}' exited with code {code} before the scenario "
+                                 f"ended; last lines of its log:\n{system.log_tail(name)}")
+                        break
+                    if done == 0 and time.monotonic() - started > options.startup_timeout_s:
+                        error = (f"no step completed within {options.startup_timeout_s} s "
+                                 f"of start; node logs in {log_dir}")
+                        break
+                # Collect what is still in flight (final costs and statuses).
+                deadline = time.monotonic() + 2.0
+                while monitor.completed_steps() < scenario.n_steps and \
+                        time.monotonic() < deadline and not error:
+                    executor.spin_once(timeout_sec=0.05)
+            except KeyboardInterrupt:
+                interrupted = True
+            finally:
+                exit_codes = system.stop()
+        for _ in range(20):  # drain the monitor's queue after the nodes stopped
+            executor.spin_once(timeout_sec=0.0)
+        rows = monitor.rows()
+        node_status = monitor.node_status
+        executor.shutdown(timeout_sec=1.0)
+        monitor.destroy_node()
+    finally:
+        signal.signal(signal.SIGTERM, previous_term)
+        context.try_shutdown()
+
+    final = rows[-1] if rows else None
+    plant = node_status.get("plant", {})
+    mpc = node_status.get("mpc", {})
+    j1ws = float(plant.get("J1_MJ", "nan"))
+    summary = summarize(
+        scenario,
+        J1=final.J1_MJ if final else float("nan"),
+        J1_with_storage=_final_with_storage(monitor, final, j1ws),
+        J2=final.J2 if final else float("nan"),
+        steps=len(rows),
+        solve_ms=[r.solve_ms for r in rows],
+        failures=int(mpc.get("failures", 0) or 0),
+        fallbacks=int(mpc.get("fallbacks", 0) or 0),
+        index_history=[r.weight_index for r in rows],
+        wall_time_s=time.perf_counter() - wall_start,
+        extra={
+            "mode": "realtime" if options.realtime_factor > 0 else "lockstep",
+            "realtime_factor": options.realtime_factor,
+            "interrupted": interrupted,
+            "error": error,
+            "complete": len(rows) == scenario.n_steps and not error and not interrupted,
+            "bag": options.bag,
+            "domain_id": int(env["ROS_DOMAIN_ID"]),
+            "log_dir": str(log_dir),
+            "exit_codes": exit_codes,
+            "nodes": _node_figures(node_status),
+            "wave": scenario.wave.label,
+        })
+    summary["rows"] = rows
+    return summary
+
+
+#: Topics whose publishers must be visible to the monitor before the plant starts.
+_PEER_TOPICS = ("mpc/status", "weight_ctrl/status", "wave/status", "mpc/plan",
+                "wave/forecast", "weight_ctrl/weights")
+
+
+def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions) -> str:
+    """Spin until the non-plant nodes are discovered; returns an error text or ""."""
+    deadline = time.monotonic() + options.startup_timeout_s
+    topics = [itf_topic(options.topic_prefix, name) for name in _PEER_TOPICS]
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        dead = system.dead()
+        if dead:
+            name, code = next(iter(dead.items()))
+            return (f"node '{name}' exited with code {code} during start-up; last lines of "
+                    f"its log:\n{system.log_tail(name)}")
+        if all(monitor.count_publishers(t) > 0 for t in topics) and monitor.recorder_ready():
+            return ""
+    return f"the nodes did not come up within {options.startup_timeout_s} s; logs in " \
+        f"{system.log_dir}"
+
+
+def itf_topic(prefix: str, name: str) -> str:
+    from degwec_plant.interfaces import topic
+
+    return topic(prefix, name)
+
+
+def _interrupt(signum, frame) -> None:
+    """SIGTERM behaves like Ctrl-C: stop the children and write what was gathered."""
+    raise KeyboardInterrupt
+
+
+def _final_with_storage(monitor, final, fallback: float) -> float:
+    n = monitor.completed_steps()
+    entry = monitor.steps.get(n)
+    if entry is None or entry.costs is None:
+        return fallback
+    return float(entry.costs[1])
+
+
+def _node_figures(node_status: dict[str, dict[str, str]]) -> dict[str, dict]:
+    """The counters each node reported last (messages, deadline misses, fallbacks ...)."""
+    keep = {
+        "plant": ("steps", "messages_published", "plans_received", "plans_used", "plans_late",
+                  "plans_malformed", "safe_input_steps", "deadline_misses", "state_resends"),
+        "mpc": ("solves", "failures", "fallbacks", "plans_published", "dropped_states",
+                "dropped_forecasts", "dropped_weights", "repeated_states"),
+        "weight_ctrl": ("index", "evaluations", "changes", "dropped_messages"),
+        "wave": ("forecasts_published", "states_received", "states_dropped", "out_of_record"),
+    }
+    out: dict[str, dict] = {}
+    for node, keys in keep.items():
+        values = node_status.get(node, {})
+        out[node] = {k: _number(values[k]) for k in keys if k in values}
+    return out
+
+
+def _number(text: str):
+    try:
+        return int(text)
+    except ValueError:
+        try:
+            return float(text)
+        except ValueError:
+            return text

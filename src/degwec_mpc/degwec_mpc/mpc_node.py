@@ -1,0 +1,241 @@
+"""``mpc`` node: the receding-horizon multi-objective MPC of the DEG-WEC.
+
+Callbacks only validate and cache; a solve happens when the state, the forecast and (with
+``wait_for_weights``) the supervisor's weights of the same instant ``t_k`` are all there:
+snapshot -> solve -> publish the plan, the prediction *and* a status, also after a failure
+(then the plan is the fallback: shifted previous plan, else u = 0).
+
+Inputs: ``plant/state`` (JointState, ``[theta, delta, z1, z2, z3, u]``), ``wave/forecast``
+(JointTrajectory, effort = d [N m] at ``t_k + j step``), ``weight_ctrl/weights`` (JointState
+``[w1, w2]``, latched).  Outputs: ``mpc/plan`` (JointTrajectory ``deg_input_u``,
+positions = u [kV^2], j = 0..N, stamped ``t_k``), ``mpc/prediction`` (JointTrajectory of the
+predicted extended state), ``mpc/status`` (DiagnosticArray: solver status, iterations,
+solve time, fallbacks, ...).
+
+A repeated state of an instant that was solved already (the plant resends a state whose plan
+it has not seen) is answered with the same plan, so a lost message never changes the result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from degwec_plant import interfaces as itf
+from degwec_plant.params import load_params
+from degwec_plant.ros_messages import (
+    ERROR,
+    OK,
+    WARN,
+    MessageError,
+    parse_state,
+    parse_trajectory,
+    parse_weights,
+    stamp_from_seconds,
+    status_msg,
+    step_index,
+    trajectory_msg,
+)
+from degwec_plant.ros_params import ParamSpec, check_change, declare_all
+
+from .ocp import MpcConfig, MpcController
+
+__all__ = ["MpcNode", "main", "PARAMS"]
+
+PARAMS = (
+    ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
+              read_only=True),
+    ParamSpec("horizon_s", 60.0, "prediction horizon N * step [s]", low=1e-3, high=36000.0,
+              read_only=True),
+    ParamSpec("step_s", 0.5, "OCP step = sampling period [s]", low=1e-3, high=60.0,
+              read_only=True),
+    ParamSpec("t0", 0.0, "sim time of step 0 [s]", read_only=True),
+    ParamSpec("params_file", "", "model parameter YAML (empty = packaged parameters)",
+              read_only=True),
+    ParamSpec("wait_for_weights", True, "solve only once the weights stamped t_k arrived "
+              "(lockstep with the supervisor); false: use the latest weights"),
+    ParamSpec("default_w2", 0.4, "damage weight used until the first weights message",
+              low=0.0, high=1.0),
+    ParamSpec("max_iter", 3000, "IPOPT iteration limit per solve", low=1, high=100000,
+              read_only=True),
+    ParamSpec("max_cpu_time_s", 1e6, "IPOPT time limit per solve [s]", low=1e-3,
+              read_only=True),
+)
+
+
+class MpcNode(Node):
+    """Receding-horizon MOOCP solver node."""
+
+    def __init__(self, controller: MpcController | None = None, **kwargs) -> None:
+        super().__init__("mpc", **kwargs)
+        self._specs = declare_all(self, PARAMS)
+        get = lambda name: self.get_parameter(name).value  # noqa: E731
+        prefix = get("topic_prefix")
+        self._step = float(get("step_s"))
+        self._t0 = float(get("t0"))
+        if controller is None:
+            config = MpcConfig(horizon_s=float(get("horizon_s")), step_s=self._step,
+                               max_iter=int(get("max_iter")),
+                               max_cpu_time_s=float(get("max_cpu_time_s")))
+            controller = MpcController(load_params(get("params_file") or None), config)
+        self._mpc = controller
+        self._n = controller.n
+        self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
+        self._pub_plan = self.create_publisher(
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN), itf.CONTROL_STREAM)
+        self._pub_prediction = self.create_publisher(
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_PREDICTION), itf.SENSOR_STREAM)
+        self._pub_status = self.create_publisher(
+            DiagnosticArray, itf.topic(prefix, itf.TOPIC_MPC_STATUS), itf.STATUS)
+        self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
+                                 self._on_state, itf.CONTROL_STREAM)
+        self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST),
+                                 self._on_forecast, itf.CONTROL_STREAM)
+        self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_WEIGHTS),
+                                 self._on_weights, itf.LATCHED)
+        w2 = float(get("default_w2"))
+        self._weights: tuple[float, float] = (1.0 - w2, w2)
+        self._weights_k = -1
+        self._states: dict[int, np.ndarray] = {}
+        self._forecasts: dict[int, np.ndarray] = {}
+        self._last_solved_k = -1
+        self._last_plan: tuple[JointTrajectory, JointTrajectory, DiagnosticArray] | None = None
+        self.counters = {"solves": 0, "failures": 0, "fallbacks": 0, "dropped_states": 0,
+                         "dropped_forecasts": 0, "dropped_weights": 0, "repeated_states": 0,
+                         "plans_published": 0}
+        self.get_logger().info(
+            f"mpc ready: N = {self._n}, step {self._step} s, NLP built in "
+            f"{controller.build_time_s:.2f} s")
+
+    # -- callbacks: validate and cache only ----------------------------------------------
+    def _drop(self, counter: str, what: str, exc: Exception) -> None:
+        self.counters[counter] += 1
+        self.get_logger().warning(f"dropped {what}: {exc}", throttle_duration_sec=5.0)
+        self._publish_drop_status(f"dropped {what}: {exc}")
+
+    def _on_state(self, msg: JointState) -> None:
+        try:
+            k = step_index(msg.header.stamp, self._t0, self._step)
+            state = parse_state(msg)
+        except MessageError as exc:
+            self._drop("dropped_states", "state", exc)
+            return
+        if k == self._last_solved_k and self._last_plan is not None:
+            # The plant did not get our plan: answer with the same one.
+            self.counters["repeated_states"] += 1
+            self.counters["plans_published"] += 1
+            self._publish(*self._last_plan)
+            return
+        if k <= self._last_solved_k:
+            self._drop("dropped_states", "state", MessageError(
+                f"instant k = {k} is older than the last solved k = {self._last_solved_k}"))
+            return
+        self._states = {k: state}
+        self._try_solve()
+
+    def _on_forecast(self, msg: JointTrajectory) -> None:
+        try:
+            k = step_index(msg.header.stamp, self._t0, self._step)
+            forecast = parse_trajectory(msg, [itf.EXCITATION_JOINT], self._step,
+                                        min_points=self._n + 1, field="effort")[:, 0]
+        except MessageError as exc:
+            self._drop("dropped_forecasts", "forecast", exc)
+            return
+        if k <= self._last_solved_k:
+            return
+        # Keep only the newest few instants (a late state may still pair with them).
+        self._forecasts[k] = forecast[: self._n + 1]
+        for old in [key for key in self._forecasts if key < k - 4]:
+            del self._forecasts[old]
+        self._try_solve()
+
+    def _on_weights(self, msg: JointState) -> None:
+        try:
+            weights = parse_weights(msg)
+            k = step_index(msg.header.stamp, self._t0, self._step)
+        except MessageError as exc:
+            self._drop("dropped_weights", "weights", exc)
+            return
+        if k < self._weights_k:
+            return
+        self._weights, self._weights_k = weights, k
+        self._try_solve()
+
+    # -- solve and publish ---------------------------------------------------------------
+    def _try_solve(self) -> None:
+        if not self._states:
+            return
+        k, state = next(iter(self._states.items()))
+        forecast = self._forecasts.get(k)
+        if forecast is None:
+            return
+        if self.get_parameter("wait_for_weights").value and self._weights_k < k:
+            return
+        del self._states[k]
+        self._forecasts = {key: f for key, f in self._forecasts.items() if key > k}
+        sol = self._mpc.solve(state[:5], float(state[5]), forecast, self._weights)
+        self._last_solved_k = k
+        self.counters["solves"] += 1
+        if not sol.success:
+            self.counters["failures"] += 1
+        if sol.fallback:
+            self.counters["fallbacks"] += 1
+            self.get_logger().warning(
+                f"solver {sol.status} at t = {self._t0 + k * self._step} s: fallback plan "
+                f"({sol.fallback})", throttle_duration_sec=5.0)
+        stamp = stamp_from_seconds(self._t0 + k * self._step)
+        plan = trajectory_msg(stamp, [itf.INPUT_JOINT], self._step, sol.u)
+        prediction = trajectory_msg(stamp, itf.PREDICTION_JOINT_NAMES, self._step, sol.xi)
+        level = OK if sol.success else (WARN if sol.fallback == "shifted" else ERROR)
+        values = {"status": sol.status, "success": sol.success,
+                  "iterations": sol.iterations, "solve_ms": sol.solve_time_s * 1e3,
+                  "fallback": sol.fallback or "none", "retried_cold": sol.retried_cold,
+                  "w1": self._weights[0], "w2": self._weights[1], "step_index": k,
+                  "objective": sol.objective}
+        self.counters["plans_published"] += 1
+        values.update(self.counters)
+        status = status_msg(stamp, "mpc", "degwec_mpc", level,
+                            "solved" if sol.success else f"fallback: {sol.fallback}", values)
+        self._last_plan = (plan, prediction, status)
+        self._publish(plan, prediction, status)
+
+    def _publish(self, plan, prediction, status) -> None:
+        self._pub_plan.publish(plan)
+        self._pub_prediction.publish(prediction)
+        self._pub_status.publish(status)
+
+    def _publish_drop_status(self, reason: str) -> None:
+        stamp = stamp_from_seconds(self._t0 + max(self._last_solved_k, 0) * self._step)
+        values = dict(self.counters)
+        values["reason"] = reason
+        self._pub_status.publish(status_msg(stamp, "mpc", "degwec_mpc", WARN, reason, values))
+
+    @property
+    def last_solved_step(self) -> int:
+        return self._last_solved_k
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MpcNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f"[mpc] FATAL: {exc}", flush=True)
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,345 @@
+"""``plant`` node: integrates the DEG-WEC with the applied input and drives simulated time.
+
+Time model (DESIGN.md section 3):
+
+``lockstep`` (default)
+    The plant publishes ``/clock``, the state and the costs of instant ``t_k`` and advances one
+    period only when the MPC's plan stamped ``t_k`` has arrived.  If no plan arrives within
+    ``plan_timeout_s`` (wall time; simulated time stands still while waiting) it applies the
+    safe input u = 0 for that period, says so in its log and status, and goes on; plans that
+    come back are used again.  Results are deterministic and the run is as fast as the solver.
+``realtime``
+    The plant advances every ``step_s / realtime_factor`` seconds of wall time and never waits.
+    A plan that is not there in time is a counted deadline miss; the plant then keeps
+    applying the last plan it has (interpolated at the new instant) or the safe input when
+    that plan has run out.
+
+Whatever a plan says, the applied input is clamped to ``[0, u_max]`` (non-finite -> 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from . import interfaces as itf
+from .model import pto_torque
+from .params import load_params
+from .plant_sim import PLANT_MODES, PlantSimulator
+from .ros_messages import (
+    ERROR,
+    OK,
+    WARN,
+    MessageError,
+    named_values_msg,
+    nanoseconds_from_stamp,
+    parse_trajectory,
+    stamp_from_seconds,
+    status_msg,
+)
+from .ros_params import WAVE_PARAMS, ParamSpec, check_change, declare_all, wave_spec_from
+from .scenario import make_wave_source
+
+__all__ = ["PlantNode", "main", "PARAMS"]
+
+TIME_MODES = ("lockstep", "realtime")
+
+PARAMS = (
+    ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
+              read_only=True),
+    ParamSpec("step_s", 0.5, "sampling period = MPC step [s]", low=1e-3, high=60.0,
+              read_only=True),
+    ParamSpec("duration_s", 600.0, "simulated time to run [s]; 0 = run until stopped",
+              low=0.0, read_only=True),
+    ParamSpec("plant_mode", "fine", "integrator: fine (sub-stepped) or nominal (MPC model)",
+              choices=PLANT_MODES, read_only=True),
+    ParamSpec("substeps", 10, "RK4 sub-steps per period in fine mode", low=1, high=10000,
+              read_only=True),
+    ParamSpec("params_file", "", "model parameter YAML (empty = packaged parameters)",
+              read_only=True),
+    ParamSpec("initial_state", [0.0], "[theta, delta, z1, z2, z3]; [0.0] = packaged default",
+              read_only=True),
+    *WAVE_PARAMS,
+    ParamSpec("time_mode", "lockstep", "lockstep (wait for each plan) or realtime",
+              choices=TIME_MODES, read_only=True),
+    ParamSpec("realtime_factor", 1.0, "simulated seconds per wall second in realtime mode",
+              low=1e-3, high=1e4, read_only=True),
+    ParamSpec("plan_timeout_s", 10.0, "lockstep: wall time to wait for a plan before the "
+              "safe input u = 0 is applied [s]", low=1e-3, high=3600.0),
+    ParamSpec("resend_after_s", 1.0, "lockstep: republish the state once if no plan came "
+              "within this wall time [s]", low=1e-3, high=3600.0),
+    ParamSpec("min_state_subscribers", 2, "subscribers of plant/state to wait for before "
+              "the first step (wave + mpc)", low=0, high=100, read_only=True),
+    ParamSpec("min_costs_subscribers", 1, "subscribers of plant/costs to wait for before "
+              "the first step (weight_ctrl)", low=0, high=100, read_only=True),
+    ParamSpec("min_clock_subscribers", 0, "subscribers of /clock to wait for before the "
+              "first step", low=0, high=100, read_only=True),
+    ParamSpec("min_status_subscribers", 0, "subscribers of plant/status to wait for before "
+              "the first step (e.g. a run monitor, a recorder)", low=0, high=100,
+              read_only=True),
+    ParamSpec("min_joint_states_subscribers", 0, "subscribers of plant/joint_states to wait "
+              "for before the first step (e.g. a recorder)", low=0, high=100, read_only=True),
+    ParamSpec("start_timeout_s", 30.0, "start anyway after this wall time [s]", low=0.0,
+              read_only=True),
+    ParamSpec("status_every_steps", 20, "publish plant/status every this many steps",
+              low=1, high=1000000),
+)
+
+
+class PlantNode(Node):
+    """Simulated DEG-WEC: state, costs and ``/clock`` out; input plans in."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("plant", **kwargs)
+        self._specs = declare_all(self, PARAMS)
+        get = lambda name: self.get_parameter(name).value  # noqa: E731
+        prefix = get("topic_prefix")
+        params_file = get("params_file")
+        self._params = load_params(params_file or None)
+        x0 = list(get("initial_state"))
+        x0 = None if x0 == [0.0] else np.asarray(x0, dtype=float)
+        self._step = float(get("step_s"))
+        self._t0 = float(get("t0"))
+        source = make_wave_source(wave_spec_from(self), self._params)
+        self._sim = PlantSimulator(self._params, self._step, source.excitation,
+                                   mode=get("plant_mode"), substeps=int(get("substeps")),
+                                   x0=x0, t0=self._t0)
+        duration = float(get("duration_s"))
+        self._n_steps = int(round(duration / self._step)) if duration > 0 else None
+        self._time_mode = get("time_mode")
+        self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
+
+        self._pub_clock = self.create_publisher(ClockMsg, itf.TOPIC_CLOCK, itf.CLOCK)
+        self._pub_state = self.create_publisher(
+            JointState, itf.topic(prefix, itf.TOPIC_STATE), itf.CONTROL_STREAM)
+        self._pub_costs = self.create_publisher(
+            JointState, itf.topic(prefix, itf.TOPIC_COSTS), itf.CONTROL_STREAM)
+        self._pub_joints = self.create_publisher(
+            JointState, itf.topic(prefix, itf.TOPIC_JOINT_STATES), itf.SENSOR_STREAM)
+        self._pub_status = self.create_publisher(
+            DiagnosticArray, itf.topic(prefix, itf.TOPIC_PLANT_STATUS), itf.STATUS)
+        self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN),
+                                 self._on_plan, itf.CONTROL_STREAM)
+
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._k = 0
+        self._u_sum = 0.0
+        self._started = False
+        self._finished = False
+        self._published_at_ns = 0
+        self._resent = False
+        self._latest_plan: tuple[int, np.ndarray] | None = None
+        self.counters = {"steps": 0, "plans_received": 0, "plans_used": 0, "plans_late": 0,
+                         "plans_malformed": 0, "safe_input_steps": 0, "deadline_misses": 0,
+                         "state_resends": 0, "messages_published": 0}
+        self._start_wall_ns = self._steady.now().nanoseconds
+        if self._time_mode == "realtime":
+            period = self._step / float(get("realtime_factor"))
+            self._timer = self.create_timer(period, self._on_realtime_tick, clock=self._steady)
+        else:
+            self._timer = self.create_timer(0.01, self._on_lockstep_tick, clock=self._steady)
+        self.get_logger().info(
+            f"plant ready: {self._time_mode}, {get('plant_mode')} integrator, step "
+            f"{self._step} s, duration {duration} s, sea {wave_spec_from(self).label}")
+
+    # -- properties used by tests and the runner -----------------------------------------
+    @property
+    def finished(self) -> bool:
+        return self._finished
+
+    @property
+    def step_count(self) -> int:
+        return self._k
+
+    # -- helpers -------------------------------------------------------------------------
+    def _t(self, k: int) -> float:
+        return self._t0 + k * self._step
+
+    def _peers_ready(self) -> bool:
+        get = lambda name: self.get_parameter(name).value  # noqa: E731
+        return (self._pub_state.get_subscription_count() >= get("min_state_subscribers")
+                and self._pub_costs.get_subscription_count() >= get("min_costs_subscribers")
+                and self._pub_clock.get_subscription_count() >= get("min_clock_subscribers")
+                and self._pub_status.get_subscription_count() >= get("min_status_subscribers")
+                and self._pub_joints.get_subscription_count()
+                >= get("min_joint_states_subscribers"))
+
+    def _publish_instant(self) -> None:
+        """Publish clock, state, costs and joint state of the current instant t_k."""
+        sim = self._sim
+        t_k = self._t(self._k)
+        stamp = stamp_from_seconds(t_k)
+        clock = ClockMsg()
+        clock.clock = stamp
+        self._pub_clock.publish(clock)
+        self._pub_state.publish(named_values_msg(
+            stamp, itf.STATE_JOINT_NAMES, [*sim.xi[:5], sim.u]))
+        self._pub_costs.publish(named_values_msg(
+            stamp, itf.COST_JOINT_NAMES,
+            [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum]))
+        joints = JointState()
+        joints.header.stamp = stamp
+        joints.name = [itf.FLAP_JOINT]
+        joints.position = [float(sim.xi[0])]
+        joints.velocity = [float(sim.xi[1])]
+        joints.effort = [float(pto_torque(self._params, sim.xi[0], sim.u))]
+        self._pub_joints.publish(joints)
+        self.counters["messages_published"] += 4
+        self._published_at_ns = self._steady.now().nanoseconds
+        self._resent = False
+
+    def _republish_state(self) -> None:
+        sim = self._sim
+        self._pub_state.publish(named_values_msg(
+            stamp_from_seconds(self._t(self._k)), itf.STATE_JOINT_NAMES, [*sim.xi[:5], sim.u]))
+        self.counters["state_resends"] += 1
+        self.counters["messages_published"] += 1
+        self._resent = True
+
+    def _advance(self, u_next: float, how: str) -> None:
+        self._sim.advance(u_next)
+        self._u_sum += self._sim.u
+        self._k += 1
+        self.counters["steps"] = self._k
+        if how == "safe":
+            self.counters["safe_input_steps"] += 1
+        if self._n_steps is not None and self._k >= self._n_steps:
+            self._publish_instant()
+            self._finish()
+            return
+        self._publish_instant()
+        every = int(self.get_parameter("status_every_steps").value)
+        if how != "plan" or self._k % every == 0:
+            self._publish_status(how)
+
+    def _finish(self) -> None:
+        self._finished = True
+        self._timer.cancel()
+        self._publish_status("finished")
+        self.get_logger().info(
+            f"finished after {self._k} steps: J1 = {self._sim.J1:.6f} MJ, J2 = "
+            f"{self._sim.J2:.6g}, safe-input steps {self.counters['safe_input_steps']}, "
+            f"deadline misses {self.counters['deadline_misses']}")
+
+    def _publish_status(self, event: str) -> None:
+        level = OK
+        message = "running"
+        if event == "safe":
+            level, message = WARN, "no plan in time: applied the safe input u = 0"
+        elif event == "finished":
+            message = "finished"
+        elif event == "waiting":
+            message = "waiting for peers"
+        values = dict(self.counters)
+        values.update({"t_s": self._t(self._k), "finished": self._finished,
+                       "J1_MJ": self._sim.J1, "J2": self._sim.J2,
+                       "wall_time_s": (self._steady.now().nanoseconds
+                                       - self._start_wall_ns) * 1e-9,
+                       "time_mode": self._time_mode, "event": event})
+        if self._sim.u != self._sim.u:  # pragma: no cover - defensive
+            level = ERROR
+        self._pub_status.publish(status_msg(stamp_from_seconds(self._t(self._k)), "plant",
+                                            "degwec_plant", level, message, values))
+        self.counters["messages_published"] += 1
+
+    def _start(self) -> None:
+        self._started = True
+        self.get_logger().info(f"starting at t = {self._t(0)} s")
+        self._publish_instant()
+        self._publish_status("started")
+
+    # -- callbacks -----------------------------------------------------------------------
+    def _on_plan(self, msg: JointTrajectory) -> None:
+        self.counters["plans_received"] += 1
+        try:
+            samples = parse_trajectory(msg, [itf.INPUT_JOINT], self._step, min_points=2)
+        except MessageError as exc:
+            self.counters["plans_malformed"] += 1
+            self.get_logger().warning(f"dropped malformed plan: {exc}",
+                                      throttle_duration_sec=5.0)
+            return
+        stamp_ns = nanoseconds_from_stamp(msg.header.stamp)
+        k_plan = int(round((stamp_ns * 1e-9 - self._t0) / self._step))
+        if abs(stamp_ns - int(round(self._t(k_plan) * 1e9))) > 1000:
+            self.counters["plans_malformed"] += 1
+            self.get_logger().warning(
+                f"dropped plan stamped {stamp_ns * 1e-9!r} s: not on the sampling grid",
+                throttle_duration_sec=5.0)
+            return
+        self._latest_plan = (k_plan, samples[:, 0])
+        if self._time_mode != "lockstep" or self._finished or not self._started:
+            return
+        if k_plan != self._k:
+            self.counters["plans_late"] += 1
+            return
+        self.counters["plans_used"] += 1
+        self._advance(float(samples[1, 0]), "plan")
+
+    def _on_lockstep_tick(self) -> None:
+        if self._finished:
+            return
+        now = self._steady.now().nanoseconds
+        if not self._started:
+            waited = (now - self._start_wall_ns) * 1e-9
+            if self._peers_ready() or waited > self.get_parameter("start_timeout_s").value:
+                if not self._peers_ready():
+                    self.get_logger().warning(
+                        f"starting after {waited:.1f} s without all expected subscribers")
+                self._start()
+            return
+        waited = (now - self._published_at_ns) * 1e-9
+        if waited > self.get_parameter("plan_timeout_s").value:
+            self.get_logger().warning(
+                f"no plan for t = {self._t(self._k)} s within {waited:.2f} s: applying the "
+                "safe input u = 0", throttle_duration_sec=5.0)
+            self._advance(0.0, "safe")
+        elif waited > self.get_parameter("resend_after_s").value and not self._resent:
+            self._republish_state()
+
+    def _on_realtime_tick(self) -> None:
+        if self._finished:
+            return
+        if not self._started:
+            self._start()
+            return
+        plan = self._latest_plan
+        if plan is not None and plan[0] == self._k:
+            self.counters["plans_used"] += 1
+            self._advance(float(plan[1][1]), "plan")
+            return
+        self.counters["deadline_misses"] += 1
+        if plan is not None:
+            j = self._k + 1 - plan[0]
+            if 0 <= j < len(plan[1]):
+                self._advance(float(plan[1][j]), "stale")
+                return
+        self._advance(0.0, "safe")
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlantNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        # Invalid parameters: refuse to start with the reason, no traceback.
+        print(f"[plant] FATAL: {exc}", flush=True)
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,201 @@
+"""Conversions between the project's arrays and standard ROS 2 messages (ROS glue).
+
+Every node converts through these functions, so the layouts documented in
+:mod:`degwec_plant.interfaces` are written and checked in one place.  Parsers raise
+:class:`MessageError` with a message that says what is wrong; nodes drop such messages with
+a throttled warning.
+
+Time: stamps are exact nanoseconds; a sampling instant is identified by its integer step
+index ``k = round((t - t0) / step)`` so that every node computes ``t_k = t0 + k * step`` with
+the same floating-point operations as the offline loop.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from .interfaces import COST_JOINT_NAMES, STATE_JOINT_NAMES, WEIGHT_JOINT_NAMES
+
+__all__ = [
+    "MessageError",
+    "stamp_from_seconds",
+    "seconds_from_stamp",
+    "nanoseconds_from_stamp",
+    "step_index",
+    "named_values_msg",
+    "parse_named_values",
+    "trajectory_msg",
+    "parse_trajectory",
+    "status_msg",
+    "status_values",
+    "duration_from_seconds",
+]
+
+
+class MessageError(ValueError):
+    """A message that does not have the documented layout or holds invalid values."""
+
+
+def stamp_from_seconds(t: float) -> Time:
+    """``builtin_interfaces/Time`` of ``t`` seconds (rounded to the nanosecond)."""
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def duration_from_seconds(t: float) -> Duration:
+    """``builtin_interfaces/Duration`` of ``t >= 0`` seconds."""
+    ns = int(round(t * 1e9))
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def nanoseconds_from_stamp(stamp) -> int:
+    """Exact nanoseconds of a Time/Duration message."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def seconds_from_stamp(stamp) -> float:
+    """Seconds of a Time/Duration message (for display; use :func:`step_index` for logic)."""
+    return nanoseconds_from_stamp(stamp) * 1e-9
+
+
+def step_index(stamp, t0: float, step_s: float, tolerance: float = 1e-3) -> int:
+    """Integer sampling index of ``stamp``; raises MessageError if it is off the grid."""
+    t = seconds_from_stamp(stamp)
+    k_float = (t - t0) / step_s
+    k = int(round(k_float))
+    if abs(k_float - k) > tolerance or k < 0:
+        raise MessageError(
+            f"stamp {t!r} s is not on the sampling grid t0 + k * step (t0 = {t0!r} s, "
+            f"step = {step_s!r} s)")
+    return k
+
+
+def named_values_msg(stamp: Time, names: Sequence[str], values: Sequence[float],
+                     frame_id: str = "") -> JointState:
+    """A JointState carrying named values in ``position`` (state, costs, weights)."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    msg.position = [float(v) for v in values]
+    return msg
+
+
+def parse_named_values(msg: JointState, names: Sequence[str]) -> np.ndarray:
+    """Values of a named-values JointState; checks names, length and finiteness."""
+    if list(msg.name) != list(names):
+        raise MessageError(f"names {list(msg.name)!r}: expected {list(names)!r}")
+    values = np.asarray(msg.position, dtype=float)
+    if values.shape != (len(names),):
+        raise MessageError(f"{values.size} values: expected {len(names)}")
+    if not np.all(np.isfinite(values)):
+        raise MessageError(f"non-finite values {values.tolist()!r}")
+    return values
+
+
+def parse_state(msg: JointState) -> np.ndarray:
+    """``[theta, delta, z1, z2, z3, u]`` of a ``plant/state`` message."""
+    return parse_named_values(msg, STATE_JOINT_NAMES)
+
+
+def parse_costs(msg: JointState) -> np.ndarray:
+    """``[J1, J1_with_storage, J2, u_applied, u_applied_sum]`` of a ``plant/costs`` message."""
+    return parse_named_values(msg, COST_JOINT_NAMES)
+
+
+def parse_weights(msg: JointState) -> tuple[float, float]:
+    """``(w1, w2)`` of a ``weight_ctrl/weights`` message; both in [0, 1]."""
+    w = parse_named_values(msg, WEIGHT_JOINT_NAMES)
+    if np.any(w < 0) or np.any(w > 1):
+        raise MessageError(f"weights {w.tolist()!r}: expected values in [0, 1]")
+    return float(w[0]), float(w[1])
+
+
+def trajectory_msg(stamp: Time, joint_names: Sequence[str], step_s: float,
+                   samples: np.ndarray, field: str = "positions") -> JointTrajectory:
+    """A JointTrajectory with one point per row of ``samples`` at ``k * step_s``.
+
+    ``samples`` has shape (n_points, n_joints); values go into ``field`` of every point
+    (``positions`` for inputs and predictions, ``effort`` for torques).
+    """
+    samples = np.asarray(samples, dtype=float)
+    if samples.ndim == 1:
+        samples = samples[:, None]
+    msg = JointTrajectory()
+    msg.header.stamp = stamp
+    msg.joint_names = list(joint_names)
+    points = []
+    for k, row in enumerate(samples):
+        point = JointTrajectoryPoint()
+        setattr(point, field, row.tolist())
+        point.time_from_start = duration_from_seconds(k * step_s)
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+def parse_trajectory(msg: JointTrajectory, joint_names: Sequence[str], step_s: float,
+                     min_points: int, field: str = "positions") -> np.ndarray:
+    """Samples (n_points, n_joints) of a trajectory; checks joints, timing and finiteness."""
+    if list(msg.joint_names) != list(joint_names):
+        raise MessageError(f"joints {list(msg.joint_names)!r}: expected {list(joint_names)!r}")
+    if len(msg.points) < min_points:
+        raise MessageError(f"{len(msg.points)} points: expected at least {min_points}")
+    step_ns = int(round(step_s * 1e9))
+    rows = []
+    for k, point in enumerate(msg.points):
+        if abs(nanoseconds_from_stamp(point.time_from_start) - k * step_ns) > 1000:
+            raise MessageError(
+                f"point {k} at {seconds_from_stamp(point.time_from_start)!r} s: expected "
+                f"{k * step_s!r} s")
+        values = getattr(point, field)
+        if len(values) != len(joint_names):
+            raise MessageError(f"point {k} has {len(values)} {field}: expected "
+                               f"{len(joint_names)}")
+        rows.append(values)
+    samples = np.asarray(rows, dtype=float)
+    if not np.all(np.isfinite(samples)):
+        raise MessageError("non-finite samples")
+    return samples
+
+
+def status_msg(stamp: Time, name: str, hardware_id: str, level: int, message: str,
+               values: dict[str, object]) -> DiagnosticArray:
+    """A DiagnosticArray with one status and its key/values (numbers as text)."""
+    status = DiagnosticStatus()
+    status.level = bytes([level]) if isinstance(level, int) else level
+    status.name = name
+    status.hardware_id = hardware_id
+    status.message = message
+    status.values = [KeyValue(key=str(k), value=_text(v)) for k, v in values.items()]
+    array = DiagnosticArray()
+    array.header.stamp = stamp
+    array.status = [status]
+    return array
+
+
+def _text(value: object) -> str:
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else str(value)
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+def status_values(msg: DiagnosticArray) -> dict[str, str]:
+    """Key/values of the first status of a DiagnosticArray."""
+    if not msg.status:
+        return {}
+    return {kv.key: kv.value for kv in msg.status[0].values}
+
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR

@@ -1,0 +1,139 @@
+"""``wave`` node: publishes the present excitation and its forecast over the MPC horizon.
+
+The node answers every new sampling instant of the plant (the stamp of ``plant/state``): for
+``t_k`` it publishes ``wave/excitation`` (d(t_k), geometry_msgs/WrenchStamped, torque about
+the hinge axis y [N m]) and ``wave/forecast`` (trajectory_msgs/JointTrajectory, joint
+``wave_excitation``, ``effort = [d(t_k + j step)]`` for j = 0..N, ``time_from_start = j step``,
+stamped ``t_k``).  The sea is either the Bretschneider generator or a recorded CSV; the
+forecast is perfect or noisy (seeded, deterministic for each instant).  Reacting to the plant's
+instants keeps the forecast aligned with the state in lockstep and in real time alike.
+"""
+
+from __future__ import annotations
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from . import interfaces as itf
+from .params import load_params
+from .ros_messages import (
+    OK,
+    MessageError,
+    stamp_from_seconds,
+    status_msg,
+    step_index,
+    trajectory_msg,
+)
+from .ros_params import WAVE_PARAMS, ParamSpec, check_change, declare_all, wave_spec_from
+from .scenario import make_forecaster, make_wave_source
+from .waves import WaveError
+
+__all__ = ["WaveNode", "main", "PARAMS"]
+
+PARAMS = (
+    ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
+              read_only=True),
+    ParamSpec("step_s", 0.5, "forecast step = MPC step [s]", low=1e-3, high=60.0,
+              read_only=True),
+    ParamSpec("horizon_s", 60.0, "forecast horizon = MPC horizon [s]", low=1e-3,
+              high=36000.0, read_only=True),
+    ParamSpec("params_file", "", "model parameter YAML (for Gamma_F; empty = packaged)",
+              read_only=True),
+    *WAVE_PARAMS,
+    ParamSpec("forecast_error", 0.0, "relative forecast error at the horizon end "
+              "(0 = perfect)", low=0.0, high=10.0, read_only=True),
+    ParamSpec("forecast_seed", 0, "seed of the forecast error", low=0, read_only=True),
+    ParamSpec("status_every", 1, "publish wave/status every this many instants", low=1),
+)
+
+
+class WaveNode(Node):
+    """Excitation and forecast publisher, driven by the plant's sampling instants."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("wave", **kwargs)
+        self._specs = declare_all(self, PARAMS)
+        get = lambda name: self.get_parameter(name).value  # noqa: E731
+        prefix = get("topic_prefix")
+        self._step = float(get("step_s"))
+        horizon = float(get("horizon_s"))
+        n = horizon / self._step
+        if abs(n - round(n)) > 1e-9:
+            raise ValueError(f"horizon_s = {horizon!r}: expected a multiple of step_s "
+                             f"({self._step!r})")
+        self._n = int(round(n))
+        self._t0 = float(get("t0"))
+        params = load_params(get("params_file") or None)
+        spec = wave_spec_from(self, get("forecast_error"), get("forecast_seed"))
+        self._source = make_wave_source(spec, params)
+        self._forecaster = make_forecaster(spec, self._source)
+        self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
+        self._pub_forecast = self.create_publisher(
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST), itf.CONTROL_STREAM)
+        self._pub_excitation = self.create_publisher(
+            WrenchStamped, itf.topic(prefix, itf.TOPIC_EXCITATION), itf.SENSOR_STREAM)
+        self._pub_status = self.create_publisher(
+            DiagnosticArray, itf.topic(prefix, itf.TOPIC_WAVE_STATUS), itf.STATUS)
+        self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
+                                 self._on_state, itf.CONTROL_STREAM)
+        self.counters = {"forecasts_published": 0, "states_received": 0, "states_dropped": 0,
+                         "out_of_record": 0}
+        self._last_k = -1
+        self.get_logger().info(f"wave ready: {spec.label}, horizon {horizon} s, forecast "
+                               f"error {spec.forecast_error}")
+
+    def _on_state(self, msg: JointState) -> None:
+        self.counters["states_received"] += 1
+        try:
+            k = step_index(msg.header.stamp, self._t0, self._step)
+        except MessageError as exc:
+            self.counters["states_dropped"] += 1
+            self.get_logger().warning(f"ignored state: {exc}", throttle_duration_sec=5.0)
+            return
+        t_k = self._t0 + k * self._step
+        try:
+            forecast = self._forecaster.forecast(t_k, self._step, self._n)
+        except WaveError as exc:
+            self.counters["out_of_record"] += 1
+            self.get_logger().error(f"no forecast for t = {t_k} s: {exc}",
+                                    throttle_duration_sec=5.0)
+            return
+        stamp = stamp_from_seconds(t_k)
+        self._pub_forecast.publish(trajectory_msg(
+            stamp, [itf.EXCITATION_JOINT], self._step, forecast, field="effort"))
+        wrench = WrenchStamped()
+        wrench.header.stamp = stamp
+        wrench.header.frame_id = "flap_hinge"
+        wrench.wrench.torque.y = float(self._source.excitation(t_k))
+        self._pub_excitation.publish(wrench)
+        self.counters["forecasts_published"] += 1
+        if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
+            self._pub_status.publish(status_msg(stamp, "wave", "degwec_plant", OK, "running",
+                                                dict(self.counters)))
+        self._last_k = k
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = WaveNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f"[wave] FATAL: {exc}", flush=True)
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
