@@ -1,0 +1,138 @@
+"""The launch description ``degwec_bringup/launch/degwec.launch.py``.
+
+Where ``launch_ros`` is importable (full ROS 2 installs) the file is loaded and its node
+actions are checked.  ``launch`` is not installable from PyPI here, so the file is also read
+as source: its AST must name the right executables, packages, node names and parameter files,
+and the parameter files it names must exist in the packages' ``config/`` folders and be ROS
+parameter files for that node.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+from pathlib import Path
+
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+SRC = REPO / "src"
+LAUNCH_FILE = SRC / "degwec_bringup" / "launch" / "degwec.launch.py"
+
+#: node name -> (package, executable); the recorder is optional (record:=true)
+EXPECTED_NODES = {
+    "wave": ("degwec_plant", "degwec-wave"),
+    "plant": ("degwec_plant", "degwec-plant"),
+    "mpc": ("degwec_mpc", "degwec-mpc"),
+    "weight_ctrl": ("degwec_weight_ctrl", "degwec-weight-ctrl"),
+}
+RECORDER = ("recorder", "degwec_bringup", "degwec-recorder")
+LAUNCH_ARGUMENTS = {"topic_prefix", "use_sim_time", "record", "bag_path",
+                    *(f"{name}_params" for name in EXPECTED_NODES)}
+
+
+def _tree() -> ast.Module:
+    return ast.parse(LAUNCH_FILE.read_text(), filename=str(LAUNCH_FILE))
+
+
+def _module_constant(name: str):
+    for node in _tree().body:
+        if isinstance(node, ast.Assign) and any(
+                isinstance(t, ast.Name) and t.id == name for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError(f"{LAUNCH_FILE.name} defines no constant {name}")
+
+
+def _setup_installs_config(pkg: str) -> bool:
+    return "'/config', glob('config/*.yaml')" in (SRC / pkg / "setup.py").read_text()
+
+
+# ------------------------------------------------------------- without launch installed
+def test_launch_file_is_installed_by_setup_py():
+    assert LAUNCH_FILE.is_file()
+    assert "glob('launch/*.launch.py')" in (SRC / "degwec_bringup" / "setup.py").read_text()
+
+
+def test_launch_file_names_the_nodes():
+    nodes = {name: (pkg, exe) for name, pkg, exe in _module_constant("NODES")}
+    assert nodes == EXPECTED_NODES
+    assert tuple(_module_constant("RECORDER")) == RECORDER
+    assert _module_constant("DEFAULT_TOPIC_PREFIX") == "/degwec"
+
+
+def test_launch_file_declares_arguments():
+    declared = set()
+    for node in ast.walk(_tree()):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "DeclareLaunchArgument":
+            first = node.args[0]
+            if isinstance(first, ast.Constant):
+                declared.add(first.value)
+            elif isinstance(first, ast.JoinedStr):  # f"{name}_params"
+                declared.update(f"{name}_params" for name in EXPECTED_NODES)
+    assert LAUNCH_ARGUMENTS <= declared, f"missing: {sorted(LAUNCH_ARGUMENTS - declared)}"
+
+
+def test_launch_file_uses_share_config_and_sim_time():
+    text = LAUNCH_FILE.read_text()
+    assert "FindPackageShare(package)" in text and '"config"' in text
+    assert '"use_sim_time", default_value="true"' in text
+    assert "generate_launch_description" in {
+        n.name for n in _tree().body if isinstance(n, ast.FunctionDef)}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED_NODES))
+def test_parameter_file_exists_for_node(name):
+    """share/<pkg>/config/<node>.yaml: strict for weight_ctrl, the others once written."""
+    pkg, _ = EXPECTED_NODES[name]
+    path = SRC / pkg / "config" / f"{name}.yaml"
+    if not path.exists() and name != "weight_ctrl":
+        pytest.skip(f"{path.relative_to(REPO)} is not written yet")
+    assert path.is_file(), f"{path.relative_to(REPO)} is missing"
+    assert _setup_installs_config(pkg), f"src/{pkg}/setup.py does not install config/*.yaml"
+    document = yaml.safe_load(path.read_text())
+    assert isinstance(document, dict) and len(document) == 1, \
+        f"{path.name}: expected one node key (/** or {name})"
+    (key, section), = document.items()
+    assert key in ("/**", name, f"/{name}"), f"{path.name}: node key {key!r}"
+    parameters = section["ros__parameters"]
+    assert parameters.get("use_sim_time") is True, f"{path.name}: use_sim_time must be true"
+    assert parameters.get("topic_prefix", "/degwec") == "/degwec"
+
+
+# ---------------------------------------------------------------- with launch installed
+def _load_description():
+    spec = importlib.util.spec_from_file_location("degwec_launch", LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.generate_launch_description()
+
+
+def test_launch_description_node_actions():
+    pytest.importorskip("launch_ros", reason="launch_ros is not installed (full ROS only)")
+    from launch import LaunchContext
+    from launch.actions import DeclareLaunchArgument
+    from launch_ros.actions import Node
+
+    description = _load_description()
+    arguments = {e.name: e for e in description.entities if isinstance(e, DeclareLaunchArgument)}
+    assert LAUNCH_ARGUMENTS <= set(arguments)
+    nodes = [e for e in description.entities if isinstance(e, Node)]
+    assert len(nodes) == len(EXPECTED_NODES) + 1
+
+    context = LaunchContext()
+    for argument in arguments.values():
+        if argument.name.endswith("_params"):
+            continue  # the defaults look up the ament index
+        context.launch_configurations[argument.name] = "".join(
+            s.perform(context) for s in argument.default_value)
+    found = {}
+    for node in nodes:
+        name = node.node_name.split("/")[-1] if node.node_name else None
+        found[name] = (node.node_package, node.node_executable)
+        condition = node.condition
+        if name == RECORDER[0]:
+            assert condition is not None and not condition.evaluate(context)
+        else:
+            assert condition is None
+    assert found == {**EXPECTED_NODES, RECORDER[0]: RECORDER[1:]}
