@@ -108,7 +108,16 @@ def _load_description():
     return module.generate_launch_description()
 
 
-def test_launch_description_node_actions():
+def _text(value, context) -> str:
+    """A str, or a substitution (list) performed in ``context``."""
+    if isinstance(value, str):
+        return value
+    from launch.utilities import normalize_to_list_of_substitutions, perform_substitutions
+
+    return perform_substitutions(context, normalize_to_list_of_substitutions(value))
+
+
+def test_launch_description_node_actions(tmp_path):
     pytest.importorskip("launch_ros", reason="launch_ros is not installed (full ROS only)")
     from launch import LaunchContext
     from launch.actions import DeclareLaunchArgument
@@ -120,19 +129,34 @@ def test_launch_description_node_actions():
     nodes = [e for e in description.entities if isinstance(e, Node)]
     assert len(nodes) == len(EXPECTED_NODES) + 1
 
+    # Argument defaults, except the parameter files: those look the packages up in the ament
+    # index, which needs a built and sourced workspace; stand-in files take their place.
     context = LaunchContext()
     for argument in arguments.values():
         if argument.name.endswith("_params"):
-            continue  # the defaults look up the ament index
-        context.launch_configurations[argument.name] = "".join(
-            s.perform(context) for s in argument.default_value)
+            stand_in = tmp_path / f"{argument.name}.yaml"
+            stand_in.write_text("/**:\n  ros__parameters: {}\n")
+            context.launch_configurations[argument.name] = str(stand_in)
+        else:
+            context.launch_configurations[argument.name] = _text(argument.default_value, context)
+
     found = {}
     for node in nodes:
-        name = node.node_name.split("/")[-1] if node.node_name else None
-        found[name] = (node.node_package, node.node_executable)
-        condition = node.condition
+        try:  # expands name and parameters as execute() would (internal API: best effort)
+            node._perform_substitutions(context)
+            name = node.node_name.rsplit("/", 1)[-1]
+        except TypeError:  # a launch_ros whose _perform_substitutions takes more arguments
+            name = node._Node__node_name
+        found[name] = (_text(node.node_package, context), _text(node.node_executable, context))
         if name == RECORDER[0]:
-            assert condition is not None and not condition.evaluate(context)
-        else:
-            assert condition is None
+            assert node.condition is not None and not node.condition.evaluate(context)
+            continue
+        assert node.condition is None
+        expanded = (getattr(node, "_Node__expanded_parameter_arguments", None)
+                    or getattr(node, "_Node__expanded_parameter_files", None))
+        if expanded:  # [the node's parameter file, the overrides given in the launch file]
+            paths = [entry[0] if isinstance(entry, tuple) else entry for entry in expanded]
+            assert str(paths[0]) == str(tmp_path / f"{name}_params.yaml")
+            overrides = yaml.safe_load(Path(paths[1]).read_text())["/**"]["ros__parameters"]
+            assert overrides == {"topic_prefix": "/degwec", "use_sim_time": True}
     assert found == {**EXPECTED_NODES, RECORDER[0]: RECORDER[1:]}
