@@ -1,0 +1,94 @@
+"""End to end: ``degwec run`` starts the nodes as separate processes and cleans up after itself.
+
+These tests start real processes (ROS 2 nodes in their own DDS participants), so they are
+the slowest of the suite; each uses its own topic prefix and domain id so that parallel runs
+never see each other.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+EXCERPT = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
+
+
+def _processes_with(tag: str) -> list[str]:
+    """Command lines of live processes that mention ``tag`` (our unique topic prefix)."""
+    out = subprocess.run(["ps", "-ww", "-eo", "pid,args"], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines() if tag in line and "ps -eo" not in line]
+
+
+def _degwec(*args: str) -> list[str]:
+    return [sys.executable, "-m", "degwec_bringup.cli", *args]
+
+
+def _domain() -> str:
+    return str(101 + os.getpid() % 100)
+
+
+def test_degwec_run_as_processes_matches_simulate_and_leaves_no_process(tmp_path):
+    tag = f"/e2e_{os.getpid()}"
+    common = ["--wave-record", str(EXCERPT), "--wave-column", "seed_4_Nm", "--plant",
+              "nominal", "--horizon", "10", "--duration", "15", "--quiet"]
+    run_summary = tmp_path / "run.json"
+    proc = subprocess.run(
+        _degwec("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
+                "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
+        capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    sim_summary = tmp_path / "sim.json"
+    proc_sim = subprocess.run(
+        _degwec("simulate", *common, "--summary", str(sim_summary), "--trace",
+                str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=300)
+    assert proc_sim.returncode == 0, proc_sim.stderr
+    run, sim = json.loads(run_summary.read_text()), json.loads(sim_summary.read_text())
+    assert run["complete"] and run["mode"] == "lockstep" and run["mpc_steps"] == 30
+    for key in ("J1_MJ", "J1_with_storage_MJ", "J2"):
+        assert run[key] == pytest.approx(sim[key], rel=1e-9, abs=1e-12), key
+    run_u = [line.split(",")[1] for line in (tmp_path / "run.csv").read_text().splitlines()]
+    sim_u = [line.split(",")[1] for line in (tmp_path / "sim.csv").read_text().splitlines()]
+    assert run_u == sim_u
+    figures = run["nodes"]
+    assert figures["plant"]["steps"] == 30 and figures["plant"]["safe_input_steps"] == 0
+    assert figures["mpc"]["solves"] >= 30 and figures["mpc"]["fallbacks"] == 0
+    assert set(run["exit_codes"]) == {"plant", "wave", "mpc", "weight_ctrl"}
+    assert _processes_with(tag) == []
+
+
+def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):
+    tag = f"/e2e_int_{os.getpid()}"
+    summary = tmp_path / "summary.json"
+    proc = subprocess.Popen(
+        _degwec("run", "--horizon", "10", "--duration", "3000", "--topic-prefix", tag,
+                "--domain-id", _domain(), "--summary", str(summary)),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # Wait until steps complete (progress lines on stderr), then press Ctrl-C.
+        deadline = time.monotonic() + 120
+        seen = ""
+        while time.monotonic() < deadline and "step 1/" not in seen:
+            seen += proc.stderr.read(16)
+        assert len(_processes_with(tag)) >= 4, "the node processes should be running"
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    data = json.loads(summary.read_text())
+    assert data["interrupted"] and not data["complete"]
+    assert 0 < data["mpc_steps"] < 6000
+    deadline = time.monotonic() + 10
+    while _processes_with(tag) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _processes_with(tag) == []
