@@ -28,6 +28,7 @@ EXPECTED_NODES = {
     "weight_ctrl": ("degwec_weight_ctrl", "degwec-weight-ctrl"),
 }
 RECORDER = ("recorder", "degwec_bringup", "degwec-recorder")
+CLOCK_SOURCE = "plant"  # publishes /clock, never on sim time itself
 LAUNCH_ARGUMENTS = {"topic_prefix", "use_sim_time", "record", "bag_path",
                     *(f"{name}_params" for name in EXPECTED_NODES)}
 
@@ -59,6 +60,7 @@ def test_launch_file_names_the_nodes():
     assert nodes == EXPECTED_NODES
     assert tuple(_module_constant("RECORDER")) == RECORDER
     assert _module_constant("DEFAULT_TOPIC_PREFIX") == "/degwec"
+    assert _module_constant("CLOCK_SOURCE") == CLOCK_SOURCE
 
 
 def test_launch_file_declares_arguments():
@@ -77,6 +79,7 @@ def test_launch_file_uses_share_config_and_sim_time():
     text = LAUNCH_FILE.read_text()
     assert "FindPackageShare(package)" in text and '"config"' in text
     assert '"use_sim_time", default_value="true"' in text
+    assert "False if name == CLOCK_SOURCE else use_sim_time" in text
     assert "generate_launch_description" in {
         n.name for n in _tree().body if isinstance(n, ast.FunctionDef)}
 
@@ -96,7 +99,9 @@ def test_parameter_file_exists_for_node(name):
     (key, section), = document.items()
     assert key in ("/**", name, f"/{name}"), f"{path.name}: node key {key!r}"
     parameters = section["ros__parameters"]
-    assert parameters.get("use_sim_time") is True, f"{path.name}: use_sim_time must be true"
+    sim_time = name != CLOCK_SOURCE
+    assert parameters.get("use_sim_time") is sim_time, \
+        f"{path.name}: use_sim_time must be {str(sim_time).lower()}"
     assert parameters.get("topic_prefix", "/degwec") == "/degwec"
 
 
@@ -158,5 +163,6 @@ def test_launch_description_node_actions(tmp_path):
             paths = [entry[0] if isinstance(entry, tuple) else entry for entry in expanded]
             assert str(paths[0]) == str(tmp_path / f"{name}_params.yaml")
             overrides = yaml.safe_load(Path(paths[1]).read_text())["/**"]["ros__parameters"]
-            assert overrides == {"topic_prefix": "/degwec", "use_sim_time": True}
+            assert overrides == {"topic_prefix": "/degwec",
+                                 "use_sim_time": name != CLOCK_SOURCE}
     assert found == {**EXPECTED_NODES, RECORDER[0]: RECORDER[1:]}

@@ -8,7 +8,8 @@ Starts ``wave`` and ``plant`` (degwec_plant), ``mpc`` (degwec_mpc), ``weight_ctr
 (degwec_weight_ctrl) and, with ``record:=true``, ``recorder`` (degwec_bringup).  Each node
 reads its parameter file ``share/<package>/config/<node>.yaml`` (launch argument
 ``<node>_params`` to use another file); ``topic_prefix`` and ``use_sim_time`` given here
-override the files.  The plant drives ``/clock``, so every node runs on sim time by default.
+override the files.  The plant publishes ``/clock`` and never runs on sim time itself; the
+other nodes follow that clock (``use_sim_time:=true``, the default).
 
 Without ``ros2 launch`` (pip/venv installs) the same system starts with ``degwec run``.
 """
@@ -31,6 +32,8 @@ NODES = (
 )
 #: the optional recorder (its parameters are given here, it has no parameter file)
 RECORDER = ("recorder", "degwec_bringup", "degwec-recorder")
+#: the node that publishes /clock (so it must not wait for /clock itself)
+CLOCK_SOURCE = "plant"
 
 DEFAULT_TOPIC_PREFIX = "/degwec"
 
@@ -48,7 +51,7 @@ def generate_launch_description() -> LaunchDescription:
             description="namespace of every topic of the system"),
         DeclareLaunchArgument(
             "use_sim_time", default_value="true",
-            description="run every node on the plant's /clock"),
+            description="run the nodes other than the plant on the plant's /clock"),
         DeclareLaunchArgument(
             "record", default_value="false",
             description="also start the MCAP recorder (rosbag2-compatible bag)"),
@@ -64,11 +67,12 @@ def generate_launch_description() -> LaunchDescription:
             description=f"parameter file of the {name} node"))
 
     for name, package, executable in NODES:
+        sim_time = False if name == CLOCK_SOURCE else use_sim_time
         actions.append(Node(
             package=package, executable=executable, name=name, output="screen",
             parameters=[
                 LaunchConfiguration(f"{name}_params"),
-                {"topic_prefix": topic_prefix, "use_sim_time": use_sim_time},
+                {"topic_prefix": topic_prefix, "use_sim_time": sim_time},
             ]))
 
     name, package, executable = RECORDER
