@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from degwec_mpc.cli_simulate import (
     _Progress,
@@ -23,6 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     system.add_argument("--realtime", type=float, default=0.0, metavar="FACTOR",
                         help="run in real time scaled by FACTOR (e.g. 1 or 10); default: "
                              "lockstep simulated time, as fast as the solver")
+    system.add_argument("--out", metavar="DIR", default="",
+                        help="write everything of the run here: DIR/bag (recording), "
+                             "DIR/summary.json, DIR/trace.csv, DIR/logs/")
     system.add_argument("--bag", metavar="DIR", default="",
                         help="record all topics into this rosbag2 (MCAP) directory")
     system.add_argument("--domain-id", type=int, default=None,
@@ -46,6 +50,16 @@ def main(args: argparse.Namespace) -> int:
 
     from .runner import RunOptions, run_system
 
+    if args.out:
+        out = Path(args.out)
+        if (out / "bag").exists():
+            print(f"degwec run: error: {out / 'bag'} exists already: expected a new --out "
+                  "directory (a bag is never overwritten)", file=sys.stderr)
+            return 2
+        args.bag = args.bag or str(out / "bag")
+        args.summary = args.summary or str(out / "summary.json")
+        args.trace = args.trace or str(out / "trace.csv")
+        args.log_dir = args.log_dir or str(out / "logs")
     try:
         scenario = scenario_from_args(args)
         if args.realtime < 0:
