@@ -3,8 +3,12 @@
 The node subscribes with raw (serialized) subscriptions to every topic under the namespace
 (plus ``/clock``) or to an explicit list / regular expression, finds late topics by polling
 the ROS graph, and hands each message's bytes with its receive time on the node's clock (sim
-time with ``use_sim_time``) to :class:`~degwec_bringup.bag.BagWriter`.  The callback does
-nothing else: no decoding on the hot path.
+time with ``use_sim_time``) to :class:`~degwec_bringup.bag.BagWriter`: no decoding on the
+hot path.  For throughput the executor never waits on the recording subscriptions (one
+executor wake-up costs more than writing a message); a steady timer (``poll_period_s``)
+takes every queued message of every subscription, sorts them by the middleware's reception
+time stamp and writes them.  With sim time a message's log time is the latest ``/clock``
+received before it.
 
 QoS follows rosbag2: the subscription is reliable only if every publisher offers reliable and
 transient_local only if every publisher offers transient_local; the offered profiles are
@@ -32,6 +36,7 @@ import contextlib
 import datetime
 import re
 import signal
+import struct
 import sys
 import threading
 from typing import Any
@@ -43,8 +48,10 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -64,6 +71,42 @@ from .bag.schema import SchemaError
 
 __all__ = ["STATUS_TOPIC", "RecorderNode", "default_bag_name", "main", "signals_deferred"]
 
+#: Messages taken from one subscription per drain at most (its queue depth is lower).
+_DRAIN_LIMIT = 100_000
+
+
+class _TakenByRecorder(CallbackGroup):
+    """Callback group of the recording subscriptions: the executor never waits on them.
+
+    rclpy's executor costs some hundred microseconds per wake-up, far more than writing a
+    message; the recorder instead takes all queued messages of all its subscriptions from a
+    steady timer (``poll_period_s``) and writes them in one go.
+    """
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+def _never_called(_msg) -> None:
+    """Placeholder callback of the recording subscriptions (see _TakenByRecorder)."""
+
+
+def _reception_time(item: tuple[int, int, bytes]) -> int:
+    return item[0]
+
+
+def _clock_ns(data: bytes, default: int) -> int:
+    """Time in a serialized rosgraph_msgs/Clock [ns] (``default`` if malformed)."""
+    if len(data) < 12:
+        return default
+    sec, nanosec = struct.unpack("<iI" if data[1] else ">iI", data[4:12])
+    return sec * 1_000_000_000 + nanosec
 #: Status topic, relative to the namespace.
 STATUS_TOPIC = "recorder/status"
 
@@ -109,6 +152,8 @@ class RecorderNode(Node):
         Subscription history depth (large, so bursts are not dropped).
     fsync : bool
         fsync each chunk (power-loss safety at a throughput cost).
+    poll_period_s : float
+        Period at which queued messages are taken and written [s, steady clock].
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -132,9 +177,14 @@ class RecorderNode(Node):
         self.done = Future()
         self.error: str = ""
         self._subscriptions_by_topic: dict[str, Any] = {}
+        self._takers: list[tuple[Any, int]] = []
+        self._manual_group = _TakenByRecorder()
+        self._clock_channel: int | None = None
+        self._sim_time_ns: int | None = None
         self._types: dict[str, str] = {}
         self._warned_types: set[str] = set()
         use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._use_sim_time = use_sim_time
         self.writer: BagWriter | None = BagWriter(
             bag_path, chunk_size=int(p["chunk_size"]), compression=str(p["compression"]),
             flush_interval_s=float(p["flush_interval_s"]), max_file_size=int(p["max_bag_size"]),
@@ -156,6 +206,8 @@ class RecorderNode(Node):
             max(0.05, float(p["flush_interval_s"]) / 2.0) if p["flush_interval_s"] else 1.0,
             self._flush, clock=steady)
         self._status_timer = self.create_timer(1.0, self._publish_status, clock=steady)
+        self._drain_timer = self.create_timer(float(p["poll_period_s"]), self._drain,
+                                              clock=steady)
         self.get_logger().info(f"recording into {self.bag_path}")
         self._discover()
 
@@ -163,7 +215,8 @@ class RecorderNode(Node):
     _PARAMETERS = (
         "bag_path", "namespace", "topics", "topic_regex", "exclude_regex", "include_clock",
         "expected_topics", "discovery_period_s", "compression", "chunk_size",
-        "flush_interval_s", "max_bag_size", "max_bag_duration_s", "qos_depth", "fsync")
+        "flush_interval_s", "max_bag_size", "max_bag_duration_s", "qos_depth", "fsync",
+        "poll_period_s")
 
     def _declare_parameters(self) -> None:
         def descriptor(text: str, **extra: Any) -> ParameterDescriptor:
@@ -204,6 +257,9 @@ class RecorderNode(Node):
             "subscription history depth",
             integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
         self.declare_parameter("fsync", False, descriptor("fsync each written chunk"))
+        self.declare_parameter("poll_period_s", 0.02, descriptor(
+            "period at which queued messages are taken and written [s, steady clock]",
+            floating_point_range=[FloatingPointRange(from_value=0.0005, to_value=1.0)]))
 
     @staticmethod
     def _check(p: dict[str, Any]) -> None:
@@ -262,22 +318,58 @@ class RecorderNode(Node):
                 self._stop_on_error(exc)
             return False
         qos = profile_to_rclpy(adapt_request_to_offers(offers, self._depth))
-        self._subscriptions_by_topic[name] = self.create_subscription(
-            msg_type, name, self._make_callback(channel_id), qos, raw=True)
+        subscription = self.create_subscription(
+            msg_type, name, _never_called, qos, raw=True,
+            callback_group=self._manual_group)
+        self._subscriptions_by_topic[name] = subscription
+        self._takers.append((subscription, channel_id))
+        if name == interfaces.TOPIC_CLOCK:
+            self._clock_channel = channel_id
         self._types[name] = type_name
         return True
 
-    def _make_callback(self, channel_id: int):
+    def _drain(self) -> None:
+        """Take every queued message of every subscription, in reception order, and write it.
+
+        Log time: without sim time the middleware's reception time stamp (system clock, the
+        node's ROS time); with sim time the latest /clock value received before the message
+        (exact when /clock is recorded, else the node's clock at this drain).
+        """
+        if self.writer is None:
+            return
+        batch: list[tuple[int, int, bytes]] = []
+        try:
+            for subscription, channel_id in self._takers:
+                handle = subscription.handle
+                msg_type = subscription.msg_type
+                with handle:
+                    for _ in range(_DRAIN_LIMIT):
+                        taken = handle.take_message(msg_type, True)
+                        if taken is None:
+                            break
+                        batch.append((taken[1]["received_timestamp"], channel_id, taken[0]))
+        except InvalidHandle:
+            return  # destroyed while stopping
+        if not batch:
+            return
+        batch.sort(key=_reception_time)
         write = self.writer.write_channel
-        now = self.get_clock().now
-
-        def on_message(data: bytes) -> None:
-            try:
-                write(channel_id, data, now().nanoseconds)
-            except BagError as exc:
-                self._stop_on_error(exc)
-
-        return on_message
+        try:
+            if not self._use_sim_time:
+                for received, channel_id, data in batch:
+                    write(channel_id, data, received)
+                return
+            if self._clock_channel is None or self._sim_time_ns is None:
+                self._sim_time_ns = self.get_clock().now().nanoseconds
+            sim = self._sim_time_ns
+            clock_channel = self._clock_channel
+            for _, channel_id, data in batch:
+                if channel_id == clock_channel:
+                    sim = max(sim, _clock_ns(data, sim))
+                write(channel_id, data, sim)
+            self._sim_time_ns = sim
+        except BagError as exc:
+            self._stop_on_error(exc)
 
     @property
     def ready(self) -> bool:
@@ -350,6 +442,12 @@ class RecorderNode(Node):
     # -- shutdown -----------------------------------------------------------------------
     def close_bag(self) -> None:
         """Stop recording and close the bag (summary, index, metadata.yaml); idempotent."""
+        if self.writer is None:
+            return
+        try:
+            self._drain()  # what arrived since the last poll
+        except Exception:  # noqa: BLE001 - the middleware may already be shut down
+            pass
         writer, self.writer = self.writer, None
         if writer is None:
             return

@@ -115,7 +115,10 @@ class _McapFile:
         self._offset = 0
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
-        self._chunk_indexes: list[ChunkIndex] = []
+        # Chunk indexes are kept serialized (about 100-200 bytes per chunk): the only part of
+        # the writer's memory that grows with the recording, needed for the summary.
+        self._chunk_index_records = bytearray()
+        self.chunk_count = 0
         self._metadata_indexes: list[MetadataIndex] = []
         self.channel_counts: dict[int, int] = {}
         self.message_count = 0
@@ -219,11 +222,12 @@ class _McapFile:
         indexes = b"".join(parts)
         self._write(record + indexes)
         self.persisted_count += self._chunk_messages
-        self._chunk_indexes.append(ChunkIndex(
+        self._chunk_index_records += _record(ChunkIndex(
             message_start_time=self._chunk_start, message_end_time=self._chunk_end,
             chunk_start_offset=chunk_start_offset, chunk_length=len(record),
             message_index_offsets=offsets, message_index_length=len(indexes),
             compression=compression, compressed_size=len(data), uncompressed_size=len(raw)))
+        self.chunk_count += 1
         self._reset_chunk()
         self._hand_to_os()
 
@@ -255,10 +259,15 @@ class _McapFile:
         group(Opcode.STATISTICS, [Statistics(
             message_count=self.message_count, schema_count=len(self._schemas),
             channel_count=len(self._channels), attachment_count=0,
-            metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
+            metadata_count=len(self._metadata_indexes), chunk_count=self.chunk_count,
             message_start_time=self.start_time, message_end_time=self.end_time,
             channel_message_counts=dict(self.channel_counts))])
-        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        start = builder.count
+        builder.write(bytes(self._chunk_index_records))
+        if builder.count > start:
+            offsets.append(SummaryOffset(group_opcode=Opcode.CHUNK_INDEX,
+                                         group_start=summary_start + start,
+                                         group_length=builder.count - start))
         group(Opcode.METADATA_INDEX, self._metadata_indexes)
         summary_offset_start = summary_start + builder.count
         for offset in offsets:
