@@ -17,9 +17,8 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from degwec_plant import interfaces  # noqa: E402
-
 from degwec_bringup.bag import BagFormatError, BagReader, read_metadata, repair_bag  # noqa: E402
+from degwec_plant import interfaces  # noqa: E402
 
 NS = "/degwec_proc"
 STATE = f"{NS}/plant/state"

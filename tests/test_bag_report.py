@@ -7,10 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from degwec_plant import interfaces
-
 from degwec_bringup.bag import BagWriter
 from degwec_bringup.report import load_bag, summarize, write_report
+from degwec_plant import interfaces
 
 pytest.importorskip("rosbags")
 from rosbags.typesys import Stores, get_typestore  # noqa: E402

@@ -15,9 +15,9 @@ from degwec_bringup.bag import (
     BagWriter,
     read_metadata,
     repair_bag,
+    schema,
 )
 from degwec_bringup.bag import qos as bag_qos
-from degwec_bringup.bag import schema
 
 INT32 = "std_msgs/msg/Int32"
 JOINT_STATE = "sensor_msgs/msg/JointState"

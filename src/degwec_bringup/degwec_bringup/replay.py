@@ -40,7 +40,7 @@ from rosgraph_msgs.msg import Clock
 from degwec_plant import interfaces
 
 from .bag import BagError, BagReader
-from .bag.qos import adapt_offer_to_recorded, load_overrides, merge_override, QosError
+from .bag.qos import QosError, adapt_offer_to_recorded, load_overrides, merge_override
 from .bag.ros_glue import message_class, profile_to_rclpy, select_topics
 from .bag.schema import SchemaError
 

@@ -351,7 +351,7 @@ def plot_run(data: dict[str, TopicData], out_dir: str | Path,
                 if series[k][0].size)
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
                              figsize=(10, 1.9 * len(panels) + 0.8))
-    for ax, (label, keys) in zip(axes[:, 0], panels):
+    for ax, (label, keys) in zip(axes[:, 0], panels, strict=True):
         for key, name, scale in keys:
             t, v = series[key]
             if key == "weight_index":  # a latched value holds until the end of the run

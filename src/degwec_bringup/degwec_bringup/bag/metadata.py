@@ -113,7 +113,7 @@ class BagMetadata:
                               width=1000)
 
     @classmethod
-    def from_dict(cls, document: Any, source: str = "metadata") -> "BagMetadata":
+    def from_dict(cls, document: Any, source: str = "metadata") -> BagMetadata:
         """Parse a metadata document (versions 4..9); :class:`BagFormatError` if malformed."""
         try:
             info = document[_ROOT_KEY]

@@ -102,7 +102,7 @@ class BagReader:
                                  f"'degwec bag repair {file_path.parent}'")
         return reader
 
-    def __enter__(self) -> "BagReader":
+    def __enter__(self) -> BagReader:
         return self
 
     def __exit__(self, *exc_info) -> None:

@@ -65,7 +65,7 @@ def _split(type_name: str) -> tuple[str, str]:
     return package, name
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def find_share_directory(package: str) -> Path:
     """The ``share/<package>`` directory of an installed ROS 2 package.
 
@@ -103,7 +103,7 @@ def find_share_directory(package: str) -> Path:
         f"{', '.join(str(c) for c in candidates)}); is the interface package installed?")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _msg_text(type_name: str) -> str:
     package, name = _split(type_name)
     path = find_share_directory(package) / "msg" / f"{name}.msg"
@@ -136,7 +136,7 @@ def message_dependencies(type_name: str) -> list[str]:
     return deps
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def message_definition(type_name: str) -> str:
     """Full ``ros2msg`` schema text of a message type, as rosbag2 writes it into MCAP.
 
@@ -166,7 +166,7 @@ def message_definition(type_name: str) -> str:
     return "".join(parts)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def type_hash(type_name: str) -> str:
     """RIHS01 type description hash of a message type (from ``share/<pkg>/msg/<Type>.json``).
 

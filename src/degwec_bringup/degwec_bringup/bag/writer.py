@@ -382,7 +382,7 @@ class BagWriter:
             raise BagWriteError(f"cannot create bag {self.path}: {exc}") from exc
 
     # -- context manager ------------------------------------------------------------------
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc_info) -> None:
