@@ -278,8 +278,8 @@ def run_system(scenario: Scenario, options: RunOptions,
                 error = _wait_for_peers(monitor, executor, system, options)
                 if not error:
                     system.start(["plant"])
-                last_progress = -1
-                started = time.monotonic()
+                last_progress = last_done = -1
+                last_change = time.monotonic()
                 while not error and not monitor.plant_finished \
                         and monitor.completed_steps() < scenario.n_steps:
                     executor.spin_once(timeout_sec=0.05)
@@ -293,9 +293,13 @@ def run_system(scenario: Scenario, options: RunOptions,
                         error = (f"node '{name}' exited with code {code} before the scenario "
                                  f"ended; last lines of its log:\n{system.log_tail(name)}")
                         break
-                    if done == 0 and time.monotonic() - started > options.startup_timeout_s:
-                        error = (f"no step completed within {options.startup_timeout_s} s "
-                                 f"of start; node logs in {log_dir}")
+                    if done != last_done:
+                        last_done, last_change = done, time.monotonic()
+                    limit = options.startup_timeout_s if done == 0 else \
+                        max(60.0, 3.0 * options.plan_timeout_s)
+                    if time.monotonic() - last_change > limit:
+                        error = (f"no step completed for {limit:g} s (after step {done}); "
+                                 f"node logs in {log_dir}")
                         break
                 # Collect what is still in flight (final costs and statuses).
                 deadline = time.monotonic() + 2.0

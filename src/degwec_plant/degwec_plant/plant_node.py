@@ -282,18 +282,22 @@ class PlantNode(Node):
         self.counters["plans_used"] += 1
         self._advance(float(samples[1, 0]), "plan")
 
+    def _maybe_start(self) -> None:
+        """Start once the expected readers are matched (or the start timeout passed)."""
+        waited = (self._steady.now().nanoseconds - self._start_wall_ns) * 1e-9
+        if self._peers_ready() or waited > self.get_parameter("start_timeout_s").value:
+            if not self._peers_ready():
+                self.get_logger().warning(
+                    f"starting after {waited:.1f} s without all expected subscribers")
+            self._start()
+
     def _on_lockstep_tick(self) -> None:
         if self._finished:
             return
-        now = self._steady.now().nanoseconds
         if not self._started:
-            waited = (now - self._start_wall_ns) * 1e-9
-            if self._peers_ready() or waited > self.get_parameter("start_timeout_s").value:
-                if not self._peers_ready():
-                    self.get_logger().warning(
-                        f"starting after {waited:.1f} s without all expected subscribers")
-                self._start()
+            self._maybe_start()
             return
+        now = self._steady.now().nanoseconds
         waited = (now - self._published_at_ns) * 1e-9
         if waited > self.get_parameter("plan_timeout_s").value:
             self.get_logger().warning(
@@ -307,7 +311,7 @@ class PlantNode(Node):
         if self._finished:
             return
         if not self._started:
-            self._start()
+            self._maybe_start()
             return
         plan = self._latest_plan
         if plan is not None and plan[0] == self._k:
