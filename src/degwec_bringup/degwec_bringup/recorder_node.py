@@ -295,7 +295,12 @@ class RecorderNode(Node):
             always_exclude=(self.status_topic,))
         added = []
         for name, type_name in sorted(wanted.items()):
-            if name not in self._subscriptions_by_topic and self._subscribe(name, type_name):
+            # Like rosbag2: subscribe once a publisher exists, so that the QoS it offers is
+            # known (a topic seen only through subscribers, e.g. /clock of sim-time nodes,
+            # waits for its publisher).
+            if name in self._subscriptions_by_topic or self.count_publishers(name) == 0:
+                continue
+            if self._subscribe(name, type_name):
                 added.append(name)
         if added:
             self.get_logger().info(
