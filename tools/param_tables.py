@@ -1,0 +1,68 @@
+#!/usr/bin/env python3
+"""Print the README's node-parameter tables from the nodes' own parameter declarations.
+
+    .venv/bin/python tools/param_tables.py > /tmp/tables.md
+
+The tables in README.md section "Node parameters" are this script's output; the test
+``tests/test_readme.py`` checks that every declared parameter appears there.
+"""
+
+from __future__ import annotations
+
+
+def _text(value) -> str:
+    if isinstance(value, bool):
+        return f"`{str(value).lower()}`"
+    if isinstance(value, str):
+        return f"`{value}`" if value else "`''`"
+    return f"`{value}`"
+
+
+def _spec_rows(specs):
+    for s in specs:
+        if s.choices:
+            span = ", ".join(s.choices)
+        elif s.low is None and s.high is None:
+            span = ""
+        else:
+            lo = "" if s.low is None else f"{s.low:g}"
+            hi = "" if s.high is None else f"{s.high:g}"
+            span = f"{lo} .. {hi}"
+        yield s.name, _text(s.default), span, not s.read_only, s.description
+
+
+def _descriptor_rows(parameters):
+    for name, (default, desc) in parameters.items():
+        span = ""
+        if desc.floating_point_range:
+            r = desc.floating_point_range[0]
+            span = f"{r.from_value:g} .. {r.to_value:g}"
+        elif desc.integer_range:
+            r = desc.integer_range[0]
+            span = f"{r.from_value} .. {r.to_value}"
+        yield name, _text(default), span, not desc.read_only, desc.description
+
+
+def main() -> None:
+    from degwec_mpc import mpc_node
+    from degwec_plant import plant_node, wave_node
+    from degwec_weight_ctrl import weight_ctrl_node
+
+    tables = [
+        ("plant", _spec_rows(plant_node.PARAMS)),
+        ("wave", _spec_rows(wave_node.PARAMS)),
+        ("mpc", _spec_rows(mpc_node.PARAMS)),
+        ("weight_ctrl", _descriptor_rows(weight_ctrl_node.PARAMETERS)),
+    ]
+    for node, rows in tables:
+        print(f"#### `{node}`\n")
+        print("| parameter | default | range | live | description |")
+        print("|---|---|---|---|---|")
+        for name, default, span, live, description in rows:
+            print(f"| `{name}` | {default} | {span} | {'yes' if live else 'no'} | "
+                  f"{description} |")
+        print()
+
+
+if __name__ == "__main__":
+    main()
