@@ -21,6 +21,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("degwec_bringup.cli_replay", "replay a bag with its recorded timing"),
     "bag": ("degwec_bringup.cli_bag", "inspect (info) or recover (repair) a bag directory"),
     "report": ("degwec_bringup.cli_report", "summary JSON and plots of a recorded run"),
+    "ocp": ("degwec_mpc.cli_ocp", "ground-truth optimal control problem over a long window"),
+    "horizon-study": ("degwec_mpc.cli_horizon_study",
+                      "MPC horizons against the ground-truth OCP (deviation, energy, time)"),
+    "pareto": ("degwec_mpc.cli_pareto", "fixed-weight Pareto fronts over a list of weights"),
+    "weight-study": ("degwec_mpc.cli_weight_study",
+                     "adaptive weight controller vs damage targets and the fixed front"),
 }
 
 

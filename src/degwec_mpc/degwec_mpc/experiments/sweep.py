@@ -1,0 +1,459 @@
+"""Parallel, resumable runner of independent experiment cases.
+
+A :class:`Case` is one closed loop (offline or through the ROS node system) or one
+ground-truth OCP, described by a JSON-able configuration.  Its key is a hash of that whole
+configuration (and of the packaged model parameters and wave-record contents), so a result
+file ``<out>/cases/<key>.json`` belongs to exactly one configuration.  :func:`run_cases`
+
+* skips a case whose result file exists, parses and carries the same key and configuration
+  (so an interrupted sweep resumes where it stopped, and a corrupted or stale file is
+  recomputed),
+* runs the remaining cases in worker processes (``spawn``; ``jobs = 1`` runs in-process), or
+  hands them to a running dask.distributed scheduler (``dask_scheduler = "tcp://host:8786"``),
+* writes each result atomically (temporary file + ``os.replace``) as soon as it arrives,
+* appends one line per execution to ``<out>/executions.log`` (what ran, where, how long),
+* reports progress (cases done, time left) through a callback.
+
+Public API
+----------
+Case
+    Kind (``"closed_loop"`` or ``"ocp"``), label and configuration; ``key`` is its hash.
+closed_loop_case(scenario, label, mpc_options=None, ros=False)
+ocp_case(wave, t0, window_s, step_s, weights, label, x0=None, u0=0.0, mpc_options=None)
+wave_name(wave)
+    Short name of a sea (record column or generator seed).
+run_cases(cases, out_dir, jobs=None, dask_scheduler="", progress=None, ros_domain_base=80,
+          ros_domain_span=10) -> dict[str, dict]
+execute_case(case, runtime) -> dict
+    Compute one case (what a worker does); also usable directly.
+load_result(out_dir, case) -> dict | None
+SweepProgress
+    Progress printer for the command line.
+SweepError
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import functools
+import hashlib
+import json
+import multiprocessing
+import os
+import socket
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping
+
+__all__ = [
+    "Case",
+    "wave_name",
+    "closed_loop_case",
+    "ocp_case",
+    "run_cases",
+    "execute_case",
+    "load_result",
+    "result_path",
+    "SweepProgress",
+    "SweepError",
+    "RESULT_VERSION",
+    "EXECUTION_LOG",
+]
+
+#: Bumped when the content of result files changes (older files are then recomputed).
+RESULT_VERSION = 1
+#: One line per executed case, appended by the process that computed it.
+EXECUTION_LOG = "executions.log"
+CASE_KINDS = ("closed_loop", "ocp")
+#: Trace columns kept in a closed-loop result (the string columns are summarised instead).
+RESULT_TRACE_COLUMNS = ("time_s", "u_kV2", "theta_rad", "delta_rad_s", "J1_MJ", "J2",
+                        "weight_index", "w2", "solve_ms", "iterations")
+
+
+class SweepError(RuntimeError):
+    """A case could not be computed; the message names the case."""
+
+
+def _canonical(data: Any) -> str:
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), default=_json_default)
+
+
+def _json_default(value: Any) -> Any:
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    raise TypeError(f"not JSON-serialisable: {value!r}")
+
+
+@functools.lru_cache(maxsize=1)
+def params_digest() -> str:
+    """Hash of the packaged model parameters (part of every case key)."""
+    from degwec_plant.params import default_params
+
+    return hashlib.sha256(_canonical(default_params().as_dict()).encode()).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=32)
+def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def record_digest(path: str) -> str:
+    """Content hash of a wave-record file ("" for the generated sea)."""
+    if not path:
+        return ""
+    st = os.stat(path)
+    return _file_digest(os.path.abspath(path), st.st_size, st.st_mtime_ns)
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One independent computation of a sweep."""
+
+    kind: str
+    """``"closed_loop"`` or ``"ocp"``."""
+    label: str
+    """Human-readable name (not part of the key)."""
+    config: Mapping[str, Any]
+    """Everything that defines the result (JSON-able)."""
+
+    def __post_init__(self) -> None:
+        if self.kind not in CASE_KINDS:
+            raise ValueError(f"case kind = {self.kind!r}: expected one of {CASE_KINDS}")
+        # Normalise to plain JSON types so equality with a loaded file is exact.
+        object.__setattr__(self, "config", json.loads(_canonical(dict(self.config))))
+
+    @property
+    def key(self) -> str:
+        """Hash of kind, configuration and result format."""
+        payload = {"kind": self.kind, "config": self.config, "version": RESULT_VERSION}
+        return hashlib.sha256(_canonical(payload).encode()).hexdigest()[:20]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "label": self.label, "config": self.config}
+
+
+def wave_name(wave) -> str:
+    """Short name of a sea for tables and legends: the record column or the generator seed."""
+    if wave.record:
+        return wave.column.removesuffix("_Nm")
+    return f"seed {wave.seed}" + (f" x{wave.scale:g}" if wave.scale != 1.0 else "")
+
+
+def _wave_config(wave) -> dict[str, Any]:
+    data = dataclasses.asdict(wave)
+    data["record_sha256"] = record_digest(wave.record)
+    return data
+
+
+def closed_loop_case(scenario, label: str, mpc_options: Mapping[str, Any] | None = None,
+                     ros: bool = False) -> Case:
+    """A closed-loop case of ``scenario`` (offline, or through the node system with ``ros``).
+
+    ``mpc_options`` are :class:`~degwec_mpc.ocp.MpcConfig` fields other than horizon and
+    step (the ROS node system accepts none).
+    """
+    options = dict(mpc_options or {})
+    if ros and options:
+        raise ValueError(f"mpc options {sorted(options)} cannot be passed to the ROS node "
+                         "system: expected none with --ros")
+    scen = scenario.to_dict()
+    scen["wave"] = _wave_config(scenario.wave)
+    return Case("closed_loop", label, {
+        "scenario": scen, "mpc": options, "backend": "ros" if ros else "offline",
+        "params": params_digest()})
+
+
+def ocp_case(wave, t0: float, window_s: float, step_s: float, weights, label: str,
+             x0=None, u0: float = 0.0, mpc_options: Mapping[str, Any] | None = None) -> Case:
+    """A ground-truth OCP case over ``[t0, t0 + window_s]``."""
+    return Case("ocp", label, {
+        "wave": _wave_config(wave), "t0": float(t0), "window_s": float(window_s),
+        "step_s": float(step_s), "weights": [float(w) for w in weights],
+        "x0": None if x0 is None else [float(v) for v in x0], "u0": float(u0),
+        "mpc": dict(mpc_options or {}), "params": params_digest()})
+
+
+# ------------------------------------------------------------------------------------------
+# execution (runs in the worker)
+# ------------------------------------------------------------------------------------------
+def _scenario_of(config: Mapping[str, Any]):
+    from degwec_plant.scenario import Scenario
+
+    scen = json.loads(json.dumps(config["scenario"]))
+    scen["wave"].pop("record_sha256", None)
+    return Scenario.from_dict(scen)
+
+
+def _wave_spec_of(data: Mapping[str, Any]):
+    from degwec_plant.scenario import WaveSpec
+
+    data = dict(data)
+    data.pop("record_sha256", None)
+    return WaveSpec(**data)
+
+
+def _trace_columns(rows) -> dict[str, list]:
+    return {name: [getattr(r, name) for r in rows] for name in RESULT_TRACE_COLUMNS}
+
+
+def _run_closed_loop_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, Any]:
+    from degwec_mpc.closed_loop import run_closed_loop
+    from degwec_mpc.ocp import MpcConfig
+
+    scenario = _scenario_of(case.config)
+    if case.config["backend"] == "ros":
+        from degwec_bringup.runner import RunOptions, run_system
+
+        out_dir = Path(runtime["out_dir"])
+        bag = out_dir / "bags" / case.key
+        if bag.exists():  # a bag of an interrupted attempt: start over
+            import shutil
+
+            shutil.rmtree(bag)
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        summary = run_system(scenario, RunOptions(
+            bag=str(bag), domain_id=int(runtime.get("domain_id", 80)),
+            topic_prefix=f"/degwec_{case.key[:10]}",
+            log_dir=str(out_dir / "logs" / case.key)))
+        rows = summary.pop("rows")
+        if not summary.get("complete", False):
+            raise SweepError(f"case {case.label!r}: the ROS run did not complete "
+                             f"({summary.get('error') or 'interrupted'})")
+    else:
+        result = run_closed_loop(scenario, mpc_config=MpcConfig(**case.config["mpc"]))
+        summary, rows = result.summary, result.rows
+    summary = dict(summary)
+    summary["fallback_steps"] = sum(1 for r in rows if r.fallback)
+    summary["solver_statuses"] = sorted({r.solver_status for r in rows})
+    return {"summary": summary, "trace": _trace_columns(rows)}
+
+
+def _run_ocp_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, Any]:
+    from .ground_truth import solve_ground_truth
+
+    c = case.config
+    gt = solve_ground_truth(_wave_spec_of(c["wave"]), t0=c["t0"], window_s=c["window_s"],
+                            step_s=c["step_s"], weights=tuple(c["weights"]), x0=c["x0"],
+                            u0=c["u0"], mpc_options=c["mpc"])
+    return gt.to_dict()
+
+
+def execute_case(case: Case, runtime: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Compute ``case`` and return its result document (what is written to the file).
+
+    ``runtime`` holds settings that do not change the result: ``out_dir`` (bags, logs and
+    the execution log), ``domain_id`` (ROS runs).
+    """
+    runtime = dict(runtime or {})
+    start = time.perf_counter()
+    if case.kind == "closed_loop":
+        result = _run_closed_loop_case(case, runtime)
+    else:
+        result = _run_ocp_case(case, runtime)
+    elapsed = time.perf_counter() - start
+    where = f"{socket.gethostname()}:{os.getpid()}"
+    out_dir = runtime.get("out_dir")
+    if out_dir:
+        try:
+            with open(Path(out_dir) / EXECUTION_LOG, "a") as log:
+                log.write(f"{case.key} {elapsed:.2f}s {where} {case.label}\n")
+        except OSError:  # a remote worker without the output directory
+            pass
+    return {"key": case.key, "case": case.to_dict(), "result": result,
+            "computed": {"wall_time_s": elapsed, "where": where,
+                         "finished_unix": time.time()}}
+
+
+# ------------------------------------------------------------------------------------------
+# result files
+# ------------------------------------------------------------------------------------------
+def result_path(out_dir: str | Path, case: Case) -> Path:
+    """Where the result of ``case`` lives."""
+    return Path(out_dir) / "cases" / f"{case.key}.json"
+
+
+def load_result(out_dir: str | Path, case: Case) -> dict[str, Any] | None:
+    """The stored result of ``case``, or None if absent, unreadable or not this case's."""
+    path = result_path(out_dir, case)
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(doc, dict) or doc.get("key") != case.key or "result" not in doc:
+        return None
+    stored = doc.get("case", {})
+    if stored.get("kind") != case.kind or stored.get("config") != case.config:
+        return None
+    return doc
+
+
+def _write_atomic(path: Path, doc: Mapping[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(json.dumps(doc, default=_json_default))
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# ------------------------------------------------------------------------------------------
+# the runner
+# ------------------------------------------------------------------------------------------
+class SweepProgress:
+    """Progress line: cases done (of which reused), elapsed, estimated time left."""
+
+    def __init__(self, stream=sys.stderr) -> None:
+        self._stream = stream
+        self._start = time.monotonic()
+
+    def __call__(self, done: int, total: int, reused: int, label: str) -> None:
+        elapsed = time.monotonic() - self._start
+        computed = done - reused
+        remaining = total - done
+        if computed > 0 and remaining:
+            left = f"{elapsed / computed * remaining:7.0f} s"
+        else:
+            left = "      - " if remaining else "    0 s"
+        print(f"  cases {done}/{total} ({reused} reused)  elapsed {elapsed:7.0f} s  "
+              f"left {left}  {label}", file=self._stream, flush=True)
+
+
+def run_cases(cases: Iterable[Case], out_dir: str | Path, *, jobs: int | None = None,
+              dask_scheduler: str = "", progress: Callable[[int, int, int, str], None] | None
+              = None, ros_domain_base: int = 80, ros_domain_span: int = 10,
+              dask_client=None) -> dict[str, dict[str, Any]]:
+    """Compute every case not already stored in ``out_dir``; return all results by key.
+
+    Parameters
+    ----------
+    cases : iterable of Case
+        Duplicates (same key) are computed once.
+    out_dir : path
+        Output directory; results go to ``out_dir/cases/<key>.json``.
+    jobs : int, optional
+        Worker processes (default ``os.cpu_count()``); 1 computes in this process.
+    dask_scheduler : str
+        Address of a dask.distributed scheduler; the cases are submitted there instead.
+    progress : callable, optional
+        ``progress(done, total, reused, label)`` after each case.
+    ros_domain_base, ros_domain_span : int
+        ROS cases get ``ROS_DOMAIN_ID = base + (i % span)`` (and their own topic prefix).
+    dask_client : distributed.Client, optional
+        An existing client (instead of ``dask_scheduler``), e.g. of a LocalCluster.
+
+    Raises
+    ------
+    SweepError
+        If a case failed; every other case still ran and was stored.
+    """
+    out = Path(out_dir)
+    (out / "cases").mkdir(parents=True, exist_ok=True)
+    unique: dict[str, Case] = {}
+    for case in cases:
+        unique.setdefault(case.key, case)
+    total = len(unique)
+    results: dict[str, dict[str, Any]] = {}
+    pending: list[Case] = []
+    for key, case in unique.items():
+        doc = load_result(out, case)
+        if doc is not None:
+            results[key] = doc
+        else:
+            pending.append(case)
+    reused = len(results)
+    if progress is not None and reused:
+        progress(reused, total, reused, "stored results")
+    runtimes = {}
+    for i, case in enumerate(pending):
+        runtimes[case.key] = {"out_dir": str(out.resolve()),
+                              "domain_id": ros_domain_base + i % max(1, ros_domain_span)}
+    failures: list[str] = []
+
+    def accept(case: Case, doc: dict[str, Any] | None, error: BaseException | None) -> None:
+        if error is not None:
+            failures.append(f"{case.label} ({case.key}): {type(error).__name__}: {error}")
+        else:
+            _write_atomic(result_path(out, case), doc)
+            results[case.key] = doc
+        if progress is not None:
+            progress(len(results) + len(failures), total, reused, case.label)
+
+    if not pending:
+        pass
+    elif dask_scheduler or dask_client is not None:
+        _run_dask(pending, runtimes, dask_scheduler, dask_client, accept)
+    elif (jobs or os.cpu_count() or 1) <= 1 or len(pending) == 1:
+        for case in pending:
+            try:
+                doc = execute_case(case, runtimes[case.key])
+            except Exception as exc:  # noqa: BLE001 - reported with the case name below
+                accept(case, None, exc)
+            else:
+                accept(case, doc, None)
+    else:
+        workers = min(int(jobs or os.cpu_count() or 1), len(pending))
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+            futures = {pool.submit(execute_case, case, runtimes[case.key]): case
+                       for case in pending}
+            try:
+                for future in concurrent.futures.as_completed(futures):
+                    case = futures[future]
+                    try:
+                        doc = future.result()
+                    except Exception as exc:  # noqa: BLE001
+                        accept(case, None, exc)
+                    else:
+                        accept(case, doc, None)
+            except KeyboardInterrupt:
+                for future in futures:
+                    future.cancel()
+                raise
+    if failures:
+        raise SweepError(f"{len(failures)} of {total} case(s) failed (the others are stored "
+                         "in " + str(out / "cases") + "):\n  " + "\n  ".join(failures))
+    return {key: results[key] for key in unique}
+
+
+def _run_dask(pending: list[Case], runtimes: dict, address: str, client, accept) -> None:
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise SweepError("--dask-scheduler needs the 'distributed' package: "
+                         "pip install dask distributed") from exc
+    own = client is None
+    if own:
+        client = Client(address)
+    try:
+        futures = {}
+        for case in pending:
+            future = client.submit(execute_case, case, runtimes[case.key], pure=False,
+                                   key=f"degwec-{case.key}-{time.time_ns()}")
+            futures[future] = case
+        for future in as_completed(list(futures)):
+            case = futures[future]
+            try:
+                doc = future.result()
+            except Exception as exc:  # noqa: BLE001
+                accept(case, None, exc)
+            else:
+                accept(case, doc, None)
+    finally:
+        if own:
+            client.close()
