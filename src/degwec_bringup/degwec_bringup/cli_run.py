@@ -83,8 +83,12 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {node}: " + ", ".join(f"{k} {v}" for k, v in figures.items()))
     if summary["bag"]:
         print(f"recording: {summary['bag']}")
+    if summary.get("recorder_error"):
+        print(f"degwec run: recording failed: {summary['recorder_error']}", file=sys.stderr)
     if summary["error"]:
         print(f"degwec run: error: {summary['error']}", file=sys.stderr)
+        return 1
+    if summary.get("recorder_error"):
         return 1
     if summary["interrupted"]:
         print("degwec run: interrupted; the summary holds what was gathered", file=sys.stderr)

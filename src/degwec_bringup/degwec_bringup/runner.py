@@ -9,8 +9,10 @@ keys as ``degwec simulate`` plus per-node figures).
 Process hygiene: every child runs in its own process group and is asked to die with the
 runner (``PR_SET_PDEATHSIG`` on Linux); on any exit path (end of scenario, Ctrl-C, SIGTERM,
 an exception, a child that dies) the runner sends SIGINT, then SIGTERM, then SIGKILL to each
-group, so no child outlives it.  DDS discovery stays on this host unless ``network`` is set,
-and the run uses its own ``ROS_DOMAIN_ID``.
+group, so no child outlives it.  A recorder that dies (killed, disk full) does not stop the
+control loop: the run goes on and the summary's ``recorder_error`` says what happened.
+DDS discovery stays on this host unless ``network`` is set, and the run uses its own
+``ROS_DOMAIN_ID``.
 """
 
 from __future__ import annotations
@@ -264,6 +266,7 @@ def run_system(scenario: Scenario, options: RunOptions,
     previous_term = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _interrupt)
     error = ""
+    recorder_error = ""
     try:
         monitor = RunMonitor(options.topic_prefix, scenario.t0, scenario.step_s,
                              expect_recorder=bool(options.bag), context=context)
@@ -288,6 +291,13 @@ def run_system(scenario: Scenario, options: RunOptions,
                         progress(done, scenario.n_steps)
                         last_progress = done
                     dead = system.dead()
+                    if "recorder" in dead and not recorder_error:
+                        # Losing the recording must not stop the control loop.
+                        recorder_error = (
+                            f"recorder exited with code {dead['recorder']} at step {done}; "
+                            f"the control loop went on; last lines of its log:\n"
+                            f"{system.log_tail('recorder')}")
+                    dead.pop("recorder", None)
                     if dead:
                         name, code = next(iter(dead.items()))
                         error = (f"node '{name}' exited with code {code} before the scenario "
@@ -340,6 +350,7 @@ def run_system(scenario: Scenario, options: RunOptions,
             "realtime_factor": options.realtime_factor,
             "interrupted": interrupted,
             "error": error,
+            "recorder_error": recorder_error,
             "complete": len(rows) == scenario.n_steps and not error and not interrupted,
             "bag": options.bag,
             "domain_id": int(env["ROS_DOMAIN_ID"]),

@@ -17,6 +17,8 @@
     # ^ model parameter YAML (empty = packaged parameters) (read-only)
     wait_for_weights: true
     # ^ solve only once the weights stamped t_k arrived (lockstep with the supervisor); false: use the latest weights
+    weights_timeout_s: 2.0
+    # ^ lockstep: wall time to wait for the weights of t_k once state and forecast are there; then solve with the last weights and stop waiting until the supervisor is heard again [s]
     default_w2: 0.4
     # ^ damage weight used until the first weights message
     max_iter: 3000

@@ -14,6 +14,12 @@ solve time, fallbacks, ...).
 
 A repeated state of an instant that was solved already (the plant resends a state whose plan
 it has not seen) is answered with the same plan, so a lost message never changes the result.
+
+A silent supervisor never blocks the loop: once state and forecast of ``t_k`` are there, the
+node waits at most ``weights_timeout_s`` (wall time; sim time stands still in lockstep) for the
+weights of ``t_k``, then solves with the last weights it has, says so in its status
+(``weights_stale``, WARN) and stops waiting until weights from the supervisor arrive again.
+A solver that raises instead of returning a status is treated like a failed solve.
 """
 
 from __future__ import annotations
@@ -21,6 +27,8 @@ from __future__ import annotations
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -43,7 +51,7 @@ from degwec_plant.ros_messages import (
 )
 from degwec_plant.ros_params import ParamSpec, check_change, declare_all
 
-from .ocp import MpcConfig, MpcController
+from .ocp import MpcConfig, MpcController, MpcSolution
 
 __all__ = ["MpcNode", "main", "PARAMS"]
 
@@ -59,6 +67,9 @@ PARAMS = (
               read_only=True),
     ParamSpec("wait_for_weights", True, "solve only once the weights stamped t_k arrived "
               "(lockstep with the supervisor); false: use the latest weights"),
+    ParamSpec("weights_timeout_s", 2.0, "lockstep: wall time to wait for the weights of t_k "
+              "once state and forecast are there; then solve with the last weights and "
+              "stop waiting until the supervisor is heard again [s]", low=1e-3, high=3600.0),
     ParamSpec("default_w2", 0.4, "damage weight used until the first weights message",
               low=0.0, high=1.0),
     ParamSpec("max_iter", 3000, "IPOPT iteration limit per solve", low=1, high=100000,
@@ -105,9 +116,16 @@ class MpcNode(Node):
         self._forecasts: dict[int, np.ndarray] = {}
         self._last_solved_k = -1
         self._last_plan: tuple[JointTrajectory, JointTrajectory, DiagnosticArray] | None = None
+        self._last_u: np.ndarray | None = None
         self.counters = {"solves": 0, "failures": 0, "fallbacks": 0, "dropped_states": 0,
                          "dropped_forecasts": 0, "dropped_weights": 0, "repeated_states": 0,
-                         "plans_published": 0}
+                         "plans_published": 0, "stale_weight_solves": 0,
+                         "solver_exceptions": 0}
+        # Waiting for the supervisor is timed on the steady clock (sim time stands still).
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._weights_wait_since_ns: int | None = None
+        self._supervisor_silent = False
+        self.create_timer(0.05, self._on_weights_watchdog, clock=self._steady)
         self.get_logger().info(
             f"mpc ready: N = {self._n}, step {self._step} s, NLP built in "
             f"{controller.build_time_s:.2f} s")
@@ -164,6 +182,24 @@ class MpcNode(Node):
         if k < self._weights_k:
             return
         self._weights, self._weights_k = weights, k
+        if self._supervisor_silent:
+            self._supervisor_silent = False
+            self.get_logger().info(f"weights from the supervisor again (stamp k = {k}): "
+                                   "waiting for the weights of each instant again")
+        self._try_solve()
+
+    def _on_weights_watchdog(self) -> None:
+        since = self._weights_wait_since_ns
+        if since is None or self._supervisor_silent:
+            return
+        waited = (self._steady.now().nanoseconds - since) * 1e-9
+        if waited <= self.get_parameter("weights_timeout_s").value:
+            return
+        self._supervisor_silent = True
+        self.get_logger().warning(
+            f"no weights for the pending instant within {waited:.2f} s: solving with the "
+            f"last weights (w2 = {self._weights[1]:.4g}, stamp k = {self._weights_k}) until "
+            "the supervisor is heard again")
         self._try_solve()
 
     # -- solve and publish ---------------------------------------------------------------
@@ -174,12 +210,22 @@ class MpcNode(Node):
         forecast = self._forecasts.get(k)
         if forecast is None:
             return
-        if self.get_parameter("wait_for_weights").value and self._weights_k < k:
+        stale = bool(self.get_parameter("wait_for_weights").value) and self._weights_k < k
+        if stale and not self._supervisor_silent:
+            if self._weights_wait_since_ns is None:
+                self._weights_wait_since_ns = self._steady.now().nanoseconds
             return
+        self._weights_wait_since_ns = None
         del self._states[k]
         self._forecasts = {key: f for key, f in self._forecasts.items() if key > k}
-        sol = self._mpc.solve(state[:5], float(state[5]), forecast, self._weights)
+        try:
+            sol = self._mpc.solve(state[:5], float(state[5]), forecast, self._weights)
+        except Exception as exc:  # noqa: BLE001 - a raising solver must not stop the loop
+            sol = self._exception_fallback(k, state, forecast, exc)
         self._last_solved_k = k
+        self._last_u = np.asarray(sol.u, dtype=float)
+        if stale:
+            self.counters["stale_weight_solves"] += 1
         self.counters["solves"] += 1
         if not sol.success:
             self.counters["failures"] += 1
@@ -192,17 +238,48 @@ class MpcNode(Node):
         plan = trajectory_msg(stamp, [itf.INPUT_JOINT], self._step, sol.u)
         prediction = trajectory_msg(stamp, itf.PREDICTION_JOINT_NAMES, self._step, sol.xi)
         level = OK if sol.success else (WARN if sol.fallback == "shifted" else ERROR)
+        message = "solved" if sol.success else f"fallback: {sol.fallback}"
+        if stale:
+            level = max(level, WARN)
+            message += " (stale weights: supervisor silent)"
         values = {"status": sol.status, "success": sol.success,
                   "iterations": sol.iterations, "solve_ms": sol.solve_time_s * 1e3,
                   "fallback": sol.fallback or "none", "retried_cold": sol.retried_cold,
                   "w1": self._weights[0], "w2": self._weights[1], "step_index": k,
+                  "weights_stale": stale, "weights_step_index": self._weights_k,
                   "objective": sol.objective}
         self.counters["plans_published"] += 1
         values.update(self.counters)
-        status = status_msg(stamp, "mpc", "degwec_mpc", level,
-                            "solved" if sol.success else f"fallback: {sol.fallback}", values)
+        status = status_msg(stamp, "mpc", "degwec_mpc", level, message, values)
         self._last_plan = (plan, prediction, status)
         self._publish(plan, prediction, status)
+
+    def _exception_fallback(self, k: int, state: np.ndarray, forecast: np.ndarray,
+                            exc: Exception) -> MpcSolution:
+        """Fallback plan when the solver raised: shifted previous plan, else u = 0."""
+        self.counters["solver_exceptions"] += 1
+        self.get_logger().error(f"solver raised at step {k}: {exc!r}",
+                                throttle_duration_sec=5.0)
+        u0 = float(state[5])
+        previous = self._last_u
+        if previous is not None and self._last_solved_k == k - 1 and previous.size > 2:
+            u = np.concatenate([[u0], previous[2:], previous[-1:]])
+            kind = "shifted"
+        else:
+            u = np.zeros(self._n + 1)
+            u[0] = u0
+            kind = "zero"
+        xi = np.full((self._n + 1, len(itf.PREDICTION_JOINT_NAMES)), np.nan)
+        try:
+            xi = np.asarray(self._mpc.predict(state[:5], u, forecast), dtype=float)
+        except Exception:  # noqa: BLE001 - the prediction is for monitoring only
+            pass
+        reset = getattr(self._mpc, "reset", None)
+        if callable(reset):
+            reset()  # the next solve starts cold
+        return MpcSolution(u=u, xi=xi, status=f"exception: {type(exc).__name__}",
+                           success=False, iterations=0, solve_time_s=0.0,
+                           objective=float("nan"), fallback=kind)
 
     def _publish(self, plan, prediction, status) -> None:
         self._pub_plan.publish(plan)
@@ -221,14 +298,18 @@ class MpcNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - e.g. a malformed --params-file: say why, no trace
+        print(f"[mpc] FATAL: cannot start: {exc}", flush=True)
+        raise SystemExit(1) from None
     node = None
     try:
         node = MpcNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:
+    except (ValueError, ParameterException) as exc:
         print(f"[mpc] FATAL: {exc}", flush=True)
         raise SystemExit(1) from None
     finally:

@@ -23,6 +23,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -328,14 +329,18 @@ class PlantNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - e.g. a malformed --params-file: say why, no trace
+        print(f"[plant] FATAL: cannot start: {exc}", flush=True)
+        raise SystemExit(1) from None
     node = None
     try:
         node = PlantNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:
+    except (ValueError, ParameterException) as exc:
         # Invalid parameters: refuse to start with the reason, no traceback.
         print(f"[plant] FATAL: {exc}", flush=True)
         raise SystemExit(1) from None

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 __all__ = ["ParamSpec", "declare_all", "check_change", "values", "WAVE_PARAMS",
-           "wave_spec_from"]
+           "wave_spec_from", "check_no_unknown_overrides"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,7 +75,8 @@ def declare_all(node: Node, specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
     """Declare every spec on ``node``; returns them by name.
 
     Values that come from a parameter file or overrides are checked against the spec too;
-    an invalid start value raises ``ValueError`` naming the parameter.
+    an invalid start value raises ``ValueError`` naming the parameter, and so does a value
+    given for a parameter the node does not declare (a typo in a parameter file).
     """
     table = {}
     for spec in specs:
@@ -84,7 +85,21 @@ def declare_all(node: Node, specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
         if problem:
             raise ValueError(problem)
         table[spec.name] = spec
+    check_no_unknown_overrides(node)
     return table
+
+
+def check_no_unknown_overrides(node: Node) -> None:
+    """Raise ``ValueError`` naming start values (``--params-file``, ``-p``) of undeclared
+    parameters; rclpy would otherwise ignore them silently.  Call after declaring all."""
+    # rclpy keeps the values of parameter files and -p arguments in this mapping.
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    unknown = sorted(name for name in overrides
+                     if not node.has_parameter(name) and not name.startswith("qos_overrides."))
+    if unknown:
+        known = sorted(node.get_parameters_by_prefix(""))
+        raise ValueError(f"unknown parameter(s) {unknown} for node '{node.get_name()}': "
+                         f"expected names among {known}")
 
 
 def check_change(table: dict[str, ParamSpec], params: list[Parameter]) -> SetParametersResult:

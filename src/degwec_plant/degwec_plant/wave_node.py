@@ -14,6 +14,7 @@ from __future__ import annotations
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -119,14 +120,18 @@ class WaveNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - e.g. a malformed --params-file: say why, no trace
+        print(f"[wave] FATAL: cannot start: {exc}", flush=True)
+        raise SystemExit(1) from None
     node = None
     try:
         node = WaveNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:
+    except (ValueError, ParameterException) as exc:
         print(f"[wave] FATAL: {exc}", flush=True)
         raise SystemExit(1) from None
     finally:

@@ -79,6 +79,7 @@ from degwec_plant.interfaces import (
     WEIGHT_JOINT_NAMES,
     topic,
 )
+from degwec_plant.ros_params import check_no_unknown_overrides
 from degwec_weight_ctrl.heuristic import (
     ControllerState,
     Decision,
@@ -199,6 +200,7 @@ class WeightCtrlNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         for name, (default, descriptor) in PARAMETERS.items():
             self.declare_parameter(name, default, descriptor)
+        check_no_unknown_overrides(self)
         config = self._config_from_parameters({})
         self._controller = self._restore_or_create(config)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -408,7 +410,11 @@ class WeightCtrlNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point ``degwec-weight-ctrl``."""
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - e.g. a malformed --params-file: say why, no trace
+        print(f"[{NODE_NAME}] FATAL: cannot start: {exc}", flush=True)
+        raise SystemExit(1) from None
     node = None
     failed = False
     try:
