@@ -76,7 +76,7 @@ def main(args: argparse.Namespace) -> int:
     print(format_table(rows, FRONT_COLUMNS))
     for wave, spread in energy_spread_pct(rows).items():
         print(f"{wave}: energy spread over the weights {spread:.2f} %")
-    print(f"front monotone (more damage weight -> less damage, less energy): "
+    print(f"front monotone (more damage weight -> less damage): "
           f"{is_monotone(rows)}")
     print(f"wrote {out / 'pareto_front.csv'} (+ .json, .png)")
     return 0

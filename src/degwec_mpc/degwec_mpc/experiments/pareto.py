@@ -63,7 +63,11 @@ def front_rows(cases: Mapping[tuple[str, float], Case],
 
 
 def is_monotone(rows: Sequence[Mapping[str, Any]], tol: float = 1e-9) -> bool:
-    """Per wave: J2 does not increase and J1 does not decrease as w2 grows."""
+    """Per wave: J2 does not increase as w2 grows (more damage weight, less damage).
+
+    J1 is not checked: a closed loop with fixed weights is not Pareto-optimal over the whole
+    run (each solve only sees its horizon), so its energy need not fall monotonically.
+    """
     by_wave: dict[str, list] = {}
     for r in rows:
         by_wave.setdefault(r["wave"], []).append(r)
@@ -71,8 +75,6 @@ def is_monotone(rows: Sequence[Mapping[str, Any]], tol: float = 1e-9) -> bool:
         items = sorted(items, key=lambda r: r["w2"])
         for a, b in zip(items, items[1:], strict=False):
             if b["J2"] > a["J2"] + tol * max(1.0, abs(a["J2"])):
-                return False
-            if b["J1_MJ"] < a["J1_MJ"] - tol * max(1.0, abs(a["J1_MJ"])):
                 return False
     return True
 
