@@ -363,9 +363,12 @@ def run_system(scenario: Scenario, options: RunOptions,
     return summary
 
 
-#: Topics whose publishers must be visible to the monitor before the plant starts.
+#: Topics whose publishers must be visible to the monitor (and, with a bag, subscribed by
+#: the recorder) before the plant starts: every topic of the non-plant nodes, so that the
+#: recording misses nothing of step 0 (the plant waits for its own readers itself).
 _PEER_TOPICS = ("mpc/status", "weight_ctrl/status", "wave/status", "mpc/plan",
-                "wave/forecast", "weight_ctrl/weights")
+                "mpc/prediction", "wave/forecast", "wave/excitation", "weight_ctrl/weights",
+                "weight_ctrl/index")
 
 
 def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions) -> str:
