@@ -95,6 +95,8 @@ NODE_NAME = "weight_ctrl"
 WARN_THROTTLE_S = 5.0
 #: A stamp may be off the step grid by this fraction of a step (rounding of sim time).
 STEP_GRID_TOLERANCE = 0.01
+#: Largest state file restored at start [bytes] (a saved state is a few kB).
+MAX_STATE_FILE_BYTES = 10_000_000
 
 _DAMAGE = COST_JOINT_NAMES.index("J2")
 _U_APPLIED = COST_JOINT_NAMES.index("u_applied_kV2")
@@ -264,7 +266,13 @@ class WeightCtrlNode(Node):
         if path is None or not path.exists():
             return WeightController(config)
         try:
-            state = ControllerState.from_dict(json.loads(path.read_text()))
+            size = path.stat().st_size
+            if size > MAX_STATE_FILE_BYTES:
+                raise ValueError(f"{size} bytes: expected at most {MAX_STATE_FILE_BYTES}")
+            data = json.loads(path.read_text())
+            if not isinstance(data, dict):
+                raise ValueError(f"a JSON {type(data).__name__}: expected an object")
+            state = ControllerState.from_dict(data)
             controller = WeightController.from_state(config, state)
         except (OSError, ValueError) as exc:
             raise ValueError(f"cannot restore weight controller state from {path}: {exc}") from exc
