@@ -16,6 +16,7 @@ __all__ = ["main", "COMMANDS"]
 #: sub-command -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("degwec_mpc.cli_simulate", "offline closed loop (no ROS): MPC + plant + waves"),
+    "bench": ("degwec_mpc.cli_bench", "solver benchmark of the MPC (configurations, horizons)"),
     "run": ("degwec_bringup.cli_run", "the closed loop through the ROS 2 node processes"),
     "record": ("degwec_bringup.cli_record", "record the system's topics into a rosbag2 MCAP bag"),
     "replay": ("degwec_bringup.cli_replay", "replay a bag with its recorded timing"),

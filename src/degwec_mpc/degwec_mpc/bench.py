@@ -1,0 +1,284 @@
+"""Solver benchmark of the MPC: several configurations on one closed loop, in one process.
+
+Public API
+----------
+BenchScenario
+    Wave excitation, duration, horizon, weights of the closed loop (nominal plant).
+run_configuration(name, scenario, params=None)
+    One closed loop with one configuration; returns a :class:`BenchResult`.
+run_benchmark(names, scenario, params=None, progress=None)
+    Every configuration in ``names`` (the baseline first), ratios to the baseline's median.
+horizon_study(name, scenario, horizons_s, params=None)
+    Per-step solve time of one configuration over several horizons.
+time_system(duration_s)
+    Wall time of ``degwec simulate`` and ``degwec run`` for one scenario (when both exist).
+format_table(results), format_horizons(rows)
+    Plain-text tables.
+
+The baseline (``"baseline"``) is :class:`degwec_mpc.baseline.BaselineController`, every other
+name is a key of :data:`degwec_mpc.ocp.CONFIGURATIONS` (``"default"`` = ``MpcConfig()``).
+Per-step solve time is the wall time of ``controller.solve`` (the whole call, Python included);
+the first solve is reported on its own, construction (graph, derivatives, compilation or
+library load) separately again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import subprocess
+import sys
+import time
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from degwec_plant.params import ModelParams, default_params
+from degwec_plant.plant_sim import PlantSimulator
+
+from .baseline import BaselineController
+from .ocp import CONFIGURATIONS, MpcConfig, MpcController
+
+__all__ = [
+    "BASELINE",
+    "DEFAULT_CONFIGURATIONS",
+    "BenchScenario",
+    "BenchResult",
+    "run_configuration",
+    "run_benchmark",
+    "horizon_study",
+    "time_system",
+    "format_table",
+    "format_horizons",
+    "make_controller",
+]
+
+BASELINE = "baseline"
+
+#: Configurations measured when none are named (slow compilations such as ``sx-cache`` and
+#: the ``sqp-qrqp`` experiment are selectable but not run by default).
+DEFAULT_CONFIGURATIONS = ("baseline", "default", "ipopt", "fatrop-slack", "ipopt-slack",
+                          "integrators", "unscaled", "sx-vm", "map-vm", "jit")
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchScenario:
+    """The closed loop every configuration runs."""
+
+    excitation: Callable[[np.ndarray], np.ndarray]
+    """Wave excitation torque ``d(t)`` [N m] for an array of times [s]."""
+    label: str = "synthetic"
+    """What the excitation is (reported)."""
+    duration_s: float = 600.0
+    """Closed-loop duration [s]."""
+    horizon_s: float = 60.0
+    """MPC horizon [s]."""
+    step_s: float = 0.5
+    """MPC step = sampling period [s]."""
+    weights: tuple[float, float] = (0.6, 0.4)
+    """Fixed (w1, w2)."""
+
+    def __post_init__(self) -> None:
+        for name in ("duration_s", "horizon_s", "step_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
+        if self.duration_s < 2 * self.step_s:
+            raise ValueError(f"duration_s = {self.duration_s!r}: expected at least two steps "
+                             f"({2 * self.step_s} s)")
+
+
+@dataclasses.dataclass
+class BenchResult:
+    """Figures of one configuration's closed loop."""
+
+    name: str
+    build_s: float
+    """Construction wall time (graph, derivatives, compilation or library load) [s]."""
+    compile_s: float
+    """Part of ``build_s`` spent compiling C code [s] (0 when a cached library was loaded)."""
+    first_solve_s: float
+    """Wall time of the first (cold) solve [s]."""
+    median_ms: float
+    p95_ms: float
+    max_ms: float
+    """Per-step solve time over the steps after the first [ms]."""
+    iterations_median: float
+    iterations_mean: float
+    failures: int
+    steps: int
+    J1: float
+    """Closed-loop J1 (integral part) [MJ]."""
+    J2: float
+    """Closed-loop damage [-]."""
+    ratio: float = float("nan")
+    """This median / the baseline's median of the same run."""
+    codegen: str = ""
+    """Code generation actually used."""
+    error: str = ""
+    """Non-empty when the configuration could not run."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def make_controller(name: str, params: ModelParams, horizon_s: float, step_s: float):
+    """Controller of configuration ``name`` (``"baseline"`` or a key of CONFIGURATIONS)."""
+    if name == BASELINE:
+        return BaselineController(params, MpcConfig(horizon_s=horizon_s, step_s=step_s))
+    if name not in CONFIGURATIONS:
+        raise ValueError(f"configuration {name!r}: expected {BASELINE!r} or one of "
+                         f"{sorted(CONFIGURATIONS)}")
+    config = MpcConfig(horizon_s=horizon_s, step_s=step_s, **CONFIGURATIONS[name])
+    return MpcController(params, config)
+
+
+def run_configuration(name: str, scenario: BenchScenario,
+                      params: ModelParams | None = None) -> BenchResult:
+    """Run the closed loop of ``scenario`` with configuration ``name``."""
+    params = params or default_params()
+    build_start = time.perf_counter()
+    mpc = make_controller(name, params, scenario.horizon_s, scenario.step_s)
+    build_s = time.perf_counter() - build_start
+    plant = PlantSimulator(params, scenario.step_s, scenario.excitation, mode="nominal")
+    n = mpc.n
+    offsets = scenario.step_s * np.arange(n + 1)
+    steps = int(round(scenario.duration_s / scenario.step_s))
+    times = np.empty(steps)
+    iterations = np.empty(steps)
+    for k in range(steps):
+        forecast = scenario.excitation(plant.t + offsets)
+        start = time.perf_counter()
+        sol = mpc.solve(plant.x, plant.u, forecast, scenario.weights)
+        times[k] = time.perf_counter() - start
+        iterations[k] = sol.iterations
+        plant.advance(sol.u[1])
+    rest = times[1:] * 1e3
+    return BenchResult(
+        name=name, build_s=build_s, compile_s=float(getattr(mpc, "compile_time_s", 0.0)),
+        first_solve_s=float(times[0]), median_ms=float(np.median(rest)),
+        p95_ms=float(np.percentile(rest, 95)), max_ms=float(np.max(rest)),
+        iterations_median=float(np.median(iterations)),
+        iterations_mean=float(np.mean(iterations)), failures=int(mpc.failures), steps=steps,
+        J1=plant.J1, J2=plant.J2, codegen=str(getattr(mpc, "codegen_active", "")))
+
+
+def _failed(name: str, err: Exception) -> BenchResult:
+    nan = float("nan")
+    return BenchResult(name=name, build_s=nan, compile_s=nan, first_solve_s=nan, median_ms=nan,
+                       p95_ms=nan, max_ms=nan, iterations_median=nan, iterations_mean=nan,
+                       failures=-1, steps=0, J1=nan, J2=nan,
+                       error=f"{type(err).__name__}: {err}"[:300])
+
+
+def run_benchmark(names: Sequence[str], scenario: BenchScenario,
+                  params: ModelParams | None = None,
+                  progress: Callable[[BenchResult], None] | None = None) -> list[BenchResult]:
+    """Run every configuration (the baseline first, if listed) and fill in the ratios."""
+    names = list(dict.fromkeys(names))
+    for name in names:
+        if name != BASELINE and name not in CONFIGURATIONS:
+            raise ValueError(f"configuration {name!r}: expected {BASELINE!r} or one of "
+                             f"{sorted(CONFIGURATIONS)}")
+    if BASELINE in names:
+        names.remove(BASELINE)
+        names.insert(0, BASELINE)
+    results = []
+    for name in names:
+        try:
+            result = run_configuration(name, scenario, params)
+        except (RuntimeError, ValueError, OSError) as err:
+            result = _failed(name, err)
+        results.append(result)
+        if progress:
+            progress(result)
+    base = next((r for r in results if r.name == BASELINE and not r.error), None)
+    for r in results:
+        if base is not None and base.median_ms > 0:
+            r.ratio = r.median_ms / base.median_ms
+    return results
+
+
+def horizon_study(name: str, scenario: BenchScenario, horizons_s: Sequence[float],
+                  params: ModelParams | None = None) -> list[dict[str, float]]:
+    """Median / p95 per-step time of configuration ``name`` for each horizon."""
+    rows = []
+    for horizon in horizons_s:
+        sc = dataclasses.replace(scenario, horizon_s=float(horizon))
+        r = run_configuration(name, sc, params)
+        n = int(round(horizon / scenario.step_s))
+        rows.append({"horizon_s": float(horizon), "N": n, "median_ms": r.median_ms,
+                     "p95_ms": r.p95_ms, "iterations_median": r.iterations_median,
+                     "median_us_per_interval": 1e3 * r.median_ms / n,
+                     "build_s": r.build_s, "compile_s": r.compile_s, "failures": r.failures})
+    return rows
+
+
+def time_system(duration_s: float, extra_args: Sequence[str] = ()) -> dict[str, Any]:
+    """Wall time of ``degwec simulate`` and ``degwec run`` for the same scenario.
+
+    Returns ``{"simulate_s", "run_s", "ratio"}``, or ``{"error": ...}`` when a command is not
+    available (``degwec run`` needs the ROS runner).
+    """
+    from degwec_bringup.cli import COMMANDS
+
+    out: dict[str, Any] = {"duration_s": duration_s}
+    missing = [c for c in ("simulate", "run") if c not in COMMANDS]
+    if missing:
+        out["error"] = f"degwec command(s) {missing} not available"
+        return out
+    for command in ("simulate", "run"):
+        cmd = [sys.executable, "-m", "degwec_bringup.cli", command, "--duration",
+               str(duration_s), *extra_args]
+        start = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ))
+        out[f"{command}_s"] = time.perf_counter() - start
+        if proc.returncode != 0:
+            out["error"] = f"{command} exited {proc.returncode}: {proc.stderr[-300:]}"
+            return out
+    out["ratio"] = out["run_s"] / out["simulate_s"]
+    return out
+
+
+def _fmt(value: float, spec: str) -> str:
+    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) \
+        else format(value, spec)
+
+
+def format_table(results: Sequence[BenchResult]) -> str:
+    """The benchmark table (one row per configuration)."""
+    header = (f"{'configuration':<14} {'build s':>8} {'compile s':>9} {'first ms':>9} "
+              f"{'median ms':>9} {'p95 ms':>8} {'max ms':>8} {'iter':>5} {'fail':>4} "
+              f"{'J1 MJ':>11} {'J2':>10} {'ratio':>7}")
+    lines = [header, "-" * len(header)]
+    for r in results:
+        if r.error:
+            lines.append(f"{r.name:<14} error: {r.error}")
+            continue
+        lines.append(
+            f"{r.name:<14} {_fmt(r.build_s, '8.2f')} {_fmt(r.compile_s, '9.2f')} "
+            f"{_fmt(r.first_solve_s * 1e3, '9.1f')} {_fmt(r.median_ms, '9.2f')} "
+            f"{_fmt(r.p95_ms, '8.2f')} {_fmt(r.max_ms, '8.1f')} "
+            f"{_fmt(r.iterations_median, '5.0f')} {r.failures:>4d} {_fmt(r.J1, '11.6f')} "
+            f"{_fmt(r.J2, '10.7f')} {_fmt(r.ratio, '7.4f')}")
+    return "\n".join(lines)
+
+
+def format_horizons(rows: Sequence[dict[str, float]]) -> str:
+    """The horizon study table."""
+    header = (f"{'horizon s':>9} {'N':>4} {'median ms':>9} {'p95 ms':>8} {'iter':>5} "
+              f"{'us/interval':>11}")
+    lines = [header, "-" * len(header)]
+    for r in rows:
+        lines.append(f"{r['horizon_s']:9.1f} {r['N']:4d} {r['median_ms']:9.2f} "
+                     f"{r['p95_ms']:8.2f} {r['iterations_median']:5.0f} "
+                     f"{r['median_us_per_interval']:11.1f}")
+    if len(rows) >= 2:
+        n = np.array([r["N"] for r in rows], dtype=float)
+        t = np.array([r["median_ms"] for r in rows])
+        slope, intercept = np.polyfit(n, t, 1)
+        exponent = np.polyfit(np.log(n), np.log(t), 1)[0]
+        lines.append(f"linear fit: median_ms = {intercept:.3f} + {slope * 1e3:.2f} us * N; "
+                     f"log-log slope {exponent:.2f} (1 = linear in N)")
+    return "\n".join(lines)
