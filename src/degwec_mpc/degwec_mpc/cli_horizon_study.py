@@ -81,7 +81,8 @@ def main(args: argparse.Namespace) -> int:
           f"w2 = {args.w2:g}: J1 = {gt.J1_MJ:.6f} MJ, J2 = {gt.J2:.6g} ({gt.status}, "
           f"solve {gt.solve_time_s:.2f} s)")
     print(format_table(rows, ("horizon_s", "MAE_kV2", "L2_kV2_sqrt_s", "MAE_interior_kV2",
-                              "J1_MJ", "energy_diff_pct", "J2", "solve_ms_median",
+                              "J1_MJ", "energy_diff_pct", "J2", "objective_gap_pct",
+                              "solve_ms_median",
                               "solve_ms_p95")))
     print(f"wrote {out / 'horizon_study.csv'} (+ .json, .png)")
     return 0

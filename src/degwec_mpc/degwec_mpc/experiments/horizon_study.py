@@ -18,6 +18,8 @@ ends (it needs no reserve at the end) while the MPC always looks H past the pres
 energy difference is ``(E_MPC - E_OCP) / E_OCP`` with the harvested energy
 ``E = -J1`` at the window end (negative = the MPC harvested less).  The OCP minimises
 ``w1 J1 + w2 J2``, not J1 alone, so an MPC may harvest more while it accumulates more damage.
+The objective gap ``(w1 J1 + w2 J2)_MPC - (w1 J1 + w2 J2)_OCP`` relative to the OCP's is the
+fair measure of optimality (it is >= 0 when the OCP found the global optimum).
 
 Public API
 ----------
@@ -46,8 +48,8 @@ PAPER_HORIZONS_S: tuple[float, ...] = tuple(float(h) for h in (
 
 ROW_COLUMNS = ("horizon_s", "MAE_kV2", "L2_kV2_sqrt_s", "RMS_kV2", "MAE_interior_kV2",
                "L2_interior_kV2_sqrt_s", "J1_MJ", "J1_OCP_MJ", "energy_diff_pct",
-               "J2", "J2_OCP", "solve_ms_median", "solve_ms_p95", "solve_ms_max",
-               "fallbacks")
+               "J2", "J2_OCP", "objective_gap_pct", "solve_ms_median", "solve_ms_p95",
+               "solve_ms_max", "fallbacks")
 
 
 def horizon_cases(wave: WaveSpec, horizons_s: Sequence[float], *, window_s: float = 320.0,
@@ -90,6 +92,8 @@ def analyse(gt: GroundTruth, results: Mapping[float, Mapping[str, Any]],
     window = float(gt.time_s[-1] - gt.time_s[0])
     longest = max(results) if results else 0.0
     n_interior = int(round(max(window - longest, 0.0) / step_s)) + 1
+    w1, w2 = gt.weights
+    ocp_objective = w1 * gt.J1_MJ + w2 * gt.J2
     rows = []
     for h in sorted(results):
         res = results[h]
@@ -103,7 +107,10 @@ def analyse(gt: GroundTruth, results: Mapping[float, Mapping[str, Any]],
             "L2_interior_kV2_sqrt_s": inner["L2"], "J1_MJ": s["J1_MJ"],
             "J1_OCP_MJ": gt.J1_MJ,
             "energy_diff_pct": 100.0 * (gt.J1_MJ - s["J1_MJ"]) / abs(gt.J1_MJ),
-            "J2": s["J2"], "J2_OCP": gt.J2, "solve_ms_median": s["solve_ms"]["median"],
+            "J2": s["J2"], "J2_OCP": gt.J2,
+            "objective_gap_pct": 100.0 * (w1 * s["J1_MJ"] + w2 * s["J2"] - ocp_objective)
+            / abs(ocp_objective),
+            "solve_ms_median": s["solve_ms"]["median"],
             "solve_ms_p95": s["solve_ms"]["p95"], "solve_ms_max": s["solve_ms"]["max"],
             "fallbacks": s.get("fallbacks", 0)})
     return rows

@@ -173,9 +173,9 @@ def fit_duration(waves: Sequence[WaveSpec], t0: float, duration_s: float, horizo
     """Shorten ``duration_s`` so that every forecast of the run stays inside the records.
 
     The last solve happens at ``t0 + duration - step`` and needs the excitation up to
-    ``+ horizon``; a 3000 s record with a 60 s horizon therefore allows 2940.5 s, rounded
-    down to whole steps ... the returned duration is the largest multiple of ``step_s`` that
-    fits.  Returns ``(duration, note)`` with an empty note when nothing changed.
+    ``+ horizon``; a 3000 s record with a 60 s horizon and a 0.5 s step therefore allows
+    2940.5 s, which is rounded down to whole seconds (2940 s).  The generated sea has no end.
+    Returns ``(duration, note)`` with an empty note when nothing changed.
     """
     from degwec_plant.params import default_params
     from degwec_plant.scenario import make_wave_source
