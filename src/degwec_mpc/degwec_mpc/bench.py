@@ -56,8 +56,8 @@ __all__ = [
 
 BASELINE = "baseline"
 
-#: Configurations measured when none are named (slow compilations such as ``sx-cache`` and
-#: the ``sqp-qrqp`` experiment are selectable but not run by default).
+#: Configurations measured when none are named (the IPOPT option variants ``ipopt-lbfgs`` and
+#: ``ipopt-adaptive`` are selectable but not run by default).
 DEFAULT_CONFIGURATIONS = ("baseline", "default", "ipopt", "fatrop-slack", "ipopt-slack",
                           "integrators", "unscaled", "sx-vm", "map-vm", "jit")
 

@@ -85,9 +85,8 @@ __all__ = [
     "clear_cache",
 ]
 
-#: Return statuses that count as a usable solution (IPOPT, fatrop, sqpmethod).
-SOLVER_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "SUCCESS",
-                  "Success", "Solve_Succeeded_Tol")
+#: Return statuses that count as a usable solution (IPOPT, fatrop).
+SOLVER_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS")
 
 #: IPOPT options of the public example's warm start (used from the second solve on).
 EXAMPLE_WARM_START_OPTIONS = {
@@ -103,7 +102,7 @@ EXAMPLE_WARM_START_OPTIONS = {
 #: Bumped whenever the generated NLP changes in a way the cache key would not see.
 TRANSCRIPTION_VERSION = "5"
 
-SOLVERS = ("ipopt", "fatrop", "sqpmethod")
+SOLVERS = ("ipopt", "fatrop")
 COST_FORMS = ("stage", "integrators")
 DAMAGE_FORMS = ("max", "slack")
 GRAPHS = ("map", "sx")
@@ -135,8 +134,9 @@ class MpcConfig:
     retry_cold: bool = True
     """After a failed warm-started solve, retry once from a cold start."""
     solver: str = "fatrop"
-    """NLP solver: ``"ipopt"`` (MUMPS), ``"fatrop"`` (structure-exploiting interior point,
-    structure detected automatically) or ``"sqpmethod"`` (CasADi SQP with ``qrqp``)."""
+    """NLP solver: ``"fatrop"`` (structure-exploiting interior point, OCP structure detected
+    automatically) or ``"ipopt"`` (MUMPS).  CasADi's ``sqpmethod`` with ``qrqp`` was measured
+    and dropped: it failed on the closed loop and was slower."""
     cost_form: str = "stage"
     """``"stage"``: RK4 stage-cost sum on 5 (+u) states; ``"integrators"``: 7 (+u) states."""
     damage_form: str = "max"
@@ -216,10 +216,10 @@ CONFIGURATIONS: dict[str, dict[str, Any]] = {
               "cost_form": "integrators", "scaling": False},
     "map-vm": {"codegen": "none"},
     "jit": {"codegen": "jit"},
-    # Slow to compile (minutes): the whole expanded SX graph as C code.
-    "sx-cache": {"graph": "sx"},
-    "sqp-qrqp": {"solver": "sqpmethod"},
 }
+# Also selectable (not a named configuration): ``graph="sx"`` with ``codegen="cache"`` (the
+# whole expanded SX graph as C code: about as fast as the structured library, but gcc needs
+# minutes for it).
 
 
 @dataclasses.dataclass
@@ -580,14 +580,7 @@ def _solver_options(config: MpcConfig, lay: _Layout, warm: bool) -> tuple[str, d
         return "fatrop", {"fatrop": fatrop, "structure_detection": "auto",
                           "equality": [bool(e) for e in lay.equality], "print_time": False,
                           "calc_lam_p": False}
-    return "sqpmethod", {
-        "qpsol": "qrqp", "print_time": False, "print_header": False, "print_iteration": False,
-        "print_status": False, "max_iter": int(config.max_iter),
-        "tol_pr": max(config.tol, 1e-9), "tol_du": max(config.tol, 1e-9) * 1e2,
-        "convexify_strategy": "regularize", "error_on_fail": False, "calc_lam_p": False,
-        "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                          "error_on_fail": False},
-    }
+    raise ValueError(f"solver = {config.solver!r}: expected one of {SOLVERS}")
 
 
 class MpcController:
@@ -695,7 +688,7 @@ class MpcController:
 
     def _generate_source(self, folder: Path) -> Path:
         plugin, opts = _solver_options(self.config, self._lay, warm=False)
-        if self.config.graph == "map" and plugin in ("ipopt", "fatrop"):
+        if self.config.graph == "map":
             generator = ca.CodeGenerator("nlp.c", {"with_header": False})
             for function in _structured_functions(self.params, self.config, self._lay, plugin):
                 generator.add(function)
