@@ -18,7 +18,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 
 
 @pytest.fixture
-def ros_context() -> Iterator["object"]:
+def ros_context() -> Iterator[object]:
     """A fresh, initialised rclpy Context that is shut down after the test."""
     import rclpy
     from rclpy.context import Context
@@ -32,7 +32,7 @@ def ros_context() -> Iterator["object"]:
 
 
 @pytest.fixture
-def executor(ros_context) -> Iterator["object"]:
+def executor(ros_context) -> Iterator[object]:
     """A single-threaded executor bound to ``ros_context``."""
     from rclpy.executors import SingleThreadedExecutor
 

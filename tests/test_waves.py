@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.signal import welch
+
 from degwec_plant.params import default_params
 from degwec_plant.waves import (
     MAX_RECORD_FILE_BYTES,
@@ -26,7 +28,6 @@ from degwec_plant.waves import (
     excitation_coefficient,
     forecast_window_ok,
 )
-from scipy.signal import welch
 
 EXCERPT_CSV = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
 

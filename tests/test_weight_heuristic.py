@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from degwec_weight_ctrl.heuristic import (
     ACTION_DECREASE,
     ACTION_HOLD,

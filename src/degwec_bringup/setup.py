@@ -25,7 +25,8 @@ setup(
     zip_safe=True,
     maintainer='DEG-WEC MPC maintainers',
     maintainer_email='degwec-maintainers@users.noreply.github.com',
-    description='Runner, command-line interface, MCAP recorder/replayer, reports and launch files of the DEG-WEC system.',
+    description=('Runner, command-line interface, MCAP recorder/replayer, reports and '
+                 'launch files of the DEG-WEC system.'),
     license='Apache-2.0',
     python_requires='>=3.10',
     entry_points={

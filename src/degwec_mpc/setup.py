@@ -21,7 +21,8 @@ setup(
     zip_safe=True,
     maintainer='DEG-WEC MPC maintainers',
     maintainer_email='degwec-maintainers@users.noreply.github.com',
-    description='Receding-horizon multi-objective MPC of the DEG-WEC (CasADi) with its ROS 2 node.',
+    description=('Receding-horizon multi-objective MPC of the DEG-WEC (CasADi) with '
+                 'its ROS 2 node.'),
     license='Apache-2.0',
     python_requires='>=3.10',
     entry_points={

@@ -22,7 +22,8 @@ setup(
     zip_safe=True,
     maintainer='DEG-WEC MPC maintainers',
     maintainer_email='degwec-maintainers@users.noreply.github.com',
-    description='DEG-WEC flap model, wave excitation and forecast (pure core) with the wave and plant ROS 2 nodes.',
+    description=('DEG-WEC flap model, wave excitation and forecast (pure core) with '
+                 'the wave and plant ROS 2 nodes.'),
     license='Apache-2.0',
     python_requires='>=3.10',
     entry_points={

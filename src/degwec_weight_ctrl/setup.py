@@ -1,4 +1,4 @@
-"""ament_python package degwec_weight_ctrl: also installable with pip into a virtual environment."""
+"""ament_python package degwec_weight_ctrl (also installable with pip into a venv)."""
 
 from glob import glob
 
@@ -21,7 +21,8 @@ setup(
     zip_safe=True,
     maintainer='DEG-WEC MPC maintainers',
     maintainer_email='degwec-maintainers@users.noreply.github.com',
-    description='Weight-index supervisor that steers accumulated DEG damage to a budget at a target time.',
+    description=('Weight-index supervisor that steers accumulated DEG damage to a '
+                 'budget at a target time.'),
     license='Apache-2.0',
     python_requires='>=3.10',
     entry_points={

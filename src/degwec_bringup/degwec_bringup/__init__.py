@@ -1,1 +1,1 @@
-"""Runner, command-line interface, MCAP recorder/replayer, reports and launch files of the DEG-WEC system."""
+"""Runner, command line, MCAP recorder/replayer, reports and launch files of the DEG-WEC."""

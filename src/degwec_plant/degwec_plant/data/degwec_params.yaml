@@ -1,7 +1,8 @@
 # DEG-WEC flap model parameters (paper eq. (1), state x = [theta, delta, z1, z2, z3]).
 # Source: PolySurge_inputs.mat of the public example accompanying Hoffmann, Heib,
 # Rizzello, Moretti, Flasskamp: 'Multi-Objective Model-Predictive Control for Dielectric
-# Elastomer Wave Harvesters' (IFAC WC 2022). Converted by tools/extract_reference_params.py
+# Elastomer Wave Harvesters' (IFAC WC 2022).
+# Converted by tools/extract_reference_params.py
 # (C_r = -Ih * Ac[0, 2:], B_r = Ac[2:, 0], A_r = Ac[2:, 2:] of the file's state order).
 model:
   inertia_kgm2: 23155806.7            # I_h incl. added mass at infinite frequency
