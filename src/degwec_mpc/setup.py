@@ -17,7 +17,7 @@ setup(
     ],
     # rclpy and the message packages come from the ROS distribution (or the
     # ros-jazzy-* wheels); only plain Python dependencies are listed here.
-    install_requires=['setuptools', 'numpy', 'casadi', 'pyyaml'],
+    install_requires=['setuptools', 'numpy', 'casadi', 'pyyaml', 'matplotlib'],
     zip_safe=True,
     maintainer='DEG-WEC MPC maintainers',
     maintainer_email='degwec-maintainers@users.noreply.github.com',

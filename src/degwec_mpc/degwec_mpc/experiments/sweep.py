@@ -213,8 +213,9 @@ def _run_closed_loop_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, A
 
     scenario = _scenario_of(case.config)
     if case.config["backend"] == "ros":
-        from degwec_bringup.runner import RunOptions, run_system
-
+        runner = _optional_module(
+            "degwec_bringup.runner", "--ros needs the degwec_bringup package (the node runner)")
+        RunOptions, run_system = runner.RunOptions, runner.run_system
         out_dir = Path(runtime["out_dir"])
         bag = out_dir / "bags" / case.key
         if bag.exists():  # a bag of an interrupted attempt: start over
@@ -237,6 +238,18 @@ def _run_closed_loop_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, A
     summary["fallback_steps"] = sum(1 for r in rows if r.fallback)
     summary["solver_statuses"] = sorted({r.solver_status for r in rows})
     return {"summary": summary, "trace": _trace_columns(rows)}
+
+
+def _optional_module(name: str, why: str):
+    """Import a module that only some features need (by name: degwec_bringup depends on this
+    package, so a static import would make the package dependencies circular; the
+    distributed engine is an optional extra)."""
+    import importlib
+
+    try:
+        return importlib.import_module(name)
+    except ImportError as exc:
+        raise SweepError(f"{why}: {exc}") from exc
 
 
 def _run_ocp_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, Any]:
@@ -432,11 +445,9 @@ def run_cases(cases: Iterable[Case], out_dir: str | Path, *, jobs: int | None = 
 
 
 def _run_dask(pending: list[Case], runtimes: dict, address: str, client, accept) -> None:
-    try:
-        from distributed import Client, as_completed
-    except ImportError as exc:  # pragma: no cover - depends on the installation
-        raise SweepError("--dask-scheduler needs the 'distributed' package: "
-                         "pip install dask distributed") from exc
+    distributed = _optional_module("distributed", "--dask-scheduler needs the 'distributed' "
+                                   "package (pip install dask distributed)")
+    Client, as_completed = distributed.Client, distributed.as_completed
     own = client is None
     if own:
         client = Client(address)
