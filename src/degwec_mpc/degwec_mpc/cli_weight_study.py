@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--count", type=int, default=3, metavar="N",
                         help="number of seas when no columns/seeds are given (default 3)")
     g = parser.add_argument_group("weight controller")
-    g.add_argument("--targets", type=parse_floats, default=[0.3, 0.5], metavar="J1,J2",
+    g.add_argument("--targets", type=parse_floats, default=[0.3, 0.5], metavar="JD1,JD2",
                    help="damage targets J_d (default 0.3,0.5)")
     g.add_argument("--target-time", type=float, default=0.0, metavar="T_BD",
                    help="t_bd [s] (default: the end of the run)")

@@ -60,7 +60,7 @@ def add_sweep_arguments(parser: argparse.ArgumentParser, default_out: str) -> No
                         "%(default)s; 1 = in this process)")
     g.add_argument("--dask-scheduler", metavar="ADDRESS", default="",
                    help="hand the cases to this dask.distributed scheduler "
-                        "(e.g. tcp://10.0.0.5:8786) instead of local processes")
+                        "(e.g. tcp://scheduler-host:8786) instead of local processes")
     g.add_argument("--ros", action="store_true",
                    help="run each closed loop through the ROS 2 node processes (one bag per "
                         "case under DIR/bags/)")
@@ -88,7 +88,7 @@ def add_wave_arguments(parser: argparse.ArgumentParser, multiple: bool) -> None:
         g.add_argument("--wave-column", metavar="NAME", default="",
                        help="column of --wave-record (default: the first one)")
         g.add_argument("--seed", type=int, default=1, help="seed of the generated sea")
-    g.add_argument("--wave-scale", type=float, default=1.0,
+    g.add_argument("--wave-scale", type=float, default=1.0, metavar="FACTOR",
                    help="factor on the generated torque (default %(default)s)")
 
 
