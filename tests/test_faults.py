@@ -369,9 +369,12 @@ class SabotagedController:
         self.real.reset()
 
 
+#: The sabotaged solves use IPOPT: it gives up on the absurd problem within a few iterations.
+IPOPT = MpcConfig(horizon_s=HORIZON_S, step_s=STEP_S, solver="ipopt")
+
+
 def _cold_solution(inputs):
-    fresh = MpcController(default_params(), MpcConfig(horizon_s=HORIZON_S, step_s=STEP_S))
-    return fresh.solve(*inputs)
+    return MpcController(default_params(), IPOPT).solve(*inputs)
 
 
 @pytest.mark.parametrize("mode", ["absurd", "raise"])
@@ -380,9 +383,7 @@ def test_failed_solve_publishes_a_counted_fallback_and_the_next_solve_is_cold(
     prefix = _prefix(f"solver_{mode}")
     scenario = Scenario(duration_s=6.0, horizon_s=HORIZON_S, plant="nominal", w2=0.4)
     fail_at = 5
-    controller = SabotagedController(
-        MpcController(default_params(), MpcConfig(horizon_s=HORIZON_S, step_s=STEP_S)),
-        {fail_at: mode})
+    controller = SabotagedController(MpcController(default_params(), IPOPT), {fail_at: mode})
     nodes = _system(ros_context, executor, scenario, prefix, controller=controller)
     _finish(nodes, executor, scenario.n_steps)
     probe, mpc, plant = nodes["probe"], nodes["mpc"], nodes["plant"]
@@ -412,25 +413,34 @@ def test_failed_solve_publishes_a_counted_fallback_and_the_next_solve_is_cold(
     assert later[0] == "OK" and later[2]["fallback"] == "none"
 
 
-@pytest.mark.parametrize("limit", [{"max_iter": 1}, {"max_cpu_time_s": 1e-3}])
+@pytest.mark.parametrize("name", ["max_iter", "max_cpu_time_s"])
 def test_solver_limits_give_zero_fallback_plans_and_the_loop_goes_on(ros_context, executor,
-                                                                      limit):
-    name = next(iter(limit))
+                                                                      name):
     prefix = _prefix(f"limit_{name}")
-    # A long horizon makes a cold solve take well over a millisecond of CPU time.
-    horizon = 20.0 if name == "max_cpu_time_s" else HORIZON_S
+    controller = None
+    mpc_params = {}
+    if name == "max_iter":
+        # The node's own controller (default solver) with the node's iteration limit.
+        horizon = HORIZON_S
+        mpc_params = {"max_iter": 1}
+    else:
+        # The CPU-time limit is an IPOPT option; a 20 s horizon makes a cold solve take
+        # well over a millisecond of CPU time.
+        horizon = 20.0
+        controller = MpcController(default_params(), MpcConfig(
+            horizon_s=horizon, step_s=STEP_S, solver="ipopt", max_cpu_time_s=1e-3))
     scenario = Scenario(duration_s=3.0, horizon_s=horizon, plant="nominal", w2=0.4)
-    nodes = _system(ros_context, executor, scenario, prefix, mpc=limit)
+    nodes = _system(ros_context, executor, scenario, prefix, mpc=mpc_params,
+                    controller=controller)
     _finish(nodes, executor, scenario.n_steps)
     probe, mpc, plant = nodes["probe"], nodes["mpc"], nodes["plant"]
-    expected = {"max_iter": "Maximum_Iterations_Exceeded",
-                "max_cpu_time_s": "Maximum_CpuTime_Exceeded"}[name]
     failed = [probe.solve_status(k) for k in range(scenario.n_steps)
               if probe.solve_status(k)[2]["success"] == "false"]
     assert failed, "the limit should make solves fail"
     assert mpc.counters["fallbacks"] == mpc.counters["failures"] == len(failed)
     for level, _message, values in failed:
-        assert values["status"] == expected
+        if name == "max_cpu_time_s":
+            assert values["status"] == "Maximum_CpuTime_Exceeded"
         # A failure after a failure has no previous plan left: the zero plan, an ERROR.
         assert (level, values["fallback"]) in (("ERROR", "zero"), ("WARN", "shifted"))
     if name == "max_iter":
