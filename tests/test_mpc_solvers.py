@@ -201,3 +201,13 @@ def test_config_rejects_bad_values():
         MpcConfig(cost_form="integrators", damage_form="slack")
     with pytest.raises(ValueError, match="limited-memory"):
         MpcConfig(solver="fatrop", hessian="limited-memory")
+
+
+@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+def test_absurd_excitation_is_refused_as_a_counted_failure(solver, params):
+    mpc = MpcController(params, MpcConfig(horizon_s=HORIZON_S, solver=solver))
+    x0, forecast = _excited_case(mpc.n)
+    sol = mpc.solve(x0, 0.0, forecast * 1e24, (0.6, 0.4))
+    assert not sol.success and sol.status == "Input_Out_Of_Range" and sol.fallback == "zero"
+    assert mpc.failures == 1
+    assert mpc.solve(x0, 0.0, forecast, (0.6, 0.4)).success

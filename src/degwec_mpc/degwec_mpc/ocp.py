@@ -99,6 +99,13 @@ EXAMPLE_WARM_START_OPTIONS = {
     "warm_start_slack_bound_frac": 1e-8,
 }
 
+#: Largest excitation the solvers are handed [N m] (about 1e5 times the largest torque of the
+#: published records); beyond it a solve is refused and counted as a failure, because an
+#: interior-point solver handed such numbers may loop for minutes instead of failing.
+MAX_ABS_EXCITATION_NM = 1e12
+#: Largest flap state, relative to the typical magnitudes used for scaling, handed to a solver.
+MAX_RELATIVE_STATE = 1e6
+
 #: Bumped whenever the generated NLP changes in a way the cache key would not see.
 TRANSCRIPTION_VERSION = "5"
 
@@ -622,6 +629,7 @@ class MpcController:
         self._cold_w = np.zeros(lay.nw)
         self._X0_scaled = np.zeros(lay.nX)
         self._inject_failures = 0
+        self._state_magnitude = np.maximum(np.abs(params.initial_state), 1e-2)
 
     # -- construction -------------------------------------------------------------------
     def cache_key(self) -> str:
@@ -773,6 +781,12 @@ class MpcController:
         if w.shape != (2,) or not np.all(np.isfinite(w)) or np.any(w < 0):
             raise ValueError(f"weights = {w.tolist()!r}: expected two finite values >= 0")
         u0 = float(min(max(float(u0), 0.0), self.params.u_max))
+        if np.max(np.abs(forecast)) > MAX_ABS_EXCITATION_NM or \
+                np.max(np.abs(x0) / self._state_magnitude) > MAX_RELATIVE_STATE:
+            self.solves += 1
+            self.failures += 1
+            stats = {"return_status": "Input_Out_Of_Range", "iter_count": 0}
+            return self._fallback(x0, u0, forecast, stats, 0.0, False)
         param = self._param
         param[:N_STATE] = x0
         param[N_STATE] = u0
@@ -809,7 +823,13 @@ class MpcController:
 
     def _call(self, solver, param: np.ndarray, guess: dict[str, Any]):
         lay = self._lay
-        result = solver(p=param, lbx=lay.lbw, ubx=lay.ubw, lbg=lay.lbg, ubg=lay.ubg, **guess)
+        try:
+            result = solver(p=param, lbx=lay.lbw, ubx=lay.ubw, lbg=lay.lbg, ubg=lay.ubg,
+                            **guess)
+        except RuntimeError as err:  # e.g. fatrop throws on a NaN in its factorisation
+            self._inject_failures = max(self._inject_failures - 1, 0)
+            return None, {"success": False, "iter_count": 0,
+                          "return_status": f"Solver_Exception: {str(err).splitlines()[-1]}"}
         stats = solver.stats()
         status = stats.get("return_status", "unknown")
         if not isinstance(status, str):  # fatrop reports an integer flag
