@@ -118,6 +118,13 @@ def plot_pareto(rows: Sequence[Mapping[str, Any]], path: str | Path,
         ax.plot(a["J1_MJ"], a["J2"], "*", ms=12,
                 label=f"adaptive J_d = {a['J_d']:g}, {a['wave']}")
         ax.axhline(a["J_d"], color="tab:gray", lw=0.6, ls="--")
+    if adaptive:
+        # Zoom on the damage budgets: the extreme weights lie far outside.
+        top = 2.0 * max(a["J_d"] for a in adaptive)
+        shown = [r["J1_MJ"] for r in rows if r["J2"] <= top] + [a["J1_MJ"] for a in adaptive]
+        pad = 0.05 * (max(shown) - min(shown) or 1.0)
+        ax.set_ylim(-0.02 * top, top)
+        ax.set_xlim(min(shown) - pad, max(shown) + pad)
     ax.set_xlabel("J1 [MJ] (negative = harvested)")
     ax.set_ylabel("J2 [-]")
     ax.set_title(title)
