@@ -151,6 +151,12 @@ def test_case_key_depends_on_the_whole_configuration():
     other_solver = sweep.closed_loop_case(
         sweep._scenario_of(a.config), "x", mpc_options={**VM, "tol": 1e-6})
     assert other_solver.key != a.key
+    # Defaults are part of the key: naming the default explicitly is the same case, and a
+    # change of a default (e.g. the solver) would give new keys instead of stale results.
+    scen = sweep._scenario_of(a.config)
+    implicit = sweep.closed_loop_case(scen, "x")
+    explicit = sweep.closed_loop_case(scen, "x", mpc_options={"solver": MpcConfig().solver})
+    assert implicit.key == explicit.key and implicit.config["mpc"]["solver"] == MpcConfig().solver
 
 
 def test_sweep_resumes_and_recomputes_missing_or_corrupt_results(tmp_path):

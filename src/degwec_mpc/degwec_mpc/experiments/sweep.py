@@ -19,6 +19,7 @@ Public API
 Case
     Kind (``"closed_loop"`` or ``"ocp"``), label and configuration; ``key`` is its hash.
 closed_loop_case(scenario, label, mpc_options=None, ros=False)
+    The key covers every MpcConfig field (defaults included, see effective_mpc_options).
 ocp_case(wave, t0, window_s, step_s, weights, label, x0=None, u0=0.0, mpc_options=None)
 wave_name(wave)
     Short name of a sea (record column or generator seed).
@@ -56,6 +57,7 @@ __all__ = [
     "run_cases",
     "execute_case",
     "load_result",
+    "effective_mpc_options",
     "result_path",
     "SweepProgress",
     "SweepError",
@@ -156,6 +158,25 @@ def _wave_config(wave) -> dict[str, Any]:
     return data
 
 
+def effective_mpc_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Every :class:`~degwec_mpc.ocp.MpcConfig` field but horizon and step, defaults filled in.
+
+    The case key hashes these, so a change of a default (e.g. the solver) invalidates the
+    stored results instead of silently reusing results of the old configuration.
+    """
+    from degwec_mpc.ocp import MpcConfig
+
+    config = dataclasses.asdict(MpcConfig(**dict(options or {})))
+    config.pop("horizon_s")
+    config.pop("step_s")
+    return config
+
+
+def mpc_config_kwargs(config: Mapping[str, Any]) -> dict[str, Any]:
+    """Inverse of :func:`effective_mpc_options` after a JSON round trip (lists -> tuples)."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in config.items()}
+
+
 def closed_loop_case(scenario, label: str, mpc_options: Mapping[str, Any] | None = None,
                      ros: bool = False) -> Case:
     """A closed-loop case of ``scenario`` (offline, or through the node system with ``ros``).
@@ -170,7 +191,8 @@ def closed_loop_case(scenario, label: str, mpc_options: Mapping[str, Any] | None
     scen = scenario.to_dict()
     scen["wave"] = _wave_config(scenario.wave)
     return Case("closed_loop", label, {
-        "scenario": scen, "mpc": options, "backend": "ros" if ros else "offline",
+        "scenario": scen, "mpc": effective_mpc_options(options),
+        "backend": "ros" if ros else "offline",
         "params": params_digest()})
 
 
@@ -181,7 +203,8 @@ def ocp_case(wave, t0: float, window_s: float, step_s: float, weights, label: st
         "wave": _wave_config(wave), "t0": float(t0), "window_s": float(window_s),
         "step_s": float(step_s), "weights": [float(w) for w in weights],
         "x0": None if x0 is None else [float(v) for v in x0], "u0": float(u0),
-        "mpc": dict(mpc_options or {}), "params": params_digest()})
+        "mpc": effective_mpc_options({"warm_start": False, **dict(mpc_options or {})}),
+        "params": params_digest()})
 
 
 # ------------------------------------------------------------------------------------------
@@ -232,7 +255,8 @@ def _run_closed_loop_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, A
             raise SweepError(f"case {case.label!r}: the ROS run did not complete "
                              f"({summary.get('error') or 'interrupted'})")
     else:
-        result = run_closed_loop(scenario, mpc_config=MpcConfig(**case.config["mpc"]))
+        result = run_closed_loop(scenario,
+                                 mpc_config=MpcConfig(**mpc_config_kwargs(case.config["mpc"])))
         summary, rows = result.summary, result.rows
     summary = dict(summary)
     summary["fallback_steps"] = sum(1 for r in rows if r.fallback)
@@ -258,7 +282,7 @@ def _run_ocp_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, Any]:
     c = case.config
     gt = solve_ground_truth(_wave_spec_of(c["wave"]), t0=c["t0"], window_s=c["window_s"],
                             step_s=c["step_s"], weights=tuple(c["weights"]), x0=c["x0"],
-                            u0=c["u0"], mpc_options=c["mpc"])
+                            u0=c["u0"], mpc_options=mpc_config_kwargs(c["mpc"]))
     return gt.to_dict()
 
 
