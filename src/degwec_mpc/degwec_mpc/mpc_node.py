@@ -282,6 +282,8 @@ class MpcNode(Node):
                            objective=float("nan"), fallback=kind)
 
     def _publish(self, plan, prediction, status) -> None:
+        if not self.context.ok():
+            return  # Ctrl-C arrived during the solve: the context is gone, nothing to say
         self._pub_plan.publish(plan)
         self._pub_prediction.publish(prediction)
         self._pub_status.publish(status)
