@@ -18,6 +18,8 @@ format_table(results), format_horizons(rows)
 The baseline (``"baseline"``) is :class:`degwec_mpc.baseline.BaselineController`, every other
 name is a key of :data:`degwec_mpc.ocp.CONFIGURATIONS` (``"default"`` = ``MpcConfig()``).
 Per-step solve time is the wall time of ``controller.solve`` (the whole call, Python included);
+the loops of all configurations advance together, one step each in turn, so that load from
+other processes affects them alike (``interleave=False`` runs them one after the other);
 the first solve is reported on its own, construction (graph, derivatives, compilation or
 library load) separately again.
 """
@@ -134,34 +136,53 @@ def make_controller(name: str, params: ModelParams, horizon_s: float, step_s: fl
     return MpcController(params, config)
 
 
+class _Loop:
+    """One configuration's closed loop, advanced one step at a time."""
+
+    def __init__(self, name: str, scenario: BenchScenario, params: ModelParams) -> None:
+        self.name, self.scenario = name, scenario
+        start = time.perf_counter()
+        self.mpc = make_controller(name, params, scenario.horizon_s, scenario.step_s)
+        self.build_s = time.perf_counter() - start
+        self.plant = PlantSimulator(params, scenario.step_s, scenario.excitation,
+                                    mode="nominal")
+        self.offsets = scenario.step_s * np.arange(self.mpc.n + 1)
+        self.steps = int(round(scenario.duration_s / scenario.step_s))
+        self.times = np.empty(self.steps)
+        self.iterations = np.empty(self.steps)
+        self.k = 0
+
+    def step(self) -> None:
+        plant = self.plant
+        forecast = self.scenario.excitation(plant.t + self.offsets)
+        start = time.perf_counter()
+        sol = self.mpc.solve(plant.x, plant.u, forecast, self.scenario.weights)
+        self.times[self.k] = time.perf_counter() - start
+        self.iterations[self.k] = sol.iterations
+        plant.advance(sol.u[1])
+        self.k += 1
+
+    def result(self) -> BenchResult:
+        rest = self.times[1:] * 1e3
+        mpc = self.mpc
+        return BenchResult(
+            name=self.name, build_s=self.build_s,
+            compile_s=float(getattr(mpc, "compile_time_s", 0.0)),
+            first_solve_s=float(self.times[0]), median_ms=float(np.median(rest)),
+            p95_ms=float(np.percentile(rest, 95)), max_ms=float(np.max(rest)),
+            iterations_median=float(np.median(self.iterations)),
+            iterations_mean=float(np.mean(self.iterations)), failures=int(mpc.failures),
+            steps=self.steps, J1=self.plant.J1, J2=self.plant.J2,
+            codegen=str(getattr(mpc, "codegen_active", "")))
+
+
 def run_configuration(name: str, scenario: BenchScenario,
                       params: ModelParams | None = None) -> BenchResult:
     """Run the closed loop of ``scenario`` with configuration ``name``."""
-    params = params or default_params()
-    build_start = time.perf_counter()
-    mpc = make_controller(name, params, scenario.horizon_s, scenario.step_s)
-    build_s = time.perf_counter() - build_start
-    plant = PlantSimulator(params, scenario.step_s, scenario.excitation, mode="nominal")
-    n = mpc.n
-    offsets = scenario.step_s * np.arange(n + 1)
-    steps = int(round(scenario.duration_s / scenario.step_s))
-    times = np.empty(steps)
-    iterations = np.empty(steps)
-    for k in range(steps):
-        forecast = scenario.excitation(plant.t + offsets)
-        start = time.perf_counter()
-        sol = mpc.solve(plant.x, plant.u, forecast, scenario.weights)
-        times[k] = time.perf_counter() - start
-        iterations[k] = sol.iterations
-        plant.advance(sol.u[1])
-    rest = times[1:] * 1e3
-    return BenchResult(
-        name=name, build_s=build_s, compile_s=float(getattr(mpc, "compile_time_s", 0.0)),
-        first_solve_s=float(times[0]), median_ms=float(np.median(rest)),
-        p95_ms=float(np.percentile(rest, 95)), max_ms=float(np.max(rest)),
-        iterations_median=float(np.median(iterations)),
-        iterations_mean=float(np.mean(iterations)), failures=int(mpc.failures), steps=steps,
-        J1=plant.J1, J2=plant.J2, codegen=str(getattr(mpc, "codegen_active", "")))
+    loop = _Loop(name, scenario, params or default_params())
+    for _ in range(loop.steps):
+        loop.step()
+    return loop.result()
 
 
 def _failed(name: str, err: Exception) -> BenchResult:
@@ -174,8 +195,15 @@ def _failed(name: str, err: Exception) -> BenchResult:
 
 def run_benchmark(names: Sequence[str], scenario: BenchScenario,
                   params: ModelParams | None = None,
-                  progress: Callable[[BenchResult], None] | None = None) -> list[BenchResult]:
-    """Run every configuration (the baseline first, if listed) and fill in the ratios."""
+                  progress: Callable[[BenchResult], None] | None = None,
+                  interleave: bool = True) -> list[BenchResult]:
+    """Run every configuration (the baseline first, if listed) and fill in the ratios.
+
+    With ``interleave`` (default) all closed loops advance together, one step of each in
+    turn, so that a change of the machine's load during the run (other processes) affects
+    every configuration alike and the ratios stay meaningful; otherwise one loop after the
+    other.
+    """
     names = list(dict.fromkeys(names))
     for name in names:
         if name != BASELINE and name not in CONFIGURATIONS:
@@ -184,20 +212,42 @@ def run_benchmark(names: Sequence[str], scenario: BenchScenario,
     if BASELINE in names:
         names.remove(BASELINE)
         names.insert(0, BASELINE)
-    results = []
-    for name in names:
-        try:
-            result = run_configuration(name, scenario, params)
-        except (RuntimeError, ValueError, OSError) as err:
-            result = _failed(name, err)
-        results.append(result)
-        if progress:
-            progress(result)
-    base = next((r for r in results if r.name == BASELINE and not r.error), None)
-    for r in results:
-        if base is not None and base.median_ms > 0:
+    params = params or default_params()
+    results: dict[str, BenchResult] = {}
+    if interleave:
+        loops = []
+        for name in names:
+            try:
+                loops.append(_Loop(name, scenario, params))
+            except (RuntimeError, ValueError, OSError) as err:
+                results[name] = _failed(name, err)
+        steps = loops[0].steps if loops else 0
+        for _ in range(steps):
+            for loop in list(loops):
+                try:
+                    loop.step()
+                except (RuntimeError, ValueError) as err:
+                    results[loop.name] = _failed(loop.name, err)
+                    loops.remove(loop)
+        for loop in loops:
+            results[loop.name] = loop.result()
+        for name in names:
+            if progress:
+                progress(results[name])
+    else:
+        for name in names:
+            try:
+                results[name] = run_configuration(name, scenario, params)
+            except (RuntimeError, ValueError, OSError) as err:
+                results[name] = _failed(name, err)
+            if progress:
+                progress(results[name])
+    ordered = [results[name] for name in names]
+    base = results.get(BASELINE)
+    for r in ordered:
+        if base is not None and not base.error and base.median_ms > 0:
             r.ratio = r.median_ms / base.median_ms
-    return results
+    return ordered
 
 
 def horizon_study(name: str, scenario: BenchScenario, horizons_s: Sequence[float],

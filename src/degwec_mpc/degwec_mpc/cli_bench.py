@@ -56,6 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--system", action="store_true",
                         help="also time 'degwec simulate' against 'degwec run' (needs both)")
     parser.add_argument("--system-duration", type=float, default=3000.0, metavar="S")
+    parser.add_argument("--sequential", action="store_true",
+                        help="run the configurations one after the other instead of "
+                             "interleaving their closed loops step by step")
     parser.add_argument("--json", metavar="FILE", default="",
                         help="write the same figures as JSON")
 
@@ -96,12 +99,14 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {r.name}: {state}", flush=True)
 
     try:
-        results = run_benchmark(names, scenario, params, progress=progress)
+        results = run_benchmark(names, scenario, params, progress=progress,
+                                interleave=not args.sequential)
     except ValueError as err:
         print(f"degwec bench: {err}", file=sys.stderr)
         return 2
     print(format_table(results))
     report = {"scenario": {"wave": label, "duration_s": args.duration,
+                           "interleaved": not args.sequential,
                            "horizon_s": args.horizon, "step_s": args.step,
                            "weights": list(scenario.weights)},
               "results": [r.as_dict() for r in results]}
