@@ -5,9 +5,9 @@ Public API
 ----------
 MpcConfig
     Horizon, step and solver configuration (frozen, validated).  Besides the horizon it selects
-    the transcription (cost form, damage form, graph type, scaling), the NLP solver (IPOPT,
-    fatrop or CasADi's SQP method) and how the NLP functions are evaluated (CasADi's virtual
-    machine, JIT, or a compiled library cached across runs).
+    the transcription (cost form, damage form, graph type, scaling), the NLP solver (fatrop,
+    the default, or IPOPT) and how the NLP functions are evaluated (a compiled library cached
+    across runs, the default; JIT compilation; or CasADi's virtual machine).
 MpcController
     Builds the NLP once per configuration; :meth:`MpcController.solve` updates only the
     parameters (x0, u0, forecast, weights) and the warm start (shifted previous primal and
@@ -16,8 +16,9 @@ MpcSolution
     Input plan ``u[0..N]`` [kV^2], predicted extended states, solver statistics.
 CONFIGURATIONS
     Named configurations measured by the benchmark (:mod:`degwec_mpc.bench`).
-cache_dir()
-    The directory of compiled NLP libraries (``$DEGWEC_CACHE_DIR`` or ``~/.cache/degwec``).
+cache_dir(), clear_cache()
+    The directory of compiled NLP libraries (``$DEGWEC_CACHE_DIR`` or ``~/.cache/degwec``),
+    and a way to empty it.
 CODEGEN_COUNTERS
     Process-wide counts of libraries compiled and loaded from the cache.
 
@@ -43,6 +44,17 @@ Two cost forms with the same quadrature:
 Two damage forms: ``"max"`` uses ``max(u - u_th, 0)^p`` directly; ``"slack"`` introduces
 ``s >= 0, s >= u - u_th`` at every node and midpoint and costs ``s^p``; the minimisation drives
 ``s`` to ``max(u - u_th, 0)``, so the optimum is the same (exact), with smooth derivatives.
+Measured on the check case the slack form needs about twice the iterations (the bound
+``s >= 0`` is weakly active wherever ``u < u_th``, which slows the interior point down) and
+fatrop fails on some steps with it, so ``"max"`` is the default.
+
+Derivatives
+-----------
+With ``graph="map"`` and code generation, the Jacobian and Hessian are assembled from one
+per-stage SX derivative function mapped over the horizon (block-diagonal, see
+:func:`_structured_functions`): the generated C file is small (compiles in seconds, not
+minutes as the whole expanded SX graph does) and cheaper to evaluate than CasADi's
+derivatives of the mapped graph.
 """
 
 from __future__ import annotations
