@@ -104,6 +104,8 @@ class WaveNode(Node):
             self.get_logger().error(f"no forecast for t = {t_k} s: {exc}",
                                     throttle_duration_sec=5.0)
             return
+        if not self.context.ok():
+            return  # shutting down (Ctrl-C while the forecast was computed)
         stamp = stamp_from_seconds(t_k)
         self._pub_forecast.publish(trajectory_msg(
             stamp, [itf.EXCITATION_JOINT], self._step, forecast, field="effort"))
