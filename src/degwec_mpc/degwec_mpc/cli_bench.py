@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 from degwec_plant.params import default_params
@@ -88,6 +89,14 @@ def main(args: argparse.Namespace) -> int:
                                  step_s=args.step, weights=(1.0 - args.w2, args.w2))
     except (ValueError, OSError) as err:
         print(f"degwec bench: {err}", file=sys.stderr)
+        return 2
+    t_end = float(getattr(excitation.__self__, "t_end", math.inf)) \
+        if hasattr(excitation, "__self__") else math.inf
+    needed = args.duration - args.step + args.horizon  # last forecast sample
+    if needed > t_end:
+        print(f"degwec bench: --duration {args.duration:g} s with --horizon {args.horizon:g} s "
+              f"needs the wave up to {needed:g} s; {label} ends at {t_end:g} s",
+              file=sys.stderr)
         return 2
     params = default_params()
     print(f"scenario: {label}; {args.duration:g} s, horizon {args.horizon:g} s, step "
