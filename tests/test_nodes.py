@@ -22,6 +22,7 @@ from trajectory_msgs.msg import JointTrajectory
 from degwec_bringup.monitor import RunMonitor
 from degwec_mpc.closed_loop import run_closed_loop
 from degwec_mpc.mpc_node import MpcNode
+from degwec_mpc.ocp import SOLVER_SUCCESS
 from degwec_plant import interfaces as itf
 from degwec_plant.plant_node import PlantNode
 from degwec_plant.ros_messages import named_values_msg, stamp_from_seconds, trajectory_msg
@@ -81,7 +82,7 @@ def test_closed_loop_through_the_nodes_equals_the_offline_loop(ros_context, exec
     np.testing.assert_array_equal([r.u_kV2 for r in rows], offline.applied_inputs)
     assert rows[-1].J1_MJ == offline.summary["J1_MJ"]
     assert rows[-1].J2 == offline.summary["J2"]
-    assert all(r.w2 == 0.4 and r.solver_status == "Solve_Succeeded" for r in rows)
+    assert all(r.w2 == 0.4 and r.solver_status in SOLVER_SUCCESS for r in rows)
 
 
 def test_adaptive_weights_reach_the_mpc_and_match_the_offline_index_history(
