@@ -252,14 +252,28 @@ def run_benchmark(names: Sequence[str], scenario: BenchScenario,
 
 def horizon_study(name: str, scenario: BenchScenario, horizons_s: Sequence[float],
                   params: ModelParams | None = None) -> list[dict[str, float]]:
-    """Median / p95 per-step time of configuration ``name`` for each horizon."""
+    """Per-step solve time of configuration ``name`` for each horizon.
+
+    The loops of all horizons advance together, one step each in turn (as in
+    :func:`run_benchmark`), so that the machine's load affects them alike.  Besides the
+    median per step, the median time per solver iteration is reported: the iteration count
+    itself grows a little with the horizon, the cost of an iteration is what a
+    structure-exploiting solver keeps linear in N.
+    """
+    params = params or default_params()
+    loops = [_Loop(name, dataclasses.replace(scenario, horizon_s=float(h)), params)
+             for h in horizons_s]
+    for _ in range(loops[0].steps if loops else 0):
+        for loop in loops:
+            loop.step()
     rows = []
-    for horizon in horizons_s:
-        sc = dataclasses.replace(scenario, horizon_s=float(horizon))
-        r = run_configuration(name, sc, params)
-        n = int(round(horizon / scenario.step_s))
-        rows.append({"horizon_s": float(horizon), "N": n, "median_ms": r.median_ms,
+    for loop in loops:
+        r = loop.result()
+        n = loop.mpc.n
+        per_iter = loop.times[1:] * 1e3 / np.maximum(loop.iterations[1:], 1)
+        rows.append({"horizon_s": loop.scenario.horizon_s, "N": n, "median_ms": r.median_ms,
                      "p95_ms": r.p95_ms, "iterations_median": r.iterations_median,
+                     "ms_per_iteration": float(np.median(per_iter)),
                      "median_us_per_interval": 1e3 * r.median_ms / n,
                      "build_s": r.build_s, "compile_s": r.compile_s, "failures": r.failures})
     return rows
@@ -316,19 +330,20 @@ def format_table(results: Sequence[BenchResult]) -> str:
 
 
 def format_horizons(rows: Sequence[dict[str, float]]) -> str:
-    """The horizon study table."""
+    """The horizon study table, with linear fits of the per-step and per-iteration times."""
     header = (f"{'horizon s':>9} {'N':>4} {'median ms':>9} {'p95 ms':>8} {'iter':>5} "
-              f"{'us/interval':>11}")
+              f"{'ms/iter':>8} {'us/interval':>11}")
     lines = [header, "-" * len(header)]
     for r in rows:
         lines.append(f"{r['horizon_s']:9.1f} {r['N']:4d} {r['median_ms']:9.2f} "
                      f"{r['p95_ms']:8.2f} {r['iterations_median']:5.0f} "
-                     f"{r['median_us_per_interval']:11.1f}")
+                     f"{r['ms_per_iteration']:8.3f} {r['median_us_per_interval']:11.1f}")
     if len(rows) >= 2:
         n = np.array([r["N"] for r in rows], dtype=float)
-        t = np.array([r["median_ms"] for r in rows])
-        slope, intercept = np.polyfit(n, t, 1)
-        exponent = np.polyfit(np.log(n), np.log(t), 1)[0]
-        lines.append(f"linear fit: median_ms = {intercept:.3f} + {slope * 1e3:.2f} us * N; "
-                     f"log-log slope {exponent:.2f} (1 = linear in N)")
+        for key, label in (("median_ms", "per step"), ("ms_per_iteration", "per iteration")):
+            t = np.array([r[key] for r in rows])
+            slope, intercept = np.polyfit(n, t, 1)
+            exponent = np.polyfit(np.log(n), np.log(t), 1)[0]
+            lines.append(f"{label}: {intercept:.3f} ms + {slope * 1e3:.2f} us * N; log-log "
+                         f"slope {exponent:.2f} (1 = linear in N)")
     return "\n".join(lines)
