@@ -311,15 +311,26 @@ def run_system(scenario: Scenario, options: RunOptions,
                         error = (f"no step completed for {limit:g} s (after step {done}); "
                                  f"node logs in {log_dir}")
                         break
-                # Collect what is still in flight (final costs and statuses).
-                deadline = time.monotonic() + 2.0
-                while monitor.completed_steps() < scenario.n_steps and \
-                        time.monotonic() < deadline and not error:
+                # Collect what is still in flight (final costs and statuses) before the
+                # publishers go away: on a busy machine the monitor may lag the plant by
+                # many steps, so wait as long as it catches up (2 s without progress ends).
+                last, deadline = -1, time.monotonic() + 2.0
+                while not error and time.monotonic() < deadline:
+                    done = monitor.completed_steps()
+                    if done >= scenario.n_steps and _final_statuses_in(monitor, done):
+                        break
+                    if done > last:
+                        last, deadline = done, time.monotonic() + 2.0
                     executor.spin_once(timeout_sec=0.05)
             except KeyboardInterrupt:
                 interrupted = True
             finally:
                 exit_codes = system.stop()
+                if exit_codes.get("recorder") not in (None, 0) and not recorder_error:
+                    # e.g. the disk filled up with the last chunk, or closing the bag failed
+                    recorder_error = (
+                        f"recorder exited with code {exit_codes['recorder']} when stopped; "
+                        f"last lines of its log:\n{system.log_tail('recorder')}")
         for _ in range(20):  # drain the monitor's queue after the nodes stopped
             executor.spin_once(timeout_sec=0.0)
         rows = monitor.rows()
@@ -397,6 +408,13 @@ def itf_topic(prefix: str, name: str) -> str:
 def _interrupt(signum, frame) -> None:
     """SIGTERM behaves like Ctrl-C: stop the children and write what was gathered."""
     raise KeyboardInterrupt
+
+
+def _final_statuses_in(monitor, n: int) -> bool:
+    """Whether the last period's solve status and end state reached the monitor."""
+    start, end = monitor.steps.get(n - 1), monitor.steps.get(n)
+    return n == 0 or (start is not None and start.mpc is not None and end is not None
+                      and end.state is not None)
 
 
 def _final_with_storage(monitor, final, fallback: float) -> float:
