@@ -25,11 +25,8 @@ A solver that raises instead of returning a status is treated like a failed solv
 from __future__ import annotations
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -49,7 +46,7 @@ from degwec_plant.ros_messages import (
     step_index,
     trajectory_msg,
 )
-from degwec_plant.ros_params import ParamSpec, check_change, declare_all
+from degwec_plant.ros_params import ParamSpec, check_change, declare_all, run_node
 
 from .ocp import MpcConfig, MpcController, MpcSolution
 
@@ -300,24 +297,7 @@ class MpcNode(Node):
 
 
 def main(args=None) -> None:
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: BLE001 - e.g. a malformed --params-file: say why, no trace
-        print(f"[mpc] FATAL: cannot start: {exc}", flush=True)
-        raise SystemExit(1) from None
-    node = None
-    try:
-        node = MpcNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        print(f"[mpc] FATAL: {exc}", flush=True)
-        raise SystemExit(1) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(MpcNode, "mpc", args)
 
 
 if __name__ == "__main__":

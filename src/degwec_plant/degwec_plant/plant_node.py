@@ -20,11 +20,8 @@ Whatever a plan says, the applied input is clamped to ``[0, u_max]`` (non-finite
 from __future__ import annotations
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -45,7 +42,7 @@ from .ros_messages import (
     stamp_from_seconds,
     status_msg,
 )
-from .ros_params import WAVE_PARAMS, ParamSpec, check_change, declare_all, wave_spec_from
+from .ros_params import WAVE_PARAMS, ParamSpec, check_change, declare_all, run_node, wave_spec_from
 from .scenario import make_wave_source
 
 __all__ = ["PlantNode", "main", "PARAMS"]
@@ -329,25 +326,7 @@ class PlantNode(Node):
 
 
 def main(args=None) -> None:
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: BLE001 - e.g. a malformed --params-file: say why, no trace
-        print(f"[plant] FATAL: cannot start: {exc}", flush=True)
-        raise SystemExit(1) from None
-    node = None
-    try:
-        node = PlantNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        # Invalid parameters: refuse to start with the reason, no traceback.
-        print(f"[plant] FATAL: {exc}", flush=True)
-        raise SystemExit(1) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlantNode, "plant", args)
 
 
 if __name__ == "__main__":

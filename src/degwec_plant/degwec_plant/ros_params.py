@@ -140,3 +140,33 @@ def wave_spec_from(node: Node, forecast_error: float = 0.0, forecast_seed: int =
     return WaveSpec(record=get("wave_record").value, column=get("wave_column").value,
                     seed=int(get("wave_seed").value), scale=float(get("wave_scale").value),
                     forecast_error=float(forecast_error), forecast_seed=int(forecast_seed))
+
+
+def run_node(node_class, label: str, args=None) -> None:
+    """Entry point body shared by the nodes: init, spin, the Jazzy shutdown idiom.
+
+    A bad ``--ros-args`` (e.g. a malformed ``--params-file``) or an invalid parameter value
+    ends the process with status 1 and a one-line ``FATAL`` reason instead of a traceback.
+    """
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - say why, no trace
+        print(f"[{label}] FATAL: cannot start: {exc}", flush=True)
+        raise SystemExit(1) from None
+    node = None
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        print(f"[{label}] FATAL: {exc}", flush=True)
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

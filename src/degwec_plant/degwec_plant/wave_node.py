@@ -11,11 +11,8 @@ instants keeps the forecast aligned with the state in lockstep and in real time 
 
 from __future__ import annotations
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -30,7 +27,7 @@ from .ros_messages import (
     step_index,
     trajectory_msg,
 )
-from .ros_params import WAVE_PARAMS, ParamSpec, check_change, declare_all, wave_spec_from
+from .ros_params import WAVE_PARAMS, ParamSpec, check_change, declare_all, run_node, wave_spec_from
 from .scenario import make_forecaster, make_wave_source
 from .waves import WaveError
 
@@ -122,24 +119,7 @@ class WaveNode(Node):
 
 
 def main(args=None) -> None:
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: BLE001 - e.g. a malformed --params-file: say why, no trace
-        print(f"[wave] FATAL: cannot start: {exc}", flush=True)
-        raise SystemExit(1) from None
-    node = None
-    try:
-        node = WaveNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        print(f"[wave] FATAL: {exc}", flush=True)
-        raise SystemExit(1) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(WaveNode, "wave", args)
 
 
 if __name__ == "__main__":
