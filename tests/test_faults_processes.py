@@ -207,7 +207,8 @@ def test_killed_supervisor_does_not_block_and_its_restart_resumes_from_the_state
         ros_context, tmp_path):
     tag = f"/pf_sup_{os.getpid()}"
     state_file = tmp_path / "weight_ctrl_state.json"
-    scenario = Scenario(duration_s=150.0, horizon_s=10.0, plant="nominal", index=15,
+    # Long enough that the loop is still running when the new supervisor is up.
+    scenario = Scenario(duration_s=600.0, horizon_s=10.0, plant="nominal", index=15,
                         adaptive=True, damage_target=1e-3, target_time_s=100.0,
                         eval_every_s=2.5,
                         wave=WaveSpec(record=str(EXCERPT), column="seed_4_Nm"))
@@ -240,10 +241,15 @@ def test_killed_supervisor_does_not_block_and_its_restart_resumes_from_the_state
     # The restarted supervisor took over the recorded state, not a fresh one.
     assert f"index {saved['index']}" in restart_log and "restored weight controller" in \
         restart_log
-    first = weight_status[before_restart][2]
-    assert int(first["index"]) == saved["index"]
-    assert int(first["evaluations"]) == saved["evaluations"] > 0
-    assert int(weight_status[-1][2]["evaluations"]) > saved["evaluations"]
+    # Its counters go on from the saved ones (its very first status, published before the
+    # monitor may have discovered the new process, can be missed: look at all of them).
+    after = [s[2] for s in weight_status[before_restart:]]
+    assert saved["evaluations"] > 0 and saved["changes"] >= 1
+    assert all(int(v["evaluations"]) >= saved["evaluations"] for v in after)
+    assert all(int(v["changes"]) >= saved["changes"] for v in after)
+    initial = [v for v in after if v["step_index"] == ""]
+    assert all(int(v["index"]) == saved["index"] for v in initial)
+    assert int(after[-1]["evaluations"]) > saved["evaluations"]
     # Once the supervisor was back, the MPC waited for its weights again.
     later = [s for s in mpc_status[-10:] if "weights_stale" in s[2]]
     assert later and all(s[2]["weights_stale"] == "false" for s in later)
