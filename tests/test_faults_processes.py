@@ -159,7 +159,7 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
         ros_context, tmp_path):
     tag = f"/pf_mpc_{os.getpid()}"
     bag = tmp_path / "bag"
-    scenario = Scenario(duration_s=20.0, horizon_s=10.0, plant="nominal", w2=0.4)
+    scenario = Scenario(duration_s=30.0, horizon_s=10.0, plant="nominal", w2=0.4)
     options = RunOptions(bag=str(bag), topic_prefix=tag, plan_timeout_s=0.5)
     n = scenario.n_steps
     with ProcessSystem(ros_context, scenario, options, tmp_path / "logs") as run:
@@ -197,10 +197,11 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
     assert set(gap) <= safe and len(safe) == safe_steps
     assert all(applied[k + 1] == 0.0 for k in safe)
     assert min(plans) == 0 and max(plans) >= n - 1
-    solved_after = [s for s in run.status.messages[itf.TOPIC_MPC_STATUS]
-                    if s[2].get("step_index") and int(s[2]["step_index"]) > gap[-1]]
-    assert solved_after and all(s[2]["fallback"] == "none" for s in solved_after
-                                if "fallback" in s[2])
+    # The new MPC solved normally (its statuses are in the bag).
+    solved_after = [status_values(msg) for name, k, msg in messages
+                    if name == itf.TOPIC_MPC_STATUS and k > gap[-1]]
+    assert solved_after and all(v["fallback"] == "none" for v in solved_after
+                                if "fallback" in v)
 
 
 def test_killed_supervisor_does_not_block_and_its_restart_resumes_from_the_state_file(
