@@ -236,6 +236,7 @@ def run_system(scenario: Scenario, options: RunOptions,
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     from degwec_mpc.closed_loop import summarize
     from degwec_plant.params import default_params
@@ -261,7 +262,9 @@ def run_system(scenario: Scenario, options: RunOptions,
 
     wall_start = time.perf_counter()
     context = Context()
-    rclpy.init(context=context)
+    # The runner handles Ctrl-C/SIGTERM itself (stop the children, write the summary), so
+    # rclpy must not install its own handlers that would shut the context down under it.
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     interrupted = False
     previous_term = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _interrupt)

@@ -282,16 +282,11 @@ def horizon_study(name: str, scenario: BenchScenario, horizons_s: Sequence[float
 def time_system(duration_s: float, extra_args: Sequence[str] = ()) -> dict[str, Any]:
     """Wall time of ``degwec simulate`` and ``degwec run`` for the same scenario.
 
-    Returns ``{"simulate_s", "run_s", "ratio"}``, or ``{"error": ...}`` when a command is not
-    available (``degwec run`` needs the ROS runner).
+    Returns ``{"simulate_s", "run_s", "ratio"}``, or ``{"error": ...}`` when a command fails.
+    Both run as subprocesses of the ``degwec`` command (package degwec_bringup, which depends
+    on this package: it is not imported here).
     """
-    from degwec_bringup.cli import COMMANDS
-
     out: dict[str, Any] = {"duration_s": duration_s}
-    missing = [c for c in ("simulate", "run") if c not in COMMANDS]
-    if missing:
-        out["error"] = f"degwec command(s) {missing} not available"
-        return out
     for command in ("simulate", "run"):
         cmd = [sys.executable, "-m", "degwec_bringup.cli", command, "--duration",
                str(duration_s), *extra_args]

@@ -98,7 +98,8 @@ def write_summary(path: str, summary: dict) -> None:
     out.write_text(json.dumps(summary, indent=2) + "\n")
 
 
-def print_summary(summary: dict, stream=sys.stdout) -> None:
+def print_summary(summary: dict, stream=None) -> None:
+    stream = stream or sys.stdout  # looked up at call time (it may have been replaced)
     s = summary
     print(f"J1 = {s['J1_MJ']:.6f} MJ (with storage {s['J1_with_storage_MJ']:.6f} MJ), "
           f"J2 = {s['J2']:.6g}, {s['mpc_steps']} steps over {s['duration_s']:g} s", file=stream)
@@ -112,13 +113,13 @@ def print_summary(summary: dict, stream=sys.stdout) -> None:
 class _Progress:
     """Terminal progress line (steps done, time left), at most a few updates a second."""
 
-    def __init__(self, stream=sys.stderr) -> None:
+    def __init__(self, stream=None) -> None:
         import time
 
         self._time = time.monotonic
         self._start = self._time()
         self._last = 0.0
-        self._stream = stream
+        self._stream = stream or sys.stderr
 
     def __call__(self, done: int, total: int) -> None:
         now = self._time()

@@ -149,6 +149,7 @@ def run_node(node_class, label: str, args=None) -> None:
     ends the process with status 1 and a one-line ``FATAL`` reason instead of a traceback.
     """
     import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
 
@@ -166,6 +167,10 @@ def run_node(node_class, label: str, args=None) -> None:
     except (ValueError, ParameterException) as exc:
         print(f"[{label}] FATAL: {exc}", flush=True)
         raise SystemExit(1) from None
+    except RCLError:
+        # Ctrl-C can shut the context down while the executor builds its wait set.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

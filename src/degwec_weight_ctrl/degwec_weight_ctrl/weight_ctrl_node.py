@@ -59,6 +59,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -433,6 +434,10 @@ def main(args: list[str] | None = None) -> None:
     except (ValueError, ParameterException) as exc:  # bad configuration: name it, no traceback
         rclpy.logging.get_logger(NODE_NAME).fatal(str(exc))
         failed = True
+    except RCLError:
+        # Ctrl-C can shut the context down while the executor builds its wait set.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
