@@ -80,7 +80,14 @@ def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):
             seen += proc.stderr.read(16)
         assert len(_processes_with(tag)) >= 4, "the node processes should be running"
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        try:
+            out, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            alive = _processes_with(tag)
+            proc.kill()
+            out, err = proc.communicate()
+            pytest.fail(f"degwec run did not stop within 60 s of SIGINT; processes still "
+                        f"alive: {alive}; stderr tail: {err[-2000:]}")
     finally:
         if proc.poll() is None:
             proc.kill()
