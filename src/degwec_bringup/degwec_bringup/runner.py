@@ -351,7 +351,7 @@ def run_system(scenario: Scenario, options: RunOptions,
     summary = summarize(
         scenario,
         J1=final.J1_MJ if final else float("nan"),
-        J1_with_storage=_final_with_storage(monitor, final, j1ws),
+        J1_with_storage=_final_with_storage(monitor, j1ws),
         J2=final.J2 if final else float("nan"),
         steps=len(rows),
         solve_ms=[r.solve_ms for r in rows],
@@ -420,7 +420,8 @@ def _final_statuses_in(monitor, n: int) -> bool:
                       and end.state is not None)
 
 
-def _final_with_storage(monitor, final, fallback: float) -> float:
+def _final_with_storage(monitor, fallback: float) -> float:
+    """J1 including the storage change at the last completed step [MJ]."""
     n = monitor.completed_steps()
     entry = monitor.steps.get(n)
     if entry is None or entry.costs is None:

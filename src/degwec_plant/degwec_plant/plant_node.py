@@ -32,7 +32,6 @@ from .model import pto_torque
 from .params import load_params
 from .plant_sim import PLANT_MODES, PlantSimulator
 from .ros_messages import (
-    ERROR,
     OK,
     WARN,
     MessageError,
@@ -241,8 +240,6 @@ class PlantNode(Node):
                        "wall_time_s": (self._steady.now().nanoseconds
                                        - self._start_wall_ns) * 1e-9,
                        "time_mode": self._time_mode, "event": event})
-        if self._sim.u != self._sim.u:  # pragma: no cover - defensive
-            level = ERROR
         self._pub_status.publish(status_msg(stamp_from_seconds(self._t(self._k)), "plant",
                                             "degwec_plant", level, message, values))
         self.counters["messages_published"] += 1
