@@ -8,6 +8,7 @@ expects; bad input is dropped with a counted warning and never crashes a node.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -41,10 +42,14 @@ def _params(**values) -> list[Parameter]:
     return [Parameter(name, value=value) for name, value in values.items()]
 
 
+#: Topic prefix of this test process: concurrent test runs never share topics.
+PREFIX = f"/tn_{os.getpid()}"
+
+
 def _system(context, executor, scenario: Scenario, **plant_extra):
     """The four nodes plus a monitor, configured for ``scenario``, added to ``executor``."""
     sea = {"wave_seed": scenario.wave.seed, "wave_record": scenario.wave.record,
-           "wave_column": scenario.wave.column}
+           "wave_column": scenario.wave.column, "topic_prefix": PREFIX}
     plant = PlantNode(context=context, parameter_overrides=_params(
         duration_s=scenario.duration_s, plant_mode=scenario.plant, step_s=scenario.step_s,
         min_state_subscribers=3, min_costs_subscribers=2, min_clock_subscribers=3,
@@ -52,13 +57,15 @@ def _system(context, executor, scenario: Scenario, **plant_extra):
     wave = WaveNode(context=context, parameter_overrides=_params(
         horizon_s=scenario.horizon_s, step_s=scenario.step_s, use_sim_time=True, **sea))
     mpc = MpcNode(context=context, parameter_overrides=_params(
-        horizon_s=scenario.horizon_s, step_s=scenario.step_s, use_sim_time=True))
+        horizon_s=scenario.horizon_s, step_s=scenario.step_s, use_sim_time=True,
+        topic_prefix=PREFIX))
     weight = WeightCtrlNode(context=context, parameter_overrides=_params(
         initial_index=max(scenario.index, 1), adaptive=scenario.adaptive,
         eval_interval_steps=scenario.eval_interval_steps, step_s=scenario.step_s,
         damage_target=scenario.damage_target, target_time_s=scenario.target_time_s,
-        fixed_w2=scenario.w2 if scenario.index == 0 else -1.0, use_sim_time=True))
-    monitor = RunMonitor("/degwec", 0.0, scenario.step_s, context=context)
+        fixed_w2=scenario.w2 if scenario.index == 0 else -1.0, use_sim_time=True,
+        topic_prefix=PREFIX))
+    monitor = RunMonitor(PREFIX, 0.0, scenario.step_s, context=context)
     nodes = {"plant": plant, "wave": wave, "mpc": mpc, "weight_ctrl": weight,
              "monitor": monitor}
     for node in nodes.values():
@@ -110,17 +117,17 @@ def test_graph_shows_nodes_topics_and_types_as_ros2_cli_would(ros_context, execu
     nodes = _system(ros_context, executor, scenario)
     probe = nodes["monitor"]
     expected = {
-        "/degwec/plant/state": "sensor_msgs/msg/JointState",
-        "/degwec/plant/costs": "sensor_msgs/msg/JointState",
-        "/degwec/plant/joint_states": "sensor_msgs/msg/JointState",
-        "/degwec/plant/status": "diagnostic_msgs/msg/DiagnosticArray",
-        "/degwec/wave/forecast": "trajectory_msgs/msg/JointTrajectory",
-        "/degwec/wave/excitation": "geometry_msgs/msg/WrenchStamped",
-        "/degwec/mpc/plan": "trajectory_msgs/msg/JointTrajectory",
-        "/degwec/mpc/prediction": "trajectory_msgs/msg/JointTrajectory",
-        "/degwec/mpc/status": "diagnostic_msgs/msg/DiagnosticArray",
-        "/degwec/weight_ctrl/weights": "sensor_msgs/msg/JointState",
-        "/degwec/weight_ctrl/index": "std_msgs/msg/Int32",
+        f"{PREFIX}/plant/state": "sensor_msgs/msg/JointState",
+        f"{PREFIX}/plant/costs": "sensor_msgs/msg/JointState",
+        f"{PREFIX}/plant/joint_states": "sensor_msgs/msg/JointState",
+        f"{PREFIX}/plant/status": "diagnostic_msgs/msg/DiagnosticArray",
+        f"{PREFIX}/wave/forecast": "trajectory_msgs/msg/JointTrajectory",
+        f"{PREFIX}/wave/excitation": "geometry_msgs/msg/WrenchStamped",
+        f"{PREFIX}/mpc/plan": "trajectory_msgs/msg/JointTrajectory",
+        f"{PREFIX}/mpc/prediction": "trajectory_msgs/msg/JointTrajectory",
+        f"{PREFIX}/mpc/status": "diagnostic_msgs/msg/DiagnosticArray",
+        f"{PREFIX}/weight_ctrl/weights": "sensor_msgs/msg/JointState",
+        f"{PREFIX}/weight_ctrl/index": "std_msgs/msg/Int32",
         "/clock": "rosgraph_msgs/msg/Clock",
     }
 
@@ -132,10 +139,10 @@ def test_graph_shows_nodes_topics_and_types_as_ros2_cli_would(ros_context, execu
     names = {name for name, _ in probe.get_node_names_and_namespaces()}
     assert {"plant", "wave", "mpc", "weight_ctrl"} <= names
     # ros2 topic info -v: who publishes, with which QoS.
-    weights = probe.get_publishers_info_by_topic("/degwec/weight_ctrl/weights")
+    weights = probe.get_publishers_info_by_topic(f"{PREFIX}/weight_ctrl/weights")
     assert [info.node_name for info in weights] == ["weight_ctrl"]
     assert weights[0].qos_profile.durability == itf.LATCHED.durability
-    plan_subs = {i.node_name for i in probe.get_subscriptions_info_by_topic("/degwec/mpc/plan")}
+    plan_subs = {i.node_name for i in probe.get_subscriptions_info_by_topic(f"{PREFIX}/mpc/plan")}
     assert "plant" in plan_subs
 
 
@@ -192,15 +199,16 @@ class _Injector:
 def test_mpc_drops_bad_input_and_solves_the_good(ros_context, executor):
     from rclpy.node import Node
 
-    mpc = MpcNode(context=ros_context, parameter_overrides=_params(horizon_s=HORIZON_S))
+    mpc = MpcNode(context=ros_context, parameter_overrides=_params(horizon_s=HORIZON_S,
+                                                                   topic_prefix=PREFIX))
     node = Node("injector", context=ros_context)
     for n in (mpc, node):
         executor.add_node(n)
-    inj = _Injector(node)
+    inj = _Injector(node, PREFIX)
     assert spin_until(executor, lambda: inj.state.get_subscription_count() > 0
                       and inj.forecast.get_subscription_count() > 0
                       and inj.weights.get_subscription_count() > 0
-                      and len(node.get_publishers_info_by_topic("/degwec/mpc/plan")) > 0)
+                      and len(node.get_publishers_info_by_topic(f"{PREFIX}/mpc/plan")) > 0)
     n = int(HORIZON_S / STEP_S)
     stamp = stamp_from_seconds(0.0)
     good_state = [0.1392, 0.0515, 314.4363, 94.1062, 190.4844, 0.0]
