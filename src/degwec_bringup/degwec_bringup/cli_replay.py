@@ -33,13 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
 
-    from .bag import BagError
-    from .bag.qos import QosError
-    from .replay import BagPlayer
+    from .replay import run_player
 
     if args.rate <= 0:
         print(f"degwec replay: --rate {args.rate}: expected a positive factor", file=sys.stderr)
@@ -58,20 +54,4 @@ def main(args: argparse.Namespace) -> int:
     ]
     if args.topics:
         overrides.append(Parameter("topics", value=list(args.topics)))
-    rclpy.init()
-    node = None
-    status = 0
-    try:
-        node = BagPlayer(parameter_overrides=overrides)
-        rclpy.spin_until_future_complete(node, node.done)
-        status = 1 if node.error else 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BagError, QosError, ValueError) as exc:
-        print(f"degwec replay: {exc}", file=sys.stderr)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_player(parameter_overrides=overrides)

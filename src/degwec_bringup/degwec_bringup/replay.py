@@ -286,13 +286,16 @@ class BagPlayer(Node):
         self._progress_stream.flush()
 
 
-def main(args: list[str] | None = None) -> int:
-    """Entry point (``--ros-args -p bag_path:=...``); returns 1 on an error."""
+def run_player(args: list[str] | None = None, parameter_overrides=None) -> int:
+    """Play a bag to the end (or Ctrl-C); returns 1 on an error, else 0.
+
+    Shared by ``degwec-replay``-style ``--ros-args`` use (:func:`main`) and ``degwec replay``.
+    """
     rclpy.init(args=args)
     node = None
     status = 0
     try:
-        node = BagPlayer()
+        node = BagPlayer(parameter_overrides=list(parameter_overrides or []))
         rclpy.spin_until_future_complete(node, node.done)
         status = 1 if node.error else 0
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -305,6 +308,11 @@ def main(args: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point (``--ros-args -p bag_path:=...``); returns 1 on an error."""
+    return run_player(args)
 
 
 if __name__ == "__main__":
