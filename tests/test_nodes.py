@@ -7,6 +7,7 @@ expects; bad input is dropped with a counted warning and never crashes a node.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from pathlib import Path
@@ -42,12 +43,18 @@ def _params(**values) -> list[Parameter]:
     return [Parameter(name, value=value) for name, value in values.items()]
 
 
-#: Topic prefix of this test process: concurrent test runs never share topics.
-PREFIX = f"/tn_{os.getpid()}"
+_SYSTEMS = itertools.count()
+
+
+def _prefix() -> str:
+    """A topic prefix of its own for every system: neither concurrent test runs nor the
+    lingering graph entries of an earlier test's nodes share its topics."""
+    return f"/tn_{os.getpid()}_{next(_SYSTEMS)}"
 
 
 def _system(context, executor, scenario: Scenario, **plant_extra):
     """The four nodes plus a monitor, configured for ``scenario``, added to ``executor``."""
+    PREFIX = _prefix()  # noqa: N806
     sea = {"wave_seed": scenario.wave.seed, "wave_record": scenario.wave.record,
            "wave_column": scenario.wave.column, "topic_prefix": PREFIX}
     plant = PlantNode(context=context, parameter_overrides=_params(
@@ -116,6 +123,7 @@ def test_graph_shows_nodes_topics_and_types_as_ros2_cli_would(ros_context, execu
     scenario = Scenario(duration_s=1.0, horizon_s=HORIZON_S, plant="nominal")
     nodes = _system(ros_context, executor, scenario)
     probe = nodes["monitor"]
+    PREFIX = probe.prefix  # noqa: N806
     expected = {
         f"{PREFIX}/plant/state": "sensor_msgs/msg/JointState",
         f"{PREFIX}/plant/costs": "sensor_msgs/msg/JointState",
@@ -199,6 +207,7 @@ class _Injector:
 def test_mpc_drops_bad_input_and_solves_the_good(ros_context, executor):
     from rclpy.node import Node
 
+    PREFIX = _prefix()  # noqa: N806
     mpc = MpcNode(context=ros_context, parameter_overrides=_params(horizon_s=HORIZON_S,
                                                                    topic_prefix=PREFIX))
     node = Node("injector", context=ros_context)
