@@ -24,6 +24,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Callable
@@ -266,8 +267,11 @@ def run_system(scenario: Scenario, options: RunOptions,
     # rclpy must not install its own handlers that would shut the context down under it.
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     interrupted = False
-    previous_term = signal.getsignal(signal.SIGTERM)
-    signal.signal(signal.SIGTERM, _interrupt)
+    # Ctrl-C and SIGTERM only set a flag: an exception raised asynchronously inside rclpy's
+    # C++ calls can surface as an unrelated error, so the loops poll the flag instead.
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     error = ""
     recorder_error = ""
     try:
@@ -281,12 +285,12 @@ def run_system(scenario: Scenario, options: RunOptions,
                 # Everything but the plant first; the plant (the clock) starts once the
                 # monitor sees the other nodes, and itself waits until its readers match.
                 system.start([n for n in commands if n != "plant"])
-                error = _wait_for_peers(monitor, executor, system, options)
-                if not error:
+                error = _wait_for_peers(monitor, executor, system, options, stop)
+                if not error and not stop.is_set():
                     system.start(["plant"])
                 last_progress = last_done = -1
                 last_change = time.monotonic()
-                while not error and not monitor.plant_finished \
+                while not error and not stop.is_set() and not monitor.plant_finished \
                         and monitor.completed_steps() < scenario.n_steps:
                     executor.spin_once(timeout_sec=0.05)
                     done = monitor.completed_steps()
@@ -318,7 +322,7 @@ def run_system(scenario: Scenario, options: RunOptions,
                 # publishers go away: on a busy machine the monitor may lag the plant by
                 # many steps, so wait as long as it catches up (2 s without progress ends).
                 last, deadline = -1, time.monotonic() + 2.0
-                while not error and time.monotonic() < deadline:
+                while not error and not stop.is_set() and time.monotonic() < deadline:
                     done = monitor.completed_steps()
                     if done >= scenario.n_steps and _final_statuses_in(monitor, done):
                         break
@@ -326,8 +330,9 @@ def run_system(scenario: Scenario, options: RunOptions,
                         last, deadline = done, time.monotonic() + 2.0
                     executor.spin_once(timeout_sec=0.05)
             except KeyboardInterrupt:
-                interrupted = True
+                stop.set()
             finally:
+                interrupted = stop.is_set()
                 exit_codes = system.stop()
                 if exit_codes.get("recorder") not in (None, 0) and not recorder_error:
                     # e.g. the disk filled up with the last chunk, or closing the bag failed
@@ -341,7 +346,8 @@ def run_system(scenario: Scenario, options: RunOptions,
         executor.shutdown(timeout_sec=1.0)
         monitor.destroy_node()
     finally:
-        signal.signal(signal.SIGTERM, previous_term)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         context.try_shutdown()
 
     final = rows[-1] if rows else None
@@ -385,11 +391,12 @@ _PEER_TOPICS = ("mpc/status", "weight_ctrl/status", "wave/status", "mpc/plan",
                 "weight_ctrl/index")
 
 
-def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions) -> str:
+def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions,
+                    stop: threading.Event) -> str:
     """Spin until the non-plant nodes are discovered; returns an error text or ""."""
     deadline = time.monotonic() + options.startup_timeout_s
     topics = [itf_topic(options.topic_prefix, name) for name in _PEER_TOPICS]
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not stop.is_set():
         executor.spin_once(timeout_sec=0.05)
         dead = system.dead()
         if dead:
@@ -406,11 +413,6 @@ def itf_topic(prefix: str, name: str) -> str:
     from degwec_plant.interfaces import topic
 
     return topic(prefix, name)
-
-
-def _interrupt(signum, frame) -> None:
-    """SIGTERM behaves like Ctrl-C: stop the children and write what was gathered."""
-    raise KeyboardInterrupt
 
 
 def _final_statuses_in(monitor, n: int) -> bool:
