@@ -25,7 +25,13 @@ import numpy as np
 from degwec_plant.model import N_EXTENDED, discrete_step_function, rk4_foh_step
 from degwec_plant.params import N_STATE, ModelParams
 
-from .ocp import EXAMPLE_WARM_START_OPTIONS, SOLVER_SUCCESS, MpcConfig, MpcSolution
+from .ocp import (
+    EXAMPLE_WARM_START_OPTIONS,
+    SOLVER_SUCCESS,
+    MpcConfig,
+    MpcSolution,
+    check_solve_inputs,
+)
 
 __all__ = ["BaselineController"]
 
@@ -102,17 +108,8 @@ class BaselineController:
 
     def solve(self, x0, u0: float, forecast, weights) -> MpcSolution:
         """Solve Problem 2 from ``x0`` with ``u[0] = u0`` (see ``MpcController.solve``)."""
-        x0 = np.asarray(x0, dtype=float).reshape(-1)
-        forecast = np.asarray(forecast, dtype=float).reshape(-1)
-        w = np.asarray(weights, dtype=float).reshape(-1)
-        if x0.shape != (N_STATE,) or not np.all(np.isfinite(x0)):
-            raise ValueError(f"x0 = {x0.tolist()!r}: expected {N_STATE} finite values")
-        if forecast.shape != (self.n + 1,) or not np.all(np.isfinite(forecast)):
-            raise ValueError(
-                f"forecast has {forecast.size} samples: expected {self.n + 1} finite values")
-        if w.shape != (2,) or not np.all(np.isfinite(w)) or np.any(w < 0):
-            raise ValueError(f"weights = {w.tolist()!r}: expected two finite values >= 0")
-        u0 = float(min(max(float(u0), 0.0), self.params.u_max))
+        x0, u0, forecast, w = check_solve_inputs(x0, u0, forecast, weights, self.n,
+                                                 self.params.u_max)
         opti = self._opti
         start = time.perf_counter()
         xi0 = np.concatenate([x0, [0.0, 0.0]])

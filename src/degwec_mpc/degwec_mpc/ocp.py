@@ -602,6 +602,23 @@ def _solver_options(config: MpcConfig, lay: _Layout, warm: bool) -> tuple[str, d
     raise ValueError(f"solver = {config.solver!r}: expected one of {SOLVERS}")
 
 
+
+def check_solve_inputs(x0, u0, forecast, weights, n: int, u_max: float):
+    """Validated ``(x0[5], u0 clamped to [0, u_max], forecast[n+1], weights[2])`` of a solve.
+
+    Raises ``ValueError`` naming the bad argument; shared by every controller.
+    """
+    x0 = np.asarray(x0, dtype=float).reshape(-1)
+    forecast = np.asarray(forecast, dtype=float).reshape(-1)
+    w = np.asarray(weights, dtype=float).reshape(-1)
+    if x0.shape != (N_STATE,) or not np.all(np.isfinite(x0)):
+        raise ValueError(f"x0 = {x0.tolist()!r}: expected {N_STATE} finite values")
+    if forecast.shape != (n + 1,) or not np.all(np.isfinite(forecast)):
+        raise ValueError(f"forecast has {forecast.size} samples: expected {n + 1} finite values")
+    if w.shape != (2,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise ValueError(f"weights = {w.tolist()!r}: expected two finite values >= 0")
+    return x0, float(min(max(float(u0), 0.0), u_max)), forecast, w
+
 class MpcController:
     """Receding-horizon MPC: the NLP is built once, each :meth:`solve` updates parameters.
 
@@ -782,17 +799,8 @@ class MpcController:
         weights : (w1, w2)
             Weights of J1 (energy) and J2 (damage).
         """
-        x0 = np.asarray(x0, dtype=float).reshape(-1)
-        forecast = np.asarray(forecast, dtype=float).reshape(-1)
-        w = np.asarray(weights, dtype=float).reshape(-1)
-        if x0.shape != (N_STATE,) or not np.all(np.isfinite(x0)):
-            raise ValueError(f"x0 = {x0.tolist()!r}: expected {N_STATE} finite values")
-        if forecast.shape != (self.n + 1,) or not np.all(np.isfinite(forecast)):
-            raise ValueError(
-                f"forecast has {forecast.size} samples: expected {self.n + 1} finite values")
-        if w.shape != (2,) or not np.all(np.isfinite(w)) or np.any(w < 0):
-            raise ValueError(f"weights = {w.tolist()!r}: expected two finite values >= 0")
-        u0 = float(min(max(float(u0), 0.0), self.params.u_max))
+        x0, u0, forecast, w = check_solve_inputs(x0, u0, forecast, weights, self.n,
+                                                 self.params.u_max)
         if np.max(np.abs(forecast)) > MAX_ABS_EXCITATION_NM or \
                 np.max(np.abs(x0) / self._state_magnitude) > MAX_RELATIVE_STATE:
             self.solves += 1
