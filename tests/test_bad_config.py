@@ -84,8 +84,9 @@ def test_wrong_option_types_are_refused_by_the_parser(capsys):
     (_good_rows(10) + ["1.0,1.0"], "time goes backwards"),
     (_good_rows(10) + ["5.0,1e5x"], "line 12"),
     (["0.0,1.0"], "expected at least 2"),
+    (_good_rows(10) + ["60.0,1.0", "60.5,1.0"], "line 12: gap in the record"),
 ], ids=["nan", "inf", "empty-field", "missing-field", "duplicate", "backwards", "garbage",
-        "one-row"])
+        "one-row", "gap"])
 def test_bad_wave_records_are_refused_naming_the_line(tmp_path, rows, expected, capsys):
     path = _record(tmp_path, rows)
     with pytest.raises(RecordFormatError) as exc:

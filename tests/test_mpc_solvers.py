@@ -5,12 +5,23 @@ No timed assertions: speed is shown by ``degwec bench``.
 
 from __future__ import annotations
 
+import math
+import threading
+import time
+
 import numpy as np
 import pytest
 
 from degwec_mpc import ocp
 from degwec_mpc.bench import BenchScenario, run_configuration
-from degwec_mpc.ocp import CODEGEN_COUNTERS, CONFIGURATIONS, MpcConfig, MpcController
+from degwec_mpc.ocp import (
+    BUSY_STATUS,
+    CODEGEN_COUNTERS,
+    CONFIGURATIONS,
+    TIME_LIMIT_STATUS,
+    MpcConfig,
+    MpcController,
+)
 from degwec_plant.params import default_params
 from degwec_plant.waves import BretschneiderSea
 
@@ -159,6 +170,59 @@ def test_injected_failure_falls_back_to_shifted_plan_then_solves_cleanly(params)
     nxt = mpc.solve(first.xi[1, :5], first.u[1], forecast, (0.6, 0.4))
     assert nxt.success and not nxt.retried_cold and nxt.fallback == ""
     assert mpc.failures == 1 and mpc.solves == 3
+
+
+class _GatedSolver:
+    """A solver Function that does not start until the test opens the gate (a 'hang')."""
+
+    def __init__(self, solver, gate: threading.Event):
+        self.solver, self.gate, self.calls = solver, gate, 0
+
+    def __call__(self, **kwargs):
+        self.calls += 1
+        self.gate.wait()
+        return self.solver(**kwargs)
+
+    def stats(self):
+        return self.solver.stats()
+
+
+@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+def test_time_limit_gives_a_fallback_and_the_hung_solve_finishes_in_the_background(
+        solver, params):
+    config = MpcConfig(horizon_s=HORIZON_S, solver=solver, time_limit_s=0.05)
+    mpc = MpcController(params, config)
+    x0, forecast = _excited_case(mpc.n)
+    reference = MpcController(params, config.replace(time_limit_s=0.0)).solve(
+        x0, 0.0, forecast, (0.6, 0.4))
+    first = mpc.solve(x0, 0.0, forecast, (0.6, 0.4))  # in time: the same solution
+    assert first.success and np.array_equal(first.u, reference.u)
+    gate = threading.Event()
+    mpc._warm = _GatedSolver(mpc._warm, gate)
+    mpc._cold = _GatedSolver(mpc._cold, gate)
+    hung = mpc.solve(first.xi[1, :5], first.u[1], forecast, (0.6, 0.4))
+    assert not hung.success and hung.status == TIME_LIMIT_STATUS
+    assert hung.fallback == "shifted" and not hung.retried_cold
+    np.testing.assert_allclose(hung.u[1:-1], first.u[2:])
+    assert mpc.solver_busy and mpc.time_limit_hits == 1
+    busy = mpc.solve(first.xi[1, :5], first.u[1], forecast, (0.6, 0.4))
+    assert busy.status == BUSY_STATUS and busy.fallback == "zero"
+    assert mpc._warm.calls + mpc._cold.calls == 1  # never called while busy
+    gate.set()
+    deadline = time.monotonic() + 60.0
+    while mpc.solver_busy and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not mpc.solver_busy
+    again = mpc.solve(x0, 0.0, forecast, (0.6, 0.4))  # starts cold: as the first one
+    assert again.success and np.array_equal(again.u, reference.u)
+    assert mpc.failures == 2 and mpc.solves == 4
+
+
+def test_time_limit_is_validated():
+    with pytest.raises(ValueError, match="time_limit_s = -1"):
+        MpcConfig(time_limit_s=-1.0)
+    with pytest.raises(ValueError, match="time_limit_s = inf"):
+        MpcConfig(time_limit_s=math.inf)
 
 
 def test_cold_retry_rescues_a_failed_warm_solve(params):

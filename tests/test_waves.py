@@ -339,6 +339,9 @@ def test_record_without_header_and_with_comments(tmp_path):
     ("time_s,d\n0,1\n0.2,2,3\n", r"line 3: found 3 fields: expected 2"),
     ("time_s\n0\n1\n", r"line 1: found 1 column: expected a time column"),
     ("time_s,d,d\n0,1,2\n1,2,3\n", r"column name 'd' appears twice"),
+    ("time_s,d\n0,1\n0.2,2\n0.4,1\n1.4,3\n1.6,2\n",
+     r"line 5: gap in the record: time_s jumps from 0.4 s \(line 4\) to 1.4 s, 1 s where the "
+     r"median step is 0.2 s"),
     ("time_s,__import__('os')\n0,1\n", r"1 data row"),
 ])
 def test_record_format_errors(tmp_path, body, pattern):

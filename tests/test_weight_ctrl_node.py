@@ -12,6 +12,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32
 
@@ -30,9 +31,13 @@ from degwec_weight_ctrl.heuristic import WeightControllerConfig, WeightSet
 from degwec_weight_ctrl.weight_ctrl_node import PARAMETERS, WeightCtrlNode
 
 TIMEOUT_S = 10.0
-#: Evaluate every 4 steps of 1 s; budget 1.0 at t = 100 s; default weight set, index 6.
+ALL_WEIGHTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Evaluate every 4 steps of 1 s; budget 1.0 at t = 100 s; default weight set, index 6;
+#: a status for every costs message (the tests wait for it).
 OVERRIDES = {"eval_interval_steps": 4, "step_s": 1.0, "damage_target": 1.0,
-             "target_time_s": 100.0}
+             "target_time_s": 100.0, "status_every_steps": 1}
 
 
 def _stamp_s(msg) -> float:
@@ -55,8 +60,10 @@ class Harness:
         self.weights: list[JointState] = []
         self.indices: list[int] = []
         self.status: list[DiagnosticArray] = []
+        # Deeper than LATCHED's depth 1, so that a decision and the announcement that
+        # follows right after it are both seen (a depth-1 reader may keep only the last).
         self.peer.create_subscription(JointState, topic(prefix, TOPIC_WEIGHTS),
-                                      self.weights.append, LATCHED)
+                                      self.weights.append, ALL_WEIGHTS)
         self.peer.create_subscription(Int32, topic(prefix, TOPIC_WEIGHT_INDEX),
                                       lambda m: self.indices.append(m.data), LATCHED)
         self.peer.create_subscription(DiagnosticArray, topic(prefix, TOPIC_WEIGHT_STATUS),
@@ -78,15 +85,21 @@ class Harness:
         msg.header.stamp.nanosec = round((time_s - sec) * 1e9)
         msg.name = list(names)
         msg.position = [-1.0, -1.0, damage, u, u * (time_s + 1)][: len(names)]
-        counts = len(self.weights), len(self.indices), len(self.status)
+        count = len(self.status)
         self.costs.publish(msg)
         if not expect_answer:
             return None
-        assert self.spin(lambda: len(self.weights) > counts[0]
-                         and _stamp_s(self.weights[-1]) == pytest.approx(time_s)
-                         and len(self.indices) > counts[1] and len(self.status) > counts[2]
-                         and _stamp_s(self.status[-1]) == pytest.approx(time_s))
-        return self.weights[-1]
+        # Answered: a status of this stamp, and the weights of this stamp (published now or
+        # announced one step earlier).
+        assert self.spin(lambda: len(self.status) > count
+                         and _stamp_s(self.status[-1]) == pytest.approx(time_s)
+                         and self.weights_at(time_s) is not None)
+        return self.weights_at(time_s)
+
+    def weights_at(self, time_s: float) -> JointState | None:
+        """The last weights message stamped ``time_s``, if any."""
+        return next((w for w in reversed(self.weights)
+                     if _stamp_s(w) == pytest.approx(time_s)), None)
 
     def status_values(self) -> dict[str, str]:
         return {kv.key: kv.value for kv in self.status[-1].status[0].values}
@@ -152,11 +165,45 @@ def test_late_joiner_gets_latched_value(harness, ros_context):
     try:
         assert h.spin(lambda: got_weights and got_index)
         assert got_index == [5] and len(got_weights) == 1
-        assert _stamp_s(got_weights[0]) == 4.0
+        # the decision of step 4 (an evaluation) and the announcement of step 5 (no
+        # evaluation: same weights) were published; the latched value is the last one
+        assert _stamp_s(got_weights[0]) == 5.0
         assert tuple(got_weights[0].position) == pytest.approx(WeightSet.linspace().pair(5))
     finally:
         h.executor.remove_node(late)
         late.destroy_node()
+
+
+def test_weights_of_steps_without_evaluation_are_announced_one_step_ahead(harness):
+    h = harness()
+    start = len(h.weights)
+    for k in range(10):
+        h.send(float(k), 0.0, u=0.0)  # no activity: the index holds
+    stamps = [_stamp_s(w) for w in h.weights[start:]]
+    # at k: the weights of k unless announced already, then those of k + 1 unless k + 1 is
+    # an evaluation step (multiples of 4), whose weights are only known from its costs
+    assert stamps == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]
+    order = [(_stamp_s(w), k) for k, w in enumerate(h.weights[start:])]
+    assert order == sorted(order)
+    # the index is published when it changes only (here: never after the start value)
+    assert h.indices == [6]
+    # an evaluation step that changes the index: decided with its own costs
+    h.send(10.0, 0.0, u=0.0)
+    h.send(11.0, 0.0, u=0.0)
+    answer = h.send(12.0, 0.9)  # prediction far above the budget: decrease
+    assert h.indices == [6, 5]
+    assert tuple(answer.position) == pytest.approx(WeightSet.linspace().pair(5))
+    assert h.spin(lambda: _stamp_s(h.weights[-1]) == 13.0)  # announced after the decision
+    assert tuple(h.weights[-1].position) == pytest.approx(WeightSet.linspace().pair(5))
+
+
+def test_fixed_weights_are_always_announced_ahead(harness):
+    h = harness(fixed_w2=0.4)
+    start = len(h.weights)
+    for k in range(6):
+        h.send(float(k), 0.0)
+    assert [_stamp_s(w) for w in h.weights[start:]] == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    assert all(tuple(w.position) == pytest.approx((0.6, 0.4)) for w in h.weights)
 
 
 def test_malformed_messages_are_dropped_and_counted(harness):

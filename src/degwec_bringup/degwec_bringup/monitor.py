@@ -62,6 +62,7 @@ class RunMonitor(Node):
         self.expect_recorder = expect_recorder
         self.recorder_status: dict[str, str] = {}
         self.steps: dict[int, _Step] = {}
+        self._completed = 0
         self.node_status: dict[str, dict[str, str]] = {}
         self.plant_finished = False
         self.malformed = 0
@@ -130,19 +131,23 @@ class RunMonitor(Node):
     # -- results -------------------------------------------------------------------------
     def completed_steps(self) -> int:
         """Number of periods k -> k+1 whose end state and costs were received."""
-        n = 0
+        n = self._completed  # grows monotonically: only the new end is looked at
         while n + 1 in self.steps and self.steps[n + 1].costs is not None:
             n += 1
+        self._completed = n
         return n
 
     def rows(self) -> list[TraceRow]:
         """Trace rows of all completed periods, as the offline loop writes them."""
         rows = []
+        weight: dict = {}
         for k in range(self.completed_steps()):
             end = self.steps[k + 1]
             start = self.steps.get(k, _Step())
             mpc = start.mpc or {}
-            weight = start.weight or {}
+            # The supervisor reports at evaluations, changes and every few steps: its index
+            # holds until the next report.
+            weight = start.weight or weight
             state = end.state or (float("nan"),) * 6
             rows.append(TraceRow(
                 time_s=self.t0 + (k + 1) * self.step_s, u_kV2=end.costs[3],

@@ -137,8 +137,28 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
     return commands
 
 
+#: Scheduling niceness of the children.  The loop's critical path is plant -> mpc -> plant
+#: (forecast and weights arrive ahead of time); on a machine with few cores the other nodes
+#: yield the CPU to it.  The recorder keeps the default so that it never falls behind.
+NICENESS = {"wave": 5, "weight_ctrl": 5}
+#: Niceness of the runner (its monitor only watches) once the children are started.
+MONITOR_NICENESS = 5
+
+
+def _child_setup(niceness: int = 0):
+    """Pre-exec hook of a child: own process group, SIGTERM when the runner dies, nice."""
+    def setup() -> None:
+        _die_with_parent()
+        if niceness:
+            try:
+                os.nice(niceness)
+            except OSError:  # pragma: no cover - not permitted: run at the default priority
+                pass
+    return setup
+
+
 def _die_with_parent() -> None:
-    """Child pre-exec hook: own process group, SIGTERM when the runner dies."""
+    """Own process group, SIGTERM when the runner dies."""
     os.setpgid(0, 0)
     try:
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
@@ -171,7 +191,8 @@ class SystemRun:
                 self._logs.append(log)
                 self.procs[name] = subprocess.Popen(
                     self.commands[name], env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                    stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+                    stdin=subprocess.DEVNULL,
+                    preexec_fn=_child_setup(NICENESS.get(name, 0)))
         except BaseException:
             self.stop()
             raise

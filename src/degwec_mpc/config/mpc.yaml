@@ -24,4 +24,6 @@
     max_iter: 3000
     # ^ IPOPT iteration limit per solve (read-only)
     max_cpu_time_s: 1000000.0
-    # ^ IPOPT time limit per solve [s] (read-only)
+    # ^ IPOPT's own CPU-time limit per solve [s] (read-only)
+    solve_time_limit_s: 2.0
+    # ^ wall-time limit per solve for any solver [s]; past it the step gets the fallback plan and the solve finishes in the background; 0 = no limit (keep it below the plant's plan_timeout_s) (read-only)

@@ -39,12 +39,12 @@ from degwec_plant.ros_messages import (
     WARN,
     MessageError,
     parse_state,
-    parse_trajectory,
+    parse_trajectory_bytes,
     parse_weights,
     stamp_from_seconds,
     status_msg,
     step_index,
-    trajectory_msg,
+    trajectory_bytes,
 )
 from degwec_plant.ros_params import ParamSpec, check_change, declare_all, run_node
 
@@ -71,8 +71,12 @@ PARAMS = (
               low=0.0, high=1.0),
     ParamSpec("max_iter", 3000, "IPOPT iteration limit per solve", low=1, high=100000,
               read_only=True),
-    ParamSpec("max_cpu_time_s", 1e6, "IPOPT time limit per solve [s]", low=1e-3,
+    ParamSpec("max_cpu_time_s", 1e6, "IPOPT's own CPU-time limit per solve [s]", low=1e-3,
               read_only=True),
+    ParamSpec("solve_time_limit_s", 2.0, "wall-time limit per solve for any solver [s]; "
+              "past it the step gets the fallback plan and the solve finishes in the "
+              "background; 0 = no limit (keep it below the plant's plan_timeout_s)",
+              low=0.0, high=3600.0, read_only=True),
 )
 
 
@@ -89,7 +93,8 @@ class MpcNode(Node):
         if controller is None:
             config = MpcConfig(horizon_s=float(get("horizon_s")), step_s=self._step,
                                max_iter=int(get("max_iter")),
-                               max_cpu_time_s=float(get("max_cpu_time_s")))
+                               max_cpu_time_s=float(get("max_cpu_time_s")),
+                               time_limit_s=float(get("solve_time_limit_s")))
             controller = MpcController(load_params(get("params_file") or None), config)
         self._mpc = controller
         self._n = controller.n
@@ -103,7 +108,7 @@ class MpcNode(Node):
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
                                  self._on_state, itf.CONTROL_STREAM)
         self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST),
-                                 self._on_forecast, itf.CONTROL_STREAM)
+                                 self._on_forecast, itf.CONTROL_STREAM, raw=True)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_WEIGHTS),
                                  self._on_weights, itf.LATCHED)
         w2 = float(get("default_w2"))
@@ -112,7 +117,7 @@ class MpcNode(Node):
         self._states: dict[int, np.ndarray] = {}
         self._forecasts: dict[int, np.ndarray] = {}
         self._last_solved_k = -1
-        self._last_plan: tuple[JointTrajectory, JointTrajectory, DiagnosticArray] | None = None
+        self._last_plan: tuple[bytes, bytes, DiagnosticArray] | None = None
         self._last_u: np.ndarray | None = None
         self.counters = {"solves": 0, "failures": 0, "fallbacks": 0, "dropped_states": 0,
                          "dropped_forecasts": 0, "dropped_weights": 0, "repeated_states": 0,
@@ -153,11 +158,13 @@ class MpcNode(Node):
         self._states = {k: state}
         self._try_solve()
 
-    def _on_forecast(self, msg: JointTrajectory) -> None:
+    def _on_forecast(self, data: bytes) -> None:
         try:
-            k = step_index(msg.header.stamp, self._t0, self._step)
-            forecast = parse_trajectory(msg, [itf.EXCITATION_JOINT], self._step,
-                                        min_points=self._n + 1, field="effort")[:, 0]
+            stamp_ns, samples = parse_trajectory_bytes(
+                data, [itf.EXCITATION_JOINT], self._step, min_points=self._n + 1,
+                field="effort")
+            k = step_index(stamp_ns, self._t0, self._step)
+            forecast = samples[:, 0]
         except MessageError as exc:
             self._drop("dropped_forecasts", "forecast", exc)
             return
@@ -231,9 +238,13 @@ class MpcNode(Node):
             self.get_logger().warning(
                 f"solver {sol.status} at t = {self._t0 + k * self._step} s: fallback plan "
                 f"({sol.fallback})", throttle_duration_sec=5.0)
+        stamp_ns = int(round((self._t0 + k * self._step) * 1e9))
+        plan = trajectory_bytes(stamp_ns, [itf.INPUT_JOINT], self._step, sol.u)
+        self.counters["plans_published"] += 1
+        # The plan first: the plant waits for it; prediction and status only inform.
+        self._publish(plan)
         stamp = stamp_from_seconds(self._t0 + k * self._step)
-        plan = trajectory_msg(stamp, [itf.INPUT_JOINT], self._step, sol.u)
-        prediction = trajectory_msg(stamp, itf.PREDICTION_JOINT_NAMES, self._step, sol.xi)
+        prediction = trajectory_bytes(stamp_ns, itf.PREDICTION_JOINT_NAMES, self._step, sol.xi)
         level = OK if sol.success else (WARN if sol.fallback == "shifted" else ERROR)
         message = "solved" if sol.success else f"fallback: {sol.fallback}"
         if stale:
@@ -244,12 +255,12 @@ class MpcNode(Node):
                   "fallback": sol.fallback or "none", "retried_cold": sol.retried_cold,
                   "w1": self._weights[0], "w2": self._weights[1], "step_index": k,
                   "weights_stale": stale, "weights_step_index": self._weights_k,
-                  "objective": sol.objective}
-        self.counters["plans_published"] += 1
+                  "objective": sol.objective,
+                  "time_limit_hits": getattr(self._mpc, "time_limit_hits", 0)}
         values.update(self.counters)
         status = status_msg(stamp, "mpc", "degwec_mpc", level, message, values)
         self._last_plan = (plan, prediction, status)
-        self._publish(plan, prediction, status)
+        self._publish(None, prediction, status)
 
     def _exception_fallback(self, k: int, state: np.ndarray, forecast: np.ndarray,
                             exc: Exception) -> MpcSolution:
@@ -278,12 +289,16 @@ class MpcNode(Node):
                            success=False, iterations=0, solve_time_s=0.0,
                            objective=float("nan"), fallback=kind)
 
-    def _publish(self, plan, prediction, status) -> None:
+    def _publish(self, plan: bytes | None, prediction: bytes | None = None,
+                 status: DiagnosticArray | None = None) -> None:
         if not self.context.ok():
             return  # Ctrl-C arrived during the solve: the context is gone, nothing to say
-        self._pub_plan.publish(plan)
-        self._pub_prediction.publish(prediction)
-        self._pub_status.publish(status)
+        if plan is not None:
+            self._pub_plan.publish(plan)
+        if prediction is not None:
+            self._pub_prediction.publish(prediction)
+        if status is not None:
+            self._pub_status.publish(status)
 
     def _publish_drop_status(self, reason: str) -> None:
         stamp = stamp_from_seconds(self._t0 + max(self._last_solved_k, 0) * self._step)

@@ -129,6 +129,11 @@ CODEGEN_MODES = ("none", "jit", "cache")
 HESSIANS = ("exact", "limited-memory")
 MU_STRATEGIES = ("monotone", "adaptive")
 
+#: Statuses of a solve stopped by ``MpcConfig.time_limit_s`` and of a call made while such a
+#: solve still runs in the background.
+TIME_LIMIT_STATUS = "Time_Limit_Exceeded"
+BUSY_STATUS = "Solver_Busy"
+
 #: Process-wide counters of the compiled-library cache (read by tests and the benchmark).
 CODEGEN_COUNTERS = {"compiled": 0, "loaded": 0}
 _CACHE_LOCK = threading.Lock()
@@ -145,7 +150,13 @@ class MpcConfig:
     max_iter: int = 3000
     """Iteration limit per solve."""
     max_cpu_time_s: float = 1e6
-    """IPOPT wall-time limit per solve [s] (IPOPT only)."""
+    """IPOPT's own CPU-time limit per solve [s] (IPOPT only)."""
+    time_limit_s: float = 0.0
+    """Wall-time limit per solve [s] for any solver (fatrop has no limit of its own); 0 = no
+    limit.  The solve runs in a worker thread; one still running at the limit is left to
+    finish in the background (its result is discarded), the step gets the fallback plan
+    (status ``Time_Limit_Exceeded``) and so does every later step that comes while it still
+    runs (``Solver_Busy``); the first solve after it starts cold."""
     tol: float = 1e-8
     """Convergence tolerance."""
     warm_start: bool = True
@@ -194,6 +205,10 @@ class MpcConfig:
             raise ValueError(
                 f"horizon_s = {self.horizon_s!r} with step_s = {self.step_s!r}: expected the "
                 "horizon to be a positive integer multiple of the step")
+        if not (isinstance(self.time_limit_s, (int, float)) and math.isfinite(self.time_limit_s)
+                and self.time_limit_s >= 0):
+            raise ValueError(f"time_limit_s = {self.time_limit_s!r}: expected a finite number "
+                             ">= 0 (0 = no limit)")
         if int(self.max_iter) != self.max_iter or self.max_iter < 1:
             raise ValueError(f"max_iter = {self.max_iter!r}: expected an integer >= 1")
         for name, allowed in (("solver", SOLVERS), ("cost_form", COST_FORMS),
@@ -653,11 +668,13 @@ class MpcController:
         self._previous: dict[str, np.ndarray] | None = None
         self.solves = 0
         self.failures = 0
+        self.time_limit_hits = 0
         lay = self._lay
         self._param = np.zeros(N_STATE + 1 + (self.n + 1) + 2)
         self._cold_w = np.zeros(lay.nw)
         self._X0_scaled = np.zeros(lay.nX)
         self._inject_failures = 0
+        self._busy: threading.Event | None = None  # set when a timed-out solve has ended
         self._state_magnitude = np.maximum(np.abs(params.initial_state), 1e-2)
 
     # -- construction -------------------------------------------------------------------
@@ -759,6 +776,11 @@ class MpcController:
         """Forget the warm start (the next solve is cold)."""
         self._previous = None
 
+    @property
+    def solver_busy(self) -> bool:
+        """True while a solve that hit ``time_limit_s`` still runs in the background."""
+        return self._busy is not None and not self._busy.is_set()
+
     def inject_failures(self, count: int = 1) -> None:
         """Make the next ``count`` solves report a solver failure (for tests of the fallback)."""
         self._inject_failures = int(count)
@@ -814,14 +836,21 @@ class MpcController:
         param[N_STATE + 2 + self.n:] = w
         warm = self._previous is not None and self.config.warm_start
         start = time.perf_counter()
+        limit = self.config.time_limit_s
+        deadline = start + limit if limit > 0 else math.inf
         if warm:
-            result, stats = self._call(self._warm, param, self._warm_guess(x0, u0))
+            result, stats = self._timed_call(self._warm, param, self._warm_guess(x0, u0),
+                                             deadline)
         else:
-            result, stats = self._call(self._cold, param, self._cold_guess(x0, u0))
+            result, stats = self._timed_call(self._cold, param, self._cold_guess(x0, u0),
+                                             deadline)
         retried = False
-        if not stats["success"] and warm and self.config.retry_cold:
+        if not stats["success"] and warm and self.config.retry_cold \
+                and stats["return_status"] not in (TIME_LIMIT_STATUS, BUSY_STATUS) \
+                and time.perf_counter() < deadline:
             retried = True
-            result, stats = self._call(self._cold, param, self._cold_guess(x0, u0))
+            result, stats = self._timed_call(self._cold, param, self._cold_guess(x0, u0),
+                                             deadline)
         elapsed = time.perf_counter() - start
         self.solves += 1
         if not stats["success"]:
@@ -840,6 +869,43 @@ class MpcController:
         return MpcSolution(u=u, xi=xi, status=stats["return_status"], success=True,
                            iterations=stats["iter_count"], solve_time_s=elapsed,
                            objective=float(result["f"]), retried_cold=retried)
+
+    def _timed_call(self, solver, param: np.ndarray, guess: dict[str, Any],
+                    deadline: float):
+        """:meth:`_call` with the wall-time limit of ``config.time_limit_s`` (0: none).
+
+        CasADi releases the GIL while a solver runs, so the call runs in a daemon thread and
+        this thread waits until ``deadline`` (a ``time.perf_counter`` value).  A solver
+        Function must not be called concurrently: while a timed-out call still runs, every
+        call answers ``Solver_Busy`` at once.
+        """
+        if deadline == math.inf:
+            return self._call(solver, param, guess)
+        if self._busy is not None:
+            if not self._busy.is_set():
+                return None, {"success": False, "iter_count": 0, "return_status": BUSY_STATUS}
+            self._busy = None
+        done = threading.Event()
+        out: list = []
+        args = (solver, param.copy(), {k: np.array(v, copy=True) for k, v in guess.items()})
+
+        def work() -> None:
+            try:
+                out.append(self._call(*args))
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller
+                out.append(exc)
+            finally:
+                done.set()
+
+        threading.Thread(target=work, name="mpc-solve", daemon=True).start()
+        if not done.wait(max(deadline - time.perf_counter(), 0.0)):
+            self._busy = done
+            self.time_limit_hits += 1
+            return None, {"success": False, "iter_count": 0,
+                          "return_status": TIME_LIMIT_STATUS}
+        if isinstance(out[0], BaseException):
+            raise out[0]
+        return out[0]
 
     def _call(self, solver, param: np.ndarray, guess: dict[str, Any]):
         lay = self._lay

@@ -27,5 +27,7 @@
     # ^ relative forecast error at the horizon end (0 = perfect) (read-only)
     forecast_seed: 0
     # ^ seed of the forecast error (read-only)
-    status_every: 1
+    publish_ahead: true
+    # ^ on the state of t_k also publish the forecast of t_(k+1), so that it is waiting at the MPC when the plant gets there (saves a message hop per step in lockstep); the content is the same either way (read-only)
+    status_every: 20
     # ^ publish wave/status every this many instants

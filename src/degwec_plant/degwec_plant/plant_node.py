@@ -36,8 +36,7 @@ from .ros_messages import (
     WARN,
     MessageError,
     named_values_msg,
-    nanoseconds_from_stamp,
-    parse_trajectory,
+    parse_trajectory_bytes,
     stamp_from_seconds,
     status_msg,
 )
@@ -123,7 +122,7 @@ class PlantNode(Node):
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_PLANT_STATUS), itf.STATUS)
         self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN),
-                                 self._on_plan, itf.CONTROL_STREAM)
+                                 self._on_plan, itf.CONTROL_STREAM, raw=True)
 
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._k = 0
@@ -141,7 +140,7 @@ class PlantNode(Node):
             period = self._step / float(get("realtime_factor"))
             self._timer = self.create_timer(period, self._on_realtime_tick, clock=self._steady)
         else:
-            self._timer = self.create_timer(0.01, self._on_lockstep_tick, clock=self._steady)
+            self._timer = self.create_timer(0.05, self._on_lockstep_tick, clock=self._steady)
         self.get_logger().info(
             f"plant ready: {self._time_mode}, {get('plant_mode')} integrator, step "
             f"{self._step} s, duration {duration} s, sea {wave_spec_from(self).label}")
@@ -169,18 +168,24 @@ class PlantNode(Node):
                 >= get("min_joint_states_subscribers"))
 
     def _publish_instant(self) -> None:
-        """Publish clock, state, costs and joint state of the current instant t_k."""
+        """Publish state, costs, clock and joint state of the current instant t_k.
+
+        The state goes first: it is what the MPC waits for; the costs (the supervisor's
+        input) next; ``/clock`` and the joint state only inform.
+        """
         sim = self._sim
         t_k = self._t(self._k)
         stamp = stamp_from_seconds(t_k)
-        clock = ClockMsg()
-        clock.clock = stamp
-        self._pub_clock.publish(clock)
         self._pub_state.publish(named_values_msg(
             stamp, itf.STATE_JOINT_NAMES, [*sim.xi[:5], sim.u]))
         self._pub_costs.publish(named_values_msg(
             stamp, itf.COST_JOINT_NAMES,
             [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum]))
+        self._published_at_ns = self._steady.now().nanoseconds
+        self._resent = False
+        clock = ClockMsg()
+        clock.clock = stamp
+        self._pub_clock.publish(clock)
         joints = JointState()
         joints.header.stamp = stamp
         joints.name = [itf.FLAP_JOINT]
@@ -189,8 +194,6 @@ class PlantNode(Node):
         joints.effort = [float(pto_torque(self._params, sim.xi[0], sim.u))]
         self._pub_joints.publish(joints)
         self.counters["messages_published"] += 4
-        self._published_at_ns = self._steady.now().nanoseconds
-        self._resent = False
 
     def _republish_state(self) -> None:
         sim = self._sim
@@ -251,16 +254,16 @@ class PlantNode(Node):
         self._publish_status("started")
 
     # -- callbacks -----------------------------------------------------------------------
-    def _on_plan(self, msg: JointTrajectory) -> None:
+    def _on_plan(self, data: bytes) -> None:
         self.counters["plans_received"] += 1
         try:
-            samples = parse_trajectory(msg, [itf.INPUT_JOINT], self._step, min_points=2)
+            stamp_ns, samples = parse_trajectory_bytes(data, [itf.INPUT_JOINT], self._step,
+                                                       min_points=2)
         except MessageError as exc:
             self.counters["plans_malformed"] += 1
             self.get_logger().warning(f"dropped malformed plan: {exc}",
                                       throttle_duration_sec=5.0)
             return
-        stamp_ns = nanoseconds_from_stamp(msg.header.stamp)
         k_plan = int(round((stamp_ns * 1e-9 - self._t0) / self._step))
         if abs(stamp_ns - int(round(self._t(k_plan) * 1e9))) > 1000:
             self.counters["plans_malformed"] += 1

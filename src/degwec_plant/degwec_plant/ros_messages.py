@@ -21,6 +21,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from .cdr import CdrError, decode_trajectory, encode_trajectory
 from .interfaces import COST_JOINT_NAMES, STATE_JOINT_NAMES, WEIGHT_JOINT_NAMES
 
 __all__ = [
@@ -33,6 +34,8 @@ __all__ = [
     "parse_named_values",
     "trajectory_msg",
     "parse_trajectory",
+    "trajectory_bytes",
+    "parse_trajectory_bytes",
     "status_msg",
     "status_values",
     "duration_from_seconds",
@@ -66,8 +69,11 @@ def seconds_from_stamp(stamp) -> float:
 
 
 def step_index(stamp, t0: float, step_s: float, tolerance: float = 1e-3) -> int:
-    """Integer sampling index of ``stamp``; raises MessageError if it is off the grid."""
-    t = seconds_from_stamp(stamp)
+    """Integer sampling index of ``stamp`` (a Time message or integer nanoseconds).
+
+    Raises MessageError if it is off the grid.
+    """
+    t = stamp * 1e-9 if isinstance(stamp, int) else seconds_from_stamp(stamp)
     k_float = (t - t0) / step_s
     k = int(round(k_float))
     if abs(k_float - k) > tolerance or k < 0:
@@ -164,6 +170,56 @@ def parse_trajectory(msg: JointTrajectory, joint_names: Sequence[str], step_s: f
     if not np.all(np.isfinite(samples)):
         raise MessageError("non-finite samples")
     return samples
+
+
+def trajectory_bytes(stamp_ns: int, joint_names: Sequence[str], step_s: float,
+                     samples: np.ndarray, field: str = "positions") -> bytes:
+    """The serialized form of :func:`trajectory_msg` (for ``Publisher.publish(bytes)``).
+
+    Same message, built without one Python object per point (see :mod:`degwec_plant.cdr`).
+    """
+    return encode_trajectory(int(stamp_ns), joint_names, int(round(step_s * 1e9)), samples,
+                             field)
+
+
+def parse_trajectory_bytes(data: bytes, joint_names: Sequence[str], step_s: float,
+                           min_points: int, field: str = "positions") -> tuple[int, np.ndarray]:
+    """``(stamp_ns, samples)`` of a serialized trajectory, checked like :func:`parse_trajectory`.
+
+    Bytes in a CDR encapsulation :mod:`degwec_plant.cdr` does not read are handed to the
+    middleware's deserializer instead; bytes that are no JointTrajectory raise MessageError.
+    """
+    try:
+        traj = decode_trajectory(data)
+    except CdrError as exc:
+        from rclpy.serialization import deserialize_message
+
+        try:
+            msg = deserialize_message(data, JointTrajectory)
+        except Exception:  # noqa: BLE001 - any failure means: not a trajectory
+            raise MessageError(f"not a serialized JointTrajectory: {exc}") from None
+        return (nanoseconds_from_stamp(msg.header.stamp),
+                parse_trajectory(msg, joint_names, step_s, min_points, field))
+    if list(traj.joint_names) != list(joint_names):
+        raise MessageError(f"joints {list(traj.joint_names)!r}: expected {list(joint_names)!r}")
+    if traj.n_points < min_points:
+        raise MessageError(f"{traj.n_points} points: expected at least {min_points}")
+    step_ns = int(round(step_s * 1e9))
+    expected = np.arange(traj.n_points, dtype=np.int64) * step_ns
+    off = np.flatnonzero(np.abs(traj.times_ns - expected) > 1000)
+    if off.size:
+        k = int(off[0])
+        raise MessageError(f"point {k} at {float(traj.times_ns[k]) * 1e-9!r} s: expected "
+                           f"{k * step_s!r} s")
+    samples = traj.samples[field]
+    if isinstance(samples, list) or samples.shape[1] != len(joint_names):
+        lengths = [len(v) for v in samples]
+        k = next((j for j, n in enumerate(lengths) if n != len(joint_names)), 0)
+        raise MessageError(f"point {k} has {lengths[k]} {field}: expected "
+                           f"{len(joint_names)}")
+    if not np.all(np.isfinite(samples)):
+        raise MessageError("non-finite samples")
+    return traj.stamp_ns, samples
 
 
 def status_msg(stamp: Time, name: str, hardware_id: str, level: int, message: str,

@@ -159,6 +159,7 @@ def run_node(node_class, label: str, args=None) -> None:
         print(f"[{label}] FATAL: cannot start: {exc}", flush=True)
         raise SystemExit(1) from None
     node = None
+    profiler = _start_profiler()
     try:
         node = node_class()
         rclpy.spin(node)
@@ -175,3 +176,30 @@ def run_node(node_class, label: str, args=None) -> None:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        _stop_profiler(profiler, label)
+
+
+def _start_profiler():
+    """A running cProfile profiler if ``DEGWEC_PROFILE_DIR`` is set (developer option)."""
+    import os
+
+    if not os.environ.get("DEGWEC_PROFILE_DIR"):
+        return None
+    import cProfile
+
+    profiler = cProfile.Profile()
+    profiler.enable()
+    return profiler
+
+
+def _stop_profiler(profiler, label: str) -> None:
+    """Write the profile to ``$DEGWEC_PROFILE_DIR/<label>-<pid>.prof``."""
+    if profiler is None:
+        return
+    import os
+    from pathlib import Path
+
+    profiler.disable()
+    out = Path(os.environ["DEGWEC_PROFILE_DIR"])
+    out.mkdir(parents=True, exist_ok=True)
+    profiler.dump_stats(str(out / f"{label}-{os.getpid()}.prof"))

@@ -25,7 +25,7 @@ from .ros_messages import (
     stamp_from_seconds,
     status_msg,
     step_index,
-    trajectory_msg,
+    trajectory_bytes,
 )
 from .ros_params import WAVE_PARAMS, ParamSpec, check_change, declare_all, run_node, wave_spec_from
 from .scenario import make_forecaster, make_wave_source
@@ -46,7 +46,11 @@ PARAMS = (
     ParamSpec("forecast_error", 0.0, "relative forecast error at the horizon end "
               "(0 = perfect)", low=0.0, high=10.0, read_only=True),
     ParamSpec("forecast_seed", 0, "seed of the forecast error", low=0, read_only=True),
-    ParamSpec("status_every", 1, "publish wave/status every this many instants", low=1),
+    ParamSpec("publish_ahead", True, "on the state of t_k also publish the forecast of "
+              "t_(k+1), so that it is waiting at the MPC when the plant gets there (saves a "
+              "message hop per step in lockstep); the content is the same either way",
+              read_only=True),
+    ParamSpec("status_every", 20, "publish wave/status every this many instants", low=1),
 )
 
 
@@ -82,6 +86,9 @@ class WaveNode(Node):
         self.counters = {"forecasts_published": 0, "states_received": 0, "states_dropped": 0,
                          "out_of_record": 0}
         self._last_k = -1
+        self._sent: set[int] = set()
+        self._readers = 0
+        self._ahead = bool(get("publish_ahead"))
         self.get_logger().info(f"wave ready: {spec.label}, horizon {horizon} s, forecast "
                                f"error {spec.forecast_error}")
 
@@ -93,29 +100,49 @@ class WaveNode(Node):
             self.counters["states_dropped"] += 1
             self.get_logger().warning(f"ignored state: {exc}", throttle_duration_sec=5.0)
             return
+        # A repeated state (the plant resends when no plan came) gets its forecast again, and
+        # so does a new reader (e.g. a restarted MPC that missed the early forecast).
+        readers = self._pub_forecast.get_subscription_count()
+        new_reader = readers > self._readers
+        self._readers = readers
+        if k not in self._sent or k == self._last_k or new_reader:
+            if not self._publish_forecast(k, ahead=False):
+                return
+        if self._ahead and k + 1 not in self._sent:
+            self._publish_forecast(k + 1, ahead=True)
+        if not self.context.ok():
+            return
+        t_k = self._t0 + k * self._step
+        wrench = WrenchStamped()
+        wrench.header.stamp = stamp_from_seconds(t_k)
+        wrench.header.frame_id = "flap_hinge"
+        wrench.wrench.torque.y = float(self._source.excitation(t_k))
+        self._pub_excitation.publish(wrench)
+        if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
+            self._pub_status.publish(status_msg(wrench.header.stamp, "wave", "degwec_plant",
+                                                OK, "running", dict(self.counters)))
+        self._last_k = k
+
+    def _publish_forecast(self, k: int, ahead: bool) -> bool:
+        """Publish the forecast stamped ``t_k``; False if the sea cannot serve it."""
         t_k = self._t0 + k * self._step
         try:
             forecast = self._forecaster.forecast(t_k, self._step, self._n)
         except WaveError as exc:
-            self.counters["out_of_record"] += 1
-            self.get_logger().error(f"no forecast for t = {t_k} s: {exc}",
-                                    throttle_duration_sec=5.0)
-            return
+            if not ahead:  # an early forecast past the record's end is simply not sent
+                self.counters["out_of_record"] += 1
+                self.get_logger().error(f"no forecast for t = {t_k} s: {exc}",
+                                        throttle_duration_sec=5.0)
+            return False
         if not self.context.ok():
-            return  # shutting down (Ctrl-C while the forecast was computed)
-        stamp = stamp_from_seconds(t_k)
-        self._pub_forecast.publish(trajectory_msg(
-            stamp, [itf.EXCITATION_JOINT], self._step, forecast, field="effort"))
-        wrench = WrenchStamped()
-        wrench.header.stamp = stamp
-        wrench.header.frame_id = "flap_hinge"
-        wrench.wrench.torque.y = float(self._source.excitation(t_k))
-        self._pub_excitation.publish(wrench)
+            return False  # shutting down (Ctrl-C while the forecast was computed)
+        self._pub_forecast.publish(trajectory_bytes(
+            int(round(t_k * 1e9)), [itf.EXCITATION_JOINT], self._step, forecast,
+            field="effort"))
         self.counters["forecasts_published"] += 1
-        if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
-            self._pub_status.publish(status_msg(stamp, "wave", "degwec_plant", OK, "running",
-                                                dict(self.counters)))
-        self._last_k = k
+        self._sent.add(k)
+        self._sent.difference_update([j for j in self._sent if j < k - 4])
+        return True
 
 
 def main(args=None) -> None:

@@ -750,6 +750,10 @@ def _parse_value(text: str, origin: str, line: int, name: str) -> float:
     return value
 
 
+#: A sample interval longer than this many median intervals is a gap in a record (refused).
+MAX_GAP_FACTOR = 2.0
+
+
 def _validate_samples(t: np.ndarray, d: np.ndarray, *, origin: str, column: str,
                       lines: list[int] | None, time_name: str = "time") -> None:
     def where(k: int) -> str:
@@ -774,6 +778,17 @@ def _validate_samples(t: np.ndarray, d: np.ndarray, *, origin: str, column: str,
             f"{origin}, {where(k)}: {kind}: {time_name} = {float(t[k])!r} s after "
             f"{float(t[k - 1])!r} s on "
             f"{where(k - 1)}: expected strictly increasing times")
+    median = float(np.median(steps))
+    limit = MAX_GAP_FACTOR * median
+    gaps = np.flatnonzero(steps > limit)
+    if gaps.size:
+        k = int(gaps[0]) + 1
+        raise RecordFormatError(
+            f"{origin}, {where(k)}: gap in the record: {time_name} jumps from "
+            f"{float(t[k - 1])!r} s ({where(k - 1)}) to {float(t[k])!r} s, "
+            f"{float(steps[k - 1]):.6g} s where the median step is {median:.6g} s: expected "
+            f"no step longer than {MAX_GAP_FACTOR:g} x the median (a gap would be bridged by "
+            "a straight line that no sea produces)")
 
 
 # --------------------------------------------------------------------------------------------

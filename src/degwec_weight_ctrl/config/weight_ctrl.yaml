@@ -23,4 +23,5 @@
     c_d: 0.8                      # raise the index below c_d * J_d ...
     increase_every_evaluations: 2 # ... only at every second evaluation
     activity_threshold_kV2: 50.0  # [kV^2] summed applied input per interval; below: no change
+    status_every_steps: 20        # status at least this often (and at evaluations/changes)
     state_file: ""                # JSON state to restore from / save to; empty: none

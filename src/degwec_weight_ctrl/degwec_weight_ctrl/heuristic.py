@@ -47,6 +47,7 @@ WeightControllerConfig
     Frozen, validated settings (every bad value is refused with a message naming it).
 WeightController
     The state machine: ``update(step_index, time_s, damage, u_applied) -> Decision``,
+    ``may_change_at(step_index)``,
     ``snapshot() -> ControllerState`` and ``WeightController.from_state(config, state)``.
 Decision, DamageSample, ControllerState
     Result of one update, one recorded sample, and a restorable snapshot.
@@ -454,6 +455,17 @@ class WeightController:
         self._weight_set = config.weight_set
         self._index = min(max(self._index, 1), config.n_weights)
         self._samples = collections.deque(self._samples, maxlen=config.eval_interval_steps + 1)
+
+    def may_change_at(self, step_index: int) -> bool:
+        """True if :meth:`update` at ``step_index`` could change the index.
+
+        Only evaluation steps (``k > 0``, ``k % N_p == 0``) of an adaptive controller can;
+        at every other step the index of the step before holds, so the weights of such a
+        step are known one step ahead (the supervisor node announces them early).
+        """
+        cfg = self._config
+        return (cfg.adaptive and step_index > 0
+                and step_index % cfg.eval_interval_steps == 0)
 
     # ------------------------------------------------------------------ the rule
     def update(self, step_index: int, time_s: float, damage: float,

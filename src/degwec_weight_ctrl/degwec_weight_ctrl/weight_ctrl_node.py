@@ -17,8 +17,14 @@ Topics (absolute names under the read-only parameter ``topic_prefix``, default `
 ``weight_ctrl/status`` (diagnostic_msgs/DiagnosticArray, ``STATUS``) out
     Index, weights, predicted damage, last decision, counters, dropped messages.
 
-All three are published for EVERY accepted costs message, so that a lockstep MPC can wait
-for the decision that belongs to its step.  At start-up the initial weights are published
+The weights are published for every accepted costs message, so that a lockstep MPC can wait
+for the decision that belongs to its step.  Where the rule cannot change the index at the
+next step (every step that is no evaluation step, and always in fixed mode), the weights of
+``t_(k+1)`` are known already and are published right away as well, stamped ``t_(k+1)``: the
+MPC then finds them waiting and only waits for the supervisor at evaluation steps.  (A live
+change of ``eval_interval_steps`` therefore takes effect from the first step not announced
+yet.)  The index is published when it changes, the status at evaluations, changes, drops
+and every ``status_every_steps`` steps.  At start-up the initial weights are published
 once with stamp 0 (or the stamp of the last restored sample), so a late joiner has a value.
 A costs message whose stamp is valid but whose content is malformed is dropped (throttled
 warning, counted) and the unchanged weights are published with its stamp, so that a lockstep
@@ -50,7 +56,6 @@ import os
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
@@ -59,9 +64,6 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy._rclpy_pybind11 import RCLError
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -80,7 +82,7 @@ from degwec_plant.interfaces import (
     WEIGHT_JOINT_NAMES,
     topic,
 )
-from degwec_plant.ros_params import check_no_unknown_overrides
+from degwec_plant.ros_params import check_no_unknown_overrides, run_node
 from degwec_weight_ctrl.heuristic import (
     ControllerState,
     Decision,
@@ -166,6 +168,9 @@ PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
         "in [0, 1]: publish the fixed weights (1 - fixed_w2, fixed_w2) with index 0 instead of "
         "the indexed set (the 'degwec run --w2' case); < 0: use the weight index",
         read_only=True, floating=_float_range(-1.0, 1.0))),
+    "status_every_steps": (20, _descriptor(
+        "publish weight_ctrl/status at least every this many steps (and at every "
+        "evaluation, change and dropped message)", integer=_int_range(1, 1_000_000))),
     "state_file": ("", _descriptor(
         "JSON file to restore the controller state from at start and to save it to after "
         "every evaluation; empty: no persistence", read_only=True)),
@@ -226,6 +231,8 @@ class WeightCtrlNode(Node):
         start_stamp = _stamp_from_s(history[-1].time_s) if history else Time()
         if history:
             self._last_stamp_s = history[-1].time_s
+        self._announced_k = -1
+        self._published_index: int | None = None
         self._publish(start_stamp, step_index=None, damage=math.nan)
         w1, w2 = self._controller.weights
         self.get_logger().info(
@@ -346,7 +353,7 @@ class WeightCtrlNode(Node):
             # Answer with the unchanged weights so that a lockstep MPC is not blocked.
             self._drop(f"{problem} (at t = {time_s:.9g} s; weights kept)")
             self._last_stamp_s = time_s
-            self._publish(msg.header.stamp, step_index=k, damage=math.nan)
+            self._answer(msg.header.stamp, k, math.nan, status=True)
             return
         damage = float(msg.position[_DAMAGE])
         decision = self._controller.update(k, time_s, damage, float(msg.position[_U_APPLIED]))
@@ -358,7 +365,35 @@ class WeightCtrlNode(Node):
             self.get_logger().info(
                 f"t = {time_s:g} s: weight index {decision.previous_index} -> "
                 f"{decision.index} (w2 = {decision.w2:.4g}): {decision.reason}")
-        self._publish(msg.header.stamp, step_index=k, damage=damage)
+            if k <= self._announced_k:
+                self.get_logger().warning(
+                    f"the weights of step {k} had been announced already (the evaluation "
+                    "interval changed at run time): the MPC may use the new weights one step "
+                    "later")
+        every = int(self.get_parameter("status_every_steps").value)
+        self._answer(msg.header.stamp, k, damage,
+                     status=decision.evaluated or decision.changed or k % every == 0,
+                     changed=decision.changed)
+
+    def _answer(self, stamp: Time, k: int, damage: float, status: bool,
+                changed: bool = False) -> None:
+        """Publish the weights of step k (unless announced) and announce those of k + 1."""
+        if k > self._announced_k or changed:
+            self._publish_weights(stamp)
+            self._announced_k = max(self._announced_k, k)
+        if not self._may_change_at(k + 1) and self._announced_k < k + 1:
+            t_next = self.get_parameter("t_start_s").value \
+                + (k + 1) * self._controller.config.step_s
+            self._publish_weights(_stamp_from_s(t_next))
+            self._announced_k = k + 1
+        self._publish_index()
+        if status:
+            self._pub_status.publish(self._status(stamp, k, damage))
+
+    def _may_change_at(self, k: int) -> bool:
+        if float(self.get_parameter("fixed_w2").value) >= 0.0:
+            return False
+        return self._controller.may_change_at(k)
 
     # ------------------------------------------------------------------ output
     def _current(self) -> tuple[int, float, float]:
@@ -370,14 +405,24 @@ class WeightCtrlNode(Node):
         return self._controller.index, w1, w2
 
     def _publish(self, stamp: Time, step_index: int | None, damage: float) -> None:
-        index, w1, w2 = self._current()
+        """Weights, index and status (at start-up)."""
+        self._publish_weights(stamp)
+        self._publish_index()
+        self._pub_status.publish(self._status(stamp, step_index, damage))
+
+    def _publish_weights(self, stamp: Time) -> None:
+        _, w1, w2 = self._current()
         weights = JointState()
         weights.header.stamp = stamp
         weights.name = list(WEIGHT_JOINT_NAMES)
         weights.position = [w1, w2]
         self._pub_weights.publish(weights)
-        self._pub_index.publish(Int32(data=index))
-        self._pub_status.publish(self._status(stamp, step_index, damage))
+
+    def _publish_index(self) -> None:
+        index = self._current()[0]
+        if index != self._published_index:
+            self._pub_index.publish(Int32(data=index))
+            self._published_index = index
 
     def _status(self, stamp: Time, step_index: int | None, damage: float) -> DiagnosticArray:
         ctrl = self._controller
@@ -419,31 +464,7 @@ class WeightCtrlNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point ``degwec-weight-ctrl``."""
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: BLE001 - e.g. a malformed --params-file: say why, no trace
-        print(f"[{NODE_NAME}] FATAL: cannot start: {exc}", flush=True)
-        raise SystemExit(1) from None
-    node = None
-    failed = False
-    try:
-        node = WeightCtrlNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:  # bad configuration: name it, no traceback
-        rclpy.logging.get_logger(NODE_NAME).fatal(str(exc))
-        failed = True
-    except RCLError:
-        # Ctrl-C can shut the context down while the executor builds its wait set.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if failed:
-        raise SystemExit(1)
+    run_node(WeightCtrlNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

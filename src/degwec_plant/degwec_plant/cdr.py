@@ -1,0 +1,285 @@
+"""Fast CDR encoding and decoding of ``trajectory_msgs/JointTrajectory`` (no rclpy needed).
+
+Why: a forecast, a plan and a prediction are JointTrajectory messages of N + 1 = 121 points.
+Building or reading them through the generated Python classes creates one
+``JointTrajectoryPoint`` and one ``Duration`` object per point, which costs several
+milliseconds per message, about as much as a solve.  The nodes therefore publish the
+serialized bytes built here (``Publisher.publish(bytes)``) and read the bytes of raw
+subscriptions; what travels is the standard message, so ``ros2 topic echo``, rosbag2 and
+every other reader see ordinary JointTrajectory messages.
+
+Format: the CDR encapsulation of the DDS wire format (OMG CDR / XCDR version 1, as used by the
+ROS 2 middlewares): a 4-byte header (``00 01 00 00`` little endian, ``00 00 00 00`` big
+endian), then the fields in declaration order, every primitive aligned to its size relative to
+the first byte after the header, strings as a uint32 length (including the terminating NUL)
+and the bytes, sequences as a uint32 count and the elements (an empty sequence has no
+elements and hence no alignment padding).  Other encapsulations (e.g. XCDR version 2) are
+refused with :class:`CdrError`; callers may then fall back to the middleware's deserializer.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+__all__ = ["CdrError", "Trajectory", "encode_trajectory", "decode_trajectory",
+           "TRAJECTORY_FIELDS"]
+
+#: The float64 sequences of a JointTrajectoryPoint, in declaration order.
+TRAJECTORY_FIELDS = ("positions", "velocities", "accelerations", "effort")
+
+_HEADER_LE = b"\x00\x01\x00\x00"
+_MAX_STRING = 1 << 16
+_MAX_ITEMS = 1 << 24
+
+
+class CdrError(ValueError):
+    """Bytes that are not a JointTrajectory in a supported CDR encapsulation."""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A decoded JointTrajectory.
+
+    ``samples[field]`` is an array of shape (n_points, n_values) if every point has the same
+    number of values in that field, else a list of 1-D arrays (one per point);
+    ``times_ns[j]`` is the ``time_from_start`` of point j in nanoseconds.
+    """
+
+    stamp_ns: int
+    frame_id: str
+    joint_names: tuple[str, ...]
+    times_ns: np.ndarray
+    samples: dict[str, object]
+
+    @property
+    def n_points(self) -> int:
+        return int(self.times_ns.size)
+
+
+def _string(text: str) -> bytes:
+    raw = text.encode("utf-8")
+    return struct.pack("<I", len(raw) + 1) + raw + b"\x00"
+
+
+def encode_trajectory(stamp_ns: int, joint_names: Sequence[str], step_ns: int,
+                      samples: np.ndarray, field: str = "positions",
+                      frame_id: str = "") -> bytes:
+    """Serialized JointTrajectory (CDR little endian) with one point per row of ``samples``.
+
+    Point j carries row j in ``field`` (the other three sequences empty) and
+    ``time_from_start = j * step_ns``.  ``stamp_ns`` is the header stamp in nanoseconds.
+    """
+    if field not in TRAJECTORY_FIELDS:
+        raise ValueError(f"field {field!r}: expected one of {TRAJECTORY_FIELDS}")
+    values = np.asarray(samples, dtype="<f8")
+    if values.ndim == 1:
+        values = values[:, None]
+    if values.ndim != 2:
+        raise ValueError(f"samples of shape {values.shape}: expected (n_points, n_joints)")
+    n_points, n_values = values.shape
+    out = bytearray(_HEADER_LE)
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    out += struct.pack("<iI", sec, nanosec)
+    out += _string(frame_id)
+    out += b"\x00" * (-(len(out) - 4) % 4)
+    out += struct.pack("<I", len(joint_names))
+    for name in joint_names:
+        out += b"\x00" * (-(len(out) - 4) % 4)
+        out += _string(str(name))
+    out += b"\x00" * (-(len(out) - 4) % 4)
+    out += struct.pack("<I", n_points)
+    before = TRAJECTORY_FIELDS.index(field)
+    after = len(TRAJECTORY_FIELDS) - 1 - before
+    lead = b"\x00\x00\x00\x00" * before + struct.pack("<I", n_values)
+    rows = values.tobytes()
+    row_len = 8 * n_values
+    step = int(step_ns)
+    for j in range(n_points):
+        out += lead
+        if n_values:
+            out += b"\x00" * (-(len(out) - 4) % 8)
+            out += rows[j * row_len:(j + 1) * row_len]
+        sec, nanosec = divmod(j * step, 1_000_000_000)
+        out += b"\x00\x00\x00\x00" * after + struct.pack("<iI", sec, nanosec)
+    return bytes(out)
+
+
+def decode_trajectory(data: bytes) -> Trajectory:
+    """Decode the bytes of a serialized JointTrajectory; raises :class:`CdrError`."""
+    view = memoryview(data)
+    if len(view) < 4:
+        raise CdrError(f"{len(view)} bytes: too short for a CDR message")
+    header = bytes(view[:4])
+    if header[:2] == b"\x00\x01":
+        order = "<"
+    elif header[:2] == b"\x00\x00":
+        order = ">"
+    else:
+        raise CdrError(f"encapsulation {header[:2].hex()}: expected CDR (0000 or 0001)")
+    reader = _Reader(view, order)
+    sec, nanosec = reader.unpack("iI", 4)
+    frame_id = reader.string()
+    n_names = reader.count()
+    names = tuple(reader.string() for _ in range(n_names))
+    n_points = reader.count()
+    samples = _regular_points(view, reader, n_points) if n_points else None
+    if samples is None:
+        samples = _points(reader, n_points)
+    times, samples = samples
+    return Trajectory(stamp_ns=sec * 1_000_000_000 + nanosec, frame_id=frame_id,
+                      joint_names=names, times_ns=times, samples=samples)
+
+
+def _points(reader: _Reader, n_points: int) -> tuple[np.ndarray, dict[str, object]]:
+    """Read ``n_points`` points one field at a time (any layout)."""
+    times = np.empty(n_points, dtype=np.int64)
+    lengths = np.empty((n_points, 4), dtype=np.int64)
+    chunks: dict[str, list[np.ndarray]] = {f: [] for f in TRAJECTORY_FIELDS}
+    dtype = np.dtype(reader.order + "f8")
+    for j in range(n_points):
+        for i, field in enumerate(TRAJECTORY_FIELDS):
+            n = reader.count()
+            lengths[j, i] = n
+            chunks[field].append(reader.doubles(n, dtype))
+        t_sec, t_nanosec = reader.unpack("iI", 4)
+        times[j] = t_sec * 1_000_000_000 + t_nanosec
+    samples: dict[str, object] = {}
+    for i, field in enumerate(TRAJECTORY_FIELDS):
+        if n_points and np.all(lengths[:, i] == lengths[0, i]):
+            samples[field] = (np.concatenate(chunks[field]).reshape(n_points, lengths[0, i])
+                              if lengths[0, i] else np.empty((n_points, 0)))
+        else:
+            samples[field] = chunks[field] if n_points else np.empty((0, 0))
+    return times, samples
+
+
+def _regular_points(view: memoryview, reader: _Reader, n_points: int):
+    """Vectorized read of points that all have the counts of the first point, else None.
+
+    The offsets of every count, value block and time are computed for that hypothesis and
+    the counts are then checked against the bytes, so a message with another layout is
+    never misread: it returns None and is read point by point.
+    """
+    start = reader.pos
+    counts = []
+    for _ in TRAJECTORY_FIELDS:
+        n = reader.count()
+        counts.append(n)
+        reader.doubles(n, np.dtype(reader.order + "f8"))
+    reader.pos = start
+    # Offsets inside a point depend only on whether it starts 8-aligned (phase 0) or not.
+    templates = {}
+    for phase in (0, 4):
+        pos = 4 + phase  # an absolute offset with that phase
+        count_at, value_at = [], []
+        for n in counts:
+            pos += -pos % 4
+            count_at.append(pos)
+            pos += 4
+            if n:
+                pos += -(pos - 4) % 8
+            value_at.append(pos)
+            pos += 8 * n
+        pos += -pos % 4
+        base = 4 + phase
+        templates[phase] = (np.asarray(count_at) - base, np.asarray(value_at) - base,
+                            pos - base, pos + 8 - base)
+    size = {phase: t[3] for phase, t in templates.items()}
+    p0 = (start - 4) % 8
+    p1 = (p0 + size[p0]) % 8
+    j = np.arange(n_points, dtype=np.int64)
+    if p1 == p0:
+        starts = start + j * size[p0]
+    elif (p1 + size[p1]) % 8 == p1:
+        starts = start + size[p0] + (j - 1) * size[p1]
+        starts[0] = start
+    else:
+        starts = start + (j // 2) * (size[p0] + size[p1]) + (j % 2) * size[p0]
+    pos = int(starts[-1]) + size[int((starts[-1] - 4) % 8)]
+    phases = (starts - 4) % 8
+    if pos > reader.end:
+        return None
+    count_at = np.where(phases[:, None] == 0, templates[0][0], templates[4][0]) + starts[:, None]
+    value_at = np.where(phases[:, None] == 0, templates[0][1], templates[4][1]) + starts[:, None]
+    time_at = np.where(phases == 0, templates[0][2], templates[4][2]) + starts
+    words = np.frombuffer(view, dtype=reader.order + "u4", count=pos // 4)
+    if not np.array_equal(words[count_at // 4], np.broadcast_to(
+            np.asarray(counts, dtype=np.uint32), count_at.shape)):
+        return None
+    time_index = time_at // 4
+    seconds = words[time_index].astype(np.int64)
+    seconds[seconds >= 1 << 31] -= 1 << 32  # int32
+    times = seconds * 1_000_000_000 + words[time_index + 1].astype(np.int64)
+    floats = np.frombuffer(view, dtype=reader.order + "f8", count=(pos - 4) // 8, offset=4)
+    samples: dict[str, object] = {}
+    for i, field in enumerate(TRAJECTORY_FIELDS):
+        if counts[i]:
+            index = ((value_at[:, i] - 4) // 8)[:, None] + np.arange(counts[i])
+            samples[field] = floats[index]
+        else:
+            samples[field] = np.empty((n_points, 0))
+    reader.pos = pos
+    return times, samples
+
+
+class _Reader:
+    """Sequential reader of CDR primitives with alignment relative to the payload start."""
+
+    __slots__ = ("view", "order", "pos", "end")
+
+    def __init__(self, view: memoryview, order: str) -> None:
+        self.view = view
+        self.order = order
+        self.pos = 4
+        self.end = len(view)
+
+    def _align(self, size: int) -> None:
+        self.pos += -(self.pos - 4) % size
+
+    def _need(self, n: int) -> None:
+        if self.pos + n > self.end:
+            raise CdrError(f"truncated message: {n} bytes needed at offset {self.pos - 4}, "
+                           f"{self.end - self.pos} left")
+
+    def unpack(self, fmt: str, align: int) -> tuple:
+        self._align(align)
+        size = struct.calcsize(fmt)
+        self._need(size)
+        values = struct.unpack_from(self.order + fmt, self.view, self.pos)
+        self.pos += size
+        return values
+
+    def count(self) -> int:
+        (n,) = self.unpack("I", 4)
+        if n > _MAX_ITEMS:
+            raise CdrError(f"sequence of {n} elements at offset {self.pos - 8}: implausible")
+        return n
+
+    def string(self) -> str:
+        n = self.count()
+        if n > _MAX_STRING:
+            raise CdrError(f"string of {n} bytes: longer than {_MAX_STRING}")
+        self._need(n)
+        raw = bytes(self.view[self.pos:self.pos + n])
+        self.pos += n
+        if n == 0:
+            return ""
+        if raw[-1:] != b"\x00":
+            raise CdrError("string without its terminating NUL")
+        try:
+            return raw[:-1].decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise CdrError(f"string is not UTF-8: {exc}") from None
+
+    def doubles(self, n: int, dtype: np.dtype) -> np.ndarray:
+        if n == 0:
+            return np.empty(0)
+        self._align(8)
+        self._need(8 * n)
+        values = np.frombuffer(self.view, dtype=dtype, count=n, offset=self.pos)
+        self.pos += 8 * n
+        return values

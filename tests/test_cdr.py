@@ -1,0 +1,126 @@
+"""The fast JointTrajectory codec agrees with the middleware's own (de)serializer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from degwec_plant.cdr import TRAJECTORY_FIELDS, CdrError, decode_trajectory, encode_trajectory
+from degwec_plant.ros_messages import (
+    MessageError,
+    parse_trajectory,
+    parse_trajectory_bytes,
+    stamp_from_seconds,
+    trajectory_bytes,
+    trajectory_msg,
+)
+
+CASES = [
+    (["deg_input_u"], "positions", (121, 1)),
+    (["wave_excitation"], "effort", (121, 1)),
+    (["theta", "delta", "z1", "z2", "z3", "u"], "positions", (121, 6)),
+    (["a", "bb"], "velocities", (3, 2)),
+    (["a"], "accelerations", (1, 1)),
+    (["a", "b", "c"], "positions", (0, 3)),
+    ([], "positions", (4, 0)),
+]
+
+
+@pytest.mark.parametrize(("names", "field", "shape"), CASES)
+@pytest.mark.parametrize("frame_id", ["", "ab", "flap_hinge"])
+def test_encode_equals_the_message_the_classes_build(names, field, shape, frame_id):
+    samples = np.random.default_rng(len(names) + shape[0]).normal(size=shape) * 1e6
+    data = encode_trajectory(12_500_000_001, names, 500_000_000, samples, field, frame_id)
+    expected = trajectory_msg(stamp_from_seconds(12.500000001), names, 0.5, samples, field)
+    expected.header.frame_id = frame_id
+    assert deserialize_message(data, JointTrajectory) == expected
+
+
+@pytest.mark.parametrize(("names", "field", "shape"), CASES)
+def test_decode_reads_what_the_middleware_serializes(names, field, shape):
+    samples = np.random.default_rng(7).normal(size=shape)
+    msg = trajectory_msg(stamp_from_seconds(3.25), names, 0.5, samples, field)
+    msg.header.frame_id = "x"
+    traj = decode_trajectory(serialize_message(msg))
+    assert traj.stamp_ns == 3_250_000_000 and traj.frame_id == "x"
+    assert traj.joint_names == tuple(names)
+    assert np.array_equal(traj.times_ns, np.arange(shape[0]) * 500_000_000)
+    assert np.array_equal(np.asarray(traj.samples[field]).reshape(shape), samples)
+    for other in TRAJECTORY_FIELDS:
+        if other != field:
+            assert np.asarray(traj.samples[other]).size == 0
+
+
+def test_decode_points_of_different_layouts():
+    msg = JointTrajectory()
+    msg.joint_names = ["a"]
+    msg.points = [JointTrajectoryPoint(positions=[1.0, 2.0], effort=[3.0]),
+                  JointTrajectoryPoint(velocities=[4.0]),
+                  JointTrajectoryPoint(positions=[5.0], accelerations=[6.0, 7.0, 8.0])]
+    msg.points[2].time_from_start.sec = -2
+    msg.points[2].time_from_start.nanosec = 5
+    traj = decode_trajectory(serialize_message(msg))
+    assert [p.tolist() for p in traj.samples["positions"]] == [[1.0, 2.0], [], [5.0]]
+    assert [p.tolist() for p in traj.samples["velocities"]] == [[], [4.0], []]
+    assert [p.tolist() for p in traj.samples["accelerations"]] == [[], [], [6.0, 7.0, 8.0]]
+    assert [p.tolist() for p in traj.samples["effort"]] == [[3.0], [], []]
+    assert traj.times_ns.tolist() == [0, 0, -2 * 10**9 + 5]
+
+
+def test_big_endian_encapsulation():
+    data = bytearray(b"\x00\x00\x00\x00")
+    data += (7).to_bytes(4, "big", signed=True) + (9).to_bytes(4, "big")  # stamp
+    data += (1).to_bytes(4, "big") + b"\x00" + b"\x00" * 3                  # frame_id ""
+    data += (1).to_bytes(4, "big") + (2).to_bytes(4, "big") + b"u\x00" + b"\x00" * 2
+    data += (1).to_bytes(4, "big")                                          # one point
+    data += (1).to_bytes(4, "big") + b"\x00" * 4                             # positions,
+    data += np.array([2.5], ">f8").tobytes()                                # 8-aligned
+    data += b"\x00" * 12 + (1).to_bytes(4, "big") + (0).to_bytes(4, "big")  # rest, time
+    traj = decode_trajectory(bytes(data))
+    assert traj.stamp_ns == 7_000_000_009 and traj.joint_names == ("u",)
+    assert traj.samples["positions"].tolist() == [[2.5]]
+    assert traj.times_ns.tolist() == [1_000_000_000]
+
+
+@pytest.mark.parametrize("cut", [3, 10, 40, 100])
+def test_truncated_bytes_are_refused(cut):
+    data = encode_trajectory(0, ["u"], 500_000_000, np.ones((5, 1)))
+    with pytest.raises(CdrError):
+        decode_trajectory(data[:cut])
+
+
+def test_other_encapsulations_are_refused():
+    data = b"\x00\x07\x00\x00" + encode_trajectory(0, ["u"], 1, np.ones((2, 1)))[4:]
+    with pytest.raises(CdrError, match="encapsulation 0007"):
+        decode_trajectory(data)
+
+
+def test_implausible_counts_are_refused():
+    data = bytearray(encode_trajectory(0, ["u"], 1, np.ones((2, 1))))
+    data[20:24] = (2**30).to_bytes(4, "little")  # the joint-name count
+    with pytest.raises(CdrError, match="implausible"):
+        decode_trajectory(bytes(data))
+
+
+def test_parse_trajectory_bytes_checks_like_the_message_parser():
+    u = np.linspace(0.0, 100.0, 121)
+    data = trajectory_bytes(1_500_000_000, ["deg_input_u"], 0.5, u)
+    stamp_ns, samples = parse_trajectory_bytes(data, ["deg_input_u"], 0.5, min_points=121)
+    assert stamp_ns == 1_500_000_000 and np.array_equal(samples[:, 0], u)
+    msg = deserialize_message(data, JointTrajectory)
+    assert np.array_equal(parse_trajectory(msg, ["deg_input_u"], 0.5, 121), samples)
+    with pytest.raises(MessageError, match="joints"):
+        parse_trajectory_bytes(data, ["other"], 0.5, min_points=2)
+    with pytest.raises(MessageError, match="points: expected at least 200"):
+        parse_trajectory_bytes(data, ["deg_input_u"], 0.5, min_points=200)
+    with pytest.raises(MessageError, match="point 1 at 0.5 s: expected 0.25 s"):
+        parse_trajectory_bytes(data, ["deg_input_u"], 0.25, min_points=2)
+    with pytest.raises(MessageError, match="effort"):
+        parse_trajectory_bytes(data, ["deg_input_u"], 0.5, min_points=2, field="effort")
+    bad = trajectory_bytes(0, ["deg_input_u"], 0.5, np.array([1.0, np.nan]))
+    with pytest.raises(MessageError, match="non-finite"):
+        parse_trajectory_bytes(bad, ["deg_input_u"], 0.5, min_points=2)
+    with pytest.raises(MessageError, match="not a serialized JointTrajectory"):
+        parse_trajectory_bytes(b"\x00\x07junk", ["deg_input_u"], 0.5, min_points=2)
