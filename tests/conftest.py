@@ -61,3 +61,18 @@ def spin_until(executor, condition: Callable[[], bool], timeout_s: float = 10.0)
 def spin() -> Callable[..., bool]:
     """The :func:`spin_until` helper as a fixture."""
     return spin_until
+
+
+class GatedSolver:
+    """A solver Function that does not start until the test opens the gate (a 'hang')."""
+
+    def __init__(self, solver, gate):
+        self.solver, self.gate, self.calls = solver, gate, 0
+
+    def __call__(self, **kwargs):
+        self.calls += 1
+        self.gate.wait()
+        return self.solver(**kwargs)
+
+    def stats(self):
+        return self.solver.stats()

@@ -19,11 +19,12 @@ from __future__ import annotations
 import math
 import os
 import re
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import spin_until
+from conftest import GatedSolver, spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -33,7 +34,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from degwec_mpc.closed_loop import run_closed_loop
 from degwec_mpc.mpc_node import MpcNode
-from degwec_mpc.ocp import MpcConfig, MpcController
+from degwec_mpc.ocp import BUSY_STATUS, TIME_LIMIT_STATUS, MpcConfig, MpcController
 from degwec_plant import interfaces as itf
 from degwec_plant.params import default_params
 from degwec_plant.plant_node import PlantNode
@@ -413,13 +414,21 @@ def test_failed_solve_publishes_a_counted_fallback_and_the_next_solve_is_cold(
     assert later[0] == "OK" and later[2]["fallback"] == "none"
 
 
-@pytest.mark.parametrize("name", ["max_iter", "max_cpu_time_s"])
+@pytest.mark.parametrize("name", ["max_iter", "max_cpu_time_s", "time_limit_s"])
 def test_solver_limits_give_zero_fallback_plans_and_the_loop_goes_on(ros_context, executor,
                                                                       name):
     prefix = _prefix(f"limit_{name}")
     controller = None
     mpc_params = {}
-    if name == "max_iter":
+    gate = threading.Event()
+    if name == "time_limit_s":
+        # The default solver (fatrop, no limit of its own) hangs: the wall-time limit.
+        horizon = HORIZON_S
+        controller = MpcController(default_params(), MpcConfig(
+            horizon_s=horizon, step_s=STEP_S, time_limit_s=0.05))
+        controller._warm = GatedSolver(controller._warm, gate)
+        controller._cold = GatedSolver(controller._cold, gate)
+    elif name == "max_iter":
         # The node's own controller (default solver) with the node's iteration limit.
         horizon = HORIZON_S
         mpc_params = {"max_iter": 1}
@@ -432,18 +441,28 @@ def test_solver_limits_give_zero_fallback_plans_and_the_loop_goes_on(ros_context
     scenario = Scenario(duration_s=3.0, horizon_s=horizon, plant="nominal", w2=0.4)
     nodes = _system(ros_context, executor, scenario, prefix, mpc=mpc_params,
                     controller=controller)
-    _finish(nodes, executor, scenario.n_steps)
+    try:
+        _finish(nodes, executor, scenario.n_steps)
+    finally:
+        gate.set()  # let a hung solve end
     probe, mpc, plant = nodes["probe"], nodes["mpc"], nodes["plant"]
     failed = [probe.solve_status(k) for k in range(scenario.n_steps)
               if probe.solve_status(k)[2]["success"] == "false"]
     assert failed, "the limit should make solves fail"
-    assert mpc.counters["fallbacks"] == mpc.counters["failures"] == len(failed)
+    # (+ 1: the MPC may also have answered the state of the final instant already)
+    assert mpc.counters["fallbacks"] == mpc.counters["failures"]
+    assert mpc.counters["failures"] in (len(failed), len(failed) + 1)
     for level, _message, values in failed:
         if name == "max_cpu_time_s":
             assert values["status"] == "Maximum_CpuTime_Exceeded"
+        if name == "time_limit_s":
+            # the first solve hits the limit; while it hangs every later step is answered
+            # at once with the fallback
+            assert values["status"] in (TIME_LIMIT_STATUS, BUSY_STATUS)
+            assert values["time_limit_hits"] == "1"
         # A failure after a failure has no previous plan left: the zero plan, an ERROR.
         assert (level, values["fallback"]) in (("ERROR", "zero"), ("WARN", "shifted"))
-    if name == "max_iter":
+    if name in ("max_iter", "time_limit_s"):
         assert len(failed) == scenario.n_steps
         assert all(level == "ERROR" for level, _, _ in failed)
         assert probe.applied(scenario.n_steps) == [0.0] * scenario.n_steps

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import GatedSolver
 
 from degwec_mpc import ocp
 from degwec_mpc.bench import BenchScenario, run_configuration
@@ -172,21 +173,6 @@ def test_injected_failure_falls_back_to_shifted_plan_then_solves_cleanly(params)
     assert mpc.failures == 1 and mpc.solves == 3
 
 
-class _GatedSolver:
-    """A solver Function that does not start until the test opens the gate (a 'hang')."""
-
-    def __init__(self, solver, gate: threading.Event):
-        self.solver, self.gate, self.calls = solver, gate, 0
-
-    def __call__(self, **kwargs):
-        self.calls += 1
-        self.gate.wait()
-        return self.solver(**kwargs)
-
-    def stats(self):
-        return self.solver.stats()
-
-
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
 def test_time_limit_gives_a_fallback_and_the_hung_solve_finishes_in_the_background(
         solver, params):
@@ -198,8 +184,8 @@ def test_time_limit_gives_a_fallback_and_the_hung_solve_finishes_in_the_backgrou
     first = mpc.solve(x0, 0.0, forecast, (0.6, 0.4))  # in time: the same solution
     assert first.success and np.array_equal(first.u, reference.u)
     gate = threading.Event()
-    mpc._warm = _GatedSolver(mpc._warm, gate)
-    mpc._cold = _GatedSolver(mpc._cold, gate)
+    mpc._warm = GatedSolver(mpc._warm, gate)
+    mpc._cold = GatedSolver(mpc._cold, gate)
     hung = mpc.solve(first.xi[1, :5], first.u[1], forecast, (0.6, 0.4))
     assert not hung.success and hung.status == TIME_LIMIT_STATUS
     assert hung.fallback == "shifted" and not hung.retried_cold
