@@ -112,30 +112,35 @@ def expected_counts(n_steps: int, nodes: dict) -> dict[str, tuple[int, int]]:
 
     The plant publishes instants 0..n (n + 1 of each, plus state resends); the wave node and
     the MPC answer every state, but the run stops right after the plant's last instant, so
-    their answer to instant n may or may not be out (hence a range).  The weight supervisor
-    answers every costs message and publishes its initial value once more.
+    their answer to instant n may or may not be out (hence a range).  The wave node sends
+    each forecast one instant early (``publish_ahead``), so there is one for 0..n+1, plus one
+    per resend.  The supervisor publishes its initial value, then the weights of every
+    instant once (decided or announced early), possibly those of n + 1, and once more after a
+    live reconfiguration; its index goes out at start and at every change.
     """
     plant = nodes.get("plant", {})
+    weight = nodes.get("weight_ctrl", {})
     resends = int(plant.get("state_resends", 0) or 0)
+    changes = int(weight.get("changes", 0) or 0)
     instants = n_steps + 1
     return {
         "/clock": (instants, instants),
         "plant/state": (instants + resends, instants + resends),
         "plant/costs": (instants, instants),
         "plant/joint_states": (instants, instants),
-        "wave/forecast": (n_steps, instants + resends),
+        "wave/forecast": (instants, instants + 1 + resends),
         "wave/excitation": (n_steps, instants + resends),
         "mpc/plan": (n_steps, instants + resends),
         "mpc/prediction": (n_steps, instants + resends),
-        "weight_ctrl/weights": (instants, instants + 1),
-        "weight_ctrl/index": (instants, instants + 1),
+        "weight_ctrl/weights": (instants + 1, instants + 2 + changes),
+        "weight_ctrl/index": (1 + changes, 1 + changes),
     }
 
 
 #: Bag topic -> (node, counter) the publisher reports: the bag must hold exactly that many.
 PUBLISHED_COUNTERS = {
     "wave/forecast": ("wave", "forecasts_published"),
-    "wave/excitation": ("wave", "forecasts_published"),
+    "wave/excitation": ("wave", "excitations_published"),
     "mpc/plan": ("mpc", "plans_published"),
     "mpc/prediction": ("mpc", "plans_published"),
 }

@@ -458,9 +458,10 @@ def _node_figures(node_status: dict[str, dict[str, str]]) -> dict[str, dict]:
         "plant": ("steps", "messages_published", "plans_received", "plans_used", "plans_late",
                   "plans_malformed", "safe_input_steps", "deadline_misses", "state_resends"),
         "mpc": ("solves", "failures", "fallbacks", "plans_published", "dropped_states",
-                "dropped_forecasts", "dropped_weights", "repeated_states"),
+                "dropped_forecasts", "dropped_weights", "repeated_states", "time_limit_hits"),
         "weight_ctrl": ("index", "evaluations", "changes", "dropped_messages"),
-        "wave": ("forecasts_published", "states_received", "states_dropped", "out_of_record"),
+        "wave": ("forecasts_published", "excitations_published", "states_received",
+                 "states_dropped", "out_of_record"),
     }
     out: dict[str, dict] = {}
     for node, keys in keep.items():

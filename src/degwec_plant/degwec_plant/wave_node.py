@@ -83,8 +83,8 @@ class WaveNode(Node):
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_WAVE_STATUS), itf.STATUS)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
                                  self._on_state, itf.CONTROL_STREAM)
-        self.counters = {"forecasts_published": 0, "states_received": 0, "states_dropped": 0,
-                         "out_of_record": 0}
+        self.counters = {"forecasts_published": 0, "excitations_published": 0,
+                         "states_received": 0, "states_dropped": 0, "out_of_record": 0}
         self._last_k = -1
         self._sent: set[int] = set()
         self._readers = 0
@@ -118,6 +118,7 @@ class WaveNode(Node):
         wrench.header.frame_id = "flap_hinge"
         wrench.wrench.torque.y = float(self._source.excitation(t_k))
         self._pub_excitation.publish(wrench)
+        self.counters["excitations_published"] += 1
         if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
             self._pub_status.publish(status_msg(wrench.header.stamp, "wave", "degwec_plant",
                                                 OK, "running", dict(self.counters)))
