@@ -64,6 +64,7 @@ class RunMonitor(Node):
         self.steps: dict[int, _Step] = {}
         self._completed = 0
         self.node_status: dict[str, dict[str, str]] = {}
+        self.status_step: dict[str, int] = {}  # node -> step index of its last status
         self.plant_finished = False
         self.malformed = 0
         t = lambda name: itf.topic(self.prefix, name)  # noqa: E731
@@ -120,6 +121,10 @@ class RunMonitor(Node):
         values = status_values(msg)
         node = topic_name.split("/")[0]
         self.node_status[node] = values
+        try:
+            self.status_step[node] = step_index(msg.header.stamp, self.t0, self.step_s)
+        except MessageError:
+            pass
         if topic_name == itf.TOPIC_PLANT_STATUS and values.get("finished") == "true":
             self.plant_finished = True
         if topic_name == itf.TOPIC_MPC_STATUS and "step_index" in values \

@@ -114,7 +114,8 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
             "topic_prefix": prefix, "step_s": scenario.step_s,
             "horizon_s": float(scenario.horizon_s), **sea,
             "forecast_error": float(wave.forecast_error),
-            "forecast_seed": wave.forecast_seed, "use_sim_time": True}),
+            "forecast_seed": wave.forecast_seed, "status_every": STATUS_EVERY["wave"],
+            "use_sim_time": True}),
         "mpc": python + ["degwec_mpc.mpc_node"] + _ros_args({
             "topic_prefix": prefix, "horizon_s": float(scenario.horizon_s),
             "step_s": scenario.step_s, "t0": float(scenario.t0),
@@ -127,7 +128,7 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
             "damage_target": float(scenario.damage_target),
             "target_time_s": float(scenario.target_time_s), "t_start_s": float(scenario.t0),
             "fixed_w2": float(scenario.w2) if scenario.index == 0 else -1.0,
-            "use_sim_time": True}),
+            "status_every_steps": STATUS_EVERY["weight_ctrl"], "use_sim_time": True}),
     }
     if options.bag:
         expected = [itf_topic(prefix, name) for name in _PEER_TOPICS]
@@ -141,8 +142,9 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
 #: (forecast and weights arrive ahead of time); on a machine with few cores the other nodes
 #: yield the CPU to it.  The recorder keeps the default so that it never falls behind.
 NICENESS = {"wave": 5, "weight_ctrl": 5}
-#: Niceness of the runner (its monitor only watches) once the children are started.
-MONITOR_NICENESS = 5
+#: Status interval [steps] the runner sets for the wave node and the supervisor (they report
+#: at least at every multiple of it; the runner waits for the last one before it stops).
+STATUS_EVERY = {"wave": 20, "weight_ctrl": 20}
 
 
 def _child_setup(niceness: int = 0):
@@ -437,10 +439,13 @@ def itf_topic(prefix: str, name: str) -> str:
 
 
 def _final_statuses_in(monitor, n: int) -> bool:
-    """Whether the last period's solve status and end state reached the monitor."""
+    """Whether the last period's solve status and end state reached the monitor, and the
+    last status the wave node and the supervisor send (so that their figures are final)."""
     start, end = monitor.steps.get(n - 1), monitor.steps.get(n)
-    return n == 0 or (start is not None and start.mpc is not None and end is not None
-                      and end.state is not None)
+    if n > 0 and (start is None or start.mpc is None or end is None or end.state is None):
+        return False
+    return all(monitor.status_step.get(node, -1) >= n - n % every
+               for node, every in STATUS_EVERY.items())
 
 
 def _final_with_storage(monitor, fallback: float) -> float:
