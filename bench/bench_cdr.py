@@ -1,0 +1,86 @@
+#!/usr/bin/env python3
+"""Cost of building and reading the system's trajectories: message classes vs CDR bytes.
+
+    .venv/bin/python bench/bench_cdr.py [--repeat 200]
+
+For the three JointTrajectory messages of every lockstep step (forecast and plan: 121 points
+x 1 joint; prediction: 121 points x 7 joints) it times, in one process:
+
+* ``objects``: build the message from the generated Python classes (one JointTrajectoryPoint
+  and one Duration per point) and serialize it with rclpy, as a publisher does;
+* ``bytes``: :func:`degwec_plant.ros_messages.trajectory_bytes` (what the nodes publish);
+* reading: rclpy's deserializer + :func:`parse_trajectory` against
+  :func:`parse_trajectory_bytes` (what the nodes do with a raw subscription).
+
+Figures are medians in microseconds per message; compare the ratios, not the absolute
+values (shared machines are noisy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
+from trajectory_msgs.msg import JointTrajectory
+
+from degwec_plant import interfaces as itf
+from degwec_plant.ros_messages import (
+    parse_trajectory,
+    parse_trajectory_bytes,
+    stamp_from_seconds,
+    trajectory_bytes,
+    trajectory_msg,
+)
+
+CASES = (
+    ("forecast", [itf.EXCITATION_JOINT], "effort", 1),
+    ("plan", [itf.INPUT_JOINT], "positions", 1),
+    ("prediction", list(itf.PREDICTION_JOINT_NAMES), "positions", len(itf.PREDICTION_JOINT_NAMES)),
+)
+
+
+def _median_us(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times) * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=200, help="timed repetitions per case")
+    parser.add_argument("--points", type=int, default=121, help="points per trajectory")
+    args = parser.parse_args()
+    step = 0.5
+    print(f"{'message':<11} {'build objects':>14} {'build bytes':>12} {'ratio':>7} "
+          f"{'read objects':>13} {'read bytes':>11} {'ratio':>7}   [us per message]")
+    for name, joints, field, width in CASES:
+        samples = np.random.default_rng(1).normal(size=(args.points, width))
+        stamp = stamp_from_seconds(12.5)
+        data = trajectory_bytes(12_500_000_000, joints, step, samples, field)
+
+        def build_objects(joints=joints, samples=samples, field=field, stamp=stamp):
+            serialize_message(trajectory_msg(stamp, joints, step, samples, field))
+
+        def build_bytes(joints=joints, samples=samples, field=field):
+            trajectory_bytes(12_500_000_000, joints, step, samples, field)
+
+        def read_objects(joints=joints, data=data, field=field):
+            parse_trajectory(deserialize_message(data, JointTrajectory), joints, step, 2, field)
+
+        def read_bytes(joints=joints, data=data, field=field):
+            parse_trajectory_bytes(data, joints, step, 2, field)
+
+        b_obj, b_raw = _median_us(build_objects, args.repeat), _median_us(build_bytes, args.repeat)
+        r_obj, r_raw = _median_us(read_objects, args.repeat), _median_us(read_bytes, args.repeat)
+        print(f"{name:<11} {b_obj:14.0f} {b_raw:12.0f} {b_obj / b_raw:7.1f} "
+              f"{r_obj:13.0f} {r_raw:11.0f} {r_obj / r_raw:7.1f}")
+
+
+if __name__ == "__main__":
+    main()
