@@ -84,6 +84,10 @@ class ProcessSystem:
     def __init__(self, ros_context, scenario: Scenario, options: RunOptions, log_dir: Path,
                  extra: dict[str, list[str]] | None = None) -> None:
         self.commands = node_commands(scenario, options)
+        # This harness starts the plant itself once its peers are up (degwec run starts it
+        # with the others and releases its hold): no hold here.
+        self.commands["plant"] = [a.replace("hold:=true", "hold:=false")
+                                  for a in self.commands["plant"]]
         for name, args in (extra or {}).items():
             self.commands[name] = self.commands[name] + args
         self.scenario, self.options = scenario, options

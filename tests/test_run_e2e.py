@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -76,9 +77,13 @@ def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):
         # Wait until steps complete (progress lines on stderr), then press Ctrl-C.
         deadline = time.monotonic() + 120
         seen = ""
-        while time.monotonic() < deadline and "step 1/" not in seen:
-            seen += proc.stderr.read(16)
-        assert len(_processes_with(tag)) >= 4, "the node processes should be running"
+        while time.monotonic() < deadline and not re.search(r"step [1-9][0-9]*/", seen):
+            chunk = proc.stderr.read(16)
+            if not chunk:  # the runner ended before a step was done
+                break
+            seen += chunk
+        assert len(_processes_with(tag)) >= 4, \
+            f"the node processes should be running; runner exit {proc.poll()}, stderr: {seen}"
         proc.send_signal(signal.SIGINT)
         try:
             out, err = proc.communicate(timeout=60)

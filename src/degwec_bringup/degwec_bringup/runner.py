@@ -109,7 +109,7 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
             "min_state_subscribers": 3 + recording, "min_costs_subscribers": 2 + recording,
             "min_clock_subscribers": 3 + recording, "min_status_subscribers": 1 + recording,
             "min_joint_states_subscribers": recording,
-            "start_timeout_s": float(options.startup_timeout_s)}),
+            "hold": True, "start_timeout_s": float(options.startup_timeout_s)}),
         "wave": python + ["degwec_plant.wave_node"] + _ros_args({
             "topic_prefix": prefix, "step_s": scenario.step_s,
             "horizon_s": float(scenario.horizon_s), **sea,
@@ -136,6 +136,48 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
             "bag_path": options.bag, "namespace": prefix, "use_sim_time": True}) + \
             ["-p", "expected_topics:=[" + ",".join(f"'{t}'" for t in expected) + "]"]
     return commands
+
+
+#: Fast DDS participant profile the runner gives every process of a run (unless a profile
+#: file is set already): ten initial announcements 50 ms apart and a participant
+#: announcement every 0.5 s instead of every 3 s.  Nodes that start at the same time then
+#: find each other in well under a second; with the defaults, discovery took 2-3 s of the
+#: ~5 s start-up of a run on a 2-core machine.
+FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="degwec_quick_discovery" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <initialAnnouncements>
+            <count>10</count>
+            <period><sec>0</sec><nanosec>50000000</nanosec></period>
+          </initialAnnouncements>
+          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
+"""
+_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def _discovery_profile(env: dict[str, str], log_dir: Path) -> str:
+    """Write :data:`FASTDDS_PROFILE` to the log directory and point ``env`` at it.
+
+    Nothing is changed when a profile file is set already or another middleware than Fast
+    DDS (the Jazzy default) is selected.  Returns the path used ("" if none).
+    """
+    if any(env.get(name) for name in _PROFILE_VARIABLES):
+        return ""
+    if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp":
+        return ""
+    path = log_dir / "fastdds_discovery.xml"
+    path.write_text(FASTDDS_PROFILE)
+    for name in _PROFILE_VARIABLES:
+        env[name] = str(path)
+    return str(path)
 
 
 #: Scheduling niceness of the children.  The loop's critical path is plant -> mpc -> plant
@@ -280,6 +322,8 @@ def run_system(scenario: Scenario, options: RunOptions,
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("PYTHONUNBUFFERED", "1")
     log_dir = Path(options.log_dir or tempfile.mkdtemp(prefix="degwec_run_"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    profile = _discovery_profile(env, log_dir)
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     if not options.network:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -288,6 +332,13 @@ def run_system(scenario: Scenario, options: RunOptions,
     context = Context()
     # The runner handles Ctrl-C/SIGTERM itself (stop the children, write the summary), so
     # rclpy must not install its own handlers that would shut the context down under it.
+    # The monitor's participant gets the discovery profile too (only while it is created, so
+    # that nothing later in this process refers to the run's log directory).  Fast DDS reads
+    # the profile file once per process: in a process that has made participants before,
+    # the monitor keeps the defaults (the children still get the profile).
+    saved = {name: os.environ.get(name) for name in _PROFILE_VARIABLES}
+    if profile and not any(saved.values()):
+        os.environ.update({name: profile for name in _PROFILE_VARIABLES})
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     interrupted = False
     # Ctrl-C and SIGTERM only set a flag: an exception raised asynchronously inside rclpy's
@@ -298,19 +349,27 @@ def run_system(scenario: Scenario, options: RunOptions,
     error = ""
     recorder_error = ""
     try:
-        monitor = RunMonitor(options.topic_prefix, scenario.t0, scenario.step_s,
-                             expect_recorder=bool(options.bag), context=context)
+        try:  # the participant comes with the first node
+            monitor = RunMonitor(options.topic_prefix, scenario.t0, scenario.step_s,
+                                 expect_recorder=bool(options.bag), context=context)
+        finally:
+            for name, value in saved.items():
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(monitor)
         commands = node_commands(scenario, options)
         with SystemRun(commands, env, log_dir) as system:
             try:
-                # Everything but the plant first; the plant (the clock) starts once the
-                # monitor sees the other nodes, and itself waits until its readers match.
-                system.start([n for n in commands if n != "plant"])
+                # Every process at once (their start-up overlaps); the plant (the clock)
+                # holds its first step until the monitor sees the other nodes and releases
+                # it, and then waits until its own readers match.
+                system.start(list(commands))
                 error = _wait_for_peers(monitor, executor, system, options, stop)
                 if not error and not stop.is_set():
-                    system.start(["plant"])
+                    error = _release_plant(monitor, executor, system, options, stop)
                 last_progress = last_done = -1
                 last_change = time.monotonic()
                 while not error and not stop.is_set() and not monitor.plant_finished \
@@ -432,6 +491,33 @@ def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions,
         f"{system.log_dir}"
 
 
+def _release_plant(monitor, executor, system: SystemRun, options: RunOptions,
+                   stop: threading.Event) -> str:
+    """Set the plant's ``hold`` parameter to false (as ``ros2 param set``); "" or an error."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    deadline = time.monotonic() + options.startup_timeout_s
+    client = AsyncParameterClient(monitor, "/plant")  # lives as long as the monitor
+    future = None
+    while time.monotonic() < deadline and not stop.is_set():
+        executor.spin_once(timeout_sec=0.02)
+        dead = system.dead()
+        if dead:
+            name, code = next(iter(dead.items()))
+            return (f"node '{name}' exited with code {code} during start-up; last lines "
+                    f"of its log:\n{system.log_tail(name)}")
+        if future is None and client.services_are_ready():
+            future = client.set_parameters([Parameter("hold", value=False)])
+        if future is not None and future.done():
+            result = future.result().results[0]
+            return "" if result.successful else f"the plant refused to start: {result.reason}"
+    if stop.is_set():
+        return ""
+    return f"the plant's parameter service did not answer within " \
+        f"{options.startup_timeout_s} s; logs in {system.log_dir}"
+
+
 def itf_topic(prefix: str, name: str) -> str:
     from degwec_plant.interfaces import topic
 
@@ -440,9 +526,12 @@ def itf_topic(prefix: str, name: str) -> str:
 
 def _final_statuses_in(monitor, n: int) -> bool:
     """Whether the last period's solve status and end state reached the monitor, and the
-    last status the wave node and the supervisor send (so that their figures are final)."""
+    plant's final status and the last status the wave node and the supervisor send (so that
+    the figures of every node are final)."""
     start, end = monitor.steps.get(n - 1), monitor.steps.get(n)
     if n > 0 and (start is None or start.mpc is None or end is None or end.state is None):
+        return False
+    if not monitor.plant_finished:  # the plant's final figures
         return False
     return all(monitor.status_step.get(node, -1) >= n - n % every
                for node, every in STATUS_EVERY.items())

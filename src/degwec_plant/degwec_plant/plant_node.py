@@ -82,7 +82,11 @@ PARAMS = (
               read_only=True),
     ParamSpec("min_joint_states_subscribers", 0, "subscribers of plant/joint_states to wait "
               "for before the first step (e.g. a recorder)", low=0, high=100, read_only=True),
-    ParamSpec("start_timeout_s", 30.0, "start anyway after this wall time [s]", low=0.0,
+    ParamSpec("hold", False, "true: do not take the first step until this is set to false "
+              "(a runner that starts every process at once releases the plant when the "
+              "other nodes and its monitor are up); changes after the start are ignored"),
+    ParamSpec("start_timeout_s", 30.0, "start anyway after this wall time [s] (counted "
+              "from the release of hold)", low=0.0,
               read_only=True),
     ParamSpec("status_every_steps", 20, "publish plant/status every this many steps",
               low=1, high=1000000),
@@ -281,7 +285,10 @@ class PlantNode(Node):
         self._advance(float(samples[1, 0]), "plan")
 
     def _maybe_start(self) -> None:
-        """Start once the expected readers are matched (or the start timeout passed)."""
+        """Start once released and the expected readers are matched (or timed out)."""
+        if self.get_parameter("hold").value:
+            self._start_wall_ns = self._steady.now().nanoseconds
+            return
         waited = (self._steady.now().nanoseconds - self._start_wall_ns) * 1e-9
         if self._peers_ready() or waited > self.get_parameter("start_timeout_s").value:
             if not self._peers_ready():
