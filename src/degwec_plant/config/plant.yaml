@@ -47,7 +47,9 @@
     # ^ subscribers of plant/status to wait for before the first step (e.g. a run monitor, a recorder) (read-only)
     min_joint_states_subscribers: 0
     # ^ subscribers of plant/joint_states to wait for before the first step (e.g. a recorder) (read-only)
+    hold: false
+    # ^ true: do not take the first step until this is set to false (a runner that starts every process at once releases the plant when the other nodes and its monitor are up); changes after the start are ignored
     start_timeout_s: 30.0
-    # ^ start anyway after this wall time [s] (read-only)
+    # ^ start anyway after this wall time [s] (counted from the release of hold) (read-only)
     status_every_steps: 20
     # ^ publish plant/status every this many steps
