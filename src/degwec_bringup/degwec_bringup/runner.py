@@ -330,8 +330,6 @@ def run_system(scenario: Scenario, options: RunOptions,
 
     wall_start = time.perf_counter()
     context = Context()
-    # The runner handles Ctrl-C/SIGTERM itself (stop the children, write the summary), so
-    # rclpy must not install its own handlers that would shut the context down under it.
     # The monitor's participant gets the discovery profile too (only while it is created, so
     # that nothing later in this process refers to the run's log directory).  Fast DDS reads
     # the profile file once per process: in a process that has made participants before,
@@ -339,6 +337,8 @@ def run_system(scenario: Scenario, options: RunOptions,
     saved = {name: os.environ.get(name) for name in _PROFILE_VARIABLES}
     if profile and not any(saved.values()):
         os.environ.update({name: profile for name in _PROFILE_VARIABLES})
+    # The runner handles Ctrl-C/SIGTERM itself (stop the children, write the summary), so
+    # rclpy must not install its own handlers that would shut the context down under it.
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     interrupted = False
     # Ctrl-C and SIGTERM only set a flag: an exception raised asynchronously inside rclpy's
