@@ -473,18 +473,26 @@ _PEER_TOPICS = ("mpc/status", "weight_ctrl/status", "wave/status", "mpc/plan",
                 "weight_ctrl/index")
 
 
+def _died_during_startup(system: SystemRun) -> str:
+    """The error text for the first child that has exited, or ""."""
+    dead = system.dead()
+    if not dead:
+        return ""
+    name, code = next(iter(dead.items()))
+    return (f"node '{name}' exited with code {code} during start-up; last lines of its "
+            f"log:\n{system.log_tail(name)}")
+
+
 def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions,
                     stop: threading.Event) -> str:
-    """Spin until the non-plant nodes are discovered; returns an error text or ""."""
+    """Spin until the other nodes' topics are discovered; returns an error text or ""."""
     deadline = time.monotonic() + options.startup_timeout_s
     topics = [itf_topic(options.topic_prefix, name) for name in _PEER_TOPICS]
     while time.monotonic() < deadline and not stop.is_set():
         executor.spin_once(timeout_sec=0.05)
-        dead = system.dead()
-        if dead:
-            name, code = next(iter(dead.items()))
-            return (f"node '{name}' exited with code {code} during start-up; last lines of "
-                    f"its log:\n{system.log_tail(name)}")
+        died = _died_during_startup(system)
+        if died:
+            return died
         if all(monitor.count_publishers(t) > 0 for t in topics) and monitor.recorder_ready():
             return ""
     return f"the nodes did not come up within {options.startup_timeout_s} s; logs in " \
@@ -502,11 +510,9 @@ def _release_plant(monitor, executor, system: SystemRun, options: RunOptions,
     future = None
     while time.monotonic() < deadline and not stop.is_set():
         executor.spin_once(timeout_sec=0.02)
-        dead = system.dead()
-        if dead:
-            name, code = next(iter(dead.items()))
-            return (f"node '{name}' exited with code {code} during start-up; last lines "
-                    f"of its log:\n{system.log_tail(name)}")
+        died = _died_during_startup(system)
+        if died:
+            return died
         if future is None and client.services_are_ready():
             future = client.set_parameters([Parameter("hold", value=False)])
         if future is not None and future.done():
