@@ -120,6 +120,7 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
             "topic_prefix": prefix, "horizon_s": float(scenario.horizon_s),
             "step_s": scenario.step_s, "t0": float(scenario.t0),
             "wait_for_weights": options.realtime_factor <= 0,
+            "min_plan_subscribers": 1 + recording,
             "default_w2": float(scenario.w2), "use_sim_time": True}),
         "weight_ctrl": python + ["degwec_weight_ctrl.weight_ctrl_node"] + _ros_args({
             "topic_prefix": prefix, "n_weights": scenario.n_weights,

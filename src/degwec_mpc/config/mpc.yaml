@@ -25,5 +25,7 @@
     # ^ IPOPT iteration limit per solve (read-only)
     max_cpu_time_s: 1000000.0
     # ^ IPOPT's own CPU-time limit per solve [s] (read-only)
+    min_plan_subscribers: 0
+    # ^ after its start, solve only once mpc/plan has this many matched subscribers (the plant, a recorder; at most 10 s), so that no plan of a (re)started MPC is missing from a recording; meanwhile the plant applies its safe input (read-only)
     solve_time_limit_s: 2.0
     # ^ wall-time limit per solve for any solver [s]; past it the step gets the fallback plan and the solve finishes in the background; 0 = no limit (keep it below the plant's plan_timeout_s) (read-only)

@@ -52,6 +52,9 @@ from .ocp import MpcConfig, MpcController, MpcSolution
 
 __all__ = ["MpcNode", "main", "PARAMS"]
 
+#: Longest wait after the start for the plan's subscribers (``min_plan_subscribers``) [s].
+PLAN_READERS_WAIT_S = 10.0
+
 PARAMS = (
     ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
               read_only=True),
@@ -73,6 +76,10 @@ PARAMS = (
               read_only=True),
     ParamSpec("max_cpu_time_s", 1e6, "IPOPT's own CPU-time limit per solve [s]", low=1e-3,
               read_only=True),
+    ParamSpec("min_plan_subscribers", 0, "after its start, solve only once mpc/plan has "
+              "this many matched subscribers (the plant, a recorder; at most 10 s), so that "
+              "no plan of a (re)started MPC is missing from a recording; meanwhile the plant "
+              "applies its safe input", low=0, high=100, read_only=True),
     ParamSpec("solve_time_limit_s", 2.0, "wall-time limit per solve for any solver [s]; "
               "past it the step gets the fallback plan and the solve finishes in the "
               "background; 0 = no limit (keep it below the plant's plan_timeout_s)",
@@ -127,6 +134,10 @@ class MpcNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._weights_wait_since_ns: int | None = None
         self._supervisor_silent = False
+        self._min_plan_subscribers = int(get("min_plan_subscribers"))
+        self._readers_ok = self._min_plan_subscribers == 0
+        self._readers_deadline_ns = self._steady.now().nanoseconds + int(
+            PLAN_READERS_WAIT_S * 1e9)
         self.create_timer(0.05, self._on_weights_watchdog, clock=self._steady)
         self.get_logger().info(
             f"mpc ready: N = {self._n}, step {self._step} s, NLP built in "
@@ -193,6 +204,10 @@ class MpcNode(Node):
         self._try_solve()
 
     def _on_weights_watchdog(self) -> None:
+        if self._states and self._readers_missing():
+            return
+        if self._states and self._weights_wait_since_ns is None:
+            self._try_solve()  # e.g. the plan's readers have matched meanwhile
         since = self._weights_wait_since_ns
         if since is None or self._supervisor_silent:
             return
@@ -207,8 +222,23 @@ class MpcNode(Node):
         self._try_solve()
 
     # -- solve and publish ---------------------------------------------------------------
+    def _readers_missing(self) -> bool:
+        """True until the plan's readers have matched once after the start (or 10 s)."""
+        if self._readers_ok:
+            return False
+        count = self._pub_plan.get_subscription_count()
+        if count < self._min_plan_subscribers \
+                and self._steady.now().nanoseconds < self._readers_deadline_ns:
+            return True
+        if count < self._min_plan_subscribers:
+            self.get_logger().warning(
+                f"solving with {count} of {self._min_plan_subscribers} expected plan "
+                f"subscribers after {PLAN_READERS_WAIT_S:g} s")
+        self._readers_ok = True  # once: a reader that goes away later never blocks the loop
+        return False
+
     def _try_solve(self) -> None:
-        if not self._states:
+        if not self._states or self._readers_missing():
             return
         k, state = next(iter(self._states.items()))
         forecast = self._forecasts.get(k)
