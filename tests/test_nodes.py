@@ -52,21 +52,25 @@ def _prefix() -> str:
     return f"/tn_{os.getpid()}_{next(_SYSTEMS)}"
 
 
-def _system(context, executor, scenario: Scenario, **plant_extra):
-    """The four nodes plus a monitor, configured for ``scenario``, added to ``executor``."""
+def _system(context, executor, scenario: Scenario, namespace: str = "", **plant_extra):
+    """The four nodes plus a monitor, configured for ``scenario``, added to ``executor``.
+
+    ``namespace``: a node namespace of their own (node names such as ``/plant`` may still be
+    in the graph from the processes of earlier tests on this domain)."""
     PREFIX = _prefix()  # noqa: N806
+    ns = {"namespace": namespace} if namespace else {}
     sea = {"wave_seed": scenario.wave.seed, "wave_record": scenario.wave.record,
            "wave_column": scenario.wave.column, "topic_prefix": PREFIX}
-    plant = PlantNode(context=context, parameter_overrides=_params(
+    plant = PlantNode(context=context, **ns, parameter_overrides=_params(
         duration_s=scenario.duration_s, plant_mode=scenario.plant, step_s=scenario.step_s,
         min_state_subscribers=3, min_costs_subscribers=2, min_clock_subscribers=3,
         min_status_subscribers=1, **sea, **plant_extra))
-    wave = WaveNode(context=context, parameter_overrides=_params(
+    wave = WaveNode(context=context, **ns, parameter_overrides=_params(
         horizon_s=scenario.horizon_s, step_s=scenario.step_s, use_sim_time=True, **sea))
-    mpc = MpcNode(context=context, parameter_overrides=_params(
+    mpc = MpcNode(context=context, **ns, parameter_overrides=_params(
         horizon_s=scenario.horizon_s, step_s=scenario.step_s, use_sim_time=True,
         topic_prefix=PREFIX))
-    weight = WeightCtrlNode(context=context, parameter_overrides=_params(
+    weight = WeightCtrlNode(context=context, **ns, parameter_overrides=_params(
         initial_index=max(scenario.index, 1), adaptive=scenario.adaptive,
         eval_interval_steps=scenario.eval_interval_steps, step_s=scenario.step_s,
         damage_target=scenario.damage_target, target_time_s=scenario.target_time_s,
@@ -156,13 +160,14 @@ def test_graph_shows_nodes_topics_and_types_as_ros2_cli_would(ros_context, execu
 
 def test_parameter_services_answer_as_ros2_param_expects(ros_context, executor):
     scenario = Scenario(duration_s=1.0, horizon_s=HORIZON_S, plant="nominal")
-    nodes = _system(ros_context, executor, scenario)
+    namespace = f"/param_test_{os.getpid()}"
+    nodes = _system(ros_context, executor, scenario, namespace=namespace)
     client_node = nodes["monitor"]
     for target, good, bad, read_only in (
             ("plant", ("plan_timeout_s", 5.0), ("plan_timeout_s", -1.0), ("step_s", 1.0)),
             ("mpc", ("default_w2", 0.3), ("default_w2", 1.5), ("horizon_s", 30.0)),
             ("wave", ("status_every", 5), ("status_every", 0), ("horizon_s", 30.0))):
-        client = AsyncParameterClient(client_node, target)
+        client = AsyncParameterClient(client_node, f"{namespace}/{target}")
         assert spin_until(executor, lambda c=client: c.services_are_ready(), 10.0)
         future = client.list_parameters()
         assert spin_until(executor, future.done, 10.0)
