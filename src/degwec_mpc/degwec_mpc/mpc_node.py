@@ -38,6 +38,7 @@ from degwec_plant.ros_messages import (
     OK,
     WARN,
     MessageError,
+    nanoseconds_from_seconds,
     parse_state,
     parse_trajectory_bytes,
     parse_weights,
@@ -138,7 +139,7 @@ class MpcNode(Node):
         self._readers_ok = self._min_plan_subscribers == 0
         self._readers_deadline_ns = self._steady.now().nanoseconds + int(
             PLAN_READERS_WAIT_S * 1e9)
-        self.create_timer(0.05, self._on_weights_watchdog, clock=self._steady)
+        self.create_timer(0.05, self._on_watchdog, clock=self._steady)
         self.get_logger().info(
             f"mpc ready: N = {self._n}, step {self._step} s, NLP built in "
             f"{controller.build_time_s:.2f} s")
@@ -203,7 +204,9 @@ class MpcNode(Node):
                                    "waiting for the weights of each instant again")
         self._try_solve()
 
-    def _on_weights_watchdog(self) -> None:
+    def _on_watchdog(self) -> None:
+        """Steady-clock tick: retry a solve held back for the plan's readers, and stop
+        waiting for a silent supervisor after ``weights_timeout_s``."""
         if self._states and self._readers_missing():
             return
         if self._states and self._weights_wait_since_ns is None:
@@ -268,7 +271,7 @@ class MpcNode(Node):
             self.get_logger().warning(
                 f"solver {sol.status} at t = {self._t0 + k * self._step} s: fallback plan "
                 f"({sol.fallback})", throttle_duration_sec=5.0)
-        stamp_ns = int(round((self._t0 + k * self._step) * 1e9))
+        stamp_ns = nanoseconds_from_seconds(self._t0 + k * self._step)
         plan = trajectory_bytes(stamp_ns, [itf.INPUT_JOINT], self._step, sol.u)
         self.counters["plans_published"] += 1
         # The plan first: the plant waits for it; prediction and status only inform.

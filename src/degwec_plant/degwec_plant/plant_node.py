@@ -36,6 +36,7 @@ from .ros_messages import (
     WARN,
     MessageError,
     named_values_msg,
+    nanoseconds_from_seconds,
     parse_trajectory_bytes,
     stamp_from_seconds,
     status_msg,
@@ -269,7 +270,7 @@ class PlantNode(Node):
                                       throttle_duration_sec=5.0)
             return
         k_plan = int(round((stamp_ns * 1e-9 - self._t0) / self._step))
-        if abs(stamp_ns - int(round(self._t(k_plan) * 1e9))) > 1000:
+        if abs(stamp_ns - nanoseconds_from_seconds(self._t(k_plan))) > 1000:
             self.counters["plans_malformed"] += 1
             self.get_logger().warning(
                 f"dropped plan stamped {stamp_ns * 1e-9!r} s: not on the sampling grid",

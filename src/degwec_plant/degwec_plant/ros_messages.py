@@ -30,6 +30,7 @@ __all__ = [
     "seconds_from_stamp",
     "nanoseconds_from_stamp",
     "step_index",
+    "nanoseconds_from_seconds",
     "named_values_msg",
     "parse_named_values",
     "trajectory_msg",
@@ -46,15 +47,20 @@ class MessageError(ValueError):
     """A message that does not have the documented layout or holds invalid values."""
 
 
+def nanoseconds_from_seconds(t: float) -> int:
+    """``t`` seconds as integer nanoseconds (rounded): the one conversion every stamp uses."""
+    return int(round(t * 1e9))
+
+
 def stamp_from_seconds(t: float) -> Time:
     """``builtin_interfaces/Time`` of ``t`` seconds (rounded to the nanosecond)."""
-    ns = int(round(t * 1e9))
+    ns = nanoseconds_from_seconds(t)
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def duration_from_seconds(t: float) -> Duration:
     """``builtin_interfaces/Duration`` of ``t >= 0`` seconds."""
-    ns = int(round(t * 1e9))
+    ns = nanoseconds_from_seconds(t)
     return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
@@ -150,23 +156,37 @@ def trajectory_msg(stamp: Time, joint_names: Sequence[str], step_s: float,
 def parse_trajectory(msg: JointTrajectory, joint_names: Sequence[str], step_s: float,
                      min_points: int, field: str = "positions") -> np.ndarray:
     """Samples (n_points, n_joints) of a trajectory; checks joints, timing and finiteness."""
-    if list(msg.joint_names) != list(joint_names):
-        raise MessageError(f"joints {list(msg.joint_names)!r}: expected {list(joint_names)!r}")
-    if len(msg.points) < min_points:
-        raise MessageError(f"{len(msg.points)} points: expected at least {min_points}")
-    step_ns = int(round(step_s * 1e9))
-    rows = []
-    for k, point in enumerate(msg.points):
-        if abs(nanoseconds_from_stamp(point.time_from_start) - k * step_ns) > 1000:
-            raise MessageError(
-                f"point {k} at {seconds_from_stamp(point.time_from_start)!r} s: expected "
-                f"{k * step_s!r} s")
-        values = getattr(point, field)
-        if len(values) != len(joint_names):
-            raise MessageError(f"point {k} has {len(values)} {field}: expected "
-                               f"{len(joint_names)}")
-        rows.append(values)
-    samples = np.asarray(rows, dtype=float)
+    times_ns = np.array([nanoseconds_from_stamp(p.time_from_start) for p in msg.points],
+                        dtype=np.int64)
+    rows = [getattr(p, field) for p in msg.points]
+    return _checked_samples(msg.joint_names, times_ns, rows, joint_names, step_s, min_points,
+                            field)
+
+
+def _checked_samples(names: Sequence[str], times_ns: np.ndarray, rows, joint_names,
+                     step_s: float, min_points: int, field: str) -> np.ndarray:
+    """The checks shared by both trajectory parsers; ``rows`` are the values of ``field``
+    per point (a 2-D array or a sequence of sequences)."""
+    if list(names) != list(joint_names):
+        raise MessageError(f"joints {list(names)!r}: expected {list(joint_names)!r}")
+    n_points = len(times_ns)
+    if n_points < min_points:
+        raise MessageError(f"{n_points} points: expected at least {min_points}")
+    expected = np.arange(n_points, dtype=np.int64) * nanoseconds_from_seconds(step_s)
+    off = np.flatnonzero(np.abs(times_ns - expected) > 1000)
+    if off.size:
+        k = int(off[0])
+        raise MessageError(f"point {k} at {float(times_ns[k]) * 1e-9!r} s: expected "
+                           f"{k * step_s!r} s")
+    width = len(joint_names)
+    if isinstance(rows, np.ndarray) and rows.ndim == 2 and rows.shape[1] == width:
+        samples = rows
+    else:
+        lengths = [len(v) for v in rows]
+        bad = next((k for k, n in enumerate(lengths) if n != width), None)
+        if bad is not None:
+            raise MessageError(f"point {bad} has {lengths[bad]} {field}: expected {width}")
+        samples = np.asarray(rows, dtype=float).reshape(n_points, width)
     if not np.all(np.isfinite(samples)):
         raise MessageError("non-finite samples")
     return samples
@@ -178,8 +198,8 @@ def trajectory_bytes(stamp_ns: int, joint_names: Sequence[str], step_s: float,
 
     Same message, built without one Python object per point (see :mod:`degwec_plant.cdr`).
     """
-    return encode_trajectory(int(stamp_ns), joint_names, int(round(step_s * 1e9)), samples,
-                             field)
+    return encode_trajectory(int(stamp_ns), joint_names, nanoseconds_from_seconds(step_s),
+                             samples, field)
 
 
 def parse_trajectory_bytes(data: bytes, joint_names: Sequence[str], step_s: float,
@@ -200,26 +220,9 @@ def parse_trajectory_bytes(data: bytes, joint_names: Sequence[str], step_s: floa
             raise MessageError(f"not a serialized JointTrajectory: {exc}") from None
         return (nanoseconds_from_stamp(msg.header.stamp),
                 parse_trajectory(msg, joint_names, step_s, min_points, field))
-    if list(traj.joint_names) != list(joint_names):
-        raise MessageError(f"joints {list(traj.joint_names)!r}: expected {list(joint_names)!r}")
-    if traj.n_points < min_points:
-        raise MessageError(f"{traj.n_points} points: expected at least {min_points}")
-    step_ns = int(round(step_s * 1e9))
-    expected = np.arange(traj.n_points, dtype=np.int64) * step_ns
-    off = np.flatnonzero(np.abs(traj.times_ns - expected) > 1000)
-    if off.size:
-        k = int(off[0])
-        raise MessageError(f"point {k} at {float(traj.times_ns[k]) * 1e-9!r} s: expected "
-                           f"{k * step_s!r} s")
-    samples = traj.samples[field]
-    if isinstance(samples, list) or samples.shape[1] != len(joint_names):
-        lengths = [len(v) for v in samples]
-        k = next((j for j, n in enumerate(lengths) if n != len(joint_names)), 0)
-        raise MessageError(f"point {k} has {lengths[k]} {field}: expected "
-                           f"{len(joint_names)}")
-    if not np.all(np.isfinite(samples)):
-        raise MessageError("non-finite samples")
-    return traj.stamp_ns, samples
+    return traj.stamp_ns, _checked_samples(traj.joint_names, traj.times_ns,
+                                           traj.samples[field], joint_names, step_s,
+                                           min_points, field)
 
 
 def status_msg(stamp: Time, name: str, hardware_id: str, level: int, message: str,

@@ -22,6 +22,7 @@ from .params import load_params
 from .ros_messages import (
     OK,
     MessageError,
+    nanoseconds_from_seconds,
     stamp_from_seconds,
     status_msg,
     step_index,
@@ -138,7 +139,7 @@ class WaveNode(Node):
         if not self.context.ok():
             return False  # shutting down (Ctrl-C while the forecast was computed)
         self._pub_forecast.publish(trajectory_bytes(
-            int(round(t_k * 1e9)), [itf.EXCITATION_JOINT], self._step, forecast,
+            nanoseconds_from_seconds(t_k), [itf.EXCITATION_JOINT], self._step, forecast,
             field="effort"))
         self.counters["forecasts_published"] += 1
         self._sent.add(k)
