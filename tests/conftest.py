@@ -33,10 +33,11 @@ def ros_context() -> Iterator[object]:
 
 @pytest.fixture
 def executor(ros_context) -> Iterator[object]:
-    """A single-threaded executor bound to ``ros_context``."""
-    from rclpy.executors import SingleThreadedExecutor
+    """The nodes' executor (``$DEGWEC_EXECUTOR``: the LeanExecutor unless ``rclpy``),
+    bound to ``ros_context``."""
+    from degwec_plant.executor import make_executor
 
-    ex = SingleThreadedExecutor(context=ros_context)
+    ex = make_executor(ros_context)
     try:
         yield ex
     finally:

@@ -4,6 +4,10 @@
 ``plant/costs``, ``plant/state``, ``mpc/status`` and ``weight_ctrl/status`` into the same
 :class:`~degwec_mpc.closed_loop.TraceRow` list and summary dictionary as the offline loop, and
 keeps the latest status of every node for the per-node figures.
+
+The loop's topics are polled (:mod:`~degwec_bringup.polling`): a steady timer every
+``poll_period_s`` takes what is queued instead of one executor wake-up per message, so the
+monitor stays off the two cores the control loop needs.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -24,6 +29,8 @@ from degwec_plant.ros_messages import (
     status_values,
     step_index,
 )
+
+from .polling import PolledGroup, never_called, take_all
 
 __all__ = ["RunMonitor", "MONITOR_QOS"]
 
@@ -53,10 +60,14 @@ class RunMonitor(Node):
         Topic prefix of the system.
     t0, step_s : float
         Sim time of step 0 and the sampling period [s].
+    expect_recorder : bool
+        Whether :meth:`recorder_ready` waits for a recorder's ``ready`` status.
+    poll_period_s : float
+        Period of the steady timer that takes the queued samples [s].
     """
 
     def __init__(self, prefix: str, t0: float, step_s: float, expect_recorder: bool = False,
-                 **kwargs) -> None:
+                 poll_period_s: float = 0.05, **kwargs) -> None:
         super().__init__("degwec_run_monitor", **kwargs)
         self.prefix, self.t0, self.step_s = prefix, float(t0), float(step_s)
         self.expect_recorder = expect_recorder
@@ -68,14 +79,32 @@ class RunMonitor(Node):
         self.plant_finished = False
         self.malformed = 0
         t = lambda name: itf.topic(self.prefix, name)  # noqa: E731
-        self.create_subscription(JointState, t(itf.TOPIC_COSTS), self._on_costs, MONITOR_QOS)
-        self.create_subscription(JointState, t(itf.TOPIC_STATE), self._on_state, MONITOR_QOS)
+        group = PolledGroup()
+        self._polled = []  # (subscription, handler), polled in this order
+
+        def polled(msg_type, name: str, handler) -> None:
+            subscription = self.create_subscription(msg_type, t(name), never_called,
+                                                    MONITOR_QOS, callback_group=group)
+            self._polled.append((subscription, handler))
+
+        polled(JointState, itf.TOPIC_COSTS, self._on_costs)
+        polled(JointState, itf.TOPIC_STATE, self._on_state)
         for name in (itf.TOPIC_MPC_STATUS, itf.TOPIC_WEIGHT_STATUS, itf.TOPIC_PLANT_STATUS,
                      itf.TOPIC_WAVE_STATUS):
-            self.create_subscription(DiagnosticArray, t(name), self._status_callback(name),
-                                     MONITOR_QOS)
+            polled(DiagnosticArray, name, self._status_callback(name))
         self.create_subscription(DiagnosticArray, t(RECORDER_STATUS_TOPIC),
                                  self._on_recorder_status, itf.LATCHED)
+        self.create_timer(float(poll_period_s), self.poll,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def poll(self) -> int:
+        """Handle every queued sample now (the timer calls this); returns how many."""
+        count = 0
+        for subscription, handler in self._polled:
+            for msg, _info in take_all(subscription):
+                handler(msg)
+                count += 1
+        return count
 
     def _status_callback(self, name: str):
         def callback(msg: DiagnosticArray) -> None:

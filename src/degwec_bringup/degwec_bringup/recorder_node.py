@@ -49,9 +49,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -68,34 +66,9 @@ from .bag.ros_glue import (
     select_topics,
 )
 from .bag.schema import SchemaError
+from .polling import PolledGroup, never_called, take_all
 
 __all__ = ["STATUS_TOPIC", "RecorderNode", "default_bag_name", "main", "signals_deferred"]
-
-#: Messages taken from one subscription per drain at most (its queue depth is lower).
-_DRAIN_LIMIT = 100_000
-
-
-class _TakenByRecorder(CallbackGroup):
-    """Callback group of the recording subscriptions: the executor never waits on them.
-
-    rclpy's executor costs some hundred microseconds per wake-up, far more than writing a
-    message; the recorder instead takes all queued messages of all its subscriptions from a
-    steady timer (``poll_period_s``) and writes them in one go.
-    """
-
-    def can_execute(self, entity) -> bool:
-        return False
-
-    def beginning_execution(self, entity) -> bool:
-        return False
-
-    def ending_execution(self, entity) -> None:
-        pass
-
-
-def _never_called(_msg) -> None:
-    """Placeholder callback of the recording subscriptions (see _TakenByRecorder)."""
-
 
 def _reception_time(item: tuple[int, int, bytes]) -> int:
     return item[0]
@@ -178,7 +151,7 @@ class RecorderNode(Node):
         self.error: str = ""
         self._subscriptions_by_topic: dict[str, Any] = {}
         self._takers: list[tuple[Any, int]] = []
-        self._manual_group = _TakenByRecorder()
+        self._manual_group = PolledGroup()
         self._clock_channel: int | None = None
         self._sim_time_ns: int | None = None
         self._types: dict[str, str] = {}
@@ -324,7 +297,7 @@ class RecorderNode(Node):
             return False
         qos = profile_to_rclpy(adapt_request_to_offers(offers, self._depth))
         subscription = self.create_subscription(
-            msg_type, name, _never_called, qos, raw=True,
+            msg_type, name, never_called, qos, raw=True,
             callback_group=self._manual_group)
         self._subscriptions_by_topic[name] = subscription
         self._takers.append((subscription, channel_id))
@@ -343,18 +316,9 @@ class RecorderNode(Node):
         if self.writer is None:
             return
         batch: list[tuple[int, int, bytes]] = []
-        try:
-            for subscription, channel_id in self._takers:
-                handle = subscription.handle
-                msg_type = subscription.msg_type
-                with handle:
-                    for _ in range(_DRAIN_LIMIT):
-                        taken = handle.take_message(msg_type, True)
-                        if taken is None:
-                            break
-                        batch.append((taken[1]["received_timestamp"], channel_id, taken[0]))
-        except InvalidHandle:
-            return  # destroyed while stopping
+        for subscription, channel_id in self._takers:
+            batch.extend((info["received_timestamp"], channel_id, data)
+                         for data, info in take_all(subscription, raw=True))
         if not batch:
             return
         batch.sort(key=_reception_time)

@@ -265,12 +265,13 @@ class SystemRun:
             alive = [n for n in order if self.procs[n].poll() is None]
             if not alive:
                 break
-            for name in alive:
-                if name == "recorder" and sig == signal.SIGINT and len(alive) > 1:
-                    continue  # the recorder stops after the others, so it sees everything
+            # The recorder gets its SIGINT after the others have stopped, so it sees all.
+            signalled = [n for n in alive
+                         if not (n == "recorder" and sig == signal.SIGINT and len(alive) > 1)]
+            for name in signalled:
                 _signal_group(self.procs[name], sig)
             deadline = time.monotonic() + wait_s
-            for name in alive:
+            for name in signalled:
                 proc = self.procs[name]
                 try:
                     proc.wait(timeout=max(0.0, deadline - time.monotonic()))
@@ -302,10 +303,10 @@ def run_system(scenario: Scenario, options: RunOptions,
     """Run ``scenario`` through the node processes and return the summary dictionary."""
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from degwec_mpc.closed_loop import summarize
+    from degwec_plant.executor import LeanExecutor
     from degwec_plant.params import default_params
     from degwec_plant.scenario import make_wave_source
     from degwec_plant.waves import check_forecast_window
@@ -359,7 +360,7 @@ def run_system(scenario: Scenario, options: RunOptions,
                     os.environ.pop(name, None)
                 else:
                     os.environ[name] = value
-        executor = SingleThreadedExecutor(context=context)
+        executor = LeanExecutor(context=context)
         executor.add_node(monitor)
         commands = node_commands(scenario, options)
         with SystemRun(commands, env, log_dir) as system:
@@ -422,8 +423,7 @@ def run_system(scenario: Scenario, options: RunOptions,
                     recorder_error = (
                         f"recorder exited with code {exit_codes['recorder']} when stopped; "
                         f"last lines of its log:\n{system.log_tail('recorder')}")
-        for _ in range(20):  # drain the monitor's queue after the nodes stopped
-            executor.spin_once(timeout_sec=0.0)
+        monitor.poll()  # what is still queued after the nodes stopped
         rows = monitor.rows()
         node_status = monitor.node_status
         executor.shutdown(timeout_sec=1.0)

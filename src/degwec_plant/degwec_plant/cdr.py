@@ -19,6 +19,7 @@ refused with :class:`CdrError`; callers may then fall back to the middleware's d
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import dataclass
 from typing import Sequence
@@ -65,6 +66,93 @@ def _string(text: str) -> bytes:
     return struct.pack("<I", len(raw) + 1) + raw + b"\x00"
 
 
+@functools.lru_cache(maxsize=64)
+def _record(order: str, field_index: int, n_values: int, pad: int) -> np.dtype:
+    """A point whose only non-empty sequence is field ``field_index`` (``n_values`` doubles
+    after ``pad`` bytes of padding), as a structured dtype of byte order ``order``."""
+    u4, names, formats, offsets = order + "u4", [], [], []
+    end = 0
+    for i in range(len(TRAJECTORY_FIELDS)):
+        names.append(f"count{i}")
+        formats.append(u4)
+        offsets.append(end)
+        end += 4
+        if i == field_index and n_values:
+            names.append("values")
+            formats.append((order + "f8", (n_values,)))
+            offsets.append(end + pad)
+            end += pad + 8 * n_values
+    names += ["sec", "nanosec"]
+    formats += [order + "i4", u4]
+    offsets += [end, end + 4]
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets,
+                     "itemsize": end + 8})
+
+
+def _encoded_points(values: np.ndarray, field_index: int, step_ns: int, offset: int) -> bytes:
+    """The points of :func:`encode_trajectory`, starting ``offset`` bytes after the header.
+
+    A point without padding is 4 * 4 (the four sequence counts) + 8 * n_values + 8 (the
+    duration) bytes, a multiple of 8: only the first point may need 4 bytes of padding
+    before its doubles, after it every point's doubles are aligned.  So the points are
+    fixed-size records, built at once with a structured dtype, and the first point's
+    padding is inserted afterwards.
+    """
+    n_points, n_values = values.shape
+    points = np.zeros(n_points, dtype=_record("<", field_index, n_values, 0))
+    points[f"count{field_index}"] = n_values
+    if n_values:
+        points["values"] = values
+    sec, nanosec = np.divmod(np.arange(n_points, dtype=np.int64) * step_ns, 1_000_000_000)
+    points["sec"] = sec
+    points["nanosec"] = nanosec
+    data = points.tobytes()
+    at = 4 * (field_index + 1)  # where the doubles start in an unpadded point
+    pad = -(offset + at) % 8 if n_values and n_points else 0
+    return data[:at] + b"\x00" * pad + data[at:] if pad else data
+
+
+def _single_field_points(view: memoryview, reader: _Reader, n_points: int,
+                         counts: list[int]):
+    """Points laid out as :func:`_encoded_points` writes them (one non-empty sequence, the
+    same count in every point), read as structured records; None for any other layout."""
+    nonzero = [i for i, n in enumerate(counts) if n]
+    if len(nonzero) > 1:
+        return None
+    field_index = nonzero[0] if nonzero else 0
+    n_values = counts[field_index]
+    start = reader.pos
+    pad = -(start - 4 + 4 * (field_index + 1)) % 8 if n_values else 0
+    first, rest = _record(reader.order, field_index, n_values, pad), \
+        _record(reader.order, field_index, n_values, 0)
+    end = start + first.itemsize + (n_points - 1) * rest.itemsize
+    if end > reader.end:
+        return None
+    # The first point was read by the caller already; the others as one block of words.
+    words = np.frombuffer(view, dtype=reader.order + "u4", count=(end - start) // 4,
+                          offset=start)
+    tail = words[first.itemsize // 4:].reshape(n_points - 1, rest.itemsize // 4)
+    count_columns = [rest.fields[f"count{i}"][1] // 4 for i in range(len(counts))]
+    if not np.array_equal(tail[:, count_columns],
+                          np.broadcast_to(np.asarray(counts, dtype=np.uint32),
+                                          (n_points - 1, len(counts)))):
+        return None
+    records = np.frombuffer(view, dtype=rest, count=n_points - 1,
+                            offset=start + first.itemsize)
+    head = np.frombuffer(view, dtype=first, count=1, offset=start)[0]
+    times = np.empty(n_points, dtype=np.int64)
+    times[0] = int(head["sec"]) * 1_000_000_000 + int(head["nanosec"])
+    times[1:] = records["sec"].astype(np.int64) * 1_000_000_000 + records["nanosec"]
+    samples: dict[str, object] = {f: np.empty((n_points, 0)) for f in TRAJECTORY_FIELDS}
+    if n_values:
+        values = np.empty((n_points, n_values))
+        values[0] = head["values"]
+        values[1:] = records["values"]
+        samples[TRAJECTORY_FIELDS[field_index]] = values
+    reader.pos = end
+    return times, samples
+
+
 def encode_trajectory(stamp_ns: int, joint_names: Sequence[str], step_ns: int,
                       samples: np.ndarray, field: str = "positions",
                       frame_id: str = "") -> bytes:
@@ -80,7 +168,6 @@ def encode_trajectory(stamp_ns: int, joint_names: Sequence[str], step_ns: int,
         values = values[:, None]
     if values.ndim != 2:
         raise ValueError(f"samples of shape {values.shape}: expected (n_points, n_joints)")
-    n_points, n_values = values.shape
     out = bytearray(_HEADER_LE)
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
     out += struct.pack("<iI", sec, nanosec)
@@ -91,20 +178,8 @@ def encode_trajectory(stamp_ns: int, joint_names: Sequence[str], step_ns: int,
         out += b"\x00" * (-(len(out) - 4) % 4)
         out += _string(str(name))
     out += b"\x00" * (-(len(out) - 4) % 4)
-    out += struct.pack("<I", n_points)
-    before = TRAJECTORY_FIELDS.index(field)
-    after = len(TRAJECTORY_FIELDS) - 1 - before
-    lead = b"\x00\x00\x00\x00" * before + struct.pack("<I", n_values)
-    rows = values.tobytes()
-    row_len = 8 * n_values
-    step = int(step_ns)
-    for j in range(n_points):
-        out += lead
-        if n_values:
-            out += b"\x00" * (-(len(out) - 4) % 8)
-            out += rows[j * row_len:(j + 1) * row_len]
-        sec, nanosec = divmod(j * step, 1_000_000_000)
-        out += b"\x00\x00\x00\x00" * after + struct.pack("<iI", sec, nanosec)
+    out += struct.pack("<I", values.shape[0])
+    out += _encoded_points(values, TRAJECTORY_FIELDS.index(field), int(step_ns), len(out) - 4)
     return bytes(out)
 
 
@@ -171,6 +246,9 @@ def _regular_points(view: memoryview, reader: _Reader, n_points: int):
         counts.append(n)
         reader.doubles(n, np.dtype(reader.order + "f8"))
     reader.pos = start
+    fast = _single_field_points(view, reader, n_points, counts)
+    if fast is not None:
+        return fast
     # Offsets inside a point depend only on whether it starts 8-aligned (phase 0) or not.
     templates = {}
     for phase in (0, 4):

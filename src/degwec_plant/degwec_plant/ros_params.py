@@ -158,11 +158,16 @@ def run_node(node_class, label: str, args=None) -> None:
     except Exception as exc:  # noqa: BLE001 - say why, no trace
         print(f"[{label}] FATAL: cannot start: {exc}", flush=True)
         raise SystemExit(1) from None
+    from .executor import make_executor
+
     node = None
+    executor = None
     profiler = _start_profiler()
     try:
         node = node_class()
-        rclpy.spin(node)
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as exc:
@@ -173,6 +178,8 @@ def run_node(node_class, label: str, args=None) -> None:
         if rclpy.ok():
             raise
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
@@ -180,14 +187,22 @@ def run_node(node_class, label: str, args=None) -> None:
 
 
 def _start_profiler():
-    """A running cProfile profiler if ``DEGWEC_PROFILE_DIR`` is set (developer option)."""
+    """A running cProfile profiler if ``DEGWEC_PROFILE_DIR`` is set (developer option).
+
+    ``DEGWEC_PROFILE_CLOCK=cpu`` measures the main thread's CPU time instead of wall time
+    (a wall-clock profile counts time spent blocked in the executor's wait as cost).
+    """
     import os
 
     if not os.environ.get("DEGWEC_PROFILE_DIR"):
         return None
     import cProfile
+    import time
 
-    profiler = cProfile.Profile()
+    if os.environ.get("DEGWEC_PROFILE_CLOCK", "wall") == "cpu":
+        profiler = cProfile.Profile(time.thread_time)
+    else:
+        profiler = cProfile.Profile()
     profiler.enable()
     return profiler
 

@@ -1,0 +1,272 @@
+"""A single-threaded rclpy executor that costs little per wake-up (the lockstep loop's nodes).
+
+Why: in the lockstep loop every step wakes each node a few times (state, forecast, plan,
+weights, ``/clock``), and rclpy's :class:`~rclpy.executors.SingleThreadedExecutor` spends
+about half a millisecond of CPU per wake-up here: it rebuilds its entity lists and a wait set
+through Python generators, wraps each callback in a :class:`~rclpy.task.Task`, and after
+every callback triggers its own guard condition, which costs one more, empty, wake-up.  With
+six processes on two cores that overhead, not the solver, set the pace of ``degwec run``.
+
+:class:`LeanExecutor` runs the same callbacks with the same semantics for what these nodes
+use, and keeps its entity lists between waits:
+
+* The lists of subscriptions, timers, services, clients, guard conditions and waitables (QoS
+  event handlers) are rebuilt only after :meth:`wake` (rclpy calls it whenever a node creates
+  or destroys an entity, and on shutdown) or after a node is added or removed.  Callback
+  groups are consulted at that rebuild: an entity whose group refuses execution is not
+  waited on (the recorder's never-wait group relies on that).  One thread only: the default
+  groups always allow execution.
+* Per wait: one ``rcl`` wait set, every ready entity taken once and its callback called
+  directly, in rclpy's order (timers, subscriptions, guard conditions, clients, services, per
+  node; waitables first).  No self-wake after a callback.
+* Coroutine callbacks (``async def``), :meth:`create_task` tasks and futures work as in rclpy:
+  they run as :class:`~rclpy.task.Task` objects and are resumed on each spin until done.
+  One difference: a suspended coroutine does not hold its mutually exclusive callback group
+  (rclpy's executor runs no other callback of that group until the coroutine finishes).
+* Exceptions raised by a callback propagate out of :meth:`spin_once`, as with rclpy.
+
+Built on the same ``rcl`` wait-set binding rclpy's own executors use (Jazzy).  Set the
+environment variable ``DEGWEC_EXECUTOR=rclpy`` to run the nodes on rclpy's
+``SingleThreadedExecutor`` instead (:func:`make_executor`).
+"""
+
+from __future__ import annotations
+
+import inspect
+import os
+
+from rclpy.executors import (
+    Executor,
+    ExternalShutdownException,
+    SingleThreadedExecutor,
+    TimeoutObject,
+)
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+from rclpy.task import Task
+from rclpy.waitable import NumberOfEntities
+
+__all__ = ["EXECUTOR_ENV", "EXECUTORS", "LeanExecutor", "make_executor"]
+
+#: Environment variable choosing the executor of the node entry points.
+EXECUTOR_ENV = "DEGWEC_EXECUTOR"
+#: Its accepted values.
+EXECUTORS = ("lean", "rclpy")
+
+
+def make_executor(context=None) -> Executor:
+    """The executor named by ``$DEGWEC_EXECUTOR`` (``lean``, the default, or ``rclpy``)."""
+    name = os.environ.get(EXECUTOR_ENV, "lean").strip().lower() or "lean"
+    if name == "lean":
+        return LeanExecutor(context=context)
+    if name == "rclpy":
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"{EXECUTOR_ENV}={name!r}: expected one of {', '.join(EXECUTORS)}")
+
+
+def _timeout_ns(timeout_sec) -> int:
+    """rcl's wait timeout: -1 blocks, 0 polls."""
+    if isinstance(timeout_sec, TimeoutObject):
+        timeout_sec = timeout_sec.timeout
+    if timeout_sec is None or timeout_sec < 0:
+        return -1
+    return int(timeout_sec * 1e9)
+
+
+class _Layout:
+    """What one wait set holds: built at a rebuild, reused by every wait until the next."""
+
+    __slots__ = ("nodes", "subscriptions", "timers", "clients", "services", "guards",
+                 "waitables", "handles", "count")
+
+    def __init__(self, executor: LeanExecutor, nodes) -> None:
+        def allowed(entity) -> bool:
+            group = entity.callback_group
+            return group is None or group.can_execute(entity)
+
+        self.nodes = list(nodes)
+        self.subscriptions, self.timers, self.clients = [], [], []
+        self.services, self.guards, self.waitables = [], [], []
+        for node in self.nodes:
+            for sub in node.subscriptions:
+                if allowed(sub):
+                    message_only = sub._callback_type is Subscription.CallbackType.MessageOnly
+                    self.subscriptions.append((sub, message_only))
+            self.timers.extend(t for t in node.timers if allowed(t))
+            self.clients.extend(c for c in node.clients if allowed(c))
+            self.services.extend(s for s in node.services if allowed(s))
+            self.guards.extend(g for g in node.guards if allowed(g))
+            self.waitables.extend(w for w in node.waitables if allowed(w))
+        # The executor's own guard condition (wake) and the SIGINT one wake the wait only.
+        own = [executor._guard, executor._sigint_gc]
+        self.handles = ([s.handle for s, _ in self.subscriptions]
+                        + [t.handle for t in self.timers] + [c.handle for c in self.clients]
+                        + [s.handle for s in self.services]
+                        + [g.handle for g in self.guards] + [g.handle for g in own if g])
+        self.count = NumberOfEntities(
+            len(self.subscriptions), len(self.guards) + sum(1 for g in own if g),
+            len(self.timers), len(self.clients), len(self.services))
+        for waitable in self.waitables:
+            self.count += waitable.get_num_entities()
+
+
+class LeanExecutor(Executor):
+    """Single-threaded executor with cached entity lists and direct callback calls."""
+
+    def __init__(self, *, context=None) -> None:
+        super().__init__(context=context)
+        self._layout: _Layout | None = None
+
+    # --- entity bookkeeping --------------------------------------------------------------
+    def wake(self) -> None:
+        """Rebuild the entity lists before the next wait (rclpy calls this on every change)."""
+        self._layout = None
+        super().wake()
+
+    def add_node(self, node) -> bool:
+        self._layout = None
+        return super().add_node(node)
+
+    def remove_node(self, node) -> None:
+        self._layout = None
+        super().remove_node(node)
+
+    def shutdown(self, timeout_sec: float | None = None) -> bool:
+        self._layout = None
+        return super().shutdown(timeout_sec)
+
+    # --- spinning --------------------------------------------------------------------------
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        self._spin_once_impl(_timeout_ns(timeout_sec))
+
+    def spin_once_until_future_complete(self, future, timeout_sec=None) -> None:
+        future.add_done_callback(lambda _future: self._guard and self._guard.trigger())
+        if future.done():
+            return
+        self._spin_once_impl(_timeout_ns(timeout_sec))
+
+    def _run_tasks(self) -> None:
+        """Resume pending tasks (coroutines, create_task) once, before the next wait."""
+        with self._tasks_lock:
+            tasks = [entry for entry in self._tasks if not entry[0].done()]
+            self._tasks = tasks
+        for task, _entity, _node in tasks:
+            if not task.executing() and not task.done():
+                task()
+                if task.exception() is not None:
+                    with self._tasks_lock:
+                        self._tasks = [e for e in self._tasks if e[0] is not task]
+                    raise task.exception()
+
+    def _call(self, callback, *args) -> None:
+        """Call a callback; a coroutine callback becomes a task (resumed until done)."""
+        if inspect.iscoroutinefunction(callback):
+            task = Task(callback, args, executor=self)
+            with self._tasks_lock:
+                self._tasks.append((task, None, None))
+            task()
+            if task.exception() is not None:
+                raise task.exception()
+        else:
+            callback(*args)
+
+    def _spin_once_impl(self, timeout_ns: int) -> None:
+        if self._is_shutdown:
+            return
+        if self._tasks:
+            self._run_tasks()
+        with self._nodes_lock:
+            layout = self._layout
+            if layout is None or layout.nodes != list(self._nodes):
+                layout = self._layout = _Layout(self, self._nodes)
+        handles = layout.handles
+        entered = []
+        try:
+            for handle in handles:
+                handle.__enter__()
+                entered.append(handle)
+            for waitable in layout.waitables:
+                waitable.__enter__()
+                entered.append(waitable)
+            count = layout.count
+            with self._context.handle:
+                wait_set = _rclpy.WaitSet(
+                    count.num_subscriptions, count.num_guard_conditions, count.num_timers,
+                    count.num_clients, count.num_services, count.num_events,
+                    self._context.handle)
+                wait_set.clear_entities()
+                sub_index = [wait_set.add_subscription(s.handle) for s, _ in layout.subscriptions]
+                client_index = [wait_set.add_client(c.handle) for c in layout.clients]
+                service_index = [wait_set.add_service(s.handle) for s in layout.services]
+                timer_index = [wait_set.add_timer(t.handle) for t in layout.timers]
+                guard_index = [wait_set.add_guard_condition(g.handle) for g in layout.guards]
+                for own in (self._guard, self._sigint_gc):
+                    if own:
+                        wait_set.add_guard_condition(own.handle)
+                for waitable in layout.waitables:
+                    waitable.add_to_wait_set(wait_set)
+                wait_set.wait(timeout_ns)
+            if self._is_shutdown:
+                return
+            if not self._context.ok():
+                raise ExternalShutdownException()
+            def ready(kind: str, entities, indices) -> list:
+                return [entity for entity, index in zip(entities, indices, strict=True)
+                        if wait_set.is_ready(kind, index)]
+
+            ready_waitables = [w for w in layout.waitables if w.is_ready(wait_set)]
+            ready_timers = [t for t in ready("timer", layout.timers, timer_index)
+                            if t.handle.is_timer_ready()]
+            ready_subs = ready("subscription", layout.subscriptions, sub_index)
+            ready_guards = ready("guard_condition", layout.guards, guard_index)
+            ready_clients = ready("client", layout.clients, client_index)
+            ready_services = ready("service", layout.services, service_index)
+            # Take what is ready while the handles are held, as rclpy does.
+            taken_waitables = [(w, w.take_data()) for w in ready_waitables]
+            for timer in ready_timers:
+                timer.handle.call_timer()
+            taken_subs = []
+            for sub, message_only in ready_subs:
+                info = sub.handle.take_message(sub.msg_type, sub.raw)
+                if info is not None:
+                    taken_subs.append((sub, info[:1] if message_only else info))
+            taken_clients = [(c, c.handle.take_response(c.srv_type.Response))
+                             for c in ready_clients]
+            taken_services = [(s, s.handle.service_take_request(s.srv_type.Request))
+                              for s in ready_services]
+        finally:
+            for handle in reversed(entered):
+                handle.__exit__(None, None, None)
+        for waitable, data in taken_waitables:
+            for future in waitable._futures:
+                future._set_executor(self)
+            self._call(waitable.execute, data)
+        for timer in ready_timers:
+            self._call(timer.callback)
+        for sub, args in taken_subs:
+            self._call(sub.callback, *args)
+        for guard in ready_guards:
+            if guard.callback is not None:
+                self._call(guard.callback)
+        for client, (header, response) in taken_clients:
+            if header is None:
+                continue
+            try:
+                future = client.get_pending_request(header.request_id.sequence_number)
+            except KeyError:
+                continue  # the request was cancelled
+            future._set_executor(self)
+            future.set_result(response)
+        for service, (request, header) in taken_services:
+            if header is None:
+                continue
+            if inspect.iscoroutinefunction(service.callback):
+                self._call(self._serve_async, service, request, header)
+            else:
+                service.send_response(service.callback(request, service.srv_type.Response()),
+                                      header)
+
+    @staticmethod
+    async def _serve_async(service, request, header) -> None:
+        response = await service.callback(request, service.srv_type.Response())
+        service.send_response(response, header)
