@@ -19,6 +19,10 @@ use, and keeps its entity lists between waits:
 * Per wait: one ``rcl`` wait set, every ready entity taken once and its callback called
   directly, in rclpy's order (timers, subscriptions, guard conditions, clients, services, per
   node; waitables first).  No self-wake after a callback.
+* QoS event handlers (incompatible QoS or type, liveliness, ...: two per publisher and per
+  subscription, so most of a node's entities) are in the wait set every
+  :data:`EVENT_POLL_S` only, not on every wake-up; a wait never blocks past the next poll, so
+  an event is handled within that period (and :meth:`spin_once` may return without work).
 * Coroutine callbacks (``async def``), :meth:`create_task` tasks and futures work as in rclpy:
   they run as :class:`~rclpy.task.Task` objects and are resumed on each spin until done.
   One difference: a suspended coroutine does not hold its mutually exclusive callback group
@@ -34,7 +38,9 @@ from __future__ import annotations
 
 import inspect
 import os
+import time
 
+from rclpy.event_handler import EventHandler
 from rclpy.executors import (
     Executor,
     ExternalShutdownException,
@@ -46,12 +52,15 @@ from rclpy.subscription import Subscription
 from rclpy.task import Task
 from rclpy.waitable import NumberOfEntities
 
-__all__ = ["EXECUTOR_ENV", "EXECUTORS", "LeanExecutor", "make_executor"]
+__all__ = ["EVENT_POLL_S", "EXECUTOR_ENV", "EXECUTORS", "LeanExecutor", "make_executor"]
 
 #: Environment variable choosing the executor of the node entry points.
 EXECUTOR_ENV = "DEGWEC_EXECUTOR"
 #: Its accepted values.
 EXECUTORS = ("lean", "rclpy")
+#: Period at which the QoS event handlers (incompatible QoS, incompatible type, ...) are
+#: polled [s]: they are in the wait set at most this often, not on every wake-up.
+EVENT_POLL_S = 0.1
 
 
 def make_executor(context=None) -> Executor:
@@ -77,7 +86,7 @@ class _Layout:
     """What one wait set holds: built at a rebuild, reused by every wait until the next."""
 
     __slots__ = ("nodes", "subscriptions", "timers", "clients", "services", "guards",
-                 "waitables", "handles", "count")
+                 "waitables", "events", "handles", "count", "event_count")
 
     def __init__(self, executor: LeanExecutor, nodes) -> None:
         def allowed(entity) -> bool:
@@ -86,7 +95,7 @@ class _Layout:
 
         self.nodes = list(nodes)
         self.subscriptions, self.timers, self.clients = [], [], []
-        self.services, self.guards, self.waitables = [], [], []
+        self.services, self.guards, self.waitables, self.events = [], [], [], []
         for node in self.nodes:
             for sub in node.subscriptions:
                 if allowed(sub):
@@ -96,7 +105,10 @@ class _Layout:
             self.clients.extend(c for c in node.clients if allowed(c))
             self.services.extend(s for s in node.services if allowed(s))
             self.guards.extend(g for g in node.guards if allowed(g))
-            self.waitables.extend(w for w in node.waitables if allowed(w))
+            for waitable in node.waitables:
+                if allowed(waitable):
+                    kind = self.events if isinstance(waitable, EventHandler) else self.waitables
+                    kind.append(waitable)
         # The executor's own guard condition (wake) and the SIGINT one wake the wait only.
         own = [executor._guard, executor._sigint_gc]
         self.handles = ([s.handle for s, _ in self.subscriptions]
@@ -108,6 +120,9 @@ class _Layout:
             len(self.timers), len(self.clients), len(self.services))
         for waitable in self.waitables:
             self.count += waitable.get_num_entities()
+        self.event_count = NumberOfEntities()
+        for event in self.events:
+            self.event_count += event.get_num_entities()
 
 
 class LeanExecutor(Executor):
@@ -116,6 +131,7 @@ class LeanExecutor(Executor):
     def __init__(self, *, context=None) -> None:
         super().__init__(context=context)
         self._layout: _Layout | None = None
+        self._events_due_ns = 0
 
     # --- entity bookkeeping --------------------------------------------------------------
     def wake(self) -> None:
@@ -179,16 +195,25 @@ class LeanExecutor(Executor):
             layout = self._layout
             if layout is None or layout.nodes != list(self._nodes):
                 layout = self._layout = _Layout(self, self._nodes)
-        handles = layout.handles
+        # QoS events are rare and only inform: in the wait set every EVENT_POLL_S, and the
+        # wait never blocks past the next such poll.
+        now_ns = time.monotonic_ns()
+        events = layout.events if now_ns >= self._events_due_ns else ()
+        if events:
+            self._events_due_ns = now_ns + int(EVENT_POLL_S * 1e9)
+        elif layout.events:
+            due = self._events_due_ns - now_ns
+            timeout_ns = due if timeout_ns < 0 else min(timeout_ns, due)
+        waitables = [*layout.waitables, *events]
         entered = []
         try:
-            for handle in handles:
+            for handle in layout.handles:
                 handle.__enter__()
                 entered.append(handle)
-            for waitable in layout.waitables:
+            for waitable in waitables:
                 waitable.__enter__()
                 entered.append(waitable)
-            count = layout.count
+            count = layout.count + layout.event_count if events else layout.count
             with self._context.handle:
                 wait_set = _rclpy.WaitSet(
                     count.num_subscriptions, count.num_guard_conditions, count.num_timers,
@@ -203,7 +228,7 @@ class LeanExecutor(Executor):
                 for own in (self._guard, self._sigint_gc):
                     if own:
                         wait_set.add_guard_condition(own.handle)
-                for waitable in layout.waitables:
+                for waitable in waitables:
                     waitable.add_to_wait_set(wait_set)
                 wait_set.wait(timeout_ns)
             if self._is_shutdown:
@@ -214,7 +239,7 @@ class LeanExecutor(Executor):
                 return [entity for entity, index in zip(entities, indices, strict=True)
                         if wait_set.is_ready(kind, index)]
 
-            ready_waitables = [w for w in layout.waitables if w.is_ready(wait_set)]
+            ready_waitables = [w for w in waitables if w.is_ready(wait_set)]
             ready_timers = [t for t in ready("timer", layout.timers, timer_index)
                             if t.handle.is_timer_ready()]
             ready_subs = ready("subscription", layout.subscriptions, sub_index)
