@@ -163,7 +163,9 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
         ros_context, tmp_path):
     tag = f"/pf_mpc_{os.getpid()}"
     bag = tmp_path / "bag"
-    scenario = Scenario(duration_s=30.0, horizon_s=10.0, plant="nominal", w2=0.4)
+    # 240 steps: the loop (a few ms per step) is still running when the monitor, which
+    # polls at 20 Hz, has seen the first steps and the MPC is killed.
+    scenario = Scenario(duration_s=120.0, horizon_s=10.0, plant="nominal", w2=0.4)
     options = RunOptions(bag=str(bag), topic_prefix=tag, plan_timeout_s=0.5)
     n = scenario.n_steps
     with ProcessSystem(ros_context, scenario, options, tmp_path / "logs") as run:
@@ -280,7 +282,10 @@ def test_recorder_killed_during_a_run_the_loop_goes_on_and_repair_recovers_the_b
     probe.create_subscription(DiagnosticArray, itf.topic(tag, "recorder/status"),
                               lambda m: recorder.update(status_values(m)), itf.LATCHED)
     executor.add_node(probe)
-    proc = subprocess.Popen(_degwec(*_run_args(tag, 40.0), "--out", str(out)),
+    # Long enough that the loop still runs when the first chunks are on disk (the loop
+    # steps a 10 s horizon in a few ms: 80 steps were over before the first flush).
+    steps = 800
+    proc = subprocess.Popen(_degwec(*_run_args(tag, steps * STEP_S), "--out", str(out)),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=_env())
     try:
@@ -295,7 +300,7 @@ def test_recorder_killed_during_a_run_the_loop_goes_on_and_repair_recovers_the_b
     assert proc.returncode == 1, stderr
     assert "recording failed: recorder exited with code -9" in stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["complete"] and summary["mpc_steps"] == 80 and not summary["error"]
+    assert summary["complete"] and summary["mpc_steps"] == steps and not summary["error"]
     assert summary["nodes"]["plant"]["safe_input_steps"] == 0
     assert summary["recorder_error"]
     assert _processes_with(tag) == []
@@ -310,7 +315,7 @@ def test_recorder_killed_during_a_run_the_loop_goes_on_and_repair_recovers_the_b
         total = sum(1 for _ in reader.messages())
     # Everything up to the last chunk: a prefix of the run with no hole.
     assert total >= 150
-    assert stamps == list(range(len(stamps))) and 0 < len(stamps) <= 81
+    assert stamps == list(range(len(stamps))) and 0 < len(stamps) <= steps + 1
 
 
 def test_full_disk_stops_the_recorder_with_a_clear_error_and_the_loop_goes_on(tmp_path):
