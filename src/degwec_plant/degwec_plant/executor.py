@@ -82,11 +82,17 @@ def _timeout_ns(timeout_sec) -> int:
     return int(timeout_sec * 1e9)
 
 
+def _ready(wait_set, kind: str, entities, indices) -> list:
+    """The ``entities`` (added at ``indices``) that the wait found ready."""
+    return [entity for entity, index in zip(entities, indices, strict=True)
+            if wait_set.is_ready(kind, index)]
+
+
 class _Layout:
     """What one wait set holds: built at a rebuild, reused by every wait until the next."""
 
     __slots__ = ("nodes", "subscriptions", "timers", "clients", "services", "guards",
-                 "waitables", "events", "handles", "count", "event_count")
+                 "waitables", "events", "own_guards", "handles", "count", "event_count")
 
     def __init__(self, executor: LeanExecutor, nodes) -> None:
         def allowed(entity) -> bool:
@@ -110,13 +116,13 @@ class _Layout:
                     kind = self.events if isinstance(waitable, EventHandler) else self.waitables
                     kind.append(waitable)
         # The executor's own guard condition (wake) and the SIGINT one wake the wait only.
-        own = [executor._guard, executor._sigint_gc]
+        self.own_guards = [g for g in (executor._guard, executor._sigint_gc) if g]
         self.handles = ([s.handle for s, _ in self.subscriptions]
                         + [t.handle for t in self.timers] + [c.handle for c in self.clients]
                         + [s.handle for s in self.services]
-                        + [g.handle for g in self.guards] + [g.handle for g in own if g])
+                        + [g.handle for g in self.guards + self.own_guards])
         self.count = NumberOfEntities(
-            len(self.subscriptions), len(self.guards) + sum(1 for g in own if g),
+            len(self.subscriptions), len(self.guards) + len(self.own_guards),
             len(self.timers), len(self.clients), len(self.services))
         for waitable in self.waitables:
             self.count += waitable.get_num_entities()
@@ -225,9 +231,8 @@ class LeanExecutor(Executor):
                 service_index = [wait_set.add_service(s.handle) for s in layout.services]
                 timer_index = [wait_set.add_timer(t.handle) for t in layout.timers]
                 guard_index = [wait_set.add_guard_condition(g.handle) for g in layout.guards]
-                for own in (self._guard, self._sigint_gc):
-                    if own:
-                        wait_set.add_guard_condition(own.handle)
+                for own in layout.own_guards:
+                    wait_set.add_guard_condition(own.handle)
                 for waitable in waitables:
                     waitable.add_to_wait_set(wait_set)
                 wait_set.wait(timeout_ns)
@@ -235,17 +240,13 @@ class LeanExecutor(Executor):
                 return
             if not self._context.ok():
                 raise ExternalShutdownException()
-            def ready(kind: str, entities, indices) -> list:
-                return [entity for entity, index in zip(entities, indices, strict=True)
-                        if wait_set.is_ready(kind, index)]
-
             ready_waitables = [w for w in waitables if w.is_ready(wait_set)]
-            ready_timers = [t for t in ready("timer", layout.timers, timer_index)
+            ready_timers = [t for t in _ready(wait_set, "timer", layout.timers, timer_index)
                             if t.handle.is_timer_ready()]
-            ready_subs = ready("subscription", layout.subscriptions, sub_index)
-            ready_guards = ready("guard_condition", layout.guards, guard_index)
-            ready_clients = ready("client", layout.clients, client_index)
-            ready_services = ready("service", layout.services, service_index)
+            ready_subs = _ready(wait_set, "subscription", layout.subscriptions, sub_index)
+            ready_guards = _ready(wait_set, "guard_condition", layout.guards, guard_index)
+            ready_clients = _ready(wait_set, "client", layout.clients, client_index)
+            ready_services = _ready(wait_set, "service", layout.services, service_index)
             # Take what is ready while the handles are held, as rclpy does.
             taken_waitables = [(w, w.take_data()) for w in ready_waitables]
             for timer in ready_timers:
