@@ -396,6 +396,51 @@ def test_perfect_forecast_equals_source(sea, record_csv):
                                   rec.excitation(0.1 + 0.1 * np.arange(6)))
 
 
+def test_excitation_of_a_time_does_not_depend_on_the_other_times(sea):
+    t = 33.5 + 0.5 * np.arange(121)
+    batch = sea.excitation(t)
+    np.testing.assert_array_equal(batch, [float(sea.excitation(x)) for x in t])
+    np.testing.assert_array_equal(batch, np.concatenate([sea.excitation(t[:7]),
+                                                         sea.excitation(t[7:])]))
+
+
+class _CountingSource:
+    """A source that counts the times it is evaluated at."""
+
+    def __init__(self, source):
+        self.source, self.evaluated = source, 0
+        self.t_end, self.rms_Nm = source.t_end, source.rms_Nm
+
+    def excitation(self, t):
+        self.evaluated += np.size(t)
+        return self.source.excitation(t)
+
+
+@pytest.mark.parametrize("step", [0.5, 0.1])
+@pytest.mark.parametrize("relative_error", [0.0, 0.3])
+def test_receding_forecasts_reuse_values_and_equal_uncached_ones(sea, step, relative_error):
+    counting = _CountingSource(sea)
+    cached = Forecaster(counting, relative_error=relative_error, seed=2)
+    n = 40
+    # A receding horizon, a repeated instant (a resent state) and a jump back and forth.
+    starts = [k * step for k in range(30)] + [29 * step, 3.0, 29 * step, 30 * step]
+    for t0 in starts:
+        fresh = Forecaster(sea, relative_error=relative_error, seed=2).forecast(t0, step, n)
+        np.testing.assert_array_equal(cached.forecast(t0, step, n), fresh)
+    # With step 0.1 some shifted sample times differ from the new window's in the last bit
+    # and are evaluated again; most are reused either way.
+    assert counting.evaluated < 0.35 * len(starts) * (n + 1)
+    if step == 0.5:
+        # first window, one new time per shift, none for the repeat, 3.0..14.0 s for the
+        # jump back (14.5 s on are in the last window), none for the return, one new.
+        assert counting.evaluated == (n + 1) + 29 + 0 + 23 + 0 + 1
+    before = counting.evaluated
+    assert cached.true_excitation(30 * step) == float(sea.excitation(30 * step))
+    assert counting.evaluated == before
+    with pytest.raises(WaveError, match="nan"):
+        cached.true_excitation(math.nan)
+
+
 def test_noisy_forecast_zero_at_present_and_reproducible(sea):
     truth = sea.excitation(250.0 + 0.5 * np.arange(121))
     a = Forecaster(sea, relative_error=0.3, seed=4).forecast(250.0, 0.5, 120)

@@ -117,7 +117,7 @@ class WaveNode(Node):
         wrench = WrenchStamped()
         wrench.header.stamp = stamp_from_seconds(t_k)
         wrench.header.frame_id = "flap_hinge"
-        wrench.wrench.torque.y = float(self._source.excitation(t_k))
+        wrench.wrench.torque.y = self._forecaster.true_excitation(t_k)
         self._pub_excitation.publish(wrench)
         self.counters["excitations_published"] += 1
         if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
