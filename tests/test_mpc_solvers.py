@@ -261,3 +261,18 @@ def test_absurd_excitation_is_refused_as_a_counted_failure(solver, params):
     assert not sol.success and sol.status == "Input_Out_Of_Range" and sol.fallback == "zero"
     assert mpc.failures == 1
     assert mpc.solve(x0, 0.0, forecast, (0.6, 0.4)).success
+
+
+def test_prediction_is_computed_on_first_access_and_matches_the_model(params):
+    mpc = MpcController(params, MpcConfig(horizon_s=HORIZON_S))
+    x0, forecast = _excited_case(mpc.n)
+    given = forecast.copy()
+    sol = mpc.solve(x0, 100.0, forecast, (0.6, 0.4))
+    assert sol.success and callable(sol._xi)
+    forecast[:] = 0.0  # the caller's array may change before the prediction is read
+    mpc.solve(x0, 100.0, forecast, (0.6, 0.4))  # and the controller may solve again
+    xi = sol.xi
+    assert xi is sol.xi and xi.shape == (mpc.n + 1, 7)
+    simulated = mpc.predict(x0, sol.u, given)
+    np.testing.assert_allclose(xi[:, :5], simulated[:, :5], rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(xi[:, 5:], simulated[:, 5:], rtol=1e-5, atol=1e-9)

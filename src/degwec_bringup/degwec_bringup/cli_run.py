@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     system.add_argument("--plan-timeout", type=float, default=10.0, metavar="S",
                         help="lockstep: wall time the plant waits for a plan before applying "
                              "u = 0 (default %(default)s)")
+    system.add_argument("--solve-time-limit", type=float, default=None, metavar="S",
+                        help="the MPC's wall-time limit per solve, 0 = none (default: none in "
+                             "lockstep, 2 s in real time)")
     system.add_argument("--log-dir", default="", metavar="DIR",
                         help="directory for the nodes' logs (default: a temporary directory)")
     add_output_arguments(parser)
@@ -67,7 +70,7 @@ def main(args: argparse.Namespace) -> int:
         options = RunOptions(realtime_factor=args.realtime, bag=args.bag,
                              domain_id=args.domain_id, network=args.network,
                              topic_prefix=args.topic_prefix, plan_timeout_s=args.plan_timeout,
-                             log_dir=args.log_dir)
+                             solve_time_limit_s=args.solve_time_limit, log_dir=args.log_dir)
         summary = run_system(scenario, options,
                              progress=None if args.quiet else _Progress())
     except (ScenarioError, WaveError, ParameterError, ValueError) as exc:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import math
 import os
 import signal
 import subprocess
@@ -55,6 +56,12 @@ class RunOptions:
     topic_prefix: str = "/degwec"
     plan_timeout_s: float = 10.0
     """Lockstep: wall time the plant waits for a plan before it applies u = 0 [s]."""
+    solve_time_limit_s: float | None = None
+    """The MPC's wall-time limit per solve [s] (0: none).  Default: none in lockstep, where
+    simulated time stands still during a solve (a wall-time limit would make the results
+    depend on the machine's load, and the plant's ``plan_timeout_s`` already covers a hung
+    solver; without it the solve also runs in the node's own thread, ~0.8 ms per step less
+    on 2 cores than handing it to a worker thread); the node's default (2 s) in real time."""
     startup_timeout_s: float = 120.0
     """Wall time allowed for all nodes to come up [s]."""
     log_dir: str = ""
@@ -85,6 +92,21 @@ def _ros_args(params: dict[str, object]) -> list[str]:
             text = str(value)
         args += ["-p", f"{name}:={text}"]
     return args
+
+
+def _solve_time_limit(options: RunOptions) -> dict[str, float]:
+    """The ``solve_time_limit_s`` parameter of the MPC ({} = the node's default)."""
+    limit = options.solve_time_limit_s
+    if limit is None:
+        return {} if options.realtime_factor > 0 else {"solve_time_limit_s": 0.0}
+    if not (math.isfinite(limit) and limit >= 0):
+        raise ValueError(f"solve time limit {limit!r} s: expected a finite number >= 0 "
+                         "(0 = no limit)")
+    if options.realtime_factor <= 0 and limit >= options.plan_timeout_s:
+        raise ValueError(f"solve time limit {limit!r} s: expected less than the plan "
+                         f"timeout ({options.plan_timeout_s!r} s), or the plant gives up "
+                         "first")
+    return {"solve_time_limit_s": float(limit)}
 
 
 def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str]]:
@@ -120,6 +142,7 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
             "topic_prefix": prefix, "horizon_s": float(scenario.horizon_s),
             "step_s": scenario.step_s, "t0": float(scenario.t0),
             "wait_for_weights": options.realtime_factor <= 0,
+            **_solve_time_limit(options),
             "min_plan_subscribers": 1 + recording,
             "default_w2": float(scenario.w2), "use_sim_time": True}),
         "weight_ctrl": python + ["degwec_weight_ctrl.weight_ctrl_node"] + _ros_args({
@@ -313,7 +336,8 @@ def run_system(scenario: Scenario, options: RunOptions,
 
     from .monitor import RunMonitor
 
-    # Refuse a scenario the sea cannot serve before any process starts.
+    # Refuse bad options and a scenario the sea cannot serve before any process starts.
+    _solve_time_limit(options)
     source = make_wave_source(scenario.wave, default_params())
     check_forecast_window(source, scenario.t0, scenario.step_s,
                           scenario.n_steps - 1 + int(round(scenario.horizon_s

@@ -277,7 +277,15 @@ class MpcNode(Node):
         # The plan first: the plant waits for it; prediction and status only inform.
         self._publish(plan)
         stamp = stamp_from_seconds(self._t0 + k * self._step)
-        prediction = trajectory_bytes(stamp_ns, itf.PREDICTION_JOINT_NAMES, self._step, sol.xi)
+        # The costs along the prediction are computed only now (MpcSolution.xi), while the
+        # plant integrates with the plan.
+        try:
+            xi = sol.xi
+        except Exception as exc:  # noqa: BLE001 - the prediction is for monitoring only
+            self.get_logger().error(f"prediction at step {k} failed: {exc!r}",
+                                    throttle_duration_sec=5.0)
+            xi = np.full((self._n + 1, len(itf.PREDICTION_JOINT_NAMES)), np.nan)
+        prediction = trajectory_bytes(stamp_ns, itf.PREDICTION_JOINT_NAMES, self._step, xi)
         level = OK if sol.success else (WARN if sol.fallback == "shifted" else ERROR)
         message = "solved" if sol.success else f"fallback: {sol.fallback}"
         if stale:

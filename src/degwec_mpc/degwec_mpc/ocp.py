@@ -60,6 +60,7 @@ derivatives of the mapped graph.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -256,23 +257,45 @@ CONFIGURATIONS: dict[str, dict[str, Any]] = {
 # minutes for it).
 
 
-@dataclasses.dataclass
 class MpcSolution:
-    """Result of one MPC solve."""
+    """Result of one MPC solve.
 
-    u: np.ndarray
-    """Input plan u[0..N] [kV^2]; u[0] is the input being applied at the plan's start."""
-    xi: np.ndarray
-    """Predicted extended states, shape (N+1, 7); rows ``[theta, delta, z, Y1, Y2]``."""
-    status: str
-    """Solver return status (or ``"fallback_*"`` when the plan is not a fresh solution)."""
-    success: bool
-    iterations: int
-    solve_time_s: float
-    objective: float
-    fallback: str = ""
-    """Empty for a fresh solution, ``"shifted"`` or ``"zero"`` for a fallback plan."""
-    retried_cold: bool = False
+    ``xi`` may be given as a zero-argument callable: it is then evaluated on first access
+    and kept.  The controller does so for the costs along the prediction (~0.7 ms for
+    N = 120): the closed loop never reads them, and the MPC node reads them only after it
+    has published the plan, while the plant integrates.
+    """
+
+    __slots__ = ("u", "_xi", "status", "success", "iterations", "solve_time_s", "objective",
+                 "fallback", "retried_cold")
+
+    def __init__(self, u: np.ndarray, xi, status: str, success: bool, iterations: int,
+                 solve_time_s: float, objective: float, fallback: str = "",
+                 retried_cold: bool = False) -> None:
+        self.u = u
+        """Input plan u[0..N] [kV^2]; u[0] is the input being applied at the plan's start."""
+        self._xi = xi
+        self.status = status
+        """Solver return status (or the fallback's reason when the plan is not fresh)."""
+        self.success = success
+        self.iterations = iterations
+        self.solve_time_s = solve_time_s
+        self.objective = objective
+        self.fallback = fallback
+        """Empty for a fresh solution, ``"shifted"`` or ``"zero"`` for a fallback plan."""
+        self.retried_cold = retried_cold
+
+    @property
+    def xi(self) -> np.ndarray:
+        """Predicted extended states, shape (N+1, 7); rows ``[theta, delta, z, Y1, Y2]``."""
+        if callable(self._xi):
+            self._xi = self._xi()
+        return self._xi
+
+    def __repr__(self) -> str:
+        return (f"MpcSolution(status={self.status!r}, success={self.success}, iterations="
+                f"{self.iterations}, solve_time_s={self.solve_time_s:.6f}, fallback="
+                f"{self.fallback!r}, u[:3]={np.asarray(self.u)[:3].tolist()!r})")
 
 
 # ------------------------------------------------------------------------------------------
@@ -857,7 +880,8 @@ class MpcController:
             self.failures += 1
             return self._fallback(x0, u0, forecast, stats, elapsed, retried)
         z = np.asarray(result["x"]).reshape(-1)
-        u, xi = self._unpack(z, forecast)
+        u = self._unpack_u(z)
+        xi = functools.partial(self._unpack_xi, z.copy(), np.array(forecast, copy=True))
         lay = self._lay
         prev = {"z": z[lay.shift_w],
                 "lam_x": np.asarray(result["lam_x"]).reshape(-1)[lay.shift_w],
@@ -930,11 +954,14 @@ class MpcController:
             out["success"], out["return_status"] = False, "Non_Finite_Solution"
         return result, out
 
-    def _unpack(self, z: np.ndarray, forecast: np.ndarray):
-        lay = self._lay
+    def _unpack_u(self, z: np.ndarray) -> np.ndarray:
         u = np.empty(self.n + 1)
         u[0] = self._param[N_STATE]
-        u[1:] = z[lay.u_idx] * lay.scale_V[0]
+        u[1:] = z[self._lay.u_idx] * self._lay.scale_V[0]
+        return u
+
+    def _unpack_xi(self, z: np.ndarray, forecast: np.ndarray) -> np.ndarray:
+        lay = self._lay
         X = z[lay.X_idx] * lay.scale_X[None, :]
         xi = np.empty((self.n + 1, N_EXTENDED))
         xi[:, :N_STATE] = X[:, :N_STATE]
@@ -945,7 +972,7 @@ class MpcController:
                                        forecast[1:]))
             xi[0, N_STATE:] = 0.0
             np.cumsum(inc.T, axis=0, out=xi[1:, N_STATE:])
-        return u, xi
+        return xi
 
     def _fallback(self, x0, u0, forecast, stats, elapsed, retried) -> MpcSolution:
         """Shifted previous plan if there is one, else u = 0; predicted with the model."""
