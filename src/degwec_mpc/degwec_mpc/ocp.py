@@ -120,7 +120,7 @@ MAX_ABS_EXCITATION_NM = 1e12
 MAX_RELATIVE_STATE = 1e6
 
 #: Bumped whenever the generated NLP changes in a way the cache key would not see.
-TRANSCRIPTION_VERSION = "5"
+TRANSCRIPTION_VERSION = "6"
 
 SOLVERS = ("ipopt", "fatrop")
 COST_FORMS = ("stage", "integrators")
@@ -459,14 +459,22 @@ def _stage_function(p: ModelParams, config: MpcConfig, lay: _Layout) -> ca.Funct
 
 def _increment_function(p: ModelParams, config: MpcConfig, lay: _Layout, n: int) -> ca.Function:
     """Mapped ``(X[nX, N], V[nV, N], d[N+1]) -> [dE; dD] (2 x N)`` with the true damage."""
+    return _increment_stage(p, config, lay).map(n)
+
+
+def _increment_stage(p: ModelParams, config: MpcConfig, lay: _Layout) -> ca.Function:
+    """``INCREMENT_FUNCTION(X, V, d0, d1) -> [dE; dD]`` of one interval (SX)."""
     Xs, Vs = ca.SX.sym("X", lay.nX), ca.SX.sym("V", lay.nV)
     d0, d1 = ca.SX.sym("d0"), ca.SX.sym("d1")
     X = Xs * ca.DM(lay.scale_X)
     u0, u1 = X[lay.iu], Vs[0] * lay.scale_V[0]
     _, d_energy = _rk4_flap_energy(p, X[:N_STATE], u0, u1, d0, d1, config.step_s)
     d_damage = _damage_increment(p, u0, u1, config.step_s)
-    inc = ca.Function("inc", [Xs, Vs, d0, d1], [ca.vertcat(d_energy, d_damage)])
-    return inc.map(n)
+    return ca.Function(INCREMENT_FUNCTION, [Xs, Vs, d0, d1], [ca.vertcat(d_energy, d_damage)])
+
+
+#: Name of the interval cost-increment function in a compiled NLP library.
+INCREMENT_FUNCTION = "mpc_increments"
 
 
 def _build_nlp(p: ModelParams, config: MpcConfig, lay: _Layout) -> dict[str, Any]:
@@ -715,6 +723,8 @@ class MpcController:
     def _build(self) -> None:
         cfg, lay = self.config, self._lay
         self._inc = _increment_function(self.params, cfg, lay, self.n)
+        self._inc_buffer = None
+        self._buffers: dict[int, tuple] = {}
         mode = cfg.codegen
         if mode != "none" and _compiler() is None:
             warnings.warn(f"codegen = {mode!r}: no C compiler found (set $CC); evaluating the "
@@ -761,10 +771,15 @@ class MpcController:
             lib = folder / "mpc_jit.so"
             self._compile_library(folder, lib)
         self.library_path = str(lib)
+        # The costs along a prediction (MpcSolution.xi), compiled too: ~0.7 ms -> ~0.05 ms.
+        self._inc = ca.external(INCREMENT_FUNCTION, str(lib)).map(self.n)
         return self._make_solvers(str(lib), {})
 
-    def _generate_source(self, folder: Path) -> Path:
+    def _generate_source(self, folder: Path) -> list[Path]:
         plugin, opts = _solver_options(self.config, self._lay, warm=False)
+        increments = ca.CodeGenerator("increments.c", {"with_header": False})
+        increments.add(_increment_stage(self.params, self.config, self._lay))
+        increments.generate(str(folder) + os.sep)
         if self.config.graph == "map":
             generator = ca.CodeGenerator("nlp.c", {"with_header": False})
             for function in _structured_functions(self.params, self.config, self._lay, plugin):
@@ -779,16 +794,16 @@ class MpcController:
                 solver.generate_dependencies("nlp.c")
             finally:
                 os.chdir(cwd)
-        return folder / "nlp.c"
+        return [folder / "nlp.c", folder / "increments.c"]
 
     def _compile_library(self, folder: Path, lib: Path) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(dir=folder) as tmp:
-            source = self._generate_source(Path(tmp))
+            sources = self._generate_source(Path(tmp))
             partial = Path(tmp) / "nlp.so"
             cmd = [_compiler() or "gcc", "-fPIC", "-shared", *self.config.compiler_flags,
-                   str(source), "-o", str(partial), "-lm"]
+                   *map(str, sources), "-o", str(partial), "-lm"]
             subprocess.run(cmd, check=True, capture_output=True, timeout=1800)
             os.replace(partial, lib)  # atomic: a reader never sees a half-written library
         self.compile_time_s = time.perf_counter() - t0
@@ -892,7 +907,8 @@ class MpcController:
         self._previous = prev
         return MpcSolution(u=u, xi=xi, status=stats["return_status"], success=True,
                            iterations=stats["iter_count"], solve_time_s=elapsed,
-                           objective=float(result["f"]), retried_cold=retried)
+                           objective=float(np.asarray(result["f"]).reshape(-1)[0]),
+                           retried_cold=retried)
 
     def _timed_call(self, solver, param: np.ndarray, guess: dict[str, Any],
                     deadline: float):
@@ -933,14 +949,14 @@ class MpcController:
 
     def _call(self, solver, param: np.ndarray, guess: dict[str, Any]):
         lay = self._lay
+        inputs = {"p": param, "lbx": lay.lbw, "ubx": lay.ubw, "lbg": lay.lbg, "ubg": lay.ubg,
+                  **guess}
         try:
-            result = solver(p=param, lbx=lay.lbw, ubx=lay.ubw, lbg=lay.lbg, ubg=lay.ubg,
-                            **guess)
+            result, stats = self._evaluate(solver, inputs)
         except RuntimeError as err:  # e.g. fatrop throws on a NaN in its factorisation
             self._inject_failures = max(self._inject_failures - 1, 0)
             return None, {"success": False, "iter_count": 0,
                           "return_status": f"Solver_Exception: {str(err).splitlines()[-1]}"}
-        stats = solver.stats()
         status = stats.get("return_status", "unknown")
         if not isinstance(status, str):  # fatrop reports an integer flag
             status = str(stats.get("unified_return_status", status))
@@ -953,6 +969,44 @@ class MpcController:
         if success and not np.all(np.isfinite(np.asarray(result["x"]))):
             out["success"], out["return_status"] = False, "Non_Finite_Solution"
         return result, out
+
+    #: Inputs of an nlpsol Function that a solve sets, and the outputs it reads.
+    _SOLVER_INPUTS = ("x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_x0", "lam_g0")
+    _SOLVER_OUTPUTS = ("x", "f", "lam_x", "lam_g")
+
+    def _evaluate(self, solver, inputs: dict[str, np.ndarray]):
+        """``(result, stats)`` of one solver call, through the Function's buffer interface.
+
+        CasADi converts NumPy arguments of a normal call element by element, ~0.4 ms for
+        the eight vectors of ~850 values and the four results of a solve; the buffer reads
+        and writes the arrays in place.  Anything that is not a CasADi Function (a test's
+        wrapper) is called normally.  An input not given is zero.
+        """
+        if not isinstance(solver, ca.Function):
+            return solver(**inputs), solver.stats()
+        entry = self._buffers.get(id(solver))
+        if entry is None:
+            buffer, evaluate = solver.buffer()
+            entry = self._buffers[id(solver)] = (solver, buffer, evaluate)
+        _, buffer, evaluate = entry
+        keep = []  # the arrays must live until the call returns
+        for name in self._SOLVER_INPUTS:
+            index = solver.index_in(name)
+            value = inputs.get(name)
+            arr = (np.zeros(solver.nnz_in(index)) if value is None
+                   else np.ascontiguousarray(value, dtype=float).reshape(-1))
+            if arr.size != solver.nnz_in(index):
+                raise ValueError(f"solver input {name!r} has {arr.size} values: expected "
+                                 f"{solver.nnz_in(index)}")
+            keep.append(arr)
+            buffer.set_arg(index, memoryview(arr))
+        result = {}
+        for name in self._SOLVER_OUTPUTS:
+            index = solver.index_out(name)
+            result[name] = np.empty(solver.nnz_out(index))
+            buffer.set_res(index, memoryview(result[name]))
+        evaluate()
+        return result, buffer.stats()
 
     def _unpack_u(self, z: np.ndarray) -> np.ndarray:
         u = np.empty(self.n + 1)
@@ -968,11 +1022,30 @@ class MpcController:
         if lay.Y_idx is not None:
             xi[:, N_STATE:] = X[:, N_STATE:N_STATE + 2]
         else:
-            inc = np.asarray(self._inc(z[lay.X_idx[:-1]].T, z[lay.V_idx].T, forecast[:-1],
-                                       forecast[1:]))
             xi[0, N_STATE:] = 0.0
-            np.cumsum(inc.T, axis=0, out=xi[1:, N_STATE:])
+            np.cumsum(self._increments(z, forecast), axis=0, out=xi[1:, N_STATE:])
         return xi
+
+    def _increments(self, z: np.ndarray, forecast: np.ndarray) -> np.ndarray:
+        """``[dE, dD]`` of every interval, (N, 2), through the function's buffer interface.
+
+        CasADi converts NumPy arguments element by element (~0.3 ms for these four, several
+        times the compiled function itself); its buffer interface reads and writes the
+        arrays in place.  A matrix argument is column-major, so an (N, n) C-ordered array is
+        the (n x N) matrix of one column per interval.
+        """
+        lay = self._lay
+        args = [np.ascontiguousarray(z[lay.X_idx[:-1]]), np.ascontiguousarray(z[lay.V_idx]),
+                np.ascontiguousarray(forecast[:-1]), np.ascontiguousarray(forecast[1:])]
+        out = np.empty((self.n, 2))
+        if self._inc_buffer is None:
+            self._inc_buffer = self._inc.buffer()
+        buffer, evaluate = self._inc_buffer
+        for i, arg in enumerate(args):
+            buffer.set_arg(i, memoryview(arg))
+        buffer.set_res(0, memoryview(out))
+        evaluate()
+        return out
 
     def _fallback(self, x0, u0, forecast, stats, elapsed, retried) -> MpcSolution:
         """Shifted previous plan if there is one, else u = 0; predicted with the model."""
