@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from conftest import spin_until
 
@@ -91,7 +93,8 @@ def test_record_read_back_and_independent_decode(ros_context, executor, tmp_path
 
 def test_late_topic_and_regex_selection(ros_context, executor, tmp_path):
     bag = tmp_path / "late"
-    recorder = make_recorder(ros_context, bag, topic_regex=r"/plant/")
+    # Only this test's namespace: topics of nodes of earlier tests may still be in the graph.
+    recorder = make_recorder(ros_context, bag, topic_regex="^" + re.escape(NS) + r"/plant/")
     source = Node("source", context=ros_context)
     executor.add_node(recorder)
     executor.add_node(source)

@@ -124,3 +124,57 @@ def test_parse_trajectory_bytes_checks_like_the_message_parser():
         parse_trajectory_bytes(bad, ["deg_input_u"], 0.5, min_points=2)
     with pytest.raises(MessageError, match="not a serialized JointTrajectory"):
         parse_trajectory_bytes(b"\x00\x07junk", ["deg_input_u"], 0.5, min_points=2)
+
+
+# ---- JointState and DiagnosticArray encoders ---------------------------------------------
+
+@pytest.mark.parametrize(("names", "position", "velocity", "effort", "frame_id"), [
+    (["theta", "delta", "z1", "z2", "z3", "u"], [0.1, -0.2, 3e2, 4e2, 5e2, 600.0], [], [], ""),
+    (["flap_hinge"], [0.15], [-0.01], [1.5e6], "base"),
+    (["a", "bb", "ccc"], [1.0, 2.0, 3.0], [], [4.0, 5.0, 6.0], "xyz"),
+    ([], [], [], [], "frame"),
+])
+def test_joint_state_encoder_writes_what_the_classes_build(names, position, velocity, effort,
+                                                           frame_id):
+    from sensor_msgs.msg import JointState
+
+    from degwec_plant.cdr import encode_joint_state
+
+    data = encode_joint_state(-3_999_999_999, names, position, velocity, effort, frame_id)
+    expected = JointState(name=names, position=position, velocity=velocity, effort=effort)
+    expected.header.frame_id = frame_id
+    expected.header.stamp.sec, expected.header.stamp.nanosec = -4, 1
+    assert deserialize_message(data, JointState) == expected
+
+
+def test_named_values_bytes_equal_the_message():
+    from sensor_msgs.msg import JointState
+
+    from degwec_plant.ros_messages import named_values_bytes, named_values_msg
+
+    values = [0.1, 2, np.float64(3.5)]
+    assert deserialize_message(named_values_bytes(7_250_000_000, ["a", "b", "c"], values),
+                               JointState) == named_values_msg(
+        stamp_from_seconds(7.25), ["a", "b", "c"], values)
+
+
+def test_status_bytes_equal_the_message():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from degwec_plant.cdr import Status, encode_diagnostic_array
+    from degwec_plant.ros_messages import WARN, status_bytes, status_msg
+
+    values = {"solve_ms": 4.25, "success": True, "iterations": 7, "status": "Solve_Succeeded",
+              "nan": float("nan"), "empty": "", "ü": "ß"}
+    data = status_bytes(12_500_000_000, "mpc", "degwec_mpc", WARN, "fallback: shifted", values)
+    assert deserialize_message(data, DiagnosticArray) == status_msg(
+        stamp_from_seconds(12.5), "mpc", "degwec_mpc", WARN, "fallback: shifted", values)
+    two = encode_diagnostic_array(0, [Status(2, "a", "m", "hw", (("k", "v"),)), Status(0, "b")],
+                                  frame_id="f")
+    msg = deserialize_message(two, DiagnosticArray)
+    assert msg.header.frame_id == "f" and [s.name for s in msg.status] == ["a", "b"]
+    assert msg.status[0].level == DiagnosticStatus.ERROR and msg.status[0].values[0].key == "k"
+    with pytest.raises(ValueError, match="status level 300"):
+        encode_diagnostic_array(0, [Status(300, "a")])
+    with pytest.raises(ValueError, match="outside the int32 seconds"):
+        encode_diagnostic_array(1 << 62, [])

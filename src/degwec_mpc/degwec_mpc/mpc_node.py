@@ -43,6 +43,7 @@ from degwec_plant.ros_messages import (
     parse_trajectory_bytes,
     parse_weights,
     stamp_from_seconds,
+    status_bytes,
     status_msg,
     step_index,
     trajectory_bytes,
@@ -125,7 +126,7 @@ class MpcNode(Node):
         self._states: dict[int, np.ndarray] = {}
         self._forecasts: dict[int, np.ndarray] = {}
         self._last_solved_k = -1
-        self._last_plan: tuple[bytes, bytes, DiagnosticArray] | None = None
+        self._last_plan: tuple[bytes, bytes, bytes] | None = None
         self._last_u: np.ndarray | None = None
         self.counters = {"solves": 0, "failures": 0, "fallbacks": 0, "dropped_states": 0,
                          "dropped_forecasts": 0, "dropped_weights": 0, "repeated_states": 0,
@@ -276,7 +277,6 @@ class MpcNode(Node):
         self.counters["plans_published"] += 1
         # The plan first: the plant waits for it; prediction and status only inform.
         self._publish(plan)
-        stamp = stamp_from_seconds(self._t0 + k * self._step)
         # The costs along the prediction are computed only now (MpcSolution.xi), while the
         # plant integrates with the plan.
         try:
@@ -299,7 +299,7 @@ class MpcNode(Node):
                   "objective": sol.objective,
                   "time_limit_hits": getattr(self._mpc, "time_limit_hits", 0)}
         values.update(self.counters)
-        status = status_msg(stamp, "mpc", "degwec_mpc", level, message, values)
+        status = status_bytes(stamp_ns, "mpc", "degwec_mpc", level, message, values)
         self._last_plan = (plan, prediction, status)
         self._publish(None, prediction, status)
 
@@ -331,7 +331,7 @@ class MpcNode(Node):
                            objective=float("nan"), fallback=kind)
 
     def _publish(self, plan: bytes | None, prediction: bytes | None = None,
-                 status: DiagnosticArray | None = None) -> None:
+                 status: bytes | None = None) -> None:
         if not self.context.ok():
             return  # Ctrl-C arrived during the solve: the context is gone, nothing to say
         if plan is not None:

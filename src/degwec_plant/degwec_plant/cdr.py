@@ -1,12 +1,18 @@
-"""Fast CDR encoding and decoding of ``trajectory_msgs/JointTrajectory`` (no rclpy needed).
+"""Fast CDR encoding and decoding of the project's hot-path messages (no rclpy needed).
+
+``trajectory_msgs/JointTrajectory`` (forecast, plan, prediction) both ways;
+``sensor_msgs/JointState`` (state, costs, weights) and ``diagnostic_msgs/DiagnosticArray``
+(status) are only encoded (rclpy's own deserializer reads them as fast as Python could).
 
 Why: a forecast, a plan and a prediction are JointTrajectory messages of N + 1 = 121 points.
 Building or reading them through the generated Python classes creates one
 ``JointTrajectoryPoint`` and one ``Duration`` object per point, which costs several
-milliseconds per message, about as much as a solve.  The nodes therefore publish the
+milliseconds per message, about as much as a solve; a JointState or a status of two dozen
+key/values costs about twice as much to build and serialize through the classes as here
+(45 against 22 us, 160 against 100 us).  The nodes therefore publish the
 serialized bytes built here (``Publisher.publish(bytes)``) and read the bytes of raw
 subscriptions; what travels is the standard message, so ``ros2 topic echo``, rosbag2 and
-every other reader see ordinary JointTrajectory messages.
+every other reader see ordinary messages.
 
 Format: the CDR encapsulation of the DDS wire format (OMG CDR / XCDR version 1, as used by the
 ROS 2 middlewares): a 4-byte header (``00 01 00 00`` little endian, ``00 00 00 00`` big
@@ -27,7 +33,7 @@ from typing import Sequence
 import numpy as np
 
 __all__ = ["CdrError", "Trajectory", "encode_trajectory", "decode_trajectory",
-           "TRAJECTORY_FIELDS"]
+           "TRAJECTORY_FIELDS", "encode_joint_state", "Status", "encode_diagnostic_array"]
 
 #: The float64 sequences of a JointTrajectoryPoint, in declaration order.
 TRAJECTORY_FIELDS = ("positions", "velocities", "accelerations", "effort")
@@ -112,6 +118,20 @@ def _encoded_points(values: np.ndarray, field_index: int, step_ns: int, offset: 
     return data[:at] + b"\x00" * pad + data[at:] if pad else data
 
 
+class _Empty(dict):
+    """(n, 0) read-only empty arrays by n."""
+
+    def __missing__(self, n: int) -> np.ndarray:
+        arr = np.empty((n, 0))
+        arr.setflags(write=False)
+        if len(self) < 64:
+            self[n] = arr
+        return arr
+
+
+_EMPTY = _Empty()
+
+
 def _single_field_points(view: memoryview, reader: _Reader, n_points: int,
                          counts: list[int]):
     """Points laid out as :func:`_encoded_points` writes them (one non-empty sequence, the
@@ -128,24 +148,21 @@ def _single_field_points(view: memoryview, reader: _Reader, n_points: int,
     end = start + first.itemsize + (n_points - 1) * rest.itemsize
     if end > reader.end:
         return None
-    # The first point was read by the caller already; the others as one block of words.
-    words = np.frombuffer(view, dtype=reader.order + "u4", count=(end - start) // 4,
-                          offset=start)
-    tail = words[first.itemsize // 4:].reshape(n_points - 1, rest.itemsize // 4)
-    count_columns = [rest.fields[f"count{i}"][1] // 4 for i in range(len(counts))]
-    if not np.array_equal(tail[:, count_columns],
-                          np.broadcast_to(np.asarray(counts, dtype=np.uint32),
-                                          (n_points - 1, len(counts)))):
-        return None
+    # The first point was read by the caller already; the others are records whose counts
+    # must all be the first point's.
     records = np.frombuffer(view, dtype=rest, count=n_points - 1,
                             offset=start + first.itemsize)
+    for i, n in enumerate(counts):
+        if not (records[f"count{i}"] == n).all():
+            return None
     head = np.frombuffer(view, dtype=first, count=1, offset=start)[0]
     times = np.empty(n_points, dtype=np.int64)
     times[0] = int(head["sec"]) * 1_000_000_000 + int(head["nanosec"])
-    times[1:] = records["sec"].astype(np.int64) * 1_000_000_000 + records["nanosec"]
-    samples: dict[str, object] = {f: np.empty((n_points, 0)) for f in TRAJECTORY_FIELDS}
+    np.multiply(records["sec"], 1_000_000_000, out=times[1:], dtype=np.int64)
+    times[1:] += records["nanosec"]
+    samples: dict[str, object] = {f: _EMPTY[n_points] for f in TRAJECTORY_FIELDS}
     if n_values:
-        values = np.empty((n_points, n_values))
+        values = np.empty((n_points, n_values), dtype=float)
         values[0] = head["values"]
         values[1:] = records["values"]
         samples[TRAJECTORY_FIELDS[field_index]] = values
@@ -361,3 +378,91 @@ class _Reader:
         values = np.frombuffer(self.view, dtype=dtype, count=n, offset=self.pos)
         self.pos += 8 * n
         return values
+
+
+# --------------------------------------------------------------------------------------------
+# sensor_msgs/JointState and diagnostic_msgs/DiagnosticArray
+# --------------------------------------------------------------------------------------------
+
+class _Writer:
+    """Sequential CDR (little endian) writer with alignment relative to the payload start."""
+
+    __slots__ = ("out",)
+
+    def __init__(self) -> None:
+        self.out = bytearray(_HEADER_LE)
+
+    def _align(self, size: int) -> None:
+        self.out += b"\x00" * (-(len(self.out) - 4) % size)
+
+    def stamp(self, stamp_ns: int) -> None:
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        if not -(1 << 31) <= sec < 1 << 31:
+            raise ValueError(f"stamp {stamp_ns!r} ns: outside the int32 seconds of a Time")
+        self._align(4)
+        self.out += struct.pack("<iI", sec, nanosec)
+
+    def string(self, text: str) -> None:
+        self._align(4)
+        self.out += _string(text)
+
+    def count(self, n: int) -> None:
+        self._align(4)
+        self.out += struct.pack("<I", n)
+
+    def doubles(self, values) -> None:
+        arr = np.asarray(values, dtype="<f8").reshape(-1)
+        self.count(arr.size)
+        if arr.size:
+            self._align(8)
+            self.out += arr.tobytes()
+
+    def byte(self, value: int) -> None:
+        self.out.append(value)
+
+
+def encode_joint_state(stamp_ns: int, names: Sequence[str], position=(), velocity=(),
+                       effort=(), frame_id: str = "") -> bytes:
+    """Serialized ``sensor_msgs/JointState`` (CDR little endian)."""
+    w = _Writer()
+    w.stamp(stamp_ns)
+    w.string(frame_id)
+    w.count(len(names))
+    for name in names:
+        w.string(str(name))
+    for values in (position, velocity, effort):
+        w.doubles(values)
+    return bytes(w.out)
+
+
+@dataclass(frozen=True)
+class Status:
+    """One ``diagnostic_msgs/DiagnosticStatus``: level (0 OK, 1 WARN, 2 ERROR, 3 STALE),
+    name, message, hardware id and the key/value pairs (both strings)."""
+
+    level: int
+    name: str
+    message: str = ""
+    hardware_id: str = ""
+    values: tuple[tuple[str, str], ...] = ()
+
+
+def encode_diagnostic_array(stamp_ns: int, statuses: Sequence[Status],
+                            frame_id: str = "") -> bytes:
+    """Serialized ``diagnostic_msgs/DiagnosticArray`` (CDR little endian)."""
+    w = _Writer()
+    w.stamp(stamp_ns)
+    w.string(frame_id)
+    w.count(len(statuses))
+    for status in statuses:
+        if not 0 <= int(status.level) <= 255:
+            raise ValueError(f"status level {status.level!r}: expected a byte (0..255)")
+        w.byte(int(status.level))
+        w.string(status.name)
+        w.string(status.message)
+        w.string(status.hardware_id)
+        w.count(len(status.values))
+        for key, value in status.values:
+            w.string(key)
+            w.string(value)
+    return bytes(w.out)

@@ -16,9 +16,11 @@ use, and keeps its entity lists between waits:
   groups are consulted at that rebuild: an entity whose group refuses execution is not
   waited on (the recorder's never-wait group relies on that).  One thread only: the default
   groups always allow execution.
-* Per wait: one ``rcl`` wait set, every ready entity taken once and its callback called
-  directly, in rclpy's order (timers, subscriptions, guard conditions, clients, services, per
-  node; waitables first).  No self-wake after a callback.
+* Per wait: the ``rcl`` wait set of the current lists (made once per rebuild and refilled),
+  every ready entity taken once and its callback called directly, in rclpy's order (timers,
+  subscriptions, guard conditions, clients, services; waitables first).  No self-wake after
+  a callback.  As with rclpy, the entities' handles are held while a spin waits and takes
+  (not while callbacks run).
 * QoS event handlers (incompatible QoS or type, liveliness, ...: two per publisher and per
   subscription, so most of a node's entities) are in the wait set every
   :data:`EVENT_POLL_S` only, not on every wake-up; a wait never blocks past the next poll, so
@@ -38,6 +40,7 @@ from __future__ import annotations
 
 import inspect
 import os
+import threading
 import time
 
 from rclpy.event_handler import EventHandler
@@ -82,17 +85,27 @@ def _timeout_ns(timeout_sec) -> int:
     return int(timeout_sec * 1e9)
 
 
-def _ready(wait_set, kind: str, entities, indices) -> list:
-    """The ``entities`` (added at ``indices``) that the wait found ready."""
-    return [entity for entity, index in zip(entities, indices, strict=True)
-            if wait_set.is_ready(kind, index)]
+def _ready(wait_set, kind: str, entities, pointers) -> list:
+    """The ``entities`` (whose handles have these ``pointers``) that the wait found ready."""
+    if not entities:
+        return []
+    ready = wait_set.get_ready_entities(kind)
+    if not ready:
+        return []
+    return [entity for entity, pointer in zip(entities, pointers, strict=True)
+            if pointer in ready]
 
 
 class _Layout:
-    """What one wait set holds: built at a rebuild, reused by every wait until the next."""
+    """What one wait set holds: built at a rebuild, reused by every wait until the next.
+
+    :meth:`hold` enters the handles of its entities for one spin, :meth:`unhold` exits them;
+    :meth:`release` also lets the wait sets go.
+    """
 
     __slots__ = ("nodes", "subscriptions", "timers", "clients", "services", "guards",
-                 "waitables", "events", "own_guards", "handles", "count", "event_count")
+                 "waitables", "events", "own_guards", "handles", "count", "event_count",
+                 "pointers", "wait_sets", "held")
 
     def __init__(self, executor: LeanExecutor, nodes) -> None:
         def allowed(entity) -> bool:
@@ -129,6 +142,51 @@ class _Layout:
         self.event_count = NumberOfEntities()
         for event in self.events:
             self.event_count += event.get_num_entities()
+        self.pointers: dict[str, list[int]] | None = None
+        self.wait_sets: dict[bool, object] = {}  # with / without the event handlers
+        self.held: list = []
+
+    def hold(self) -> None:
+        """Enter every handle (kept alive and valid until :meth:`unhold`)."""
+        try:
+            for handle in self.handles:
+                handle.__enter__()
+                self.held.append(handle)
+        except BaseException:
+            self.unhold()
+            raise
+        if self.pointers is None:
+            self.pointers = {
+                "subscription": [s.handle.pointer for s, _ in self.subscriptions],
+                "timer": [t.handle.pointer for t in self.timers],
+                "client": [c.handle.pointer for c in self.clients],
+                "service": [s.handle.pointer for s in self.services],
+                "guard_condition": [g.handle.pointer for g in self.guards]}
+
+    def unhold(self) -> None:
+        """Exit the handles entered by :meth:`hold` (idempotent)."""
+        while self.held:
+            self.held.pop().__exit__(None, None, None)
+
+    def release(self) -> None:
+        """Let the wait sets go (and the handles, if held)."""
+        self.unhold()
+        for wait_set in self.wait_sets.values():
+            wait_set.destroy_when_not_in_use()
+        self.wait_sets.clear()
+
+    def wait_set(self, context, with_events: bool):
+        """The wait set for these entities (with or without the event handlers), empty."""
+        wait_set = self.wait_sets.get(with_events)
+        if wait_set is None:
+            count = self.count + self.event_count if with_events else self.count
+            with context.handle:
+                wait_set = _rclpy.WaitSet(
+                    count.num_subscriptions, count.num_guard_conditions, count.num_timers,
+                    count.num_clients, count.num_services, count.num_events, context.handle)
+            self.wait_sets[with_events] = wait_set
+        wait_set.clear_entities()
+        return wait_set
 
 
 class LeanExecutor(Executor):
@@ -137,25 +195,38 @@ class LeanExecutor(Executor):
     def __init__(self, *, context=None) -> None:
         super().__init__(context=context)
         self._layout: _Layout | None = None
+        self._stale = False
+        self._spinning = False
+        self._layout_lock = threading.Lock()
         self._events_due_ns = 0
 
     # --- entity bookkeeping --------------------------------------------------------------
+    def _invalidate(self) -> None:
+        """The lists are out of date: release them now unless a spin holds them."""
+        with self._layout_lock:
+            self._stale = True
+            if not self._spinning and self._layout is not None:
+                self._layout.release()
+                self._layout = None
+
     def wake(self) -> None:
         """Rebuild the entity lists before the next wait (rclpy calls this on every change)."""
-        self._layout = None
+        self._invalidate()
         super().wake()
 
     def add_node(self, node) -> bool:
-        self._layout = None
-        return super().add_node(node)
+        added = super().add_node(node)
+        self._invalidate()
+        return added
 
     def remove_node(self, node) -> None:
-        self._layout = None
         super().remove_node(node)
+        self._invalidate()
 
     def shutdown(self, timeout_sec: float | None = None) -> bool:
-        self._layout = None
-        return super().shutdown(timeout_sec)
+        done = super().shutdown(timeout_sec)
+        self._invalidate()
+        return done
 
     # --- spinning --------------------------------------------------------------------------
     def spin_once(self, timeout_sec: float | None = None) -> None:
@@ -197,10 +268,30 @@ class LeanExecutor(Executor):
             return
         if self._tasks:
             self._run_tasks()
-        with self._nodes_lock:
-            layout = self._layout
-            if layout is None or layout.nodes != list(self._nodes):
-                layout = self._layout = _Layout(self, self._nodes)
+        with self._layout_lock:
+            if self._is_shutdown:
+                return
+            with self._nodes_lock:
+                layout = self._layout
+                if self._stale or layout is None or layout.nodes != list(self._nodes):
+                    if layout is not None:
+                        layout.release()
+                    layout = self._layout = None
+                    self._stale = False
+                    layout = self._layout = _Layout(self, self._nodes)
+            layout.hold()
+            self._spinning = True
+        try:
+            self._wait_and_run(layout, timeout_ns)
+        finally:
+            with self._layout_lock:
+                self._spinning = False
+                layout.unhold()
+                if (self._stale or self._is_shutdown) and self._layout is not None:
+                    self._layout.release()
+                    self._layout = None
+
+    def _wait_and_run(self, layout: _Layout, timeout_ns: int) -> None:
         # QoS events are rare and only inform: in the wait set every EVENT_POLL_S, and the
         # wait never blocks past the next such poll.
         now_ns = time.monotonic_ns()
@@ -213,40 +304,41 @@ class LeanExecutor(Executor):
         waitables = [*layout.waitables, *events]
         entered = []
         try:
-            for handle in layout.handles:
-                handle.__enter__()
-                entered.append(handle)
             for waitable in waitables:
                 waitable.__enter__()
                 entered.append(waitable)
-            count = layout.count + layout.event_count if events else layout.count
+            wait_set = layout.wait_set(self._context, bool(events))
+            for sub, _ in layout.subscriptions:
+                wait_set.add_subscription(sub.handle)
+            for client in layout.clients:
+                wait_set.add_client(client.handle)
+            for service in layout.services:
+                wait_set.add_service(service.handle)
+            for timer in layout.timers:
+                wait_set.add_timer(timer.handle)
+            for guard in layout.guards:
+                wait_set.add_guard_condition(guard.handle)
+            for own in layout.own_guards:
+                wait_set.add_guard_condition(own.handle)
+            for waitable in waitables:
+                waitable.add_to_wait_set(wait_set)
             with self._context.handle:
-                wait_set = _rclpy.WaitSet(
-                    count.num_subscriptions, count.num_guard_conditions, count.num_timers,
-                    count.num_clients, count.num_services, count.num_events,
-                    self._context.handle)
-                wait_set.clear_entities()
-                sub_index = [wait_set.add_subscription(s.handle) for s, _ in layout.subscriptions]
-                client_index = [wait_set.add_client(c.handle) for c in layout.clients]
-                service_index = [wait_set.add_service(s.handle) for s in layout.services]
-                timer_index = [wait_set.add_timer(t.handle) for t in layout.timers]
-                guard_index = [wait_set.add_guard_condition(g.handle) for g in layout.guards]
-                for own in layout.own_guards:
-                    wait_set.add_guard_condition(own.handle)
-                for waitable in waitables:
-                    waitable.add_to_wait_set(wait_set)
                 wait_set.wait(timeout_ns)
             if self._is_shutdown:
                 return
             if not self._context.ok():
                 raise ExternalShutdownException()
+            pointers = layout.pointers
             ready_waitables = [w for w in waitables if w.is_ready(wait_set)]
-            ready_timers = [t for t in _ready(wait_set, "timer", layout.timers, timer_index)
+            ready_timers = [t for t in _ready(wait_set, "timer", layout.timers,
+                                              pointers["timer"])
                             if t.handle.is_timer_ready()]
-            ready_subs = _ready(wait_set, "subscription", layout.subscriptions, sub_index)
-            ready_guards = _ready(wait_set, "guard_condition", layout.guards, guard_index)
-            ready_clients = _ready(wait_set, "client", layout.clients, client_index)
-            ready_services = _ready(wait_set, "service", layout.services, service_index)
+            ready_subs = _ready(wait_set, "subscription", layout.subscriptions,
+                                pointers["subscription"])
+            ready_guards = _ready(wait_set, "guard_condition", layout.guards,
+                                  pointers["guard_condition"])
+            ready_clients = _ready(wait_set, "client", layout.clients, pointers["client"])
+            ready_services = _ready(wait_set, "service", layout.services, pointers["service"])
             # Take what is ready while the handles are held, as rclpy does.
             taken_waitables = [(w, w.take_data()) for w in ready_waitables]
             for timer in ready_timers:
@@ -261,8 +353,9 @@ class LeanExecutor(Executor):
             taken_services = [(s, s.handle.service_take_request(s.srv_type.Request))
                               for s in ready_services]
         finally:
-            for handle in reversed(entered):
-                handle.__exit__(None, None, None)
+            for waitable in reversed(entered):
+                waitable.__exit__(None, None, None)
+            layout.unhold()
         for waitable, data in taken_waitables:
             for future in waitable._futures:
                 future._set_executor(self)

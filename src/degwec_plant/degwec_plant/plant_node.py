@@ -28,6 +28,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from . import interfaces as itf
+from .cdr import encode_joint_state
 from .model import pto_torque
 from .params import load_params
 from .plant_sim import PLANT_MODES, PlantSimulator
@@ -35,11 +36,11 @@ from .ros_messages import (
     OK,
     WARN,
     MessageError,
-    named_values_msg,
+    named_values_bytes,
     nanoseconds_from_seconds,
     parse_trajectory_bytes,
     stamp_from_seconds,
-    status_msg,
+    status_bytes,
 )
 from .ros_params import WAVE_PARAMS, ParamSpec, check_change, declare_all, run_node, wave_spec_from
 from .scenario import make_wave_source
@@ -180,30 +181,27 @@ class PlantNode(Node):
         """
         sim = self._sim
         t_k = self._t(self._k)
-        stamp = stamp_from_seconds(t_k)
-        self._pub_state.publish(named_values_msg(
-            stamp, itf.STATE_JOINT_NAMES, [*sim.xi[:5], sim.u]))
-        self._pub_costs.publish(named_values_msg(
-            stamp, itf.COST_JOINT_NAMES,
+        stamp_ns = nanoseconds_from_seconds(t_k)
+        self._pub_state.publish(named_values_bytes(
+            stamp_ns, itf.STATE_JOINT_NAMES, [*sim.xi[:5], sim.u]))
+        self._pub_costs.publish(named_values_bytes(
+            stamp_ns, itf.COST_JOINT_NAMES,
             [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum]))
         self._published_at_ns = self._steady.now().nanoseconds
         self._resent = False
         clock = ClockMsg()
-        clock.clock = stamp
+        clock.clock = stamp_from_seconds(t_k)
         self._pub_clock.publish(clock)
-        joints = JointState()
-        joints.header.stamp = stamp
-        joints.name = [itf.FLAP_JOINT]
-        joints.position = [float(sim.xi[0])]
-        joints.velocity = [float(sim.xi[1])]
-        joints.effort = [float(pto_torque(self._params, sim.xi[0], sim.u))]
-        self._pub_joints.publish(joints)
+        self._pub_joints.publish(encode_joint_state(
+            stamp_ns, [itf.FLAP_JOINT], [sim.xi[0]], [sim.xi[1]],
+            [pto_torque(self._params, sim.xi[0], sim.u)]))
         self.counters["messages_published"] += 4
 
     def _republish_state(self) -> None:
         sim = self._sim
-        self._pub_state.publish(named_values_msg(
-            stamp_from_seconds(self._t(self._k)), itf.STATE_JOINT_NAMES, [*sim.xi[:5], sim.u]))
+        self._pub_state.publish(named_values_bytes(
+            nanoseconds_from_seconds(self._t(self._k)), itf.STATE_JOINT_NAMES,
+            [*sim.xi[:5], sim.u]))
         self.counters["state_resends"] += 1
         self.counters["messages_published"] += 1
         self._resent = True
@@ -248,8 +246,8 @@ class PlantNode(Node):
                        "wall_time_s": (self._steady.now().nanoseconds
                                        - self._start_wall_ns) * 1e-9,
                        "time_mode": self._time_mode, "event": event})
-        self._pub_status.publish(status_msg(stamp_from_seconds(self._t(self._k)), "plant",
-                                            "degwec_plant", level, message, values))
+        self._pub_status.publish(status_bytes(nanoseconds_from_seconds(self._t(self._k)),
+                                              "plant", "degwec_plant", level, message, values))
         self.counters["messages_published"] += 1
 
     def _start(self) -> None:

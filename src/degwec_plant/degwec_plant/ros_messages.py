@@ -21,7 +21,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .cdr import CdrError, decode_trajectory, encode_trajectory
+from .cdr import (
+    CdrError,
+    Status,
+    decode_trajectory,
+    encode_diagnostic_array,
+    encode_joint_state,
+    encode_trajectory,
+)
 from .interfaces import COST_JOINT_NAMES, STATE_JOINT_NAMES, WEIGHT_JOINT_NAMES
 
 __all__ = [
@@ -32,12 +39,14 @@ __all__ = [
     "step_index",
     "nanoseconds_from_seconds",
     "named_values_msg",
+    "named_values_bytes",
     "parse_named_values",
     "trajectory_msg",
     "parse_trajectory",
     "trajectory_bytes",
     "parse_trajectory_bytes",
     "status_msg",
+    "status_bytes",
     "status_values",
     "duration_from_seconds",
 ]
@@ -98,6 +107,12 @@ def named_values_msg(stamp: Time, names: Sequence[str], values: Sequence[float],
     msg.name = list(names)
     msg.position = [float(v) for v in values]
     return msg
+
+
+def named_values_bytes(stamp_ns: int, names: Sequence[str], values: Sequence[float],
+                       frame_id: str = "") -> bytes:
+    """The serialized form of :func:`named_values_msg` (for ``Publisher.publish(bytes)``)."""
+    return encode_joint_state(stamp_ns, names, [float(v) for v in values], frame_id=frame_id)
 
 
 def parse_named_values(msg: JointState, names: Sequence[str]) -> np.ndarray:
@@ -238,6 +253,15 @@ def status_msg(stamp: Time, name: str, hardware_id: str, level: int, message: st
     array.header.stamp = stamp
     array.status = [status]
     return array
+
+
+def status_bytes(stamp_ns: int, name: str, hardware_id: str, level: int, message: str,
+                 values: dict[str, object]) -> bytes:
+    """The serialized form of :func:`status_msg` (for ``Publisher.publish(bytes)``)."""
+    level = level[0] if isinstance(level, bytes) else int(level)
+    return encode_diagnostic_array(stamp_ns, [Status(
+        level, name, message, hardware_id,
+        tuple((str(k), _text(v)) for k, v in values.items()))])
 
 
 def _text(value: object) -> str:
