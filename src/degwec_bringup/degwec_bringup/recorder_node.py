@@ -447,20 +447,33 @@ class RecorderNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``degwec-recorder``; returns (and exits with) 1 on a write error."""
+    from rclpy._rclpy_pybind11 import RCLError
+
+    from degwec_plant.executor import make_executor
+
     rclpy.init(args=args)
     node = None
+    executor = None
     status = 0
     try:
         node = RecorderNode()
-        rclpy.spin_until_future_complete(node, node.done)
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin_until_future_complete(node.done)
         status = int(node.done.result() or 0) if node.done.done() else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # SIGINT/SIGTERM can shut the context down while the executor builds its wait set.
+        if rclpy.ok():
+            raise
     except (BagError, ValueError) as exc:
         # bad parameters or an unwritable bag path: a clear message, no traceback
         print(f"degwec-recorder: {exc}", file=sys.stderr)
         status = 1
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             with signals_deferred():
                 node.destroy_node()
