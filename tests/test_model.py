@@ -124,6 +124,24 @@ def test_plant_clamps_the_input_to_its_hard_bounds():
     assert plant.u == P.u_max
 
 
+@pytest.mark.parametrize("mode", ["fine", "nominal"])
+def test_prepared_excitation_gives_the_same_steps(mode):
+    calls = []
+
+    def counted(t):
+        calls.append(np.size(t))
+        return _excitation(t)
+
+    plain = PlantSimulator(P, 0.5, _excitation, mode=mode)
+    prepared = PlantSimulator(P, 0.5, counted, mode=mode)
+    for k, u in enumerate([100.0, 400.0, 0.0, 900.0]):
+        if k % 2 == 0:
+            prepared.prepare()
+            prepared.prepare()  # once per period
+        np.testing.assert_array_equal(prepared.advance(u), plain.advance(u))
+    assert len(calls) == 4
+
+
 @pytest.mark.parametrize("kwargs, message", [
     ({"mode": "coarse"}, "plant mode = 'coarse'"),
     ({"substeps": 0}, "substeps = 0"),

@@ -261,9 +261,9 @@ class MpcSolution:
     """Result of one MPC solve.
 
     ``xi`` may be given as a zero-argument callable: it is then evaluated on first access
-    and kept.  The controller does so for the costs along the prediction (~0.7 ms for
-    N = 120): the closed loop never reads them, and the MPC node reads them only after it
-    has published the plan, while the plant integrates.
+    and kept.  The controller does so for the costs along the prediction (0.1 ms for N = 120
+    with the compiled library, 0.4 ms without): the closed loop never reads them, and the MPC
+    node reads them only after it has published the plan, while the plant integrates.
     """
 
     __slots__ = ("u", "_xi", "status", "success", "iterations", "solve_time_s", "objective",
@@ -771,7 +771,7 @@ class MpcController:
             lib = folder / "mpc_jit.so"
             self._compile_library(folder, lib)
         self.library_path = str(lib)
-        # The costs along a prediction (MpcSolution.xi), compiled too: ~0.7 ms -> ~0.05 ms.
+        # The costs along a prediction (MpcSolution.xi), compiled too: 0.4 -> 0.1 ms.
         self._inc = ca.external(INCREMENT_FUNCTION, str(lib)).map(self.n)
         return self._make_solvers(str(lib), {})
 
@@ -987,23 +987,25 @@ class MpcController:
         entry = self._buffers.get(id(solver))
         if entry is None:
             buffer, evaluate = solver.buffer()
-            entry = self._buffers[id(solver)] = (solver, buffer, evaluate)
-        _, buffer, evaluate = entry
+            slots_in = [(name, solver.index_in(name), solver.nnz_in(solver.index_in(name)))
+                        for name in self._SOLVER_INPUTS]
+            slots_out = [(name, solver.index_out(name), solver.nnz_out(solver.index_out(name)))
+                         for name in self._SOLVER_OUTPUTS]
+            entry = self._buffers[id(solver)] = (solver, buffer, evaluate, slots_in, slots_out)
+        _, buffer, evaluate, slots_in, slots_out = entry
         keep = []  # the arrays must live until the call returns
-        for name in self._SOLVER_INPUTS:
-            index = solver.index_in(name)
+        for name, index, size in slots_in:
             value = inputs.get(name)
-            arr = (np.zeros(solver.nnz_in(index)) if value is None
+            arr = (np.zeros(size) if value is None
                    else np.ascontiguousarray(value, dtype=float).reshape(-1))
-            if arr.size != solver.nnz_in(index):
+            if arr.size != size:
                 raise ValueError(f"solver input {name!r} has {arr.size} values: expected "
-                                 f"{solver.nnz_in(index)}")
+                                 f"{size}")
             keep.append(arr)
             buffer.set_arg(index, memoryview(arr))
         result = {}
-        for name in self._SOLVER_OUTPUTS:
-            index = solver.index_out(name)
-            result[name] = np.empty(solver.nnz_out(index))
+        for name, index, size in slots_out:
+            result[name] = np.empty(size)
             buffer.set_res(index, memoryview(result[name]))
         evaluate()
         return result, buffer.stats()

@@ -276,7 +276,6 @@ class LeanExecutor(Executor):
                 if self._stale or layout is None or layout.nodes != list(self._nodes):
                     if layout is not None:
                         layout.release()
-                    layout = self._layout = None
                     self._stale = False
                     layout = self._layout = _Layout(self, self._nodes)
             layout.hold()

@@ -193,9 +193,10 @@ class PlantNode(Node):
         clock.clock = stamp_from_seconds(t_k)
         self._pub_clock.publish(clock)
         self._pub_joints.publish(encode_joint_state(
-            stamp_ns, [itf.FLAP_JOINT], [sim.xi[0]], [sim.xi[1]],
-            [pto_torque(self._params, sim.xi[0], sim.u)]))
+            stamp_ns, [itf.FLAP_JOINT], [float(sim.xi[0])], [float(sim.xi[1])],
+            [float(pto_torque(self._params, sim.xi[0], sim.u))]))
         self.counters["messages_published"] += 4
+        sim.prepare()  # the next period's excitation, while the MPC solves
 
     def _republish_state(self) -> None:
         sim = self._sim

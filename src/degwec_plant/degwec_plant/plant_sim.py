@@ -79,6 +79,7 @@ class PlantSimulator:
         self.xi = np.concatenate([x0, [0.0, 0.0]])
         self._storage0 = float(storage(params, x0, 0.0))
         self.steps = 0
+        self._prepared: tuple[float, np.ndarray] | None = None
 
     @property
     def x(self) -> np.ndarray:
@@ -106,13 +107,25 @@ class PlantSimulator:
             return 0.0
         return float(min(max(u, 0.0), self.params.u_max))
 
+    def prepare(self) -> None:
+        """Evaluate the excitation of the coming period now (its stage times are known).
+
+        The plant node calls this while it waits for the plan, so that :meth:`advance` only
+        integrates (the excitation is ~0.1 ms of a ~0.3 ms step).  Optional: ``advance``
+        evaluates it itself otherwise; the result is the same.
+        """
+        if self._prepared is None or self._prepared[0] != self.t:
+            self._prepared = (self.t, np.asarray(self._excitation(self.t + self._offsets),
+                                                 dtype=float))
+
     def advance(self, u_next: float) -> np.ndarray:
         """Advance one period with the input ramping from the current u to ``u_next``.
 
         Returns the new extended state.  ``u_next`` is clamped to the hard bounds.
         """
         u1 = self.clamp(u_next)
-        d = np.asarray(self._excitation(self.t + self._offsets), dtype=float)
+        self.prepare()
+        d = self._prepared[1]
         if self.mode == "nominal":
             nxt = self._step(self.xi, self.u, u1, d[0], d[1])
         else:
