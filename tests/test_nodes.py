@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from conftest import spin_until
 from rcl_interfaces.msg import ParameterType
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
@@ -282,3 +283,34 @@ def test_plant_applies_the_safe_input_without_plans_and_resumes(ros_context, exe
     assert spin_until(executor, lambda: plant.finished, 60.0)
     assert plant.counters["plans_used"] > used_before
     assert plant.step_count == scenario.n_steps
+
+
+def test_wave_node_answers_the_first_instant_once_its_forecast_reader_matched(
+        ros_context, executor):
+    prefix = _prefix()
+    wave = WaveNode(context=ros_context, parameter_overrides=_params(
+        horizon_s=HORIZON_S, step_s=STEP_S, topic_prefix=prefix,
+        min_forecast_subscribers=1))
+    source = Node("state_source", context=ros_context)
+    state = source.create_publisher(JointState, itf.topic(prefix, itf.TOPIC_STATE),
+                                    itf.CONTROL_STREAM)
+    executor.add_node(wave)
+    executor.add_node(source)
+    assert spin_until(executor, lambda: state.get_subscription_count() == 1)
+    state.publish(named_values_msg(stamp_from_seconds(0.0), itf.STATE_JOINT_NAMES,
+                                   [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    assert spin_until(executor, lambda: wave.counters["states_received"] == 1)
+    # No forecast reader yet: the instant is held, nothing is sent into the void.
+    spin_until(executor, lambda: False, timeout_s=0.2)
+    assert wave.counters["forecasts_published"] == 0
+    received = []
+    reader = Node("forecast_reader", context=ros_context)
+    reader.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST),
+                               lambda msg: received.append(msg.header.stamp.sec * 10**9
+                                                           + msg.header.stamp.nanosec),
+                               itf.CONTROL_STREAM)
+    executor.add_node(reader)
+    # Once it has matched, the held instant gets its forecast (and the one ahead).
+    assert spin_until(executor, lambda: len(received) == 2)
+    assert received == [0, 500_000_000]
+    assert wave.counters["forecasts_published"] == 2

@@ -137,6 +137,7 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
             "horizon_s": float(scenario.horizon_s), **sea,
             "forecast_error": float(wave.forecast_error),
             "forecast_seed": wave.forecast_seed, "status_every": STATUS_EVERY["wave"],
+            "min_forecast_subscribers": 1 + recording,
             "use_sim_time": True}),
         "mpc": python + ["degwec_mpc.mpc_node"] + _ros_args({
             "topic_prefix": prefix, "horizon_s": float(scenario.horizon_s),

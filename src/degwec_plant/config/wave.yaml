@@ -31,3 +31,5 @@
     # ^ on the state of t_k also publish the forecast of t_(k+1), so that it is waiting at the MPC when the plant gets there (saves a message hop per step in lockstep); the content is the same either way (read-only)
     status_every: 20
     # ^ publish wave/status every this many instants
+    min_forecast_subscribers: 0
+    # ^ answer instants only once wave/forecast has this many matched subscribers (the MPC, a recorder; at most 10 s after the start): a forecast sent before discovery has matched a reader is lost, and the loop then waits for the plant's state resend (read-only)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -52,7 +53,15 @@ PARAMS = (
               "message hop per step in lockstep); the content is the same either way",
               read_only=True),
     ParamSpec("status_every", 20, "publish wave/status every this many instants", low=1),
+    ParamSpec("min_forecast_subscribers", 0, "answer instants only once wave/forecast has "
+              "this many matched subscribers (the MPC, a recorder; at most 10 s after the "
+              "start): a forecast sent before discovery has matched a reader is lost, and the "
+              "loop then waits for the plant's state resend", low=0, high=100,
+              read_only=True),
 )
+
+#: Longest wait for ``min_forecast_subscribers`` after the start [s].
+READERS_WAIT_S = 10.0
 
 
 class WaveNode(Node):
@@ -90,6 +99,13 @@ class WaveNode(Node):
         self._sent: set[int] = set()
         self._readers = 0
         self._ahead = bool(get("publish_ahead"))
+        self._min_readers = int(get("min_forecast_subscribers"))
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._readers_deadline_ns = self._steady.now().nanoseconds + int(READERS_WAIT_S * 1e9)
+        self._held_k: int | None = None  # an instant held back until the readers match
+        if self._min_readers:
+            self._readers_timer = self.create_timer(0.02, self._on_readers_tick,
+                                                    clock=self._steady)
         self.get_logger().info(f"wave ready: {spec.label}, horizon {horizon} s, forecast "
                                f"error {spec.forecast_error}")
 
@@ -101,6 +117,35 @@ class WaveNode(Node):
             self.counters["states_dropped"] += 1
             self.get_logger().warning(f"ignored state: {exc}", throttle_duration_sec=5.0)
             return
+        if self._held_k is not None or not self._readers_matched():
+            self._held_k = k if self._held_k is None else max(self._held_k, k)
+            return
+        self._answer(k)
+
+    def _readers_matched(self) -> bool:
+        """True once wave/forecast has ``min_forecast_subscribers`` (or the wait is over)."""
+        if not self._min_readers:
+            return True
+        if self._pub_forecast.get_subscription_count() >= self._min_readers:
+            self._min_readers = 0  # once: a reader that goes away later never holds the loop
+            return True
+        if self._steady.now().nanoseconds >= self._readers_deadline_ns:
+            self.get_logger().warning(
+                f"answering with {self._pub_forecast.get_subscription_count()} of "
+                f"{self._min_readers} expected forecast subscribers after {READERS_WAIT_S:g} s")
+            self._min_readers = 0
+            return True
+        return False
+
+    def _on_readers_tick(self) -> None:
+        if self._held_k is not None and self._readers_matched():
+            k, self._held_k = self._held_k, None
+            self._answer(k)
+        if not self._min_readers:
+            self._readers_timer.cancel()
+
+    def _answer(self, k: int) -> None:
+        """Forecast (and the one ahead), excitation and status of instant k."""
         # A repeated state (the plant resends when no plan came) gets its forecast again, and
         # so does a new reader (e.g. a restarted MPC that missed the early forecast).
         readers = self._pub_forecast.get_subscription_count()
