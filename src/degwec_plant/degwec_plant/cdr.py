@@ -185,19 +185,16 @@ def encode_trajectory(stamp_ns: int, joint_names: Sequence[str], step_ns: int,
         values = values[:, None]
     if values.ndim != 2:
         raise ValueError(f"samples of shape {values.shape}: expected (n_points, n_joints)")
-    out = bytearray(_HEADER_LE)
-    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    out += struct.pack("<iI", sec, nanosec)
-    out += _string(frame_id)
-    out += b"\x00" * (-(len(out) - 4) % 4)
-    out += struct.pack("<I", len(joint_names))
+    w = _Writer()
+    w.stamp(stamp_ns)
+    w.string(frame_id)
+    w.count(len(joint_names))
     for name in joint_names:
-        out += b"\x00" * (-(len(out) - 4) % 4)
-        out += _string(str(name))
-    out += b"\x00" * (-(len(out) - 4) % 4)
-    out += struct.pack("<I", values.shape[0])
-    out += _encoded_points(values, TRAJECTORY_FIELDS.index(field), int(step_ns), len(out) - 4)
-    return bytes(out)
+        w.string(str(name))
+    w.count(values.shape[0])
+    w.out += _encoded_points(values, TRAJECTORY_FIELDS.index(field), int(step_ns),
+                             len(w.out) - 4)
+    return bytes(w.out)
 
 
 def decode_trajectory(data: bytes) -> Trajectory:
