@@ -186,11 +186,8 @@ def encode_trajectory(stamp_ns: int, joint_names: Sequence[str], step_ns: int,
     if values.ndim != 2:
         raise ValueError(f"samples of shape {values.shape}: expected (n_points, n_joints)")
     w = _Writer()
-    w.stamp(stamp_ns)
-    w.string(frame_id)
-    w.count(len(joint_names))
-    for name in joint_names:
-        w.string(str(name))
+    w.header(stamp_ns, frame_id)
+    w.strings(joint_names)
     w.count(values.shape[0])
     w.out += _encoded_points(values, TRAJECTORY_FIELDS.index(field), int(step_ns),
                              len(w.out) - 4)
@@ -399,9 +396,20 @@ class _Writer:
         self._align(4)
         self.out += struct.pack("<iI", sec, nanosec)
 
+    def header(self, stamp_ns: int, frame_id: str) -> None:
+        """A ``std_msgs/Header``."""
+        self.stamp(stamp_ns)
+        self.string(frame_id)
+
     def string(self, text: str) -> None:
         self._align(4)
         self.out += _string(text)
+
+    def strings(self, texts: Sequence[str]) -> None:
+        """A ``string[]`` sequence."""
+        self.count(len(texts))
+        for text in texts:
+            self.string(str(text))
 
     def count(self, n: int) -> None:
         self._align(4)
@@ -422,11 +430,8 @@ def encode_joint_state(stamp_ns: int, names: Sequence[str], position=(), velocit
                        effort=(), frame_id: str = "") -> bytes:
     """Serialized ``sensor_msgs/JointState`` (CDR little endian)."""
     w = _Writer()
-    w.stamp(stamp_ns)
-    w.string(frame_id)
-    w.count(len(names))
-    for name in names:
-        w.string(str(name))
+    w.header(stamp_ns, frame_id)
+    w.strings(names)
     for values in (position, velocity, effort):
         w.doubles(values)
     return bytes(w.out)
@@ -448,8 +453,7 @@ def encode_diagnostic_array(stamp_ns: int, statuses: Sequence[Status],
                             frame_id: str = "") -> bytes:
     """Serialized ``diagnostic_msgs/DiagnosticArray`` (CDR little endian)."""
     w = _Writer()
-    w.stamp(stamp_ns)
-    w.string(frame_id)
+    w.header(stamp_ns, frame_id)
     w.count(len(statuses))
     for status in statuses:
         if not 0 <= int(status.level) <= 255:
