@@ -178,3 +178,160 @@ def test_status_bytes_equal_the_message():
         encode_diagnostic_array(0, [Status(300, "a")])
     with pytest.raises(ValueError, match="outside the int32 seconds"):
         encode_diagnostic_array(1 << 62, [])
+
+
+# ---- JointState decoding and the template readers ----------------------------------------
+
+STATE_NAMES = ["theta", "delta", "z1", "z2", "z3", "u"]
+
+
+@pytest.mark.parametrize("frame_id", ["", "base"])
+@pytest.mark.parametrize(("names", "position", "velocity", "effort"), [
+    (STATE_NAMES, [0.1, -0.2, 3e2, 4e2, 5e2, 600.0], [], []),
+    (["flap_hinge"], [0.15], [-0.01], [1.5e6]),
+    ([], [], [], []),
+])
+def test_decode_joint_state_reads_what_the_middleware_serializes(names, position, velocity,
+                                                                 effort, frame_id):
+    from sensor_msgs.msg import JointState
+
+    from degwec_plant.cdr import decode_joint_state, encode_joint_state
+
+    msg = JointState(name=names, position=position, velocity=velocity, effort=effort)
+    msg.header.frame_id = frame_id
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 500_000_001
+    state = decode_joint_state(serialize_message(msg))
+    assert state.stamp_ns == 12_500_000_001 and state.frame_id == frame_id
+    assert state.names == tuple(names)
+    for got, expected in ((state.position, position), (state.velocity, velocity),
+                          (state.effort, effort)):
+        assert got.tolist() == expected
+    data = encode_joint_state(0, names, position, velocity, effort, frame_id)
+    with pytest.raises(CdrError, match="truncated"):
+        decode_joint_state(data[:len(data) // 2])
+
+
+def test_read_named_values_accepts_exactly_the_encoders_layout():
+    from sensor_msgs.msg import JointState
+
+    from degwec_plant.cdr import encode_joint_state, read_named_values
+
+    values = [0.1, -0.2, 3e2, 4e2, 5e2, 600.0]
+    data = encode_joint_state(7_250_000_000, STATE_NAMES, values)
+    stamp_ns, got = read_named_values(data, STATE_NAMES)
+    assert stamp_ns == 7_250_000_000 and got.tolist() == values
+    # rclpy's serializer writes the same bytes
+    msg = JointState(name=STATE_NAMES, position=values)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 250_000_000
+    assert read_named_values(serialize_message(msg), STATE_NAMES)[1].tolist() == values
+    # anything else in the message is not this layout: None, never a misread
+    others = [
+        encode_joint_state(0, STATE_NAMES, values, frame_id="x"),
+        encode_joint_state(0, ["theta", "delta", "z1", "z2", "z3", "v"], values),
+        encode_joint_state(0, STATE_NAMES[:5], values[:5]),
+        encode_joint_state(0, STATE_NAMES, values, velocity=[1.0] * 6),
+        encode_joint_state(0, STATE_NAMES, values, effort=[1.0] * 6),
+        encode_joint_state(0, STATE_NAMES, values)[:-1],
+        b"\x00\x00" + encode_joint_state(0, STATE_NAMES, values)[2:],  # big endian header
+    ]
+    for other in others:
+        assert read_named_values(other, STATE_NAMES) is None
+    # padding is not compared (serializers need not zero it), nor are bytes after the end
+    padded = bytearray(data)
+    assert padded[12:20] == b"\x01\x00\x00\x00\x00\x00\x00\x00"  # frame id "", 3 pad bytes
+    padded[17:20] = b"ZZZ"
+    padded += b"\x7f" * 8
+    assert read_named_values(bytes(padded), STATE_NAMES)[1].tolist() == values
+
+
+def test_parse_named_values_bytes_reads_every_encoding():
+    from sensor_msgs.msg import JointState
+
+    from degwec_plant.cdr import encode_joint_state
+    from degwec_plant.ros_messages import (
+        parse_named_values_bytes,
+        parse_state_bytes,
+        parse_weights_bytes,
+    )
+
+    values = [0.1, -0.2, 3e2, 4e2, 5e2, 600.0]
+    fast = encode_joint_state(1_000_000_000, STATE_NAMES, values)
+    framed = encode_joint_state(1_000_000_000, STATE_NAMES, values, frame_id="flap")
+    assert parse_state_bytes(fast)[1].tolist() == values
+    assert parse_state_bytes(framed)[0] == 1_000_000_000
+    assert parse_state_bytes(framed)[1].tolist() == values
+    assert parse_weights_bytes(encode_joint_state(5, ["w1", "w2"], [0.25, 0.75])) == \
+        (5, (0.25, 0.75))
+    with pytest.raises(MessageError, match="expected values in"):
+        parse_weights_bytes(encode_joint_state(5, ["w1", "w2"], [1.5, -0.5]))
+    for bad, match in [
+        (encode_joint_state(0, STATE_NAMES, [1.0, np.inf, 0, 0, 0, 0]), "non-finite"),
+        (encode_joint_state(0, STATE_NAMES, [1.0, np.nan, 0, 0, 0, 0], frame_id="f"),
+         "non-finite"),
+        (encode_joint_state(0, STATE_NAMES[::-1], values), "joint names"),
+        (encode_joint_state(0, STATE_NAMES, values[:3]), "3 values: expected 6"),
+        (b"\x00\x07junk", "not a serialized JointState"),
+    ]:
+        with pytest.raises(MessageError, match=match):
+            parse_named_values_bytes(bad, STATE_NAMES)
+    msg = JointState(name=STATE_NAMES, position=values)
+    assert parse_state_bytes(serialize_message(msg))[1].tolist() == values
+
+
+def test_read_trajectory_accepts_exactly_the_encoders_layout():
+    from degwec_plant.cdr import read_trajectory
+
+    u = np.linspace(-1.0, 1.0, 121)
+    data = encode_trajectory(3_000_000_000, ["deg_input_u"], 500_000_000, u)
+    stamp_ns, got = read_trajectory(data, ["deg_input_u"], "positions", 500_000_000)
+    assert stamp_ns == 3_000_000_000 and np.array_equal(got[:, 0], u)
+    xi = np.random.default_rng(3).normal(size=(121, 7))
+    names = [f"j{i}" for i in range(7)]
+    data7 = encode_trajectory(0, names, 500_000_000, xi, "effort")
+    assert np.array_equal(read_trajectory(data7, names, "effort", 500_000_000)[1], xi)
+    msg = trajectory_msg(stamp_from_seconds(3.0), ["deg_input_u"], 0.5, u, "positions")
+    assert np.array_equal(read_trajectory(serialize_message(msg), ["deg_input_u"],
+                                          "positions", 500_000_000)[1][:, 0], u)
+    others = [
+        (data, ["other_joint"], "positions", 500_000_000),
+        (data, ["deg_input_u"], "effort", 500_000_000),
+        (data, ["deg_input_u"], "positions", 250_000_000),
+        (data[:-4], ["deg_input_u"], "positions", 500_000_000),
+        (encode_trajectory(0, ["deg_input_u"], 500_000_000, u, frame_id="f"), ["deg_input_u"],
+         "positions", 500_000_000),
+        (data7, names[:6], "effort", 500_000_000),
+    ]
+    for args in others:
+        assert read_trajectory(*args) is None
+    # one point with another time or count is no longer the layout
+    shifted = bytearray(data)
+    shifted[-8:-4] = (61).to_bytes(4, "little")  # the last point's seconds
+    assert read_trajectory(bytes(shifted), ["deg_input_u"], "positions", 500_000_000) is None
+    # a point count that does not fit the length is refused before any template is built
+    huge = bytearray(data)
+    at = len(data) - 121 * 32 - 4 - 4
+    assert int.from_bytes(huge[at:at + 4], "little") == 121
+    huge[at:at + 4] = (1 << 24).to_bytes(4, "little")
+    assert read_trajectory(bytes(huge), ["deg_input_u"], "positions", 500_000_000) is None
+
+
+def test_clock_wrench_and_header_stamp_bytes():
+    from geometry_msgs.msg import WrenchStamped
+    from rosgraph_msgs.msg import Clock
+
+    from degwec_plant.cdr import decode_header_stamp, encode_clock, encode_wrench_stamped
+    from degwec_plant.ros_messages import header_stamp_ns
+
+    clock = deserialize_message(encode_clock(12_500_000_001), Clock)
+    assert (clock.clock.sec, clock.clock.nanosec) == (12, 500_000_001)
+    wrench = deserialize_message(encode_wrench_stamped(2_000_000_000, "flap_hinge",
+                                                       torque=(0.0, -1.5e6, 0.0)),
+                                 WrenchStamped)
+    assert wrench.header.frame_id == "flap_hinge" and wrench.header.stamp.sec == 2
+    assert wrench.wrench.torque.y == -1.5e6 and wrench.wrench.force.x == 0.0
+    msg = WrenchStamped()
+    msg.header.stamp.sec = 9
+    assert decode_header_stamp(serialize_message(msg)) == 9_000_000_000
+    assert header_stamp_ns(serialize_message(msg), WrenchStamped) == 9_000_000_000
+    with pytest.raises(MessageError, match="not a serialized WrenchStamped"):
+        header_stamp_ns(b"\x00\x07junk", WrenchStamped)

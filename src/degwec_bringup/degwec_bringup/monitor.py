@@ -24,8 +24,8 @@ from degwec_mpc.closed_loop import TraceRow
 from degwec_plant import interfaces as itf
 from degwec_plant.ros_messages import (
     MessageError,
-    parse_costs,
-    parse_state,
+    parse_costs_bytes,
+    parse_state_bytes,
     status_values,
     step_index,
 )
@@ -82,13 +82,13 @@ class RunMonitor(Node):
         group = PolledGroup()
         self._polled = []  # (subscription, handler), polled in this order
 
-        def polled(msg_type, name: str, handler) -> None:
+        def polled(msg_type, name: str, handler, raw: bool = False) -> None:
             subscription = self.create_subscription(msg_type, t(name), never_called,
-                                                    MONITOR_QOS, callback_group=group)
+                                                    MONITOR_QOS, callback_group=group, raw=raw)
             self._polled.append((subscription, handler))
 
-        polled(JointState, itf.TOPIC_COSTS, self._on_costs)
-        polled(JointState, itf.TOPIC_STATE, self._on_state)
+        polled(JointState, itf.TOPIC_COSTS, self._on_costs, raw=True)
+        polled(JointState, itf.TOPIC_STATE, self._on_state, raw=True)
         for name in (itf.TOPIC_MPC_STATUS, itf.TOPIC_WEIGHT_STATUS, itf.TOPIC_PLANT_STATUS,
                      itf.TOPIC_WAVE_STATUS):
             polled(DiagnosticArray, name, self._status_callback(name))
@@ -101,7 +101,7 @@ class RunMonitor(Node):
         """Handle every queued sample now (the timer calls this); returns how many."""
         count = 0
         for subscription, handler in self._polled:
-            for msg, _info in take_all(subscription):
+            for msg, _info in take_all(subscription, subscription.raw):
                 handler(msg)
                 count += 1
         return count
@@ -126,25 +126,25 @@ class RunMonitor(Node):
             return None
         return self.steps.setdefault(k, _Step())
 
-    def _on_costs(self, msg: JointState) -> None:
-        entry = self._step(msg.header.stamp)
+    def _on_costs(self, data: bytes) -> None:
         try:
-            values = parse_costs(msg)
+            stamp_ns, values = parse_costs_bytes(data)
         except MessageError:
             self.malformed += 1
             return
+        entry = self._step(stamp_ns)
         if entry is not None:
-            entry.costs = tuple(float(v) for v in values)
+            entry.costs = tuple(values.tolist())
 
-    def _on_state(self, msg: JointState) -> None:
-        entry = self._step(msg.header.stamp)
+    def _on_state(self, data: bytes) -> None:
         try:
-            values = parse_state(msg)
+            stamp_ns, values = parse_state_bytes(data)
         except MessageError:
             self.malformed += 1
             return
+        entry = self._step(stamp_ns)
         if entry is not None:
-            entry.state = tuple(float(v) for v in values)
+            entry.state = tuple(values.tolist())
 
     def _on_status(self, topic_name: str, msg: DiagnosticArray) -> None:
         values = status_values(msg)

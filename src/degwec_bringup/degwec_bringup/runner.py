@@ -325,17 +325,9 @@ def _signal_group(proc: subprocess.Popen, sig: int) -> None:
 def run_system(scenario: Scenario, options: RunOptions,
                progress: Callable[[int, int], None] | None = None) -> dict:
     """Run ``scenario`` through the node processes and return the summary dictionary."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.signals import SignalHandlerOptions
-
-    from degwec_mpc.closed_loop import summarize
-    from degwec_plant.executor import LeanExecutor
     from degwec_plant.params import default_params
     from degwec_plant.scenario import make_wave_source
     from degwec_plant.waves import check_forecast_window
-
-    from .monitor import RunMonitor
 
     # Refuse bad options and a scenario the sea cannot serve before any process starts.
     _solve_time_limit(options)
@@ -356,6 +348,41 @@ def run_system(scenario: Scenario, options: RunOptions,
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
     wall_start = time.perf_counter()
+    commands = node_commands(scenario, options)
+    system = SystemRun(commands, env, log_dir)
+    # The runner handles Ctrl-C/SIGTERM itself (stop the children, write the summary).
+    # Ctrl-C and SIGTERM only set a flag: an exception raised asynchronously inside rclpy's
+    # C++ calls can surface as an unrelated error, so the loops poll the flag instead.
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with system:
+            # Every process at once (their start-up overlaps, and this process sets up its
+            # monitor meanwhile); the plant (the clock) holds its first step until the
+            # monitor sees the other nodes and releases it, and then waits until its own
+            # readers match.
+            system.start(list(commands))
+            return _run_started(scenario, options, system, env, log_dir, profile, stop,
+                                wall_start, progress)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _run_started(scenario: Scenario, options: RunOptions, system: SystemRun,
+                 env: dict[str, str], log_dir: Path, profile: str, stop: threading.Event,
+                 wall_start: float, progress: Callable[[int, int], None] | None) -> dict:
+    """The part of :func:`run_system` after the children were started."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    from degwec_mpc.closed_loop import summarize
+    from degwec_plant.executor import LeanExecutor
+
+    from .monitor import RunMonitor
+
     context = Context()
     # The monitor's participant gets the discovery profile too (only while it is created, so
     # that nothing later in this process refers to the run's log directory).  Fast DDS reads
@@ -364,15 +391,10 @@ def run_system(scenario: Scenario, options: RunOptions,
     saved = {name: os.environ.get(name) for name in _PROFILE_VARIABLES}
     if profile and not any(saved.values()):
         os.environ.update({name: profile for name in _PROFILE_VARIABLES})
-    # The runner handles Ctrl-C/SIGTERM itself (stop the children, write the summary), so
-    # rclpy must not install its own handlers that would shut the context down under it.
+    # rclpy must not install its own signal handlers that would shut the context down under
+    # the runner.
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     interrupted = False
-    # Ctrl-C and SIGTERM only set a flag: an exception raised asynchronously inside rclpy's
-    # C++ calls can surface as an unrelated error, so the loops poll the flag instead.
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
     error = ""
     recorder_error = ""
     try:
@@ -387,75 +409,67 @@ def run_system(scenario: Scenario, options: RunOptions,
                     os.environ[name] = value
         executor = LeanExecutor(context=context)
         executor.add_node(monitor)
-        commands = node_commands(scenario, options)
-        with SystemRun(commands, env, log_dir) as system:
-            try:
-                # Every process at once (their start-up overlaps); the plant (the clock)
-                # holds its first step until the monitor sees the other nodes and releases
-                # it, and then waits until its own readers match.
-                system.start(list(commands))
-                error = _wait_for_peers(monitor, executor, system, options, stop)
-                if not error and not stop.is_set():
-                    error = _release_plant(monitor, executor, system, options, stop)
-                last_progress = last_done = -1
-                last_change = time.monotonic()
-                while not error and not stop.is_set() and not monitor.plant_finished \
-                        and monitor.completed_steps() < scenario.n_steps:
-                    executor.spin_once(timeout_sec=0.05)
-                    done = monitor.completed_steps()
-                    if progress is not None and done != last_progress:
-                        progress(done, scenario.n_steps)
-                        last_progress = done
-                    dead = system.dead()
-                    if "recorder" in dead and not recorder_error:
-                        # Losing the recording must not stop the control loop.
-                        recorder_error = (
-                            f"recorder exited with code {dead['recorder']} at step {done}; "
-                            f"the control loop went on; last lines of its log:\n"
-                            f"{system.log_tail('recorder')}")
-                    dead.pop("recorder", None)
-                    if dead:
-                        name, code = next(iter(dead.items()))
-                        error = (f"node '{name}' exited with code {code} before the scenario "
-                                 f"ended; last lines of its log:\n{system.log_tail(name)}")
-                        break
-                    if done != last_done:
-                        last_done, last_change = done, time.monotonic()
-                    limit = options.startup_timeout_s if done == 0 else \
-                        max(60.0, 3.0 * options.plan_timeout_s)
-                    if time.monotonic() - last_change > limit:
-                        error = (f"no step completed for {limit:g} s (after step {done}); "
-                                 f"node logs in {log_dir}")
-                        break
-                # Collect what is still in flight (final costs and statuses) before the
-                # publishers go away: on a busy machine the monitor may lag the plant by
-                # many steps, so wait as long as it catches up (2 s without progress ends).
-                last, deadline = -1, time.monotonic() + 2.0
-                while not error and not stop.is_set() and time.monotonic() < deadline:
-                    done = monitor.completed_steps()
-                    if done >= scenario.n_steps and _final_statuses_in(monitor, done):
-                        break
-                    if done > last:
-                        last, deadline = done, time.monotonic() + 2.0
-                    executor.spin_once(timeout_sec=0.05)
-            except KeyboardInterrupt:
-                stop.set()
-            finally:
-                interrupted = stop.is_set()
-                exit_codes = system.stop()
-                if exit_codes.get("recorder") not in (None, 0) and not recorder_error:
-                    # e.g. the disk filled up with the last chunk, or closing the bag failed
+        try:
+            error = _wait_for_peers(monitor, executor, system, options, stop)
+            if not error and not stop.is_set():
+                error = _release_plant(monitor, executor, system, options, stop)
+            last_progress = last_done = -1
+            last_change = time.monotonic()
+            while not error and not stop.is_set() and not monitor.plant_finished \
+                    and monitor.completed_steps() < scenario.n_steps:
+                executor.spin_once(timeout_sec=0.05)
+                done = monitor.completed_steps()
+                if progress is not None and done != last_progress:
+                    progress(done, scenario.n_steps)
+                    last_progress = done
+                dead = system.dead()
+                if "recorder" in dead and not recorder_error:
+                    # Losing the recording must not stop the control loop.
                     recorder_error = (
-                        f"recorder exited with code {exit_codes['recorder']} when stopped; "
-                        f"last lines of its log:\n{system.log_tail('recorder')}")
+                        f"recorder exited with code {dead['recorder']} at step {done}; "
+                        f"the control loop went on; last lines of its log:\n"
+                        f"{system.log_tail('recorder')}")
+                dead.pop("recorder", None)
+                if dead:
+                    name, code = next(iter(dead.items()))
+                    error = (f"node '{name}' exited with code {code} before the scenario "
+                             f"ended; last lines of its log:\n{system.log_tail(name)}")
+                    break
+                if done != last_done:
+                    last_done, last_change = done, time.monotonic()
+                limit = options.startup_timeout_s if done == 0 else \
+                    max(60.0, 3.0 * options.plan_timeout_s)
+                if time.monotonic() - last_change > limit:
+                    error = (f"no step completed for {limit:g} s (after step {done}); "
+                             f"node logs in {log_dir}")
+                    break
+            # Collect what is still in flight (final costs and statuses) before the
+            # publishers go away: on a busy machine the monitor may lag the plant by
+            # many steps, so wait as long as it catches up (2 s without progress ends).
+            last, deadline = -1, time.monotonic() + 2.0
+            while not error and not stop.is_set() and time.monotonic() < deadline:
+                done = monitor.completed_steps()
+                if done >= scenario.n_steps and _final_statuses_in(monitor, done):
+                    break
+                if done > last:
+                    last, deadline = done, time.monotonic() + 2.0
+                executor.spin_once(timeout_sec=0.05)
+        except KeyboardInterrupt:
+            stop.set()
+        finally:
+            interrupted = stop.is_set()
+            exit_codes = system.stop()
+            if exit_codes.get("recorder") not in (None, 0) and not recorder_error:
+                # e.g. the disk filled up with the last chunk, or closing the bag failed
+                recorder_error = (
+                    f"recorder exited with code {exit_codes['recorder']} when stopped; "
+                    f"last lines of its log:\n{system.log_tail('recorder')}")
         monitor.poll()  # what is still queued after the nodes stopped
         rows = monitor.rows()
         node_status = monitor.node_status
         executor.shutdown(timeout_sec=1.0)
         monitor.destroy_node()
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         context.try_shutdown()
 
     final = rows[-1] if rows else None

@@ -39,9 +39,9 @@ from degwec_plant.ros_messages import (
     WARN,
     MessageError,
     nanoseconds_from_seconds,
-    parse_state,
+    parse_state_bytes,
     parse_trajectory_bytes,
-    parse_weights,
+    parse_weights_bytes,
     stamp_from_seconds,
     status_bytes,
     status_msg,
@@ -115,11 +115,11 @@ class MpcNode(Node):
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_MPC_STATUS), itf.STATUS)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
-                                 self._on_state, itf.CONTROL_STREAM)
+                                 self._on_state, itf.CONTROL_STREAM, raw=True)
         self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST),
                                  self._on_forecast, itf.CONTROL_STREAM, raw=True)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_WEIGHTS),
-                                 self._on_weights, itf.LATCHED)
+                                 self._on_weights, itf.LATCHED, raw=True)
         w2 = float(get("default_w2"))
         self._weights: tuple[float, float] = (1.0 - w2, w2)
         self._weights_k = -1
@@ -151,10 +151,10 @@ class MpcNode(Node):
         self.get_logger().warning(f"dropped {what}: {exc}", throttle_duration_sec=5.0)
         self._publish_drop_status(f"dropped {what}: {exc}")
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, data: bytes) -> None:
         try:
-            k = step_index(msg.header.stamp, self._t0, self._step)
-            state = parse_state(msg)
+            stamp_ns, state = parse_state_bytes(data)
+            k = step_index(stamp_ns, self._t0, self._step)
         except MessageError as exc:
             self._drop("dropped_states", "state", exc)
             return
@@ -189,10 +189,10 @@ class MpcNode(Node):
             del self._forecasts[old]
         self._try_solve()
 
-    def _on_weights(self, msg: JointState) -> None:
+    def _on_weights(self, data: bytes) -> None:
         try:
-            weights = parse_weights(msg)
-            k = step_index(msg.header.stamp, self._t0, self._step)
+            stamp_ns, weights = parse_weights_bytes(data)
+            k = step_index(stamp_ns, self._t0, self._step)
         except MessageError as exc:
             self._drop("dropped_weights", "weights", exc)
             return
@@ -278,14 +278,17 @@ class MpcNode(Node):
         # The plan first: the plant waits for it; prediction and status only inform.
         self._publish(plan)
         # The costs along the prediction are computed only now (MpcSolution.xi), while the
-        # plant integrates with the plan.
-        try:
-            xi = sol.xi
-        except Exception as exc:  # noqa: BLE001 - the prediction is for monitoring only
-            self.get_logger().error(f"prediction at step {k} failed: {exc!r}",
-                                    throttle_duration_sec=5.0)
-            xi = np.full((self._n + 1, len(itf.PREDICTION_JOINT_NAMES)), np.nan)
-        prediction = trajectory_bytes(stamp_ns, itf.PREDICTION_JOINT_NAMES, self._step, xi)
+        # plant integrates with the plan, and only for a reader (it is for monitoring only).
+        prediction = None
+        if self._pub_prediction.get_subscription_count():
+            try:
+                xi = sol.xi
+            except Exception as exc:  # noqa: BLE001 - the prediction is for monitoring only
+                self.get_logger().error(f"prediction at step {k} failed: {exc!r}",
+                                        throttle_duration_sec=5.0)
+                xi = np.full((self._n + 1, len(itf.PREDICTION_JOINT_NAMES)), np.nan)
+            prediction = trajectory_bytes(stamp_ns, itf.PREDICTION_JOINT_NAMES, self._step,
+                                          xi)
         level = OK if sol.success else (WARN if sol.fallback == "shifted" else ERROR)
         message = "solved" if sol.success else f"fallback: {sol.fallback}"
         if stale:

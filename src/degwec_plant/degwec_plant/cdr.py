@@ -1,18 +1,32 @@
 """Fast CDR encoding and decoding of the project's hot-path messages (no rclpy needed).
 
-``trajectory_msgs/JointTrajectory`` (forecast, plan, prediction) both ways;
-``sensor_msgs/JointState`` (state, costs, weights) and ``diagnostic_msgs/DiagnosticArray``
-(status) are only encoded (rclpy's own deserializer reads them as fast as Python could).
+``trajectory_msgs/JointTrajectory`` (forecast, plan, prediction) and ``sensor_msgs/JointState``
+(state, costs, weights) both ways; ``diagnostic_msgs/DiagnosticArray`` (status),
+``rosgraph_msgs/Clock`` and ``geometry_msgs/WrenchStamped`` are only encoded, and the stamp
+of any message with a header can be read.
 
 Why: a forecast, a plan and a prediction are JointTrajectory messages of N + 1 = 121 points.
 Building or reading them through the generated Python classes creates one
 ``JointTrajectoryPoint`` and one ``Duration`` object per point, which costs several
 milliseconds per message, about as much as a solve; a JointState or a status of two dozen
 key/values costs about twice as much to build and serialize through the classes as here
-(45 against 22 us, 160 against 100 us).  The nodes therefore publish the
+(45 against 22 us, 160 against 100 us), and reading a JointState through the classes costs
+about ten times as much as :func:`read_named_values`.  The nodes therefore publish the
 serialized bytes built here (``Publisher.publish(bytes)``) and read the bytes of raw
 subscriptions; what travels is the standard message, so ``ros2 topic echo``, rosbag2 and
 every other reader see ordinary messages.
+
+Two ways of reading:
+
+* the decoders (:func:`decode_trajectory`, :func:`decode_joint_state`) read any message of
+  the type in a supported encapsulation;
+* the template readers (:func:`read_named_values`, :func:`read_trajectory`) accept only the
+  exact bytes this module's encoders write for the expected joint names (and time step), and
+  read the stamp and the doubles at their known offsets.  Everything else in the message is
+  compared with a reference encoding, so bytes they accept always mean what they return; for
+  any other bytes (another frame id, big endian, padding that is not zero ...) they return
+  None and the caller decodes.  They make the per-step messages of the nodes cost a few
+  microseconds each.
 
 Format: the CDR encapsulation of the DDS wire format (OMG CDR / XCDR version 1, as used by the
 ROS 2 middlewares): a 4-byte header (``00 01 00 00`` little endian, ``00 00 00 00`` big
@@ -32,8 +46,10 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["CdrError", "Trajectory", "encode_trajectory", "decode_trajectory",
-           "TRAJECTORY_FIELDS", "encode_joint_state", "Status", "encode_diagnostic_array"]
+__all__ = ["CdrError", "Trajectory", "encode_trajectory", "decode_trajectory", "read_trajectory",
+           "TRAJECTORY_FIELDS", "JointStateData", "encode_joint_state", "decode_joint_state",
+           "read_named_values", "Status", "encode_diagnostic_array", "decode_header_stamp",
+           "encode_clock", "encode_wrench_stamped"]
 
 #: The float64 sequences of a JointTrajectoryPoint, in declaration order.
 TRAJECTORY_FIELDS = ("positions", "velocities", "accelerations", "effort")
@@ -44,7 +60,7 @@ _MAX_ITEMS = 1 << 24
 
 
 class CdrError(ValueError):
-    """Bytes that are not a JointTrajectory in a supported CDR encapsulation."""
+    """Bytes that are not a message of the expected type in a supported CDR encapsulation."""
 
 
 @dataclass(frozen=True)
@@ -196,17 +212,7 @@ def encode_trajectory(stamp_ns: int, joint_names: Sequence[str], step_ns: int,
 
 def decode_trajectory(data: bytes) -> Trajectory:
     """Decode the bytes of a serialized JointTrajectory; raises :class:`CdrError`."""
-    view = memoryview(data)
-    if len(view) < 4:
-        raise CdrError(f"{len(view)} bytes: too short for a CDR message")
-    header = bytes(view[:4])
-    if header[:2] == b"\x00\x01":
-        order = "<"
-    elif header[:2] == b"\x00\x00":
-        order = ">"
-    else:
-        raise CdrError(f"encapsulation {header[:2].hex()}: expected CDR (0000 or 0001)")
-    reader = _Reader(view, order)
+    view, reader = _open(data)
     sec, nanosec = reader.unpack("iI", 4)
     frame_id = reader.string()
     n_names = reader.count()
@@ -218,6 +224,130 @@ def decode_trajectory(data: bytes) -> Trajectory:
     times, samples = samples
     return Trajectory(stamp_ns=sec * 1_000_000_000 + nanosec, frame_id=frame_id,
                       joint_names=names, times_ns=times, samples=samples)
+
+
+def _open(data: bytes) -> tuple[memoryview, _Reader]:
+    """A reader positioned after the encapsulation header; CdrError for other encodings."""
+    view = memoryview(data)
+    if len(view) < 4:
+        raise CdrError(f"{len(view)} bytes: too short for a CDR message")
+    header = bytes(view[:4])
+    if header[:2] == b"\x00\x01":
+        order = "<"
+    elif header[:2] == b"\x00\x00":
+        order = ">"
+    else:
+        raise CdrError(f"encapsulation {header[:2].hex()}: expected CDR (0000 or 0001)")
+    return view, _Reader(view, order)
+
+
+class _Layout:
+    """Reference bytes of one message layout and its variable byte ranges (the stamp, the
+    doubles and every alignment padding, whose content a serializer need not zero).
+
+    :meth:`matches` compares every other byte with the reference: 32-bit words that are
+    fixed throughout at once, the fixed bytes of the other words one by one.
+    """
+
+    __slots__ = ("size", "words", "word_ref", "bytes", "byte_ref")
+
+    def __init__(self, reference: bytes, variable) -> None:
+        size = len(reference)
+        fixed = np.ones(size + -size % 4, dtype=bool)
+        for start, end in variable:
+            fixed[start:end] = False
+        fixed[size:] = False
+        per_word = fixed.reshape(-1, 4)
+        whole = per_word.all(axis=1)
+        self.words = np.flatnonzero(whole)
+        self.bytes = np.flatnonzero(np.repeat(~whole, 4) & fixed)
+        ref = np.frombuffer(reference + bytes(-size % 4), dtype=np.uint8)
+        self.word_ref = ref.view("<u4")[self.words].tobytes()
+        self.byte_ref = ref[self.bytes].tobytes()
+        self.size = size
+
+    def matches(self, data: bytes) -> bool:
+        """True if ``data`` starts with this layout (trailing bytes, as some serializers
+        leave after the last field, are ignored)."""
+        if len(data) < self.size:
+            return False
+        head = np.frombuffer(data, dtype=np.uint8, count=self.size - self.size % 4)
+        if head.view("<u4")[self.words].tobytes() != self.word_ref:
+            return False
+        return np.frombuffer(data, dtype=np.uint8, count=self.size)[
+            self.bytes].tobytes() == self.byte_ref
+
+
+class _TrajectoryTemplate:
+    """The bytes :func:`encode_trajectory` writes for one layout, with the stamp and the
+    doubles as the only variable parts (see :func:`read_trajectory`)."""
+
+    __slots__ = ("layout", "values_at", "shape", "stride")
+
+    def __init__(self, names: tuple[str, ...], field: str, width: int, step_ns: int,
+                 n_points: int) -> None:
+        w = _Writer()
+        w.header(0, "")
+        w.strings(names)
+        w.count(n_points)
+        ref = bytes(w.out) + _encoded_points(np.zeros((n_points, width)),
+                                             TRAJECTORY_FIELDS.index(field), step_ns,
+                                             len(w.out) - 4)
+        at = len(w.out) + 4 * (TRAJECTORY_FIELDS.index(field) + 1)  # doubles, unpadded
+        pad = -(at - 4) % 8 if width and n_points else 0
+        self.stride = 4 * 4 + 8 * width + 8
+        self.values_at = at + pad
+        self.shape = (n_points, width)
+        variable = [(4, 12), *w.pads, (at, at + pad)]
+        variable += [(self.values_at + j * self.stride,
+                      self.values_at + j * self.stride + 8 * width)
+                     for j in range(n_points if width else 0)]
+        self.layout = _Layout(ref, variable)
+
+    def read(self, data: bytes) -> tuple[int, np.ndarray] | None:
+        if not self.layout.matches(data):
+            return None
+        sec, nanosec = struct.unpack_from("<iI", data, 4)
+        values = np.ndarray(self.shape, dtype="<f8", buffer=data, offset=self.values_at,
+                            strides=(self.stride, 8))
+        return sec * 1_000_000_000 + nanosec, np.array(values, dtype=float)
+
+
+@functools.lru_cache(maxsize=64)
+def _trajectory_count_at(names: tuple[str, ...]) -> int:
+    """Offset of the point count of a trajectory with these joints and an empty frame id."""
+    w = _Writer()
+    w.header(0, "")
+    w.strings(names)
+    w._align(4)
+    return len(w.out)
+
+
+_trajectory_template = functools.lru_cache(maxsize=32)(_TrajectoryTemplate)
+
+
+def read_trajectory(data: bytes, joint_names: Sequence[str], field: str,
+                    step_ns: int) -> tuple[int, np.ndarray] | None:
+    """``(stamp_ns, samples)`` if ``data`` are exactly the bytes :func:`encode_trajectory`
+    writes for these joints, field and step (empty frame id), else None.
+
+    ``samples`` has one row per point and one column per joint.  The check compares every
+    byte but the stamp and the doubles with a reference encoding (cached per layout), so
+    accepted bytes carry exactly these names, counts and ``time_from_start = j * step_ns``.
+    """
+    names = tuple(joint_names)
+    count_at = _trajectory_count_at(names)
+    if len(data) < count_at + 4 or data[:4] != _HEADER_LE:
+        return None
+    (n_points,) = struct.unpack_from("<I", data, count_at)
+    if field not in TRAJECTORY_FIELDS:
+        return None
+    width = len(names)
+    values_at = count_at + 4 + 4 * (TRAJECTORY_FIELDS.index(field) + 1)
+    pad = -(values_at - 4) % 8 if width and n_points else 0
+    if len(data) < count_at + 4 + pad + n_points * (4 * 4 + 8 * width + 8):
+        return None  # (before a template of that many points is built)
+    return _trajectory_template(names, field, width, int(step_ns), n_points).read(data)
 
 
 def _points(reader: _Reader, n_points: int) -> tuple[np.ndarray, dict[str, object]]:
@@ -381,13 +511,21 @@ class _Reader:
 class _Writer:
     """Sequential CDR (little endian) writer with alignment relative to the payload start."""
 
-    __slots__ = ("out",)
+    __slots__ = ("out", "pads")
 
     def __init__(self) -> None:
         self.out = bytearray(_HEADER_LE)
+        self.pads: list[tuple[int, int]] = []  # (start, end) of every alignment padding
 
     def _align(self, size: int) -> None:
-        self.out += b"\x00" * (-(len(self.out) - 4) % size)
+        n = -(len(self.out) - 4) % size
+        if n:
+            self.pads.append((len(self.out), len(self.out) + n))
+            self.out += b"\x00" * n
+
+    def string(self, text: str) -> None:
+        self._align(4)
+        self.out += _string(text)
 
     def stamp(self, stamp_ns: int) -> None:
         sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
@@ -400,10 +538,6 @@ class _Writer:
         """A ``std_msgs/Header``."""
         self.stamp(stamp_ns)
         self.string(frame_id)
-
-    def string(self, text: str) -> None:
-        self._align(4)
-        self.out += _string(text)
 
     def strings(self, texts: Sequence[str]) -> None:
         """A ``string[]`` sequence."""
@@ -422,8 +556,37 @@ class _Writer:
             self._align(8)
             self.out += arr.tobytes()
 
+    def fixed_doubles(self, values) -> None:
+        """Doubles of a fixed-size field (e.g. a ``Vector3``): aligned, without a count."""
+        self._align(8)
+        self.out += np.asarray(values, dtype="<f8").reshape(-1).tobytes()
+
     def byte(self, value: int) -> None:
         self.out.append(value)
+
+
+def decode_header_stamp(data: bytes) -> int:
+    """``header.stamp`` [ns] of a serialized message that starts with a ``std_msgs/Header``
+    (or a ``builtin_interfaces/Time``, e.g. ``rosgraph_msgs/Clock``); raises CdrError."""
+    _view, reader = _open(data)
+    sec, nanosec = reader.unpack("iI", 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """Serialized ``rosgraph_msgs/Clock`` (CDR little endian)."""
+    w = _Writer()
+    w.stamp(stamp_ns)
+    return bytes(w.out)
+
+
+def encode_wrench_stamped(stamp_ns: int, frame_id: str, force=(0.0, 0.0, 0.0),
+                          torque=(0.0, 0.0, 0.0)) -> bytes:
+    """Serialized ``geometry_msgs/WrenchStamped`` (CDR little endian)."""
+    w = _Writer()
+    w.header(stamp_ns, frame_id)
+    w.fixed_doubles([*force, *torque])
+    return bytes(w.out)
 
 
 def encode_joint_state(stamp_ns: int, names: Sequence[str], position=(), velocity=(),
@@ -435,6 +598,71 @@ def encode_joint_state(stamp_ns: int, names: Sequence[str], position=(), velocit
     for values in (position, velocity, effort):
         w.doubles(values)
     return bytes(w.out)
+
+
+@dataclass(frozen=True)
+class JointStateData:
+    """A decoded ``sensor_msgs/JointState``."""
+
+    stamp_ns: int
+    frame_id: str
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+def decode_joint_state(data: bytes) -> JointStateData:
+    """Decode the bytes of a serialized JointState; raises :class:`CdrError`."""
+    _view, reader = _open(data)
+    sec, nanosec = reader.unpack("iI", 4)
+    frame_id = reader.string()
+    names = tuple(reader.string() for _ in range(reader.count()))
+    dtype = np.dtype(reader.order + "f8")
+    position, velocity, effort = (np.array(reader.doubles(reader.count(), dtype), dtype=float)
+                                  for _ in range(3))
+    return JointStateData(sec * 1_000_000_000 + nanosec, frame_id, names, position, velocity,
+                          effort)
+
+
+class _NamedValuesTemplate:
+    """The bytes :func:`encode_joint_state` writes for fixed names and ``position`` only."""
+
+    __slots__ = ("layout", "values_at", "n")
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.n = len(names)
+        w = _Writer()
+        w.header(0, "")
+        w.strings(names)
+        w.count(self.n)
+        if self.n:
+            w._align(8)
+        self.values_at = len(w.out)
+        w.out += bytes(8 * self.n)
+        w.count(0)
+        w.count(0)
+        self.layout = _Layout(bytes(w.out), [(4, 12), *w.pads,
+                                             (self.values_at, self.values_at + 8 * self.n)])
+
+    def read(self, data: bytes) -> tuple[int, np.ndarray] | None:
+        if not self.layout.matches(data):
+            return None
+        sec, nanosec = struct.unpack_from("<iI", data, 4)
+        values = np.frombuffer(data, dtype="<f8", count=self.n, offset=self.values_at)
+        return sec * 1_000_000_000 + nanosec, values.astype(float)
+
+
+_named_values_template = functools.lru_cache(maxsize=32)(_NamedValuesTemplate)
+
+
+def read_named_values(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarray] | None:
+    """``(stamp_ns, position)`` if ``data`` are exactly the bytes :func:`encode_joint_state`
+    writes for these names with only ``position`` set (empty frame id), else None.
+
+    Everything but the stamp and the doubles is compared with a reference encoding.
+    """
+    return _named_values_template(tuple(names)).read(data)
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from . import interfaces as itf
-from .cdr import encode_joint_state
+from .cdr import encode_clock, encode_joint_state
 from .model import pto_torque
 from .params import load_params
 from .plant_sim import PLANT_MODES, PlantSimulator
@@ -39,7 +39,6 @@ from .ros_messages import (
     named_values_bytes,
     nanoseconds_from_seconds,
     parse_trajectory_bytes,
-    stamp_from_seconds,
     status_bytes,
 )
 from .ros_params import WAVE_PARAMS, ParamSpec, check_change, declare_all, run_node, wave_spec_from
@@ -177,7 +176,8 @@ class PlantNode(Node):
         """Publish state, costs, clock and joint state of the current instant t_k.
 
         The state goes first: it is what the MPC waits for; the costs (the supervisor's
-        input) next; ``/clock`` and the joint state only inform.
+        input) next; ``/clock`` and the joint state only inform (the joint state is built
+        only while it has a reader).
         """
         sim = self._sim
         t_k = self._t(self._k)
@@ -189,13 +189,13 @@ class PlantNode(Node):
             [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum]))
         self._published_at_ns = self._steady.now().nanoseconds
         self._resent = False
-        clock = ClockMsg()
-        clock.clock = stamp_from_seconds(t_k)
-        self._pub_clock.publish(clock)
-        self._pub_joints.publish(encode_joint_state(
-            stamp_ns, [itf.FLAP_JOINT], [float(sim.xi[0])], [float(sim.xi[1])],
-            [float(pto_torque(self._params, sim.xi[0], sim.u))]))
-        self.counters["messages_published"] += 4
+        self._pub_clock.publish(encode_clock(stamp_ns))
+        self.counters["messages_published"] += 3
+        if self._pub_joints.get_subscription_count():  # only for robot tools and recordings
+            self._pub_joints.publish(encode_joint_state(
+                stamp_ns, [itf.FLAP_JOINT], [float(sim.xi[0])], [float(sim.xi[1])],
+                [float(pto_torque(self._params, sim.xi[0], sim.u))]))
+            self.counters["messages_published"] += 1
         sim.prepare()  # the next period's excitation, while the MPC solves
 
     def _republish_state(self) -> None:

@@ -24,10 +24,14 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from .cdr import (
     CdrError,
     Status,
+    decode_header_stamp,
+    decode_joint_state,
     decode_trajectory,
     encode_diagnostic_array,
     encode_joint_state,
     encode_trajectory,
+    read_named_values,
+    read_trajectory,
 )
 from .interfaces import COST_JOINT_NAMES, STATE_JOINT_NAMES, WEIGHT_JOINT_NAMES
 
@@ -41,6 +45,14 @@ __all__ = [
     "named_values_msg",
     "named_values_bytes",
     "parse_named_values",
+    "parse_named_values_bytes",
+    "header_stamp_ns",
+    "parse_state",
+    "parse_state_bytes",
+    "parse_costs",
+    "parse_costs_bytes",
+    "parse_weights",
+    "parse_weights_bytes",
     "trajectory_msg",
     "parse_trajectory",
     "trajectory_bytes",
@@ -118,13 +130,66 @@ def named_values_bytes(stamp_ns: int, names: Sequence[str], values: Sequence[flo
 def parse_named_values(msg: JointState, names: Sequence[str]) -> np.ndarray:
     """Values of a named-values JointState; checks names, length and finiteness."""
     if list(msg.name) != list(names):
-        raise MessageError(f"names {list(msg.name)!r}: expected {list(names)!r}")
+        raise MessageError(f"joint names {list(msg.name)!r}: expected {list(names)!r}")
     values = np.asarray(msg.position, dtype=float)
     if values.shape != (len(names),):
         raise MessageError(f"{values.size} values: expected {len(names)}")
     if not np.all(np.isfinite(values)):
         raise MessageError(f"non-finite values {values.tolist()!r}")
     return values
+
+
+def header_stamp_ns(data: bytes, msg_type) -> int:
+    """``header.stamp`` [ns] of the serialized ``msg_type`` message ``data`` (a raw
+    subscription's bytes) without decoding the rest; MessageError if it cannot be read."""
+    try:
+        return decode_header_stamp(data)
+    except CdrError as exc:
+        from rclpy.serialization import deserialize_message
+
+        try:
+            return nanoseconds_from_stamp(deserialize_message(data, msg_type).header.stamp)
+        except Exception:  # noqa: BLE001 - any failure means: not such a message
+            raise MessageError(f"not a serialized {msg_type.__name__}: {exc}") from None
+
+
+def all_finite(values: np.ndarray) -> bool:
+    """True if no element is inf or NaN (a finite sum proves it without a boolean array)."""
+    return math.isfinite(float(values.sum())) or bool(np.isfinite(values).all())
+
+
+def parse_named_values_bytes(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarray]:
+    """``(stamp_ns, values)`` of a serialized named-values JointState (a raw subscription's
+    bytes), checked like :func:`parse_named_values`.
+
+    The bytes the project's publishers write are read at their known offsets
+    (:func:`degwec_plant.cdr.read_named_values`); any other JointState is decoded in full,
+    and bytes in an encapsulation :mod:`degwec_plant.cdr` does not read go to the
+    middleware's deserializer.  Bytes that are no JointState raise MessageError.
+    """
+    fast = read_named_values(data, names)
+    if fast is not None:
+        stamp_ns, values = fast
+        if not all_finite(values):
+            raise MessageError(f"non-finite values {values.tolist()!r}")
+        return stamp_ns, values
+    try:
+        state = decode_joint_state(data)
+    except CdrError as exc:
+        from rclpy.serialization import deserialize_message
+
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception:  # noqa: BLE001 - any failure means: not a JointState
+            raise MessageError(f"not a serialized JointState: {exc}") from None
+        return nanoseconds_from_stamp(msg.header.stamp), parse_named_values(msg, names)
+    if list(state.names) != list(names):
+        raise MessageError(f"joint names {list(state.names)!r}: expected {list(names)!r}")
+    if state.position.shape != (len(names),):
+        raise MessageError(f"{state.position.size} values: expected {len(names)}")
+    if not np.all(np.isfinite(state.position)):
+        raise MessageError(f"non-finite values {state.position.tolist()!r}")
+    return state.stamp_ns, state.position
 
 
 def parse_state(msg: JointState) -> np.ndarray:
@@ -139,10 +204,30 @@ def parse_costs(msg: JointState) -> np.ndarray:
 
 def parse_weights(msg: JointState) -> tuple[float, float]:
     """``(w1, w2)`` of a ``weight_ctrl/weights`` message; both in [0, 1]."""
-    w = parse_named_values(msg, WEIGHT_JOINT_NAMES)
+    return _checked_weights(parse_named_values(msg, WEIGHT_JOINT_NAMES))
+
+
+def _checked_weights(w: np.ndarray) -> tuple[float, float]:
     if np.any(w < 0) or np.any(w > 1):
         raise MessageError(f"weights {w.tolist()!r}: expected values in [0, 1]")
     return float(w[0]), float(w[1])
+
+
+def parse_state_bytes(data: bytes) -> tuple[int, np.ndarray]:
+    """``(stamp_ns, [theta, delta, z1, z2, z3, u])`` of serialized ``plant/state``."""
+    return parse_named_values_bytes(data, STATE_JOINT_NAMES)
+
+
+def parse_costs_bytes(data: bytes) -> tuple[int, np.ndarray]:
+    """``(stamp_ns, [J1, J1_with_storage, J2, u_applied, u_applied_sum])`` of serialized
+    ``plant/costs``."""
+    return parse_named_values_bytes(data, COST_JOINT_NAMES)
+
+
+def parse_weights_bytes(data: bytes) -> tuple[int, tuple[float, float]]:
+    """``(stamp_ns, (w1, w2))`` of serialized ``weight_ctrl/weights``; both in [0, 1]."""
+    stamp_ns, w = parse_named_values_bytes(data, WEIGHT_JOINT_NAMES)
+    return stamp_ns, _checked_weights(w)
 
 
 def trajectory_msg(stamp: Time, joint_names: Sequence[str], step_s: float,
@@ -224,6 +309,14 @@ def parse_trajectory_bytes(data: bytes, joint_names: Sequence[str], step_s: floa
     Bytes in a CDR encapsulation :mod:`degwec_plant.cdr` does not read are handed to the
     middleware's deserializer instead; bytes that are no JointTrajectory raise MessageError.
     """
+    fast = read_trajectory(data, joint_names, field, nanoseconds_from_seconds(step_s))
+    if fast is not None:  # the project's own encoding: names, counts and times are as expected
+        stamp_ns, samples = fast
+        if samples.shape[0] < min_points:
+            raise MessageError(f"{samples.shape[0]} points: expected at least {min_points}")
+        if not all_finite(samples):
+            raise MessageError("non-finite samples")
+        return stamp_ns, samples
     try:
         traj = decode_trajectory(data)
     except CdrError as exc:

@@ -19,13 +19,14 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from . import interfaces as itf
+from .cdr import encode_wrench_stamped
 from .params import load_params
 from .ros_messages import (
     OK,
     MessageError,
+    header_stamp_ns,
     nanoseconds_from_seconds,
-    stamp_from_seconds,
-    status_msg,
+    status_bytes,
     step_index,
     trajectory_bytes,
 )
@@ -92,7 +93,7 @@ class WaveNode(Node):
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_WAVE_STATUS), itf.STATUS)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
-                                 self._on_state, itf.CONTROL_STREAM)
+                                 self._on_state, itf.CONTROL_STREAM, raw=True)
         self.counters = {"forecasts_published": 0, "excitations_published": 0,
                          "states_received": 0, "states_dropped": 0, "out_of_record": 0}
         self._last_k = -1
@@ -109,10 +110,11 @@ class WaveNode(Node):
         self.get_logger().info(f"wave ready: {spec.label}, horizon {horizon} s, forecast "
                                f"error {spec.forecast_error}")
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, data: bytes) -> None:
+        # Only the instant matters here: the stamp is read without decoding the state.
         self.counters["states_received"] += 1
         try:
-            k = step_index(msg.header.stamp, self._t0, self._step)
+            k = step_index(header_stamp_ns(data, JointState), self._t0, self._step)
         except MessageError as exc:
             self.counters["states_dropped"] += 1
             self.get_logger().warning(f"ignored state: {exc}", throttle_duration_sec=5.0)
@@ -159,15 +161,15 @@ class WaveNode(Node):
         if not self.context.ok():
             return
         t_k = self._t0 + k * self._step
-        wrench = WrenchStamped()
-        wrench.header.stamp = stamp_from_seconds(t_k)
-        wrench.header.frame_id = "flap_hinge"
-        wrench.wrench.torque.y = self._forecaster.true_excitation(t_k)
-        self._pub_excitation.publish(wrench)
-        self.counters["excitations_published"] += 1
+        stamp_ns = nanoseconds_from_seconds(t_k)
+        if self._pub_excitation.get_subscription_count():  # it only informs
+            self._pub_excitation.publish(encode_wrench_stamped(
+                stamp_ns, itf.FLAP_JOINT,
+                torque=(0.0, self._forecaster.true_excitation(t_k), 0.0)))
+            self.counters["excitations_published"] += 1
         if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
-            self._pub_status.publish(status_msg(wrench.header.stamp, "wave", "degwec_plant",
-                                                OK, "running", dict(self.counters)))
+            self._pub_status.publish(status_bytes(stamp_ns, "wave", "degwec_plant", OK,
+                                                  "running", dict(self.counters)))
         self._last_k = k
 
     def _publish_forecast(self, k: int, ahead: bool) -> bool:

@@ -56,8 +56,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -81,6 +80,13 @@ from degwec_plant.interfaces import (
     TOPIC_WEIGHTS,
     WEIGHT_JOINT_NAMES,
     topic,
+)
+from degwec_plant.ros_messages import (
+    MessageError,
+    header_stamp_ns,
+    named_values_bytes,
+    parse_costs_bytes,
+    status_bytes,
 )
 from degwec_plant.ros_params import check_no_unknown_overrides, run_node
 from degwec_weight_ctrl.heuristic import (
@@ -179,14 +185,15 @@ PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
 _CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(WeightControllerConfig))
 
 
-def _stamp_s(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
+def _seconds(stamp_ns: int) -> float:
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    return sec + nanosec * 1e-9
 
 
-def _stamp_from_s(time_s: float) -> Time:
+def _nanoseconds(time_s: float) -> int:
     sec = math.floor(time_s)
     nanosec = min(round((time_s - sec) * 1e9), 999_999_999)
-    return Time(sec=int(sec), nanosec=int(nanosec))
+    return int(sec) * 1_000_000_000 + int(nanosec)
 
 
 class WeightCtrlNode(Node):
@@ -221,14 +228,14 @@ class WeightCtrlNode(Node):
         self._pub_status = self.create_publisher(
             DiagnosticArray, topic(prefix, TOPIC_WEIGHT_STATUS), STATUS)
         self._sub_costs = self.create_subscription(
-            JointState, topic(prefix, TOPIC_COSTS), self._on_costs, CONTROL_STREAM)
+            JointState, topic(prefix, TOPIC_COSTS), self._on_costs, CONTROL_STREAM, raw=True)
 
         self._dropped = 0
         self._last_problem = ""
         self._last_stamp_s: float | None = None
         self._last_evaluation: Decision | None = None
         history = self._controller.history
-        start_stamp = _stamp_from_s(history[-1].time_s) if history else Time()
+        start_stamp = _nanoseconds(history[-1].time_s) if history else 0
         if history:
             self._last_stamp_s = history[-1].time_s
         self._announced_k = -1
@@ -330,33 +337,27 @@ class WeightCtrlNode(Node):
             return None, f"step {k} is not after the recorded step {last_k}"
         return k, ""
 
-    @staticmethod
-    def _content_problem(msg: JointState) -> str:
-        if tuple(msg.name) != COST_JOINT_NAMES:
-            return f"joint names {list(msg.name)} are not {list(COST_JOINT_NAMES)}"
-        if len(msg.position) != len(COST_JOINT_NAMES):
-            return f"{len(msg.position)} positions, expected {len(COST_JOINT_NAMES)}"
-        bad = [name for name, value in zip(COST_JOINT_NAMES, msg.position, strict=True)
-               if not math.isfinite(value)]
-        if bad:
-            return f"non-finite value(s) for {bad}"
-        return ""
-
-    def _on_costs(self, msg: JointState) -> None:
-        time_s = _stamp_s(msg.header.stamp)
+    def _on_costs(self, data: bytes) -> None:
+        try:
+            stamp_ns = header_stamp_ns(data, JointState)
+        except MessageError as exc:
+            self._drop(str(exc))
+            return
+        time_s = _seconds(stamp_ns)
         k, problem = self._step_index(time_s)
         if k is None:
             self._drop(problem)
             return
-        problem = self._content_problem(msg)
-        if problem:
+        try:
+            _, costs = parse_costs_bytes(data)
+        except MessageError as exc:
             # Answer with the unchanged weights so that a lockstep MPC is not blocked.
-            self._drop(f"{problem} (at t = {time_s:.9g} s; weights kept)")
+            self._drop(f"{exc} (at t = {time_s:.9g} s; weights kept)")
             self._last_stamp_s = time_s
-            self._answer(msg.header.stamp, k, math.nan, status=True)
+            self._answer(stamp_ns, k, math.nan, status=True)
             return
-        damage = float(msg.position[_DAMAGE])
-        decision = self._controller.update(k, time_s, damage, float(msg.position[_U_APPLIED]))
+        damage = float(costs[_DAMAGE])
+        decision = self._controller.update(k, time_s, damage, float(costs[_U_APPLIED]))
         self._last_stamp_s = time_s
         if decision.evaluated:
             self._last_evaluation = decision
@@ -371,24 +372,24 @@ class WeightCtrlNode(Node):
                     "interval changed at run time): the MPC may use the new weights one step "
                     "later")
         every = int(self.get_parameter("status_every_steps").value)
-        self._answer(msg.header.stamp, k, damage,
+        self._answer(stamp_ns, k, damage,
                      status=decision.evaluated or decision.changed or k % every == 0,
                      changed=decision.changed)
 
-    def _answer(self, stamp: Time, k: int, damage: float, status: bool,
+    def _answer(self, stamp_ns: int, k: int, damage: float, status: bool,
                 changed: bool = False) -> None:
         """Publish the weights of step k (unless announced) and announce those of k + 1."""
         if k > self._announced_k or changed:
-            self._publish_weights(stamp)
+            self._publish_weights(stamp_ns)
             self._announced_k = max(self._announced_k, k)
         if not self._may_change_at(k + 1) and self._announced_k < k + 1:
             t_next = self.get_parameter("t_start_s").value \
                 + (k + 1) * self._controller.config.step_s
-            self._publish_weights(_stamp_from_s(t_next))
+            self._publish_weights(_nanoseconds(t_next))
             self._announced_k = k + 1
         self._publish_index()
         if status:
-            self._pub_status.publish(self._status(stamp, k, damage))
+            self._pub_status.publish(self._status(stamp_ns, k, damage))
 
     def _may_change_at(self, k: int) -> bool:
         if float(self.get_parameter("fixed_w2").value) >= 0.0:
@@ -404,19 +405,15 @@ class WeightCtrlNode(Node):
         w1, w2 = self._controller.weights
         return self._controller.index, w1, w2
 
-    def _publish(self, stamp: Time, step_index: int | None, damage: float) -> None:
+    def _publish(self, stamp_ns: int, step_index: int | None, damage: float) -> None:
         """Weights, index and status (at start-up)."""
-        self._publish_weights(stamp)
+        self._publish_weights(stamp_ns)
         self._publish_index()
-        self._pub_status.publish(self._status(stamp, step_index, damage))
+        self._pub_status.publish(self._status(stamp_ns, step_index, damage))
 
-    def _publish_weights(self, stamp: Time) -> None:
+    def _publish_weights(self, stamp_ns: int) -> None:
         _, w1, w2 = self._current()
-        weights = JointState()
-        weights.header.stamp = stamp
-        weights.name = list(WEIGHT_JOINT_NAMES)
-        weights.position = [w1, w2]
-        self._pub_weights.publish(weights)
+        self._pub_weights.publish(named_values_bytes(stamp_ns, WEIGHT_JOINT_NAMES, [w1, w2]))
 
     def _publish_index(self) -> None:
         index = self._current()[0]
@@ -424,7 +421,7 @@ class WeightCtrlNode(Node):
             self._pub_index.publish(Int32(data=index))
             self._published_index = index
 
-    def _status(self, stamp: Time, step_index: int | None, damage: float) -> DiagnosticArray:
+    def _status(self, stamp_ns: int, step_index: int | None, damage: float) -> bytes:
         ctrl = self._controller
         cfg = ctrl.config
         index, w1, w2 = self._current()
@@ -453,13 +450,8 @@ class WeightCtrlNode(Node):
             "damage_target": f"{cfg.damage_target:.6g}",
             "target_time_s": f"{cfg.target_time_s:.6g}",
         }
-        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: weight index",
-                                  message=message, hardware_id="degwec")
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        array = DiagnosticArray()
-        array.header.stamp = stamp
-        array.status = [status]
-        return array
+        return status_bytes(stamp_ns, f"{self.get_name()}: weight index", "degwec", level,
+                            message, values)
 
 
 def main(args: list[str] | None = None) -> None:
