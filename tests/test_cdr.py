@@ -335,3 +335,39 @@ def test_clock_wrench_and_header_stamp_bytes():
     assert header_stamp_ns(serialize_message(msg), WrenchStamped) == 9_000_000_000
     with pytest.raises(MessageError, match="not a serialized WrenchStamped"):
         header_stamp_ns(b"\x00\x07junk", WrenchStamped)
+
+
+def test_diagnostic_array_decoder_reads_what_the_middleware_serializes():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from degwec_plant.cdr import decode_diagnostic_array, encode_diagnostic_array
+    from degwec_plant.ros_messages import status_bytes, status_values, status_values_bytes
+
+    msg = DiagnosticArray()
+    msg.header.frame_id = "frame"
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 3, 7
+    msg.status = [DiagnosticStatus(level=DiagnosticStatus.WARN, name="mpc", message="m ü",
+                                   hardware_id="hw",
+                                   values=[KeyValue(key="a", value=""),
+                                           KeyValue(key="solve_ms", value="4.25")]),
+                  DiagnosticStatus(name="empty")]
+    stamp_ns, frame_id, statuses = decode_diagnostic_array(serialize_message(msg))
+    assert (stamp_ns, frame_id) == (3_000_000_007, "frame")
+    assert [(s.level, s.name, s.message, s.hardware_id) for s in statuses] == [
+        (1, "mpc", "m ü", "hw"), (0, "empty", "", "")]
+    assert statuses[0].values == (("a", ""), ("solve_ms", "4.25"))
+    assert status_values_bytes(serialize_message(msg)) == (3_000_000_007,
+                                                          status_values(msg))
+    values = {"step_index": 12, "w2": 0.25, "fallback": "none"}
+    data = status_bytes(6_000_000_000, "mpc", "degwec_mpc", 0, "solved", values)
+    assert status_values_bytes(data) == (6_000_000_000, {k: str(v) for k, v in values.items()})
+    assert status_values_bytes(encode_diagnostic_array(0, [])) == (0, {})
+    for cut in (10, len(data) // 2, len(data) - 3):
+        with pytest.raises(CdrError):
+            decode_diagnostic_array(data[:cut])
+    with pytest.raises(MessageError, match="not a serialized DiagnosticArray"):
+        status_values_bytes(b"\x00\x07junk")
+    bad = bytearray(data)
+    bad[-1] = 0x41  # the last string loses its terminating NUL
+    with pytest.raises(CdrError, match="NUL"):
+        decode_diagnostic_array(bytes(bad))

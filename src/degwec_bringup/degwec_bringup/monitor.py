@@ -27,6 +27,7 @@ from degwec_plant.ros_messages import (
     parse_costs_bytes,
     parse_state_bytes,
     status_values,
+    status_values_bytes,
     step_index,
 )
 
@@ -91,7 +92,7 @@ class RunMonitor(Node):
         polled(JointState, itf.TOPIC_STATE, self._on_state, raw=True)
         for name in (itf.TOPIC_MPC_STATUS, itf.TOPIC_WEIGHT_STATUS, itf.TOPIC_PLANT_STATUS,
                      itf.TOPIC_WAVE_STATUS):
-            polled(DiagnosticArray, name, self._status_callback(name))
+            polled(DiagnosticArray, name, self._status_callback(name), raw=True)
         self.create_subscription(DiagnosticArray, t(RECORDER_STATUS_TOPIC),
                                  self._on_recorder_status, itf.LATCHED)
         self.create_timer(float(poll_period_s), self.poll,
@@ -107,8 +108,13 @@ class RunMonitor(Node):
         return count
 
     def _status_callback(self, name: str):
-        def callback(msg: DiagnosticArray) -> None:
-            self._on_status(name, msg)
+        def callback(data: bytes) -> None:
+            try:
+                stamp_ns, values = status_values_bytes(data)
+            except MessageError:
+                self.malformed += 1
+                return
+            self._on_status(name, stamp_ns, values)
         return callback
 
     def _on_recorder_status(self, msg: DiagnosticArray) -> None:
@@ -146,12 +152,11 @@ class RunMonitor(Node):
         if entry is not None:
             entry.state = tuple(values.tolist())
 
-    def _on_status(self, topic_name: str, msg: DiagnosticArray) -> None:
-        values = status_values(msg)
+    def _on_status(self, topic_name: str, stamp_ns: int, values: dict[str, str]) -> None:
         node = topic_name.split("/")[0]
         self.node_status[node] = values
         try:
-            self.status_step[node] = step_index(msg.header.stamp, self.t0, self.step_s)
+            self.status_step[node] = step_index(stamp_ns, self.t0, self.step_s)
         except MessageError:
             pass
         if topic_name == itf.TOPIC_PLANT_STATUS and values.get("finished") == "true":

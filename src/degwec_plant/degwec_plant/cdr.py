@@ -1,7 +1,7 @@
 """Fast CDR encoding and decoding of the project's hot-path messages (no rclpy needed).
 
 ``trajectory_msgs/JointTrajectory`` (forecast, plan, prediction) and ``sensor_msgs/JointState``
-(state, costs, weights) both ways; ``diagnostic_msgs/DiagnosticArray`` (status),
+(state, costs, weights) and ``diagnostic_msgs/DiagnosticArray`` (status) both ways;
 ``rosgraph_msgs/Clock`` and ``geometry_msgs/WrenchStamped`` are only encoded, and the stamp
 of any message with a header can be read.
 
@@ -48,8 +48,8 @@ import numpy as np
 
 __all__ = ["CdrError", "Trajectory", "encode_trajectory", "decode_trajectory", "read_trajectory",
            "TRAJECTORY_FIELDS", "JointStateData", "encode_joint_state", "decode_joint_state",
-           "read_named_values", "Status", "encode_diagnostic_array", "decode_header_stamp",
-           "encode_clock", "encode_wrench_stamped"]
+           "read_named_values", "Status", "encode_diagnostic_array", "decode_diagnostic_array",
+           "decode_header_stamp", "encode_clock", "encode_wrench_stamped"]
 
 #: The float64 sequences of a JointTrajectoryPoint, in declaration order.
 TRAJECTORY_FIELDS = ("positions", "velocities", "accelerations", "effort")
@@ -445,6 +445,9 @@ def _regular_points(view: memoryview, reader: _Reader, n_points: int):
     return times, samples
 
 
+_struct = functools.lru_cache(maxsize=None)(struct.Struct)
+
+
 class _Reader:
     """Sequential reader of CDR primitives with alignment relative to the payload start."""
 
@@ -466,14 +469,18 @@ class _Reader:
 
     def unpack(self, fmt: str, align: int) -> tuple:
         self._align(align)
-        size = struct.calcsize(fmt)
-        self._need(size)
-        values = struct.unpack_from(self.order + fmt, self.view, self.pos)
-        self.pos += size
+        packer = _struct(self.order + fmt)
+        self._need(packer.size)
+        values = packer.unpack_from(self.view, self.pos)
+        self.pos += packer.size
         return values
 
     def count(self) -> int:
-        (n,) = self.unpack("I", 4)
+        self.pos += -(self.pos - 4) % 4
+        if self.pos + 4 > self.end:
+            self._need(4)
+        (n,) = _struct(self.order + "I").unpack_from(self.view, self.pos)
+        self.pos += 4
         if n > _MAX_ITEMS:
             raise CdrError(f"sequence of {n} elements at offset {self.pos - 8}: implausible")
         return n
@@ -483,16 +490,45 @@ class _Reader:
         if n > _MAX_STRING:
             raise CdrError(f"string of {n} bytes: longer than {_MAX_STRING}")
         self._need(n)
-        raw = bytes(self.view[self.pos:self.pos + n])
+        start = self.pos
         self.pos += n
         if n == 0:
             return ""
-        if raw[-1:] != b"\x00":
+        if self.view[start + n - 1] != 0:
             raise CdrError("string without its terminating NUL")
         try:
-            return raw[:-1].decode("utf-8")
+            return str(self.view[start:start + n - 1], "utf-8")
         except UnicodeDecodeError as exc:
             raise CdrError(f"string is not UTF-8: {exc}") from None
+
+    def string_list(self, n: int) -> list[str]:
+        """``n`` consecutive strings (what :meth:`string` reads n times, with less overhead
+        per string: key/value lists are long)."""
+        view, pos, end = self.view, self.pos, self.end
+        unpack = _struct(self.order + "I").unpack_from
+        out = []
+        try:
+            for _ in range(n):
+                pos += -(pos - 4) % 4
+                (size,) = unpack(view, pos)
+                pos += 4
+                if size == 0:
+                    out.append("")
+                    continue
+                if size > _MAX_STRING or pos + size > end:
+                    raise CdrError(f"string of {size} bytes at offset {pos - 8}: beyond the "
+                                   "message or implausible")
+                if view[pos + size - 1] != 0:
+                    raise CdrError("string without its terminating NUL")
+                out.append(str(view[pos:pos + size - 1], "utf-8"))
+                pos += size
+        except struct.error:
+            raise CdrError(f"truncated message: a string length needed at offset {pos - 4}") \
+                from None
+        except UnicodeDecodeError as exc:
+            raise CdrError(f"string is not UTF-8: {exc}") from None
+        self.pos = pos
+        return out
 
     def doubles(self, n: int, dtype: np.dtype) -> np.ndarray:
         if n == 0:
@@ -675,6 +711,22 @@ class Status:
     message: str = ""
     hardware_id: str = ""
     values: tuple[tuple[str, str], ...] = ()
+
+
+def decode_diagnostic_array(data: bytes) -> tuple[int, str, list[Status]]:
+    """``(stamp_ns, frame_id, statuses)`` of a serialized ``diagnostic_msgs/DiagnosticArray``;
+    raises :class:`CdrError`."""
+    _view, reader = _open(data)
+    sec, nanosec = reader.unpack("iI", 4)
+    frame_id = reader.string()
+    statuses = []
+    for _ in range(reader.count()):
+        (level,) = reader.unpack("B", 1)
+        name, message, hardware_id = reader.string(), reader.string(), reader.string()
+        flat = reader.string_list(2 * reader.count())
+        values = tuple(zip(flat[::2], flat[1::2], strict=True))
+        statuses.append(Status(level, name, message, hardware_id, values))
+    return sec * 1_000_000_000 + nanosec, frame_id, statuses
 
 
 def encode_diagnostic_array(stamp_ns: int, statuses: Sequence[Status],

@@ -268,6 +268,11 @@ def params_from_mapping(data: Mapping[str, Any]) -> ModelParams:
     return ModelParams(**kwargs)
 
 
+#: libyaml's safe loader where PyYAML has it (the pure-Python one takes ~0.1 s of every
+#: node's start-up for the packaged file), else the pure-Python one; both build the same data.
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def load_params(path: str | Path | None = None) -> ModelParams:
     """Load model parameters from a YAML file (default: the one shipped with the package)."""
     if path is None:
@@ -284,7 +289,7 @@ def load_params(path: str | Path | None = None) -> ModelParams:
         text = path.read_text()
         origin = str(path)
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_SAFE_LOADER)  # noqa: S506 - a safe loader
     except yaml.YAMLError as exc:
         raise ParameterError(f"{origin}: malformed YAML: {exc}") from None
     try:

@@ -24,6 +24,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from .cdr import (
     CdrError,
     Status,
+    decode_diagnostic_array,
     decode_header_stamp,
     decode_joint_state,
     decode_trajectory,
@@ -60,6 +61,7 @@ __all__ = [
     "status_msg",
     "status_bytes",
     "status_values",
+    "status_values_bytes",
     "duration_from_seconds",
 ]
 
@@ -370,6 +372,22 @@ def status_values(msg: DiagnosticArray) -> dict[str, str]:
     if not msg.status:
         return {}
     return {kv.key: kv.value for kv in msg.status[0].values}
+
+
+def status_values_bytes(data: bytes) -> tuple[int, dict[str, str]]:
+    """``(stamp_ns, key/values of the first status)`` of a serialized DiagnosticArray (a raw
+    subscription's bytes); MessageError if the bytes are no DiagnosticArray."""
+    try:
+        stamp_ns, _frame_id, statuses = decode_diagnostic_array(data)
+    except CdrError as exc:
+        from rclpy.serialization import deserialize_message
+
+        try:
+            msg = deserialize_message(data, DiagnosticArray)
+        except Exception:  # noqa: BLE001 - any failure means: not a DiagnosticArray
+            raise MessageError(f"not a serialized DiagnosticArray: {exc}") from None
+        return nanoseconds_from_stamp(msg.header.stamp), status_values(msg)
+    return stamp_ns, dict(statuses[0].values) if statuses else {}
 
 
 OK = DiagnosticStatus.OK
