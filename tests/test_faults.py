@@ -577,7 +577,9 @@ def test_plant_clamps_every_plan_to_the_hard_bounds(ros_context, executor):
 # ------------------------------------------------------------------------------------------
 
 _UNSAFE = {
-    "yaml.load(": re.compile(r"\byaml\.(load|unsafe_load|full_load)\("),
+    # yaml.load only with the parameter module's safe loader (checked below)
+    "yaml.load(": re.compile(r"\byaml\.(unsafe_load|full_load)\(|"
+                             r"\byaml\.load\((?![^)]*Loader=_SAFE_LOADER\))"),
     "yaml Loader": re.compile(r"Loader\s*=\s*yaml\.(Loader|UnsafeLoader|FullLoader)"),
     "eval(": re.compile(r"(?<![\w.])eval\("),
     "exec(": re.compile(r"(?<![\w.])exec\("),
@@ -611,7 +613,14 @@ def test_nothing_read_from_a_file_or_message_is_evaluated_as_code():
         used |= set(re.findall(r"\byaml\.([A-Za-z_]+)", path.read_text(encoding="utf-8")))
     assert "safe_load" in used
     assert used <= {"safe_load", "safe_load_all", "safe_dump", "safe_dump_all", "YAMLError",
-                    "SafeLoader", "SafeDumper"}, used
+                    "SafeLoader", "SafeDumper", "CSafeLoader", "load"}, used
+    import yaml
+
+    from degwec_plant.params import _SAFE_LOADER
+
+    assert _SAFE_LOADER in (getattr(yaml, "CSafeLoader", None), yaml.SafeLoader)
+    assert issubclass(_SAFE_LOADER, yaml.constructor.SafeConstructor)
+    assert not issubclass(_SAFE_LOADER, yaml.constructor.FullConstructor)
 
 
 def test_yaml_tags_that_would_run_code_are_refused(tmp_path):
