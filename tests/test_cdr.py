@@ -371,3 +371,17 @@ def test_diagnostic_array_decoder_reads_what_the_middleware_serializes():
     bad[-1] = 0x41  # the last string loses its terminating NUL
     with pytest.raises(CdrError, match="NUL"):
         decode_diagnostic_array(bytes(bad))
+
+
+def test_bench_cdr_script_prints_every_message():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "bench" / "bench_cdr.py"
+    out = subprocess.run([sys.executable, str(script), "--repeat", "3", "--points", "5"],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    rows = {line.split()[0]: line.split() for line in out.splitlines()[1:]}
+    assert set(rows) == {"forecast", "plan", "prediction", "state", "mpc"}
+    for fields in rows.values():
+        assert all(float(x) > 0 for x in fields[-6:])

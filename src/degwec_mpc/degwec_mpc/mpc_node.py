@@ -2,8 +2,9 @@
 
 Callbacks only validate and cache; a solve happens when the state, the forecast and (with
 ``wait_for_weights``) the supervisor's weights of the same instant ``t_k`` are all there:
-snapshot -> solve -> publish the plan, the prediction *and* a status, also after a failure
-(then the plan is the fallback: shifted previous plan, else u = 0).
+snapshot -> solve -> publish the plan, the prediction (while it has a subscriber: it only
+informs) *and* a status, also after a failure (then the plan is the fallback: shifted previous
+plan, else u = 0).  Every per-step input is read from the bytes of a raw subscription.
 
 Inputs: ``plant/state`` (JointState, ``[theta, delta, z1, z2, z3, u]``), ``wave/forecast``
 (JointTrajectory, effort = d [N m] at ``t_k + j step``), ``weight_ctrl/weights`` (JointState

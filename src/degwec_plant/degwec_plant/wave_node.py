@@ -1,12 +1,13 @@
 """``wave`` node: publishes the present excitation and its forecast over the MPC horizon.
 
 The node answers every new sampling instant of the plant (the stamp of ``plant/state``): for
-``t_k`` it publishes ``wave/excitation`` (d(t_k), geometry_msgs/WrenchStamped, torque about
-the hinge axis y [N m]) and ``wave/forecast`` (trajectory_msgs/JointTrajectory, joint
+``t_k`` it publishes ``wave/forecast`` (trajectory_msgs/JointTrajectory, joint
 ``wave_excitation``, ``effort = [d(t_k + j step)]`` for j = 0..N, ``time_from_start = j step``,
-stamped ``t_k``).  The sea is either the Bretschneider generator or a recorded CSV; the
-forecast is perfect or noisy (seeded, deterministic for each instant).  Reacting to the plant's
-instants keeps the forecast aligned with the state in lockstep and in real time alike.
+stamped ``t_k``) and, while it has a subscriber (it only informs), ``wave/excitation``
+(d(t_k), geometry_msgs/WrenchStamped, torque about the hinge axis y [N m]).  The sea is
+either the Bretschneider generator or a recorded CSV; the forecast is perfect or noisy
+(seeded, deterministic for each instant).  Reacting to the plant's instants keeps the
+forecast aligned with the state in lockstep and in real time alike.
 """
 
 from __future__ import annotations
