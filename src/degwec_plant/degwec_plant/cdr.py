@@ -10,23 +10,24 @@ Building or reading them through the generated Python classes creates one
 ``JointTrajectoryPoint`` and one ``Duration`` object per point, which costs several
 milliseconds per message, about as much as a solve; a JointState or a status of two dozen
 key/values costs about twice as much to build and serialize through the classes as here
-(45 against 22 us, 160 against 100 us), and reading a JointState through the classes costs
-about ten times as much as :func:`read_named_values`.  The nodes therefore publish the
+(45 against 22 us, 160 against 100 us), and reading them costs 65 against 15 us and 145
+against 98 us (``bench/bench_cdr.py``).  The nodes therefore publish the
 serialized bytes built here (``Publisher.publish(bytes)``) and read the bytes of raw
 subscriptions; what travels is the standard message, so ``ros2 topic echo``, rosbag2 and
 every other reader see ordinary messages.
 
 Two ways of reading:
 
-* the decoders (:func:`decode_trajectory`, :func:`decode_joint_state`) read any message of
-  the type in a supported encapsulation;
+* the decoders (:func:`decode_trajectory`, :func:`decode_joint_state`,
+  :func:`decode_diagnostic_array`) read any message of the type in a supported
+  encapsulation;
 * the template readers (:func:`read_named_values`, :func:`read_trajectory`) accept only the
-  exact bytes this module's encoders write for the expected joint names (and time step), and
-  read the stamp and the doubles at their known offsets.  Everything else in the message is
-  compared with a reference encoding, so bytes they accept always mean what they return; for
-  any other bytes (another frame id, big endian, padding that is not zero ...) they return
-  None and the caller decodes.  They make the per-step messages of the nodes cost a few
-  microseconds each.
+  layout this module's encoders write for the expected joint names (and time step), and read
+  the stamp and the doubles at their known offsets.  Every other byte of the message except
+  alignment padding (whose content a serializer need not zero) is compared with a reference
+  encoding, so bytes they accept always mean what they return; for any other message
+  (another frame id, other names, counts or times, big endian ...) they return None and the
+  caller decodes.  They make a per-step message cost a few microseconds to read.
 
 Format: the CDR encapsulation of the DDS wire format (OMG CDR / XCDR version 1, as used by the
 ROS 2 middlewares): a 4-byte header (``00 01 00 00`` little endian, ``00 00 00 00`` big

@@ -141,18 +141,24 @@ def parse_named_values(msg: JointState, names: Sequence[str]) -> np.ndarray:
     return values
 
 
+def _middleware_decode(data: bytes, msg_type, cdr_error: CdrError):
+    """``data`` deserialized by the middleware (for encapsulations :mod:`degwec_plant.cdr`
+    does not read); MessageError naming ``cdr_error`` if the bytes are no ``msg_type``."""
+    from rclpy.serialization import deserialize_message
+
+    try:
+        return deserialize_message(data, msg_type)
+    except Exception:  # noqa: BLE001 - any failure means: not such a message
+        raise MessageError(f"not a serialized {msg_type.__name__}: {cdr_error}") from None
+
+
 def header_stamp_ns(data: bytes, msg_type) -> int:
     """``header.stamp`` [ns] of the serialized ``msg_type`` message ``data`` (a raw
     subscription's bytes) without decoding the rest; MessageError if it cannot be read."""
     try:
         return decode_header_stamp(data)
     except CdrError as exc:
-        from rclpy.serialization import deserialize_message
-
-        try:
-            return nanoseconds_from_stamp(deserialize_message(data, msg_type).header.stamp)
-        except Exception:  # noqa: BLE001 - any failure means: not such a message
-            raise MessageError(f"not a serialized {msg_type.__name__}: {exc}") from None
+        return nanoseconds_from_stamp(_middleware_decode(data, msg_type, exc).header.stamp)
 
 
 def all_finite(values: np.ndarray) -> bool:
@@ -178,12 +184,7 @@ def parse_named_values_bytes(data: bytes, names: Sequence[str]) -> tuple[int, np
     try:
         state = decode_joint_state(data)
     except CdrError as exc:
-        from rclpy.serialization import deserialize_message
-
-        try:
-            msg = deserialize_message(data, JointState)
-        except Exception:  # noqa: BLE001 - any failure means: not a JointState
-            raise MessageError(f"not a serialized JointState: {exc}") from None
+        msg = _middleware_decode(data, JointState, exc)
         return nanoseconds_from_stamp(msg.header.stamp), parse_named_values(msg, names)
     if list(state.names) != list(names):
         raise MessageError(f"joint names {list(state.names)!r}: expected {list(names)!r}")
@@ -322,12 +323,7 @@ def parse_trajectory_bytes(data: bytes, joint_names: Sequence[str], step_s: floa
     try:
         traj = decode_trajectory(data)
     except CdrError as exc:
-        from rclpy.serialization import deserialize_message
-
-        try:
-            msg = deserialize_message(data, JointTrajectory)
-        except Exception:  # noqa: BLE001 - any failure means: not a trajectory
-            raise MessageError(f"not a serialized JointTrajectory: {exc}") from None
+        msg = _middleware_decode(data, JointTrajectory, exc)
         return (nanoseconds_from_stamp(msg.header.stamp),
                 parse_trajectory(msg, joint_names, step_s, min_points, field))
     return traj.stamp_ns, _checked_samples(traj.joint_names, traj.times_ns,
@@ -380,12 +376,7 @@ def status_values_bytes(data: bytes) -> tuple[int, dict[str, str]]:
     try:
         stamp_ns, _frame_id, statuses = decode_diagnostic_array(data)
     except CdrError as exc:
-        from rclpy.serialization import deserialize_message
-
-        try:
-            msg = deserialize_message(data, DiagnosticArray)
-        except Exception:  # noqa: BLE001 - any failure means: not a DiagnosticArray
-            raise MessageError(f"not a serialized DiagnosticArray: {exc}") from None
+        msg = _middleware_decode(data, DiagnosticArray, exc)
         return nanoseconds_from_stamp(msg.header.stamp), status_values(msg)
     return stamp_ns, dict(statuses[0].values) if statuses else {}
 
