@@ -294,9 +294,7 @@ class _TrajectoryTemplate:
         ref = bytes(w.out) + _encoded_points(np.zeros((n_points, width)),
                                              TRAJECTORY_FIELDS.index(field), step_ns,
                                              len(w.out) - 4)
-        at = len(w.out) + 4 * (TRAJECTORY_FIELDS.index(field) + 1)  # doubles, unpadded
-        pad = -(at - 4) % 8 if width and n_points else 0
-        self.stride = 4 * 4 + 8 * width + 8
+        at, pad, self.stride = _points_geometry(len(w.out), field, width, n_points)
         self.values_at = at + pad
         self.shape = (n_points, width)
         variable = [(4, 12), *w.pads, (at, at + pad)]
@@ -312,6 +310,15 @@ class _TrajectoryTemplate:
         values = np.ndarray(self.shape, dtype="<f8", buffer=data, offset=self.values_at,
                             strides=(self.stride, 8))
         return sec * 1_000_000_000 + nanosec, np.array(values, dtype=float)
+
+
+def _points_geometry(points_at: int, field: str, width: int,
+                     n_points: int) -> tuple[int, int, int]:
+    """Where :func:`_encoded_points` puts the first point's doubles when the points start at
+    ``points_at``: ``(offset before padding, padding, bytes per point)``."""
+    at = points_at + 4 * (TRAJECTORY_FIELDS.index(field) + 1)
+    pad = -(at - 4) % 8 if width and n_points else 0
+    return at, pad, 4 * 4 + 8 * width + 8
 
 
 @functools.lru_cache(maxsize=64)
@@ -344,9 +351,8 @@ def read_trajectory(data: bytes, joint_names: Sequence[str], field: str,
     if field not in TRAJECTORY_FIELDS:
         return None
     width = len(names)
-    values_at = count_at + 4 + 4 * (TRAJECTORY_FIELDS.index(field) + 1)
-    pad = -(values_at - 4) % 8 if width and n_points else 0
-    if len(data) < count_at + 4 + pad + n_points * (4 * 4 + 8 * width + 8):
+    _at, pad, stride = _points_geometry(count_at + 4, field, width, n_points)
+    if len(data) < count_at + 4 + pad + n_points * stride:
         return None  # (before a template of that many points is built)
     return _trajectory_template(names, field, width, int(step_ns), n_points).read(data)
 

@@ -131,12 +131,16 @@ def named_values_bytes(stamp_ns: int, names: Sequence[str], values: Sequence[flo
 
 def parse_named_values(msg: JointState, names: Sequence[str]) -> np.ndarray:
     """Values of a named-values JointState; checks names, length and finiteness."""
-    if list(msg.name) != list(names):
-        raise MessageError(f"joint names {list(msg.name)!r}: expected {list(names)!r}")
-    values = np.asarray(msg.position, dtype=float)
+    return _checked_named_values(msg.name, np.asarray(msg.position, dtype=float), names)
+
+
+def _checked_named_values(got_names, values: np.ndarray, names: Sequence[str]) -> np.ndarray:
+    """``values`` if the names are ``names``, one value each, all finite; else MessageError."""
+    if list(got_names) != list(names):
+        raise MessageError(f"joint names {list(got_names)!r}: expected {list(names)!r}")
     if values.shape != (len(names),):
         raise MessageError(f"{values.size} values: expected {len(names)}")
-    if not np.all(np.isfinite(values)):
+    if not all_finite(values):
         raise MessageError(f"non-finite values {values.tolist()!r}")
     return values
 
@@ -176,23 +180,15 @@ def parse_named_values_bytes(data: bytes, names: Sequence[str]) -> tuple[int, np
     middleware's deserializer.  Bytes that are no JointState raise MessageError.
     """
     fast = read_named_values(data, names)
-    if fast is not None:
+    if fast is not None:  # names and count are as expected: only finiteness is left
         stamp_ns, values = fast
-        if not all_finite(values):
-            raise MessageError(f"non-finite values {values.tolist()!r}")
-        return stamp_ns, values
+        return stamp_ns, _checked_named_values(names, values, names)
     try:
         state = decode_joint_state(data)
     except CdrError as exc:
         msg = _middleware_decode(data, JointState, exc)
         return nanoseconds_from_stamp(msg.header.stamp), parse_named_values(msg, names)
-    if list(state.names) != list(names):
-        raise MessageError(f"joint names {list(state.names)!r}: expected {list(names)!r}")
-    if state.position.shape != (len(names),):
-        raise MessageError(f"{state.position.size} values: expected {len(names)}")
-    if not np.all(np.isfinite(state.position)):
-        raise MessageError(f"non-finite values {state.position.tolist()!r}")
-    return state.stamp_ns, state.position
+    return state.stamp_ns, _checked_named_values(state.names, state.position, names)
 
 
 def parse_state(msg: JointState) -> np.ndarray:
