@@ -18,8 +18,6 @@ DDS discovery stays on this host unless ``network`` is set, and the run uses its
 from __future__ import annotations
 
 import ctypes
-import dataclasses
-import math
 import os
 import signal
 import subprocess
@@ -32,6 +30,16 @@ from typing import Callable
 
 from degwec_plant.scenario import Scenario
 
+from .node_params import (
+    NODE_MODULES,
+    PEER_TOPICS,
+    STATUS_EVERY,
+    RunOptions,
+    node_parameters,
+    peer_topic,
+    solve_time_limit,
+)
+
 __all__ = ["RunOptions", "SystemRun", "run_system", "node_commands", "RunError"]
 
 STOP_ORDER = ("plant", "wave", "mpc", "weight_ctrl", "recorder")
@@ -39,33 +47,6 @@ STOP_ORDER = ("plant", "wave", "mpc", "weight_ctrl", "recorder")
 
 class RunError(RuntimeError):
     """The system could not be run (a node failed to start or died)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class RunOptions:
-    """How to run the node system (the scenario says what to run)."""
-
-    realtime_factor: float = 0.0
-    """0: lockstep simulated time (default); > 0: real time scaled by this factor."""
-    bag: str = ""
-    """Record every topic into this rosbag2 directory (empty: no recording)."""
-    domain_id: int | None = None
-    """ROS_DOMAIN_ID of the run (default: derived from the process id)."""
-    network: bool = False
-    """Allow DDS discovery beyond this host."""
-    topic_prefix: str = "/degwec"
-    plan_timeout_s: float = 10.0
-    """Lockstep: wall time the plant waits for a plan before it applies u = 0 [s]."""
-    solve_time_limit_s: float | None = None
-    """The MPC's wall-time limit per solve [s] (0: none).  Default: none in lockstep, where
-    simulated time stands still during a solve (a wall-time limit would make the results
-    depend on the machine's load, and the plant's ``plan_timeout_s`` already covers a hung
-    solver; without it the solve also runs in the node's own thread, ~0.8 ms per step less
-    on 2 cores than handing it to a worker thread); the node's default (2 s) in real time."""
-    startup_timeout_s: float = 120.0
-    """Wall time allowed for all nodes to come up [s]."""
-    log_dir: str = ""
-    """Where the nodes' stdout/stderr go (default: a temporary directory)."""
 
 
 def _domain_id(options: RunOptions) -> int:
@@ -84,83 +65,25 @@ def _ros_args(params: dict[str, object]) -> list[str]:
         elif isinstance(value, float):
             text = repr(value)
         elif isinstance(value, (list, tuple)):
-            text = "[" + ",".join(repr(float(v)) for v in value) + "]"
+            text = "[" + ",".join(_quoted(v) if isinstance(v, str) else repr(float(v))
+                                  for v in value) + "]"
         elif isinstance(value, str):
-            # Values are parsed as YAML: quote strings so '' and '4' stay strings.
-            text = "'" + value.replace("'", "''") + "'"
+            text = _quoted(value)
         else:
             text = str(value)
         args += ["-p", f"{name}:={text}"]
     return args
 
 
-def _solve_time_limit(options: RunOptions) -> dict[str, float]:
-    """The ``solve_time_limit_s`` parameter of the MPC ({} = the node's default)."""
-    limit = options.solve_time_limit_s
-    if limit is None:
-        return {} if options.realtime_factor > 0 else {"solve_time_limit_s": 0.0}
-    if not (math.isfinite(limit) and limit >= 0):
-        raise ValueError(f"solve time limit {limit!r} s: expected a finite number >= 0 "
-                         "(0 = no limit)")
-    if options.realtime_factor <= 0 and limit >= options.plan_timeout_s:
-        raise ValueError(f"solve time limit {limit!r} s: expected less than the plan "
-                         f"timeout ({options.plan_timeout_s!r} s), or the plant gives up "
-                         "first")
-    return {"solve_time_limit_s": float(limit)}
+def _quoted(text: str) -> str:
+    """A string as a YAML value that stays a string ('' and '4' too)."""
+    return "'" + text.replace("'", "''") + "'"
 
 
 def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str]]:
-    """Command line of every node process of a run."""
-    wave = scenario.wave
-    prefix = options.topic_prefix
-    sea = {"wave_record": wave.record, "wave_column": wave.column, "wave_seed": wave.seed,
-           "wave_scale": float(wave.scale), "t0": float(scenario.t0)}
-    recording = 1 if options.bag else 0
-    python = [sys.executable, "-m"]
-    commands = {
-        "plant": python + ["degwec_plant.plant_node"] + _ros_args({
-            "topic_prefix": prefix, "step_s": scenario.step_s,
-            "duration_s": float(scenario.duration_s), "plant_mode": scenario.plant,
-            "substeps": scenario.substeps, **sea,
-            "time_mode": "realtime" if options.realtime_factor > 0 else "lockstep",
-            "realtime_factor": float(options.realtime_factor or 1.0),
-            "plan_timeout_s": float(options.plan_timeout_s),
-            # Start only when every reader is matched, so nothing of step 0 is lost:
-            # wave + mpc + monitor (+ recorder) on the state, weight_ctrl + monitor on costs,
-            # wave + mpc + weight_ctrl (use_sim_time) on /clock.
-            "min_state_subscribers": 3 + recording, "min_costs_subscribers": 2 + recording,
-            "min_clock_subscribers": 3 + recording, "min_status_subscribers": 1 + recording,
-            "min_joint_states_subscribers": recording,
-            "hold": True, "start_timeout_s": float(options.startup_timeout_s)}),
-        "wave": python + ["degwec_plant.wave_node"] + _ros_args({
-            "topic_prefix": prefix, "step_s": scenario.step_s,
-            "horizon_s": float(scenario.horizon_s), **sea,
-            "forecast_error": float(wave.forecast_error),
-            "forecast_seed": wave.forecast_seed, "status_every": STATUS_EVERY["wave"],
-            "min_forecast_subscribers": 1 + recording,
-            "use_sim_time": True}),
-        "mpc": python + ["degwec_mpc.mpc_node"] + _ros_args({
-            "topic_prefix": prefix, "horizon_s": float(scenario.horizon_s),
-            "step_s": scenario.step_s, "t0": float(scenario.t0),
-            "wait_for_weights": options.realtime_factor <= 0,
-            **_solve_time_limit(options),
-            "min_plan_subscribers": 1 + recording,
-            "default_w2": float(scenario.w2), "use_sim_time": True}),
-        "weight_ctrl": python + ["degwec_weight_ctrl.weight_ctrl_node"] + _ros_args({
-            "topic_prefix": prefix, "n_weights": scenario.n_weights,
-            "initial_index": max(scenario.index, 1), "adaptive": scenario.adaptive,
-            "eval_interval_steps": scenario.eval_interval_steps, "step_s": scenario.step_s,
-            "damage_target": float(scenario.damage_target),
-            "target_time_s": float(scenario.target_time_s), "t_start_s": float(scenario.t0),
-            "fixed_w2": float(scenario.w2) if scenario.index == 0 else -1.0,
-            "status_every_steps": STATUS_EVERY["weight_ctrl"], "use_sim_time": True}),
-    }
-    if options.bag:
-        expected = [itf_topic(prefix, name) for name in _PEER_TOPICS]
-        commands["recorder"] = python + ["degwec_bringup.recorder_node"] + _ros_args({
-            "bag_path": options.bag, "namespace": prefix, "use_sim_time": True}) + \
-            ["-p", "expected_topics:=[" + ",".join(f"'{t}'" for t in expected) + "]"]
-    return commands
+    """Command line of every node process of a run (parameters: :func:`node_parameters`)."""
+    return {name: [sys.executable, "-m", NODE_MODULES[name]] + _ros_args(params)
+            for name, params in node_parameters(scenario, options).items()}
 
 
 #: Fast DDS participant profile the runner gives every process of a run (unless a profile
@@ -209,11 +132,6 @@ def _discovery_profile(env: dict[str, str], log_dir: Path) -> str:
 #: (forecast and weights arrive ahead of time); on a machine with few cores the other nodes
 #: yield the CPU to it.  The recorder keeps the default so that it never falls behind.
 NICENESS = {"wave": 5, "weight_ctrl": 5}
-#: Status interval [steps] the runner sets for the wave node and the supervisor (they report
-#: at least at every multiple of it; the runner waits for the last one before it stops).
-STATUS_EVERY = {"wave": 20, "weight_ctrl": 20}
-
-
 def _child_setup(niceness: int = 0):
     """Pre-exec hook of a child: own process group, SIGTERM when the runner dies, nice."""
     def setup() -> None:
@@ -330,7 +248,7 @@ def run_system(scenario: Scenario, options: RunOptions,
     from degwec_plant.waves import check_forecast_window
 
     # Refuse bad options and a scenario the sea cannot serve before any process starts.
-    _solve_time_limit(options)
+    solve_time_limit(options)
     source = make_wave_source(scenario.wave, default_params())
     check_forecast_window(source, scenario.t0, scenario.step_s,
                           scenario.n_steps - 1 + int(round(scenario.horizon_s
@@ -505,14 +423,6 @@ def _run_started(scenario: Scenario, options: RunOptions, system: SystemRun,
     return summary
 
 
-#: Topics whose publishers must be visible to the monitor (and, with a bag, subscribed by
-#: the recorder) before the plant starts: every topic of the non-plant nodes, so that the
-#: recording misses nothing of step 0 (the plant waits for its own readers itself).
-_PEER_TOPICS = ("mpc/status", "weight_ctrl/status", "wave/status", "mpc/plan",
-                "mpc/prediction", "wave/forecast", "wave/excitation", "weight_ctrl/weights",
-                "weight_ctrl/index")
-
-
 def _died_during_startup(system: SystemRun) -> str:
     """The error text for the first child that has exited, or ""."""
     dead = system.dead()
@@ -527,7 +437,7 @@ def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions,
                     stop: threading.Event) -> str:
     """Spin until the other nodes' topics are discovered; returns an error text or ""."""
     deadline = time.monotonic() + options.startup_timeout_s
-    topics = [itf_topic(options.topic_prefix, name) for name in _PEER_TOPICS]
+    topics = [peer_topic(options.topic_prefix, name) for name in PEER_TOPICS]
     while time.monotonic() < deadline and not stop.is_set():
         executor.spin_once(timeout_sec=0.05)
         died = _died_during_startup(system)
@@ -562,12 +472,6 @@ def _release_plant(monitor, executor, system: SystemRun, options: RunOptions,
         return ""
     return f"the plant's parameter service did not answer within " \
         f"{options.startup_timeout_s} s; logs in {system.log_dir}"
-
-
-def itf_topic(prefix: str, name: str) -> str:
-    from degwec_plant.interfaces import topic
-
-    return topic(prefix, name)
 
 
 def _final_statuses_in(monitor, n: int) -> bool:
