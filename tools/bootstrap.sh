@@ -155,7 +155,7 @@ pip_install -r "$requirements" "${editable[@]}" || fail_install "pip install -r 
 # A short check that the main pieces import (rclpy loads its C libraries here).
 check="import rclpy, std_msgs.msg, casadi, mcap, yaml, degwec_plant, degwec_mpc"
 check+=", degwec_weight_ctrl, degwec_bringup"
-[[ $mode == test ]] && check+=", pytest, rosbags, colcon_core"
+[[ $mode == test ]] && check+=", pytest, rosbags, colcon_core, distributed"
 if ! "$python" -c "$check" >>"$log" 2>&1; then
     fail_install "the import check ($check)"
 fi
