@@ -9,8 +9,10 @@ file ``<out>/cases/<key>.json`` belongs to exactly one configuration.  :func:`ru
   (so an interrupted sweep resumes where it stopped, and a corrupted or stale file is
   recomputed),
 * runs the remaining cases in worker processes (``spawn``; ``jobs = 1`` runs in-process), or
-  hands them to a running dask.distributed scheduler (``dask_scheduler = "tcp://host:8786"``),
-* writes each result atomically (temporary file + ``os.replace``) as soon as it arrives,
+  hands them to a running dask.distributed scheduler (``dask_scheduler = "tcp://host:8786"``;
+  there a ROS case runs in a child process of the worker, see :func:`execute_case_isolated`),
+* writes each result atomically (temporary file + ``os.replace``) as soon as it arrives, in
+  the calling process (so the workers of a cluster need no access to ``<out>``),
 * appends one line per execution to ``<out>/executions.log`` (what ran, where, how long),
 * reports progress (cases done, time left) through a callback.
 
@@ -27,6 +29,8 @@ run_cases(cases, out_dir, jobs=None, dask_scheduler="", progress=None, ros_domai
           ros_domain_span=10) -> dict[str, dict]
 execute_case(case, runtime) -> dict
     Compute one case (what a worker does); also usable directly.
+execute_case_isolated(case, runtime) -> dict
+    The same in a fresh Python process (what a dask worker does for a ROS case).
 load_result(out_dir, case) -> dict | None
 SweepProgress
     Progress printer for the command line.
@@ -56,6 +60,7 @@ __all__ = [
     "ocp_case",
     "run_cases",
     "execute_case",
+    "execute_case_isolated",
     "load_result",
     "effective_mpc_options",
     "result_path",
@@ -67,7 +72,8 @@ __all__ = [
 
 #: Bumped when the content of result files changes (older files are then recomputed).
 RESULT_VERSION = 1
-#: One line per executed case, appended by the process that computed it.
+#: One line per executed case (key, wall time, host:pid that computed it, label), appended by
+#: the calling process when the result arrives.
 EXECUTION_LOG = "executions.log"
 CASE_KINDS = ("closed_loop", "ocp")
 #: Trace columns kept in a closed-loop result (the string columns are summarised instead).
@@ -210,10 +216,33 @@ def ocp_case(wave, t0: float, window_s: float, step_s: float, weights, label: st
 # ------------------------------------------------------------------------------------------
 # execution (runs in the worker)
 # ------------------------------------------------------------------------------------------
+def _check_record(wave: Mapping[str, Any]) -> None:
+    """The wave record this process reads is the one the case key was made from.
+
+    On a cluster the workers open the record by its path: a missing file or one with other
+    contents (another copy, a relative path resolved in another directory) is refused here
+    instead of silently giving results under the wrong key.
+    """
+    path, expected = wave.get("record", ""), wave.get("record_sha256", "")
+    if not path:
+        return
+    host = socket.gethostname()
+    try:
+        found = record_digest(path)
+    except OSError as exc:
+        raise SweepError(f"wave record {path!r} cannot be read on {host} ({exc.strerror}): "
+                         "every worker needs the file at the same path") from None
+    if found != expected:
+        raise SweepError(f"wave record {path!r} on {host} has other contents (sha256 "
+                         f"{found}...) than the one the case was made from ({expected}...): "
+                         "every worker needs the same file at the same path")
+
+
 def _scenario_of(config: Mapping[str, Any]):
     from degwec_plant.scenario import Scenario
 
     scen = json.loads(json.dumps(config["scenario"]))
+    _check_record(scen["wave"])
     scen["wave"].pop("record_sha256", None)
     return Scenario.from_dict(scen)
 
@@ -221,6 +250,7 @@ def _scenario_of(config: Mapping[str, Any]):
 def _wave_spec_of(data: Mapping[str, Any]):
     from degwec_plant.scenario import WaveSpec
 
+    _check_record(data)
     data = dict(data)
     data.pop("record_sha256", None)
     return WaveSpec(**data)
@@ -289,8 +319,8 @@ def _run_ocp_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, Any]:
 def execute_case(case: Case, runtime: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Compute ``case`` and return its result document (what is written to the file).
 
-    ``runtime`` holds settings that do not change the result: ``out_dir`` (bags, logs and
-    the execution log), ``domain_id`` (ROS runs).
+    ``runtime`` holds settings that do not change the result: ``out_dir`` (where a ROS case
+    writes its bag and node logs, on the machine that computes it), ``domain_id`` (ROS runs).
     """
     runtime = dict(runtime or {})
     start = time.perf_counter()
@@ -299,17 +329,49 @@ def execute_case(case: Case, runtime: Mapping[str, Any] | None = None) -> dict[s
     else:
         result = _run_ocp_case(case, runtime)
     elapsed = time.perf_counter() - start
-    where = f"{socket.gethostname()}:{os.getpid()}"
-    out_dir = runtime.get("out_dir")
-    if out_dir:
-        try:
-            with open(Path(out_dir) / EXECUTION_LOG, "a") as log:
-                log.write(f"{case.key} {elapsed:.2f}s {where} {case.label}\n")
-        except OSError:  # a remote worker without the output directory
-            pass
     return {"key": case.key, "case": case.to_dict(), "result": result,
-            "computed": {"wall_time_s": elapsed, "where": where,
+            "computed": {"wall_time_s": elapsed,
+                         "where": f"{socket.gethostname()}:{os.getpid()}",
                          "finished_unix": time.time()}}
+
+
+def execute_case_isolated(case: Case, runtime: Mapping[str, Any] | None = None
+                          ) -> dict[str, Any]:
+    """:func:`execute_case` in a fresh Python process; returns the same document.
+
+    A dask worker runs its tasks in threads of one long-lived process, but the node runner of
+    a ROS case needs the main thread (its Ctrl-C/SIGTERM handlers) and sets process-wide
+    environment variables (``ROS_DOMAIN_ID``), so on a cluster each ROS case gets a process of
+    its own.  The document comes back through a JSON file, the format it is stored in anyway.
+    """
+    import subprocess
+
+    with tempfile.TemporaryDirectory(prefix="degwec_case_") as tmp:
+        request, answer = Path(tmp) / "case.json", Path(tmp) / "result.json"
+        request.write_text(_canonical({"case": case.to_dict(), "runtime": dict(runtime or {})}))
+        proc = subprocess.run(
+            [sys.executable, "-c", "from degwec_mpc.experiments.sweep import _isolated_main; "
+             "_isolated_main()", str(request), str(answer)],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            text=True, check=False)
+        if proc.returncode != 0 or not answer.is_file():
+            lines = proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"]
+            raise SweepError(f"case {case.label!r} in a child process of "
+                             f"{socket.gethostname()}: {lines[-1]}")
+        return json.loads(answer.read_text())
+
+
+def _isolated_main() -> None:
+    """The child process of :func:`execute_case_isolated`: argv = request and answer file."""
+    request_file, answer_file = sys.argv[1:3]
+    request = json.loads(Path(request_file).read_text())
+    case = Case(**request["case"])
+    try:
+        doc = execute_case(case, request["runtime"])
+    except Exception as exc:  # noqa: BLE001 - one line for the parent's error message
+        print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
+        sys.exit(1)
+    Path(answer_file).write_text(json.dumps(doc, default=_json_default))
 
 
 # ------------------------------------------------------------------------------------------
@@ -428,6 +490,7 @@ def run_cases(cases: Iterable[Case], out_dir: str | Path, *, jobs: int | None = 
         else:
             _write_atomic(result_path(out, case), doc)
             results[case.key] = doc
+            _log_execution(out, case, doc)
         if progress is not None:
             progress(len(results) + len(failures), total, reused, case.label)
 
@@ -468,6 +531,13 @@ def run_cases(cases: Iterable[Case], out_dir: str | Path, *, jobs: int | None = 
     return {key: results[key] for key in unique}
 
 
+def _log_execution(out: Path, case: Case, doc: Mapping[str, Any]) -> None:
+    computed = doc.get("computed", {})
+    with open(out / EXECUTION_LOG, "a") as log:
+        log.write(f"{case.key} {computed.get('wall_time_s', 0.0):.2f}s "
+                  f"{computed.get('where', '?')} {case.label}\n")
+
+
 def _run_dask(pending: list[Case], runtimes: dict, address: str, client, accept) -> None:
     distributed = _optional_module("distributed", "--dask-scheduler needs the 'distributed' "
                                    "package (pip install dask distributed)")
@@ -478,7 +548,9 @@ def _run_dask(pending: list[Case], runtimes: dict, address: str, client, accept)
     try:
         futures = {}
         for case in pending:
-            future = client.submit(execute_case, case, runtimes[case.key], pure=False,
+            ros = case.kind == "closed_loop" and case.config["backend"] == "ros"
+            future = client.submit(execute_case_isolated if ros else execute_case, case,
+                                   runtimes[case.key], pure=False,
                                    key=f"degwec-{case.key}-{time.time_ns()}")
             futures[future] = case
         for future in as_completed(list(futures)):
