@@ -23,8 +23,6 @@ import pytest
 from degwec_mpc.experiments import sweep
 from degwec_plant.scenario import Scenario, WaveSpec
 
-distributed = pytest.importorskip("distributed")
-
 RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")
 DEGWEC = Path(sys.executable).with_name("degwec")
 # Two fixed weights over 30 s where the optimum actuates above the damage threshold, so the
@@ -102,6 +100,7 @@ def _scheduler_address(path: Path) -> str:
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
+    distributed = pytest.importorskip("distributed")
     base = tmp_path_factory.mktemp("dask_cluster")
     scheduler_file = base / "scheduler.json"
     loopback = ["--host", "127.0.0.1", "--no-dashboard", "--dashboard-address", "127.0.0.1:0"]
