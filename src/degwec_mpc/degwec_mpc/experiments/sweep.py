@@ -369,7 +369,7 @@ def _isolated_main() -> None:
     try:
         doc = execute_case(case, request["runtime"])
     except Exception as exc:  # noqa: BLE001 - one line for the parent's error message
-        print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f"{type(exc).__name__}: {exc}".replace("\n", " "), file=sys.stderr)
         sys.exit(1)
     Path(answer_file).write_text(json.dumps(doc, default=_json_default))
 
