@@ -53,3 +53,5 @@
     # ^ start anyway after this wall time [s] (counted from the release of hold) (read-only)
     status_every_steps: 20
     # ^ publish plant/status every this many steps
+    exit_on_finish: false
+    # ^ true: end the process when the scenario is finished, once its readers have the final instant and status (a launch file ends with the plant); false: keep running until stopped (degwec run stops it) (read-only)

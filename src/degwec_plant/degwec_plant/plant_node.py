@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -91,7 +92,15 @@ PARAMS = (
               read_only=True),
     ParamSpec("status_every_steps", 20, "publish plant/status every this many steps",
               low=1, high=1000000),
+    ParamSpec("exit_on_finish", False, "true: end the process when the scenario is "
+              "finished, once its readers have the final instant and status (a launch file "
+              "ends with the plant); false: keep running until stopped (degwec run stops it)",
+              read_only=True),
 )
+
+#: Wall time the plant waits at most for its readers to acknowledge the final messages
+#: before it exits (``exit_on_finish``) [s].
+EXIT_LINGER_S = 5.0
 
 
 class PlantNode(Node):
@@ -231,6 +240,24 @@ class PlantNode(Node):
             f"finished after {self._k} steps: J1 = {self._sim.J1:.6f} MJ, J2 = "
             f"{self._sim.J2:.6g}, safe-input steps {self.counters['safe_input_steps']}, "
             f"deadline misses {self.counters['deadline_misses']}")
+        if self.get_parameter("exit_on_finish").value:
+            self._exit()
+
+    def _exit(self) -> None:
+        """End spinning (and so the process) once the readers have acknowledged the final
+        instant and status, or after :data:`EXIT_LINGER_S`."""
+        deadline = self._steady.now().nanoseconds + int(EXIT_LINGER_S * 1e9)
+        delivered = True
+        for pub in (self._pub_state, self._pub_costs, self._pub_clock, self._pub_joints,
+                    self._pub_status):
+            left = max(0, deadline - self._steady.now().nanoseconds)
+            delivered = pub.wait_for_all_acked(Duration(nanoseconds=left)) and delivered
+        if not delivered:
+            self.get_logger().warning(
+                f"exiting without acknowledgement of the final messages by every reader "
+                f"within {EXIT_LINGER_S} s")
+        self.get_logger().info("scenario finished: exiting (exit_on_finish)")
+        self.context.try_shutdown()
 
     def _publish_status(self, event: str) -> None:
         level = OK
