@@ -1,26 +1,49 @@
 """Bring up the DEG-WEC closed loop on a full ROS 2 install.
 
     ros2 launch degwec_bringup degwec.launch.py
-    ros2 launch degwec_bringup degwec.launch.py topic_prefix:=/wec1 record:=true \\
-        bag_path:=runs/wec1
+    ros2 launch degwec_bringup degwec.launch.py duration:=300 wave_record:=records.csv \\
+        wave_column:=seed_4_Nm plant:=nominal w2:=0.4 record:=true bag_path:=runs/wec1
+    ros2 launch degwec_bringup degwec.launch.py adaptive:=true damage_target:=0.2 realtime:=10
+    ros2 launch degwec_bringup degwec.launch.py --show-args      # every argument
 
 Starts ``wave`` and ``plant`` (degwec_plant), ``mpc`` (degwec_mpc), ``weight_ctrl``
-(degwec_weight_ctrl) and, with ``record:=true``, ``recorder`` (degwec_bringup).  Each node
-reads its parameter file ``share/<package>/config/<node>.yaml`` (launch argument
-``<node>_params`` to use another file); ``topic_prefix`` and ``use_sim_time`` given here
-override the files.  The plant publishes ``/clock`` and never runs on sim time itself; the
-other nodes follow that clock (``use_sim_time:=true``, the default).
+(degwec_weight_ctrl) and, with ``record:=true``, ``recorder`` (degwec_bringup).  The
+scenario arguments are the scenario options of ``degwec run`` (``--wave-record`` ->
+``wave_record:=``); :mod:`degwec_bringup.launch_args` turns them into the same node
+parameters as ``degwec run`` and checks them before anything starts.  Each node reads its
+parameter file ``share/<package>/config/<node>.yaml`` (``<node>_params:=FILE`` for another)
+and then the parameters the arguments give (written to ``<launch log dir>/degwec/``), which
+override the file.  ``wave``, ``mpc`` and ``weight_ctrl`` are started again when they die
+(after ``respawn_delay``; the supervisor resumes from its ``state_file``); the launch ends
+when the plant has finished the scenario and exited, and every node is then stopped.
 
 Without ``ros2 launch`` (pip/venv installs) the same system starts with ``degwec run``.
 """
 
+from pathlib import Path
+
+import launch.logging
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition
+from launch.actions import (
+    DeclareLaunchArgument,
+    EmitEvent,
+    LogInfo,
+    OpaqueFunction,
+    RegisterEventHandler,
+)
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+
+from degwec_bringup.launch_args import (
+    ARGUMENTS,
+    default_text,
+    launch_plan,
+    shutdown_reason,
+    write_parameter_files,
+)
 
 #: (node name, package, executable) of the closed loop; parameters in
 #: share/<package>/config/<node name>.yaml
@@ -32,56 +55,56 @@ NODES = (
 )
 #: the optional recorder (its parameters are given here, it has no parameter file)
 RECORDER = ("recorder", "degwec_bringup", "degwec-recorder")
-#: the node that publishes /clock (so it must not wait for /clock itself)
+#: the node that publishes /clock and ends the launch when it exits
 CLOCK_SOURCE = "plant"
-
-DEFAULT_TOPIC_PREFIX = "/degwec"
+#: the nodes started again when they die (the plant is the run; a new recorder would need
+#: a new bag)
+RESPAWN = ("wave", "mpc", "weight_ctrl")
 
 
 def generate_launch_description() -> LaunchDescription:
-    """Launch arguments and the node actions of the DEG-WEC system."""
-    # typed: launch would otherwise YAML-parse the strings (and refuse an empty bag_path)
-    topic_prefix = ParameterValue(LaunchConfiguration("topic_prefix"), value_type=str)
-    use_sim_time = ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool)
-    bag_path = ParameterValue(LaunchConfiguration("bag_path"), value_type=str)
-
-    actions = [
-        DeclareLaunchArgument(
-            "topic_prefix", default_value=DEFAULT_TOPIC_PREFIX,
-            description="namespace of every topic of the system"),
-        DeclareLaunchArgument(
-            "use_sim_time", default_value="true",
-            description="run the nodes other than the plant on the plant's /clock"),
-        DeclareLaunchArgument(
-            "record", default_value="false",
-            description="also start the MCAP recorder (rosbag2-compatible bag)"),
-        DeclareLaunchArgument(
-            "bag_path", default_value="",
-            description="bag directory of the recorder (default: degwec_<date-time>)"),
-    ]
+    """Launch arguments; the nodes are set up from their values when the launch runs."""
+    actions = []
+    for argument in ARGUMENTS:
+        description = argument.description
+        if argument.choices:
+            description += f" ({' | '.join(argument.choices)})"
+        actions.append(DeclareLaunchArgument(
+            argument.name, default_value=default_text(argument), description=description))
     for name, package, _ in NODES:
         actions.append(DeclareLaunchArgument(
             f"{name}_params",
             default_value=PathJoinSubstitution(
                 [FindPackageShare(package), "config", f"{name}.yaml"]),
-            description=f"parameter file of the {name} node"))
-
-    for name, package, executable in NODES:
-        sim_time = False if name == CLOCK_SOURCE else use_sim_time
-        actions.append(Node(
-            package=package, executable=executable, name=name, output="screen",
-            parameters=[
-                LaunchConfiguration(f"{name}_params"),
-                {"topic_prefix": topic_prefix, "use_sim_time": sim_time},
-            ]))
-
-    name, package, executable = RECORDER
-    actions.append(Node(
-        package=package, executable=executable, name=name, output="screen",
-        condition=IfCondition(LaunchConfiguration("record")),
-        parameters=[{
-            "namespace": topic_prefix,
-            "bag_path": bag_path,
-            "use_sim_time": use_sim_time,
-        }]))
+            description=f"parameter file of the {name} node (the arguments override it)"))
+    actions.append(OpaqueFunction(function=start_nodes))
     return LaunchDescription(actions)
+
+
+def start_nodes(context):
+    """The node actions and the end-of-run handler for the arguments' values."""
+    values = {a.name: LaunchConfiguration(a.name).perform(context) for a in ARGUMENTS}
+    run_dir = Path(launch.logging.launch_config.log_dir)
+    plan = launch_plan(values, run_dir=run_dir)  # a ValueError names the bad argument
+    files = write_parameter_files(plan.parameters, run_dir / "degwec")
+    nodes = {}
+    for name, package, executable in NODES + ((RECORDER,) if plan.recording else ()):
+        own_file = [] if name == RECORDER[0] else [LaunchConfiguration(f"{name}_params")]
+        respawn = name in RESPAWN
+        nodes[name] = Node(
+            package=package, executable=executable, name=name, output="screen",
+            parameters=[*own_file, str(files[name])],
+            respawn=respawn, respawn_delay=plan.respawn_delay_s if respawn else None)
+    return [
+        LogInfo(msg=f"degwec: {plan.describe()}; parameters in {run_dir / 'degwec'}"),
+        *nodes.values(),
+        RegisterEventHandler(OnProcessExit(target_action=nodes[CLOCK_SOURCE],
+                                           on_exit=end_of_run)),
+    ]
+
+
+def end_of_run(event, context):
+    """The plant has exited: end the launch (every node is stopped, none respawned)."""
+    reason = shutdown_reason(event.returncode)
+    return [LogInfo(msg=f"degwec: {reason}: stopping the nodes"),
+            EmitEvent(event=Shutdown(reason=reason))]

@@ -247,15 +247,16 @@ class PlantNode(Node):
         """End spinning (and so the process) once the readers have acknowledged the final
         instant and status, or after :data:`EXIT_LINGER_S`."""
         deadline = self._steady.now().nanoseconds + int(EXIT_LINGER_S * 1e9)
-        delivered = True
-        for pub in (self._pub_state, self._pub_costs, self._pub_clock, self._pub_joints,
-                    self._pub_status):
-            left = max(0, deadline - self._steady.now().nanoseconds)
-            delivered = pub.wait_for_all_acked(Duration(nanoseconds=left)) and delivered
-        if not delivered:
+        pending = [self._pub_status, self._pub_state, self._pub_costs, self._pub_clock,
+                   self._pub_joints]
+        poll = Duration(nanoseconds=10_000_000)
+        while pending and self._steady.now().nanoseconds < deadline:
+            pending = [pub for pub in pending if not pub.wait_for_all_acked(poll)]
+        if pending:
             self.get_logger().warning(
-                f"exiting without acknowledgement of the final messages by every reader "
-                f"within {EXIT_LINGER_S} s")
+                f"not every reader acknowledged the final messages on "
+                f"{', '.join(pub.topic_name for pub in pending)} within {EXIT_LINGER_S} s "
+                "(a reader that died stays matched until its lease expires)")
         self.get_logger().info("scenario finished: exiting (exit_on_finish)")
         self.context.try_shutdown()
 
