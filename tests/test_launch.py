@@ -154,7 +154,7 @@ def test_every_scenario_option_of_degwec_run_is_a_launch_argument_with_its_defau
     defaults = _run_parser().parse_args([])
     for dest, argument in by_dest.items():
         assert argument.name == dest  # --wave-record -> wave_record:=
-        value = launch_args._convert(argument, launch_args.default_text(argument))
+        value = launch_args.parse_value(argument, launch_args.default_text(argument))
         assert value == getattr(defaults, dest), dest
 
 

@@ -30,8 +30,9 @@ from degwec_plant.scenario import Scenario
 
 from .node_params import RunOptions, node_parameters
 
-__all__ = ["Argument", "ARGUMENTS", "LaunchArgumentError", "LaunchPlan", "launch_plan",
-           "write_parameter_files", "shutdown_reason", "STATE_FILE_NAME"]
+__all__ = ["Argument", "ARGUMENTS", "SCENARIO_ARGUMENTS", "SYSTEM_ARGUMENTS",
+           "LaunchArgumentError", "LaunchPlan", "launch_plan", "parse_value", "default_text",
+           "default_bag_path", "write_parameter_files", "shutdown_reason", "STATE_FILE_NAME"]
 
 #: Default name of the supervisor's state file in the launch's own directory.
 STATE_FILE_NAME = "weight_ctrl_state.json"
@@ -144,7 +145,7 @@ def default_text(argument: Argument) -> str:
     return "" if value is None else str(value)
 
 
-def _convert(argument: Argument, text: str):
+def parse_value(argument: Argument, text: str):
     """The value of one argument string; :class:`LaunchArgumentError` if it has none."""
     shown = f"launch argument {argument.name}:={text!r}"
     kind = argument.kind
@@ -224,7 +225,7 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
     if unknown:
         raise LaunchArgumentError(f"unknown launch argument(s) {unknown}: expected names "
                                   f"among {sorted(a.name for a in ARGUMENTS)}")
-    typed = {a.name: _convert(a, values[a.name] if a.name in values else default_text(a))
+    typed = {a.name: parse_value(a, values[a.name] if a.name in values else default_text(a))
              for a in ARGUMENTS}
     run_args = _run_defaults()
     for argument in ARGUMENTS:
