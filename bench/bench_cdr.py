@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """Cost of building and reading the system's per-step messages: message classes vs CDR bytes.
 
-    .venv/bin/python bench/bench_cdr.py [--repeat 200]
+Usage with the project's virtual environment active (``source .venv/bin/activate``;
+without it: ``.venv/bin/python bench/bench_cdr.py ...``)::
+
+    bench/bench_cdr.py [--repeat 200]
 
 For the three JointTrajectory messages of every lockstep step (forecast and plan: 121 points
 x 1 joint; prediction: 121 points x 7 joints) it times, in one process:
@@ -26,6 +29,7 @@ import argparse
 import statistics
 import time
 
+import _env  # noqa: F401 - first: a clear message outside the project's environment
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.serialization import deserialize_message, serialize_message

@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """CPU and wall time per delivered message: LeanExecutor against rclpy's executor.
 
-    .venv/bin/python bench/bench_executor.py [--messages 3000]
+Usage with the project's virtual environment active (``source .venv/bin/activate``;
+without it: ``.venv/bin/python bench/bench_executor.py ...``)::
+
+    bench/bench_executor.py [--messages 3000]
 
 One process, one node shaped like the MPC node (three publishers, four subscriptions, a
 timer, the parameter services, the QoS event handlers that come with every publisher and
@@ -17,6 +20,8 @@ import argparse
 import os
 import statistics
 import time
+
+import _env  # noqa: F401 - first: a clear message outside the project's environment
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))

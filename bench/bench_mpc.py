@@ -1,16 +1,21 @@
 #!/usr/bin/env python3
-"""Solver benchmark of the MPC: the same as ``degwec bench`` (see ``degwec bench --help``)."""
+"""Solver benchmark of the MPC: the same as ``degwec bench`` (see ``degwec bench --help``).
 
-import argparse
+Usage with the project's virtual environment active (``source .venv/bin/activate``;
+without it: ``.venv/bin/python bench/bench_mpc.py ...``)::
+
+    bench/bench_mpc.py --configs baseline,default --duration 60
+"""
+
 import sys
 
-from degwec_mpc import cli_bench
+import _env  # noqa: F401 - first: a clear message outside the project's environment
+
+from degwec_bringup.cli import main as degwec
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="bench_mpc.py", description=cli_bench.__doc__)
-    cli_bench.add_arguments(parser)
-    return cli_bench.main(parser.parse_args(argv))
+    return degwec(["bench", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

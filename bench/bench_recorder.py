@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """Benchmark of the bag recorder: sustained message rate without drops, and memory over time.
 
 A publisher process sends the system's message mix (one lockstep step = /clock, excitation,
@@ -11,10 +12,11 @@ A soak run then samples the recorder's RSS once per second.
 The system's own rate in lockstep at full speed is about 2000 messages/s; the target is to
 record at least 10x that without drops, with flat memory.
 
-Usage::
+Usage with the project's virtual environment active (``source .venv/bin/activate``;
+without it: ``.venv/bin/python bench/bench_recorder.py ...``)::
 
-    python bench/bench_recorder.py                      # rates 2k..40k msg/s, 4 s each, 30 s soak
-    python bench/bench_recorder.py --rates 20000 --seconds 10 --soak-seconds 120
+    bench/bench_recorder.py                      # rates 2k..40k msg/s, 4 s each, 30 s soak
+    bench/bench_recorder.py --rates 20000 --seconds 10 --soak-seconds 120
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import _env  # noqa: F401 - first: a clear message outside the project's environment
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))

@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """Soak benchmark: a long lockstep run through the ROS node processes with the recorder on.
 
 The script starts ``degwec run`` (the nodes as separate processes, the recorder included)
@@ -12,10 +13,11 @@ instant (plus the plant's state resends and the answers to them), no fallback, n
 step, no deadline miss, the run complete, and the memory of no process grows by more than
 ``--rss-growth-mb`` between the first and the last quarter of the run.
 
-Usage::
+Usage with the project's virtual environment active (``source .venv/bin/activate``;
+without it: ``.venv/bin/python bench/soak.py ...``)::
 
-    python bench/soak.py                          # 3000 s scenario (6000 MPC steps)
-    python bench/soak.py --duration 300 --out /tmp/soak --json /tmp/soak.json
+    bench/soak.py                          # 3000 s scenario (6000 MPC steps)
+    bench/soak.py --duration 300 --out runs/soak --json runs/soak.json
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import _env  # noqa: F401 - first: a clear message outside the project's environment
 
 #: Module names of the run's processes, as they appear on their command lines.
 PROCESS_NAMES = {

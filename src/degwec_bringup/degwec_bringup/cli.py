@@ -3,15 +3,25 @@
 Each sub-command lives in its own module which provides ``add_arguments(parser)`` and
 ``main(args) -> int``; this module only registers them and imports them lazily, so that
 ``degwec --help`` stays fast and a broken optional dependency only affects its own command.
+
+Exit status: 0 success; 2 a bad option or input (one line naming it, nothing run or written);
+1 a failure while working (a failed solve, a bag that cannot be read, a write that failed);
+130 interrupted (Ctrl-C); 141 standard output closed early (``degwec bag info BAG | head``,
+which ends quietly, like the shell's tools killed by SIGPIPE).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
-__all__ = ["main", "COMMANDS"]
+__all__ = ["main", "COMMANDS", "BROKEN_PIPE_STATUS"]
+
+#: Exit status when the reader of standard output went away (128 + SIGPIPE, as the shell
+#: reports for a tool that a closed pipe ended).
+BROKEN_PIPE_STATUS = 141
 
 #: sub-command -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -59,7 +69,36 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_module", None):
         parser.print_help()
         return 2
-    return int(args._module.main(args) or 0)
+    from degwec_mpc.cli_paths import OutputError
+
+    try:
+        status = int(args._module.main(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here at the latest, not at interpreter exit
+    except BrokenPipeError:
+        return _closed_pipe()
+    except OutputError as exc:
+        print(f"degwec {args.command}: error: {exc}", file=sys.stderr)
+        return exc.status
+    except KeyboardInterrupt:
+        print(f"degwec {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return status
+
+
+def _closed_pipe() -> int:
+    """End quietly after a broken pipe (Python's documented idiom): point standard output and
+    error at the null device so that the interpreter's last flush has nowhere to fail."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            fd = stream.fileno()
+        except (AttributeError, OSError, ValueError):
+            continue  # a replaced stream (tests) has no descriptor to redirect
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, fd)
+        finally:
+            os.close(devnull)
+    return BROKEN_PIPE_STATUS
 
 
 if __name__ == "__main__":

@@ -41,6 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.output:
+        from degwec_mpc.cli_paths import check_dir
+
+        check_dir(args.output, "-o")  # before ROS starts: a bad path is refused at once
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter

@@ -21,12 +21,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from degwec_mpc.cli_paths import check_dir, writing_into
+
     from .bag import BagError
     from .report import write_report
 
+    if args.out:
+        check_dir(args.out, "-o")
+    out = args.out or str(Path(args.bag) / "report")
     try:
-        summary = write_report(args.bag, args.out, namespace=args.namespace,
-                               plots=not args.no_plots)
+        with writing_into(out, "-o" if args.out else ""):
+            summary = write_report(args.bag, args.out, namespace=args.namespace,
+                                   plots=not args.no_plots)
     except BagError as exc:
         print(f"degwec report: {exc}", file=sys.stderr)
         return 1

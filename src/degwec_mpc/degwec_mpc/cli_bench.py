@@ -24,6 +24,7 @@ from .bench import (
     run_benchmark,
     time_system,
 )
+from .cli_paths import check_file, replacing
 from .ocp import CONFIGURATIONS, cache_dir
 
 __all__ = ["add_arguments", "main"]
@@ -82,6 +83,8 @@ def main(args: argparse.Namespace) -> int:
     if not (0.0 <= args.w2 <= 1.0):
         print(f"degwec bench: --w2 = {args.w2!r}: expected a value in [0, 1]", file=sys.stderr)
         return 2
+    if args.json:
+        check_file(args.json, "--json")
     try:
         excitation, label = _excitation(args)
         scenario = BenchScenario(excitation=excitation, label=label,
@@ -134,6 +137,6 @@ def main(args: argparse.Namespace) -> int:
         print(f"\nsystem: {system}")
         report["system"] = system
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(report, fh, indent=1, default=float)
+        with replacing(args.json, "--json") as tmp:
+            tmp.write_text(json.dumps(report, indent=1, default=float), encoding="utf-8")
     return 0 if all(not r.error for r in results) else 1

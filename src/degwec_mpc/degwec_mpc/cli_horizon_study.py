@@ -38,8 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
+    from .cli_paths import check_dir, writing_into
     from .experiments.ground_truth import GroundTruth, write_ground_truth
     from .experiments.horizon_study import ROW_COLUMNS, analyse, closed_loop_inputs, horizon_cases
     from .experiments.options import (
@@ -55,6 +54,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         wave = waves_from_args(args, 1)[0]
         options = mpc_options_from_args(args)
+        check_dir(args.out, "--out")
         gt_case, loops = horizon_cases(wave, args.horizons, window_s=args.window, t0=args.t0,
                                        step_s=args.step, w2=args.w2, mpc_options=options,
                                        ocp_options=options, ros=args.ros)
@@ -64,19 +64,19 @@ def main(args: argparse.Namespace) -> int:
     gt = GroundTruth.from_dict(results[gt_case.key]["result"])
     by_h = {h: results[c.key]["result"] for h, c in loops.items()}
     rows = analyse(gt, by_h, args.step)
-    out = Path(args.out)
-    write_table(out / "horizon_study.csv", rows, ROW_COLUMNS)
-    write_ground_truth(gt, out, stem="ocp", plot=not args.no_plots)
-    if not args.no_plots:
-        from .experiments.plots import plot_horizon_comparison, plot_horizon_study
+    with writing_into(args.out, "--out") as out:
+        write_table(out / "horizon_study.csv", rows, ROW_COLUMNS)
+        write_ground_truth(gt, out, stem="ocp", plot=not args.no_plots)
+        if not args.no_plots:
+            from .experiments.plots import plot_horizon_comparison, plot_horizon_study
 
-        plot_horizon_study(rows, out / "horizon_study.png")
-        shown = [h for h in args.compare if h in by_h]
-        if shown:
-            plot_horizon_comparison(
-                gt, {h: closed_loop_inputs(by_h[h]) for h in shown},
-                {h: [gt.xi[0, 0], *by_h[h]["trace"]["theta_rad"]] for h in shown},
-                out / "horizon_comparison.png")
+            plot_horizon_study(rows, out / "horizon_study.png")
+            shown = [h for h in args.compare if h in by_h]
+            if shown:
+                plot_horizon_comparison(
+                    gt, {h: closed_loop_inputs(by_h[h]) for h in shown},
+                    {h: [gt.xi[0, 0], *by_h[h]["trace"]["theta_rad"]] for h in shown},
+                    out / "horizon_comparison.png")
     print(f"ground truth on {wave_name(wave)}, [{args.t0:g}, {args.t0 + args.window:g}] s, "
           f"w2 = {args.w2:g}: J1 = {gt.J1_MJ:.6f} MJ, J2 = {gt.J2:.6g} ({gt.status}, "
           f"solve {gt.solve_time_s:.2f} s)")

@@ -36,6 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from .cli_paths import check_dir, writing_into
     from .experiments.ground_truth import solve_ground_truth, write_ground_truth
     from .experiments.options import error, mpc_options_from_args, waves_from_args
 
@@ -43,12 +44,15 @@ def main(args: argparse.Namespace) -> int:
         if not 0.0 <= args.w2 <= 1.0:
             raise ValueError(f"--w2 {args.w2!r}: expected a number in [0, 1]")
         wave = waves_from_args(args, 1)[0]
+        options = mpc_options_from_args(args)
+        check_dir(args.out, "--out")
         gt = solve_ground_truth(wave, t0=args.t0, window_s=args.window, step_s=args.step,
                                 weights=(1.0 - args.w2, args.w2), x0=args.x0, u0=args.u0,
-                                mpc_options=mpc_options_from_args(args))
-        paths = write_ground_truth(gt, args.out, plot=not args.no_plots)
+                                mpc_options=options)
     except (ValueError, OSError) as exc:
         return error("ocp", exc)
+    with writing_into(args.out, "--out"):
+        paths = write_ground_truth(gt, args.out, plot=not args.no_plots)
     s = gt.summary()
     print(f"OCP over [{s['t0_s']:g}, {s['t0_s'] + s['window_s']:g}] s ({s['n_intervals']} "
           f"intervals) on {wave.label}, w2 = {args.w2:g}: {s['status']} after "

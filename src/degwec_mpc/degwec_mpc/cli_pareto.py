@@ -32,8 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     import sys
-    from pathlib import Path
 
+    from .cli_paths import check_dir, writing_into
     from .experiments.options import (
         error,
         fit_duration,
@@ -56,6 +56,7 @@ def main(args: argparse.Namespace) -> int:
         if not all(0.0 <= w <= 1.0 for w in args.w2):
             raise ValueError(f"--w2 {args.w2!r}: expected weights in [0, 1]")
         waves = waves_from_args(args, args.count)
+        check_dir(args.out, "--out")
         duration, note = fit_duration(waves, args.t0, args.duration, args.horizon, args.step)
         if note:
             print(note, file=sys.stderr)
@@ -66,13 +67,13 @@ def main(args: argparse.Namespace) -> int:
     except (ValueError, OSError, SweepError) as exc:
         return error("pareto", exc)
     rows = front_rows(cases, results)
-    out = Path(args.out)
-    write_table(out / "pareto_front.csv", rows, FRONT_COLUMNS)
-    if not args.no_plots:
-        from .experiments.plots import plot_pareto
+    with writing_into(args.out, "--out") as out:
+        write_table(out / "pareto_front.csv", rows, FRONT_COLUMNS)
+        if not args.no_plots:
+            from .experiments.plots import plot_pareto
 
-        plot_pareto(rows, out / "pareto_front.png",
-                    title=f"fixed-weight MPC, {duration:g} s, horizon {args.horizon:g} s")
+            plot_pareto(rows, out / "pareto_front.png",
+                        title=f"fixed-weight MPC, {duration:g} s, horizon {args.horizon:g} s")
     print(format_table(rows, FRONT_COLUMNS))
     for wave, spread in energy_spread_pct(rows).items():
         print(f"{wave}: energy spread over the weights {spread:.2f} %")

@@ -10,12 +10,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from degwec_plant.scenario import Scenario, ScenarioError, WaveSpec
 
 __all__ = ["add_arguments", "main", "add_scenario_arguments", "scenario_from_args",
-           "print_summary", "write_summary"]
+           "print_summary", "write_summary", "check_output_arguments"]
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -92,10 +91,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_output_arguments(parser)
 
 
-def write_summary(path: str, summary: dict) -> None:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(summary, indent=2) + "\n")
+def check_output_arguments(args: argparse.Namespace) -> None:
+    """Refuse, before the run, output options naming paths that cannot be created.
+
+    Checks ``--summary`` and ``--trace`` (files) and, where the command has them, ``--bag``
+    and ``--log-dir`` (directories); raises :class:`~degwec_mpc.cli_paths.OutputError`.
+    """
+    from .cli_paths import check_dir, check_file
+
+    for option, attr, check in (("--summary", "summary", check_file),
+                                ("--trace", "trace", check_file),
+                                ("--bag", "bag", check_dir),
+                                ("--log-dir", "log_dir", check_dir)):
+        value = getattr(args, attr, "")
+        if value:
+            check(value, option)
+
+
+def write_summary(path: str, summary: dict, option: str = "--summary") -> None:
+    """Write the summary JSON in one piece (see :func:`~degwec_mpc.cli_paths.replacing`)."""
+    from .cli_paths import replacing
+
+    with replacing(path, option) as tmp:
+        tmp.write_text(json.dumps(summary, indent=2) + "\n")
 
 
 def print_summary(summary: dict, stream=None) -> None:
@@ -111,25 +129,31 @@ def print_summary(summary: dict, stream=None) -> None:
 
 
 class _Progress:
-    """Terminal progress line (steps done, time left), at most a few updates a second."""
+    """Progress of a closed loop (steps done, elapsed, time left) on standard error.
+
+    On a terminal one line rewritten in place at most twice a second; otherwise (a pipe, a
+    log file) a full line every 5 s.  The time left is shown once a step has been timed.
+    """
 
     def __init__(self, stream=None) -> None:
         import time
 
         self._time = time.monotonic
         self._start = self._time()
-        self._last = 0.0
+        self._last: float | None = None
         self._stream = stream or sys.stderr
+        self._tty = bool(getattr(self._stream, "isatty", lambda: False)())
+        self._every = 0.5 if self._tty else 5.0
 
     def __call__(self, done: int, total: int) -> None:
         now = self._time()
-        if done < total and now - self._last < 0.5:
+        if done < total and self._last is not None and now - self._last < self._every:
             return
         self._last = now
         elapsed = now - self._start
-        left = elapsed / done * (total - done) if done else float("nan")
-        end = "\n" if done == total else "\r"
-        print(f"  step {done}/{total}  elapsed {elapsed:6.1f} s  left {left:6.1f} s",
+        left = f"{elapsed / done * (total - done):6.1f} s" if done else "     - s"
+        end = "\n" if done == total or not self._tty else "\r"
+        print(f"  step {done}/{total}  elapsed {elapsed:6.1f} s  left {left}",
               end=end, file=self._stream, flush=True)
 
 
@@ -137,10 +161,12 @@ def main(args: argparse.Namespace) -> int:
     from degwec_plant.params import ParameterError
     from degwec_plant.waves import WaveError
 
+    from .cli_paths import replacing
     from .closed_loop import run_closed_loop, write_trace_csv
 
     try:
         scenario = scenario_from_args(args)
+        check_output_arguments(args)
         result = run_closed_loop(scenario, progress=None if args.quiet else _Progress())
     except (ScenarioError, WaveError, ParameterError, ValueError) as exc:
         print(f"degwec simulate: error: {exc}", file=sys.stderr)
@@ -148,6 +174,7 @@ def main(args: argparse.Namespace) -> int:
     if args.summary:
         write_summary(args.summary, result.summary)
     if args.trace:
-        write_trace_csv(args.trace, result.rows)
+        with replacing(args.trace, "--trace") as tmp:
+            write_trace_csv(tmp, result.rows)
     print_summary(result.summary)
     return 0

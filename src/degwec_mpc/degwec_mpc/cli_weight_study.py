@@ -46,8 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     import sys
-    from pathlib import Path
 
+    from .cli_paths import check_dir, writing_into
     from .experiments.options import (
         error,
         fit_duration,
@@ -68,6 +68,7 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         waves = waves_from_args(args, args.count)
+        check_dir(args.out, "--out")
         duration, note = fit_duration(waves, args.t0, args.duration, args.horizon, args.step)
         if note:
             print(note, file=sys.stderr)
@@ -87,21 +88,22 @@ def main(args: argparse.Namespace) -> int:
         return error("weight-study", exc)
     front = front_rows(fixed, results)
     rows = adaptive_rows(adaptive, results, front)
-    out = Path(args.out)
-    write_table(out / "weight_study.csv", rows, TABLE_COLUMNS)
-    if front:
-        write_table(out / "weight_front.csv", front, FRONT_COLUMNS)
-    if not args.no_plots:
-        from .experiments.plots import plot_pareto, plot_weight_study
-
-        traces = {k: results[c.key]["result"]["trace"] for k, c in adaptive.items()}
-        plot_weight_study(traces, out / "weight_study.png")
+    with writing_into(args.out, "--out") as out:
+        write_table(out / "weight_study.csv", rows, TABLE_COLUMNS)
         if front:
-            front_waves = {r["wave"] for r in front}
-            points = [{**r, "J1_MJ": -r["energy_MJ"]} for r in rows if r["wave"] in front_waves]
-            plot_pareto(front, out / "weight_vs_front.png", adaptive=points,
-                        title=f"adaptive vs fixed weights, {duration:g} s, t_bd "
-                              f"{target_time:g} s")
+            write_table(out / "weight_front.csv", front, FRONT_COLUMNS)
+        if not args.no_plots:
+            from .experiments.plots import plot_pareto, plot_weight_study
+
+            traces = {k: results[c.key]["result"]["trace"] for k, c in adaptive.items()}
+            plot_weight_study(traces, out / "weight_study.png")
+            if front:
+                front_waves = {r["wave"] for r in front}
+                points = [{**r, "J1_MJ": -r["energy_MJ"]} for r in rows
+                          if r["wave"] in front_waves]
+                plot_pareto(front, out / "weight_vs_front.png", adaptive=points,
+                            title=f"adaptive vs fixed weights, {duration:g} s, t_bd "
+                                  f"{target_time:g} s")
     print(f"{duration:g} s runs, t_bd = {target_time:g} s, evaluation every "
           f"{args.eval_every:g} s")
     print(format_table(rows, TABLE_COLUMNS))

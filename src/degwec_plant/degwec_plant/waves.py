@@ -512,6 +512,20 @@ class BretschneiderSea:
         return f"BretschneiderSea(config={self._config!r}, seed={self._seed})"
 
 
+def _not_text(path: Path) -> str:
+    """Message for a wave record that is not UTF-8 text: where the first bad byte is."""
+    data = path.read_bytes()
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        where = f"byte 0x{data[exc.start]:02x} at offset {exc.start}, line {line}"
+    else:  # pragma: no cover - only called after a decoding error
+        where = "undecodable bytes"
+    return (f"wave record {str(path)!r} is not UTF-8 text ({where}): expected a CSV text "
+            "file of a time column and torque columns, not a binary file")
+
+
 class WaveRecord:
     """A recorded excitation torque, linearly interpolated between its samples.
 
@@ -567,8 +581,9 @@ class WaveRecord:
         Raises
         ------
         RecordFormatError
-            Missing/oversized file, malformed or non-finite value (with line number and
-            column), unsorted or duplicate times, fewer than 2 rows, unknown column.
+            Missing, unreadable or oversized file, not UTF-8 text (a binary file, another
+            encoding), malformed or non-finite value (with line number and column), unsorted
+            or duplicate times, fewer than 2 rows, unknown column.
         """
         path = Path(path)
         origin = str(path)
@@ -579,8 +594,21 @@ class WaveRecord:
             raise RecordFormatError(
                 f"wave record {origin!r} is {size} bytes: expected at most {max_bytes} bytes "
                 "(pass max_bytes= to read larger files)")
-        with path.open("r", newline="", encoding="utf-8-sig") as stream:
-            return cls._parse(csv.reader(stream), column, origin)
+        try:
+            with path.open("r", newline="", encoding="utf-8-sig") as stream:
+                reader = csv.reader(stream)
+                try:
+                    return cls._parse(reader, column, origin)
+                except csv.Error as exc:
+                    raise RecordFormatError(
+                        f"{origin}, line {reader.line_num}: not readable as CSV ({exc}): "
+                        "expected comma-separated numbers, a time column and torque "
+                        "columns") from None
+        except UnicodeDecodeError:
+            raise RecordFormatError(_not_text(path)) from None
+        except OSError as exc:
+            raise RecordFormatError(f"wave record {origin!r} cannot be read: "
+                                    f"{exc.strerror or exc}") from None
 
     @classmethod
     def _parse(cls, reader: Any, column: str | int | None, origin: str) -> WaveRecord:

@@ -168,6 +168,7 @@ def _repair_file(path: Path, topics: dict[str, TopicInfo],
                 os.replace(path, path.with_name(path.name + ".orig"))
             os.replace(tmp, path)
         except OSError as exc:
+            tmp.unlink(missing_ok=True)  # no half-written copy left next to the bag's files
             raise BagWriteError(f"cannot rewrite {path}: {exc}") from exc
         rewritten = probe.error
     for channel_id, channel in sorted(scan.channels.items()):

@@ -109,11 +109,11 @@ def add_loop_arguments(parser: argparse.ArgumentParser, duration: float) -> None
 
 
 def _record_columns(path: str) -> list[str]:
-    with open(path, newline="") as handle:
-        for row in csv.reader(handle):
-            if row and not row[0].lstrip().startswith("#"):
-                return [c.strip() for c in row[1:]]
-    return []
+    """Torque columns of a wave record (read and checked by the record loader, whose errors
+    name the file and the line)."""
+    from degwec_plant.waves import WaveRecord
+
+    return list(WaveRecord.from_csv(path).columns)
 
 
 def waves_from_args(args: argparse.Namespace, default_count: int) -> list[WaveSpec]:
