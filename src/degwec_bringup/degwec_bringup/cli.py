@@ -62,27 +62,35 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        status = _run(list(sys.argv[1:] if argv is None else argv))
+        sys.stdout.flush()  # a closed pipe shows here at the latest, not at interpreter exit
+    except BrokenPipeError:
+        return _closed_pipe()
+    return status
+
+
+def _run(argv: list[str]) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in COMMANDS else None)
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit:  # --help, usage errors: their text must reach a closed pipe here too
+        sys.stdout.flush()
+        raise
     if not getattr(args, "_module", None):
         parser.print_help()
         return 2
     from degwec_mpc.cli_paths import OutputError
 
     try:
-        status = int(args._module.main(args) or 0)
-        sys.stdout.flush()  # a closed pipe shows here at the latest, not at interpreter exit
-    except BrokenPipeError:
-        return _closed_pipe()
+        return int(args._module.main(args) or 0)
     except OutputError as exc:
         print(f"degwec {args.command}: error: {exc}", file=sys.stderr)
         return exc.status
     except KeyboardInterrupt:
         print(f"degwec {args.command}: interrupted", file=sys.stderr)
         return 130
-    return status
 
 
 def _closed_pipe() -> int:

@@ -8,7 +8,8 @@ recorded CDR bytes as they are, like ``ros2 bag play``:
 - timing: the log-time gaps of the bag divided by ``rate``, on a steady wall clock (the one
   place in the system where wall time is the point); the playback thread waits on an event
   with a timeout, never busy-loops;
-- ``loop``, ``topics`` / ``topic_regex`` / ``exclude_regex`` filters, ``start_offset_s``;
+- ``loop`` (each pass lasts the bag's time span), ``topics`` / ``topic_regex`` /
+  ``exclude_regex`` filters, ``start_offset_s``;
 - ``clock_hz`` > 0: publish ``/clock`` from the bag's timeline at that wall rate (a recorded
   ``/clock`` topic is then not replayed);
 - ``wait_for_subscribers_s``: before starting, wait up to this long until every publisher
@@ -18,7 +19,7 @@ recorded CDR bytes as they are, like ``ros2 bag play``:
 Example::
 
     degwec replay runs/run1 --rate 10 --topics /degwec/plant/state /degwec/mpc/plan
-    degwec-replay --ros-args -p bag_path:=runs/run1 -p rate:=2.0 -p loop:=true
+    python -m degwec_bringup.replay --ros-args -p bag_path:=runs/run1 -p rate:=2.0 -p loop:=true
 """
 
 from __future__ import annotations
@@ -103,14 +104,27 @@ class BagPlayer(Node):
         self._tty = bool(getattr(self._progress_stream, "isatty", lambda: False)())
         self.reader = BagReader(p["bag_path"])
         meta = self.reader.metadata
-        self.start_ns = meta.starting_time_ns + int(float(p["start_offset_s"]) * _NS)
+        #: Bag time skipped at the beginning [s].
+        self.start_offset_s = float(p["start_offset_s"])
+        self.start_ns = meta.starting_time_ns + int(self.start_offset_s * _NS)
         self.end_ns = meta.starting_time_ns + meta.duration_ns
+        if self.start_ns > self.end_ns:
+            self.reader.close()
+            raise ValueError(
+                f"nothing to replay: start offset {self.start_offset_s:g} s is past the end of "
+                f"{p['bag_path']} ({meta.duration_ns / _NS:.3f} s of recording): expected an "
+                "offset within the bag")
         overrides = load_overrides(p["qos_overrides_path"]) if p["qos_overrides_path"] else {}
         chosen = select_topics(
             [(t.name, [t.type]) for t in meta.topics], "/", p["topics"], p["topic_regex"],
             p["exclude_regex"], include_clock=True,
             always_exclude=("/clock",) if self.clock_hz > 0 else ())
         missing = [t for t in p["topics"] if t not in chosen]
+        if not chosen:
+            self.reader.close()
+            raise ValueError(f"nothing to replay: {_describe_filter(p, self.clock_hz)} "
+                             f"selects no topic of {p['bag_path']} (its topics: "
+                             f"{[t.name for t in meta.topics]})")
         if missing:
             self.get_logger().warning(f"topics not in the bag: {missing}")
         self.publishers_by_topic: dict[str, Any] = {}
@@ -131,8 +145,9 @@ class BagPlayer(Node):
             self.publishers_by_topic[name] = self.create_publisher(
                 msg_type, name, profile_to_rclpy(profile))
         if not self.publishers_by_topic:
-            raise ValueError(f"nothing to replay: no selected topic in {p['bag_path']} (topics: "
-                             f"{[t.name for t in meta.topics]})")
+            self.reader.close()
+            raise ValueError(f"nothing to replay: no selected topic of {p['bag_path']} has a "
+                             f"known message type (selected: {sorted(chosen)})")
         self._clock_pub = (self.create_publisher(Clock, interfaces.TOPIC_CLOCK,
                                                  interfaces.CLOCK)
                            if self.clock_hz > 0 else None)
@@ -223,9 +238,10 @@ class BagPlayer(Node):
             if self._wait_s > 0:
                 self._wait_for_subscribers()
             while not self._stop.is_set():
+                before = self.published
                 self._play_once()
-                if not self.loop:
-                    break
+                if not self.loop or self.published == before:
+                    break  # a pass that published nothing would loop without end
         except BagError as exc:
             self.error = str(exc)
             self.get_logger().error(f"playback stopped: {exc}")
@@ -248,8 +264,16 @@ class BagPlayer(Node):
         next_clock = wall0
         next_progress = wall0
         publishers = self.publishers_by_topic
-        for message in self.reader.messages(topics=list(publishers), start_ns=start_ns):
-            target = wall0 + int((message.log_time_ns - start_ns) / rate)
+        published_before = self.published
+
+        def timeline():
+            yield from self.reader.messages(topics=list(publishers), start_ns=start_ns)
+            if self.loop and self.published > published_before:
+                yield None  # a loop starts again at the bag's end, not at its last message
+
+        for message in timeline():
+            log_time_ns = self.end_ns if message is None else message.log_time_ns
+            target = wall0 + int((log_time_ns - start_ns) / rate)
             while True:
                 now = time.monotonic_ns()
                 if clock_period and next_clock <= min(now, target):
@@ -261,6 +285,8 @@ class BagPlayer(Node):
                 wake = min(target, next_clock) if clock_period else target
                 if self._stop.wait((wake - now) / _NS):
                     return
+            if message is None:
+                break
             publishers[message.topic].publish(message.data)
             self.published += 1
             if self._progress and now >= next_progress:
@@ -286,10 +312,25 @@ class BagPlayer(Node):
         self._progress_stream.flush()
 
 
-def run_player(args: list[str] | None = None, parameter_overrides=None) -> int:
-    """Play a bag to the end (or Ctrl-C); returns 1 on an error, else 0.
+def _describe_filter(p: dict[str, Any], clock_hz: float) -> str:
+    """The topic selection of the parameters ``p`` in words, for a message."""
+    parts = []
+    if p["topics"]:
+        parts.append(f"topics {list(p['topics'])}")
+    if p["topic_regex"]:
+        parts.append(f"regex {p['topic_regex']!r}")
+    if p["exclude_regex"]:
+        parts.append(f"exclude {p['exclude_regex']!r}")
+    if clock_hz > 0:
+        parts.append("/clock generated (not replayed)")
+    return "the selection (" + ", ".join(parts) + ")" if parts else "the selection"
 
-    Shared by ``degwec-replay``-style ``--ros-args`` use (:func:`main`) and ``degwec replay``.
+
+def run_player(args: list[str] | None = None, parameter_overrides=None) -> int:
+    """Play a bag to the end (or Ctrl-C); returns 1 on an error or when no message was
+    replayed (every message of the selected topics lies before the start offset), else 0.
+
+    Shared by the ``--ros-args`` entry point (:func:`main`) and ``degwec replay``.
     """
     rclpy.init(args=args)
     node = None
@@ -298,6 +339,10 @@ def run_player(args: list[str] | None = None, parameter_overrides=None) -> int:
         node = BagPlayer(parameter_overrides=list(parameter_overrides or []))
         rclpy.spin_until_future_complete(node, node.done)
         status = 1 if node.error else 0
+        if not node.error and node.done.done() and node.published == 0:
+            print(f"degwec replay: nothing replayed: the selected topics have no message at or "
+                  f"after the start offset {node.start_offset_s:g} s", file=sys.stderr)
+            status = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (BagError, ValueError, QosError) as exc:
