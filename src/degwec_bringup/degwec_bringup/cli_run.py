@@ -10,6 +10,7 @@ from degwec_mpc.cli_simulate import (
     _Progress,
     add_output_arguments,
     add_scenario_arguments,
+    check_output_arguments,
     print_summary,
     scenario_from_args,
     write_summary,
@@ -65,6 +66,7 @@ def main(args: argparse.Namespace) -> int:
         args.log_dir = args.log_dir or str(out / "logs")
     try:
         scenario = scenario_from_args(args)
+        check_output_arguments(args)
         if args.realtime < 0:
             raise ScenarioError(f"--realtime = {args.realtime!r}: expected a factor > 0")
         options = RunOptions(realtime_factor=args.realtime, bag=args.bag,

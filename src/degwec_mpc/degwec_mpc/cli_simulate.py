@@ -94,12 +94,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def check_output_arguments(args: argparse.Namespace) -> None:
     """Refuse, before the run, output options naming paths that cannot be created.
 
-    Checks ``--summary`` and ``--trace`` (files) and, where the command has them, ``--bag``
-    and ``--log-dir`` (directories); raises :class:`~degwec_mpc.cli_paths.OutputError`.
+    Checks ``--summary`` and ``--trace`` (files) and, where the command has them, ``--out``,
+    ``--bag`` and ``--log-dir`` (directories); raises
+    :class:`~degwec_mpc.cli_paths.OutputError`.
     """
     from .cli_paths import check_dir, check_file
 
-    for option, attr, check in (("--summary", "summary", check_file),
+    for option, attr, check in (("--out", "out", check_dir),
+                                ("--summary", "summary", check_file),
                                 ("--trace", "trace", check_file),
                                 ("--bag", "bag", check_dir),
                                 ("--log-dir", "log_dir", check_dir)):
