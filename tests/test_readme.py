@@ -1,8 +1,12 @@
-"""The README stays true: its first commands, parameter tables and command list."""
+"""The README stays true: its first commands, parameter tables, command list and examples."""
 
 from __future__ import annotations
 
+import os
 import re
+import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -42,3 +46,149 @@ def test_every_cli_command_is_documented():
                                          "FAILURES", "INSTALL"])
 def test_no_placeholder_is_left(placeholder):
     assert f"\n{placeholder}\n" not in README
+
+
+# ------------------------------------------------------------------------------------------
+# The README's command examples run as written
+# ------------------------------------------------------------------------------------------
+
+def _code_blocks(language: str) -> list[str]:
+    return re.findall(rf"```{language}\n(.*?)```", README, re.S)
+
+
+def _commands(block: str) -> list[str]:
+    """The logical command lines of a shell block: continuations joined, ``$ `` prompts,
+    comments and output lines (of console blocks) dropped, ``&&`` chains split."""
+    text = block.replace("\\\n", " ")
+    out = []
+    for line in text.splitlines():
+        line = line.strip()
+        if line.startswith("$ "):
+            line = line[2:]
+        line = re.sub(r"\s+#.*$", "", line)
+        out += [part.strip() for part in line.split("&&") if part.strip()]
+    return out
+
+
+def _degwec_argv(command: str) -> list[str] | None:
+    """``degwec ...`` (also ``.venv/bin/degwec``, after ``VAR=value``) -> its arguments."""
+    words = shlex.split(command)
+    while words and re.fullmatch(r"[A-Z_]+=\S*", words[0]):
+        words = words[1:]
+    if words and words[0] in ("degwec", ".venv/bin/degwec"):
+        return words[1:]
+    return None
+
+
+def _inline_examples() -> list[str]:
+    """Inline code spans that are complete ``degwec`` commands with options (no ``[...]``,
+    ``|``, ``<...>``, ``...`` or upper-case placeholders such as ``FACTOR``)."""
+    spans = [" ".join(s.split()) for s in
+             re.findall(r"`((?:[A-Z_]+=\S+ )?(?:\.venv/bin/)?degwec [^`]*)`", README)]
+    return [s for s in spans if " -" in s and not re.search(r"[\[\]|<>]|\.\.\.", s)
+            and not re.search(r" [A-Z][A-Z_]+\b", s)]
+
+
+EXAMPLES = [argv for lang in ("bash", "console") for block in _code_blocks(lang)
+            for argv in map(_degwec_argv, _commands(block)) if argv is not None]
+EXAMPLES += [argv for argv in map(_degwec_argv, _inline_examples()) if argv is not None]
+
+
+def test_the_readme_says_once_how_to_reach_degwec_before_the_examples_use_it():
+    activate = README.index("source .venv/bin/activate")
+    first_bare = min(README.index(f"\n{start}") for start in ("degwec ", "$ degwec "))
+    assert activate < first_bare
+    assert "`.venv/bin/`" in README[activate - 400:activate + 400]  # and the other way
+
+
+def test_the_readme_has_command_examples():
+    assert len(EXAMPLES) >= 14
+    assert {argv[0] for argv in EXAMPLES} >= {"run", "simulate", "record", "replay", "bag",
+                                              "report", "bench"}
+
+
+@pytest.mark.parametrize("argv", EXAMPLES, ids=[" ".join(a)[:60] for a in EXAMPLES])
+def test_every_degwec_example_is_a_real_command_with_real_options(argv):
+    from degwec_bringup.cli import COMMANDS, build_parser
+
+    assert argv[0] in COMMANDS
+    try:
+        build_parser(argv[0]).parse_args(argv)
+    except SystemExit as exc:  # argparse refused it (and printed why)
+        pytest.fail(f"degwec {' '.join(argv)}: refused by the parser (exit {exc.code})")
+    for word in argv:
+        if word.startswith(("tests/", "bench/", "src/", "tools/")):
+            assert (ROOT / word).exists(), f"degwec {' '.join(argv)}: {word} does not exist"
+
+
+def test_every_command_the_readme_names_exists():
+    from importlib.metadata import entry_points
+
+    from degwec_bringup.cli import COMMANDS
+
+    scripts = {e.name for e in entry_points(group="console_scripts")}
+    named = set(re.findall(r"(?<![\w/-])degwec ([a-z][a-z-]*)", README))
+    named = {n for n in named if n not in ("command", "is")}  # prose ("degwec <command>")
+    assert named <= set(COMMANDS) | {"bag"}, named - set(COMMANDS)
+    programs = set(re.findall(r"(?<![\w/.-])(degwec-[a-z-]+)", README))
+    assert programs and programs <= scripts, programs - scripts
+
+
+BENCH_SCRIPTS = sorted(set(re.findall(r"(?<![\w/])bench/([a-z_]+\.py)", README)))
+
+
+def test_the_readme_names_the_bench_scripts():
+    assert {"bench_cdr.py", "bench_executor.py", "bench_recorder.py", "soak.py",
+            "bench_mpc.py"} <= set(BENCH_SCRIPTS)
+
+
+@pytest.mark.parametrize("name", BENCH_SCRIPTS)
+def test_bench_scripts_run_as_documented(name):
+    """Executable (also in git's index), ``#!/usr/bin/env python3``, so that with the virtual
+    environment active ``bench/NAME.py`` runs it with the project's Python."""
+    script = ROOT / "bench" / name
+    assert script.read_text().startswith("#!/usr/bin/env python3\n")
+    assert os.access(script, os.X_OK), f"bench/{name} has no run bit"
+    listed = subprocess.run(["git", "ls-files", "-s", f"bench/{name}"], cwd=ROOT,
+                            capture_output=True, text=True)
+    if listed.returncode == 0 and listed.stdout:  # a git checkout: the mode is committed
+        assert listed.stdout.startswith("100755 "), listed.stdout
+    venv_bin = str(Path(sys.executable).parent)
+    env = {**os.environ, "PATH": venv_bin + os.pathsep + os.environ.get("PATH", ""),
+           "VIRTUAL_ENV": str(Path(venv_bin).parent)}  # what `source .venv/bin/activate` does
+    result = subprocess.run([f"bench/{name}", "--help"], cwd=ROOT, env=env,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("usage:")
+
+
+def test_a_bench_script_outside_the_environment_says_how_to_get_in():
+    # -S: no site-packages, so neither rclpy nor the project can be imported
+    result = subprocess.run([sys.executable, "-S", "bench/bench_cdr.py", "--help"], cwd=ROOT,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert result.stderr.strip().splitlines() == [
+        f"bench_cdr.py: cannot import rclpy, degwec_bringup with {sys.executable}: activate "
+        "the project's virtual environment (source .venv/bin/activate) or run "
+        ".venv/bin/python bench/bench_cdr.py"]
+
+
+@pytest.mark.slow
+def test_the_check_case_snippet_shows_what_the_command_prints(capsys):
+    """The README's console block: its command, run as written, prints its lines (the solve
+    and wall times, which vary, compared as numbers of the same kind)."""
+    from degwec_bringup.cli import main as degwec
+
+    block = next(b for b in _code_blocks("console") if "wave_records_excerpt" in b)
+    command, *shown = block.replace("\\\n", " ").strip().splitlines()
+    argv = _degwec_argv(command.removeprefix("$ "))
+    assert argv is not None and argv[0] == "simulate"
+    assert degwec(argv) == 0
+    printed = capsys.readouterr().out.strip().splitlines()
+
+    def masked(line: str) -> str:
+        return re.sub(r"\d+\.\d (ms|s)\b", r"<number> \1", line)
+
+    assert len(printed) == len(shown) == 2
+    assert printed[0] == shown[0]  # J1, J2, steps: exactly
+    assert masked(printed[1]) == masked(shown[1])
