@@ -365,7 +365,7 @@ def test_replay_refuses_to_replay_nothing_in_one_line(options, expected, tmp_pat
     bag = _write_bag(tmp_path / "bag")
     result = _replay(bag, *options)
     assert result.returncode == 1, result.stderr
-    assert _one_line(result.stderr).startswith(f"degwec replay: {expected}")
+    assert _one_line(result.stderr).startswith(f"degwec replay: error: {expected}")
 
 
 @pytest.mark.ros
@@ -378,8 +378,8 @@ def test_replay_says_so_when_no_message_follows_the_start_offset(loop, tmp_path)
                      *(["--loop"] if loop else []))
     assert result.returncode == 1, result.stderr
     last = result.stderr.strip().splitlines()[-1]
-    assert last == ("degwec replay: nothing replayed: the selected topics have no message at "
-                    "or after the start offset 1 s")
+    assert last == ("degwec replay: error: nothing replayed: the selected topics have no "
+                    "message at or after the start offset 1 s")
     assert "Traceback" not in result.stderr
 
 

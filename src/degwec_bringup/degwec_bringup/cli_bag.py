@@ -49,5 +49,5 @@ def main(args: argparse.Namespace) -> int:
         print(report.summary())
         return 0
     except BagError as exc:
-        print(f"degwec bag {args.verb}: {exc}", file=sys.stderr)
+        print(f"degwec bag {args.verb}: error: {exc}", file=sys.stderr)
         return 1

@@ -78,7 +78,7 @@ def main(args: argparse.Namespace) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (BagError, ValueError) as exc:
-        print(f"degwec record: {exc}", file=sys.stderr)
+        print(f"degwec record: error: {exc}", file=sys.stderr)
         status = 1
     finally:
         if node is not None:

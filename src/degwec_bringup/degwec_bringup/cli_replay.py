@@ -38,7 +38,8 @@ def main(args: argparse.Namespace) -> int:
     from .replay import run_player
 
     if args.rate <= 0:
-        print(f"degwec replay: --rate {args.rate}: expected a positive factor", file=sys.stderr)
+        print(f"degwec replay: error: --rate {args.rate}: expected a positive factor",
+              file=sys.stderr)
         return 2
     overrides = [
         Parameter("bag_path", value=args.bag),

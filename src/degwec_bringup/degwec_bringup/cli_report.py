@@ -36,7 +36,7 @@ def main(args: argparse.Namespace) -> int:
             summary = write_report(args.bag, args.out, namespace=args.namespace,
                                    plots=not args.no_plots)
     except BagError as exc:
-        print(f"degwec report: {exc}", file=sys.stderr)
+        print(f"degwec report: error: {exc}", file=sys.stderr)
         return 1
     brief = {k: summary[k] for k in ("duration_s", "message_count", "final_costs", "input",
                                      "mpc", "weight_index") if k in summary}

@@ -340,13 +340,13 @@ def run_player(args: list[str] | None = None, parameter_overrides=None) -> int:
         rclpy.spin_until_future_complete(node, node.done)
         status = 1 if node.error else 0
         if not node.error and node.done.done() and node.published == 0:
-            print(f"degwec replay: nothing replayed: the selected topics have no message at or "
-                  f"after the start offset {node.start_offset_s:g} s", file=sys.stderr)
+            print("degwec replay: error: nothing replayed: the selected topics have no message "
+                  f"at or after the start offset {node.start_offset_s:g} s", file=sys.stderr)
             status = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (BagError, ValueError, QosError) as exc:
-        print(f"degwec replay: {exc}", file=sys.stderr)
+        print(f"degwec replay: error: {exc}", file=sys.stderr)
         status = 1
     finally:
         if node is not None:

@@ -81,7 +81,8 @@ def _excitation(args):
 def main(args: argparse.Namespace) -> int:
     names = [n.strip() for n in args.configs.split(",") if n.strip()]
     if not (0.0 <= args.w2 <= 1.0):
-        print(f"degwec bench: --w2 = {args.w2!r}: expected a value in [0, 1]", file=sys.stderr)
+        print(f"degwec bench: error: --w2 = {args.w2!r}: expected a value in [0, 1]",
+              file=sys.stderr)
         return 2
     if args.json:
         check_file(args.json, "--json")
@@ -91,14 +92,14 @@ def main(args: argparse.Namespace) -> int:
                                  duration_s=args.duration, horizon_s=args.horizon,
                                  step_s=args.step, weights=(1.0 - args.w2, args.w2))
     except (ValueError, OSError) as err:
-        print(f"degwec bench: {err}", file=sys.stderr)
+        print(f"degwec bench: error: {err}", file=sys.stderr)
         return 2
     t_end = float(getattr(excitation.__self__, "t_end", math.inf)) \
         if hasattr(excitation, "__self__") else math.inf
     needed = args.duration - args.step + args.horizon  # last forecast sample
     if needed > t_end:
-        print(f"degwec bench: --duration {args.duration:g} s with --horizon {args.horizon:g} s "
-              f"needs the wave up to {needed:g} s; {label} ends at {t_end:g} s",
+        print(f"degwec bench: error: --duration {args.duration:g} s with --horizon "
+              f"{args.horizon:g} s needs the wave up to {needed:g} s; {label} ends at {t_end:g} s",
               file=sys.stderr)
         return 2
     params = default_params()
@@ -114,7 +115,7 @@ def main(args: argparse.Namespace) -> int:
         results = run_benchmark(names, scenario, params, progress=progress,
                                 interleave=not args.sequential)
     except ValueError as err:
-        print(f"degwec bench: {err}", file=sys.stderr)
+        print(f"degwec bench: error: {err}", file=sys.stderr)
         return 2
     print(format_table(results))
     report = {"scenario": {"wave": label, "duration_s": args.duration,
