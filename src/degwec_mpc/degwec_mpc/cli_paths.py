@@ -1,12 +1,14 @@
 """Output paths of the command line: checked before the work starts, written whole or not at all.
 
 Every ``degwec`` command that writes a file or a directory checks the path an option names
-before it runs anything (:func:`check_file`, :func:`check_dir`): nothing is created by the
-check, and a path that cannot be created (a regular file where a directory is needed, no
-permission, a read-only file system ...) is refused with one line naming the option, the path
-and the reason (:class:`OutputError`, exit status 2).  Single files are then written through a
-temporary file next to them and renamed into place (:func:`replacing`), so that a failed write
-leaves neither a truncated file nor the directories made for it (exit status 1).
+before it runs anything (:func:`check_file`, :func:`check_dir`).  The check leaves nothing
+behind (it makes and removes one probe file in the nearest existing directory, the only test
+of write permission that also holds for root).  A path that cannot be created (a regular file
+where a directory is needed, no permission, a read-only file system ...) is refused with one
+line naming the option, the path and the reason (:class:`OutputError`, exit status 2).  Single
+files are then written through a temporary file next to them and renamed into place
+(:func:`replacing`), so that a failed write leaves neither a truncated file nor the
+directories made for it (exit status 1).
 
 ``degwec`` (:mod:`degwec_bringup.cli`) turns an :class:`OutputError` that reaches it into that
 one line, so a command may simply let it propagate.
@@ -120,7 +122,7 @@ def _check(path: str | os.PathLike, option: str, directory: bool) -> Path:
 
 
 def check_file(path: str | os.PathLike, option: str = "") -> Path:
-    """Refuse an output file that cannot be created; nothing is created or changed.
+    """Refuse an output file that cannot be created; leaves nothing behind.
 
     Raises :class:`OutputError` (status 2) naming ``option``, the path and the reason when
     the path is a directory, lies under a regular file or in a directory that takes no new
@@ -130,7 +132,7 @@ def check_file(path: str | os.PathLike, option: str = "") -> Path:
 
 
 def check_dir(path: str | os.PathLike, option: str = "") -> Path:
-    """Refuse an output directory that cannot be created or written; nothing is created.
+    """Refuse an output directory that cannot be created or written; leaves nothing behind.
 
     Raises :class:`OutputError` (status 2) when the path exists as a file, lies under a
     regular file, or where no new entry can be made.
