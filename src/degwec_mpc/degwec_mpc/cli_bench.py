@@ -24,6 +24,7 @@ from .bench import (
     run_benchmark,
     time_system,
 )
+from .cli_paths import check_file, replacing
 from .ocp import CONFIGURATIONS, cache_dir
 
 __all__ = ["add_arguments", "main"]
@@ -80,22 +81,25 @@ def _excitation(args):
 def main(args: argparse.Namespace) -> int:
     names = [n.strip() for n in args.configs.split(",") if n.strip()]
     if not (0.0 <= args.w2 <= 1.0):
-        print(f"degwec bench: --w2 = {args.w2!r}: expected a value in [0, 1]", file=sys.stderr)
+        print(f"degwec bench: error: --w2 = {args.w2!r}: expected a value in [0, 1]",
+              file=sys.stderr)
         return 2
+    if args.json:
+        check_file(args.json, "--json")
     try:
         excitation, label = _excitation(args)
         scenario = BenchScenario(excitation=excitation, label=label,
                                  duration_s=args.duration, horizon_s=args.horizon,
                                  step_s=args.step, weights=(1.0 - args.w2, args.w2))
     except (ValueError, OSError) as err:
-        print(f"degwec bench: {err}", file=sys.stderr)
+        print(f"degwec bench: error: {err}", file=sys.stderr)
         return 2
     t_end = float(getattr(excitation.__self__, "t_end", math.inf)) \
         if hasattr(excitation, "__self__") else math.inf
     needed = args.duration - args.step + args.horizon  # last forecast sample
     if needed > t_end:
-        print(f"degwec bench: --duration {args.duration:g} s with --horizon {args.horizon:g} s "
-              f"needs the wave up to {needed:g} s; {label} ends at {t_end:g} s",
+        print(f"degwec bench: error: --duration {args.duration:g} s with --horizon "
+              f"{args.horizon:g} s needs the wave up to {needed:g} s; {label} ends at {t_end:g} s",
               file=sys.stderr)
         return 2
     params = default_params()
@@ -111,7 +115,7 @@ def main(args: argparse.Namespace) -> int:
         results = run_benchmark(names, scenario, params, progress=progress,
                                 interleave=not args.sequential)
     except ValueError as err:
-        print(f"degwec bench: {err}", file=sys.stderr)
+        print(f"degwec bench: error: {err}", file=sys.stderr)
         return 2
     print(format_table(results))
     report = {"scenario": {"wave": label, "duration_s": args.duration,
@@ -134,6 +138,6 @@ def main(args: argparse.Namespace) -> int:
         print(f"\nsystem: {system}")
         report["system"] = system
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(report, fh, indent=1, default=float)
+        with replacing(args.json, "--json") as tmp:
+            tmp.write_text(json.dumps(report, indent=1, default=float), encoding="utf-8")
     return 0 if all(not r.error for r in results) else 1
