@@ -14,7 +14,7 @@ __all__ = ["add_arguments", "main"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="bag directory")
     parser.add_argument("-o", "--out", default=None,
-                        help="output directory (default <bag>/report)")
+                        help="output directory (default: <bag>_report next to the bag)")
     parser.add_argument("--namespace", default=interfaces.DEFAULT_NAMESPACE,
                         help="topic prefix of the run (default %(default)s)")
     parser.add_argument("--no-plots", action="store_true", help="summary JSON only")

@@ -9,11 +9,16 @@ Notebook API::
 
 :func:`load_bag` decodes every message (rclpy's deserializer) and turns each topic into a
 :class:`TopicData` with per-type numeric fields (layouts in :mod:`degwec_plant.interfaces`).
-:func:`summarize` condenses a run into a JSON-able dict, :func:`plot_run` draws the overview
-(flap angle, input u, excitation, J1, J2, weight index, MPC solve time) with whatever topics
-are present, and :func:`write_report` does both for ``degwec report BAG``.
+:func:`summarize` condenses a run into a JSON-able dict, :func:`describe_run` says what run it
+was (sea, weights, J_d and t_bd, duration; from the bag's status topics, else from the
+``summary.json`` of ``degwec run --out`` next to the bag), :func:`overview_figure` /
+:func:`plot_run` draw the overview (flap angle, input u applied and planned, excitation, J1,
+J2 with the damage target, weight index where it changes, MPC solve time) with whatever topics
+are present and :func:`run_title` as title, and :func:`write_report` does all of it for
+``degwec report BAG`` (into :func:`default_report_dir`, ``<bag>_report`` next to the bag).
 
-Public API: :class:`TopicData`, :func:`load_bag`, :func:`summarize`, :func:`plot_run`,
+Public API: :class:`TopicData`, :func:`load_bag`, :func:`summarize`, :func:`describe_run`,
+:func:`run_title`, :func:`overview_figure`, :func:`plot_run`, :func:`default_report_dir`,
 :func:`write_report`.
 """
 
@@ -33,7 +38,8 @@ from .bag import BagReader
 from .bag.ros_glue import message_class
 from .bag.schema import SchemaError
 
-__all__ = ["TopicData", "load_bag", "plot_run", "summarize", "write_report",
+__all__ = ["TopicData", "load_bag", "summarize", "describe_run", "run_title",
+           "overview_figure", "plot_run", "default_report_dir", "write_report",
            "DAMAGE_THRESHOLD_KV2"]
 
 #: Input above which the DEG accumulates damage [kV^2] (22 kV squared).
@@ -57,8 +63,9 @@ class TopicData:
         Joint names / diagnostic keys of the first message.
     fields
         Per-type arrays, rows = messages, NaN-padded: JointState ``position``, ``velocity``,
-        ``effort`` (n, joints); JointTrajectory ``first_positions``, ``first_effort``
-        (n, joints), ``n_points`` (n,); WrenchStamped ``force``, ``torque`` (n, 3);
+        ``effort`` (n, joints); JointTrajectory ``first_positions``, ``first_effort``,
+        ``second_positions`` (n, joints), ``n_points``, ``second_time_from_start``,
+        ``last_time_from_start`` [s] (n,); WrenchStamped ``force``, ``torque`` (n, 3);
         DiagnosticArray ``level`` (n,) and one (n,) array per numeric key of the first
         status; ``data`` for std_msgs scalars; ``clock`` [s] for rosgraph_msgs/Clock.
     text
@@ -100,6 +107,10 @@ def _stamp(msg: Any) -> float:
     return header.stamp.sec + header.stamp.nanosec * _NS
 
 
+def _seconds(duration: Any) -> float:
+    return duration.sec + duration.nanosec * _NS
+
+
 def _number(text: str) -> float:
     try:
         return float(text)
@@ -123,6 +134,15 @@ def _extract(type_name: str, msgs: list[Any], data: TopicData) -> None:
         data.fields["first_effort"] = _matrix(
             [m.points[0].effort if m.points else [] for m in msgs])
         data.fields["n_points"] = np.array([len(m.points) for m in msgs], dtype=float)
+        # The second point: what a plan asks for at the next instant (the first is the input
+        # already applied at its stamp).
+        data.fields["second_positions"] = _matrix(
+            [m.points[1].positions if len(m.points) > 1 else [] for m in msgs])
+        data.fields["second_time_from_start"] = np.array(
+            [_seconds(m.points[1].time_from_start) if len(m.points) > 1 else math.nan
+             for m in msgs])
+        data.fields["last_time_from_start"] = np.array(
+            [_seconds(m.points[-1].time_from_start) if m.points else math.nan for m in msgs])
     elif type_name == "geometry_msgs/msg/WrenchStamped":
         data.fields["force"] = _matrix(
             [(m.wrench.force.x, m.wrench.force.y, m.wrench.force.z) for m in msgs])
@@ -231,6 +251,12 @@ def _series(data: dict[str, TopicData], namespace: str) -> dict[str, tuple[np.nd
     plan = get(interfaces.TOPIC_PLAN)
     if plan is not None and plan.fields["first_positions"].shape[1] >= 1:
         out["u_plan_kV2"] = (plan.t, plan.fields["first_positions"][:, 0])
+        # What each plan asks for at the next instant, at that instant: in a healthy
+        # lockstep run it is what the plant applies there.
+        second = plan.fields["second_positions"]
+        if second.shape[1] >= 1 and np.any(np.isfinite(second[:, 0])):
+            out["u_planned_kV2"] = (plan.t + plan.fields["second_time_from_start"],
+                                    second[:, 0])
     costs = get(interfaces.TOPIC_COSTS)
     if costs is not None:
         pos = costs.fields["position"]
@@ -317,70 +343,341 @@ def summarize(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT_NA
     return summary
 
 
-_PANELS = (
-    ("flap angle theta [deg]", (("theta_rad", "theta", 180.0 / math.pi),)),
-    ("input u [kV$^2$]", (("u_plan_kV2", "u (plan)", 1.0), ("u_applied_kV2", "u applied", 1.0))),
-    ("excitation torque [MN m]", (("excitation_Nm", "d", 1e-6),)),
-    ("J1 [MJ]", (("J1_MJ", "J1", 1.0), ("J1_with_storage_MJ", "J1 + storage", 1.0))),
-    ("J2 damage [-]", (("J2", "J2", 1.0),)),
-    ("weight index [-]", (("weight_index", "index", 1.0),)),
-    ("MPC solve time [ms]", (("solve_ms", "solve", 1.0),)),
-)
+# -- what the run was ------------------------------------------------------------------
+def _run_summary(bag: Path | None) -> dict[str, Any] | None:
+    """The ``summary.json`` that ``degwec run --out DIR`` writes next to ``DIR/bag``, if it
+    belongs to ``bag`` (its ``bag`` entry names the same directory); else None."""
+    if bag is None:
+        return None
+    path = bag.parent / "summary.json"
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(stored, dict) or not isinstance(stored.get("scenario"), dict):
+        return None
+    if Path(str(stored.get("bag") or "")).name != bag.name:
+        return None
+    return stored
+
+
+def _last(item: TopicData | None, key: str) -> float | None:
+    """Last finite value of a numeric status key, or None."""
+    if item is None or key not in item.fields:
+        return None
+    values = item.fields[key][np.isfinite(item.fields[key])]
+    return float(values[-1]) if values.size else None
+
+
+def _changes(values: np.ndarray) -> bool:
+    values = values[np.isfinite(values)]
+    return bool(values.size > 1 and np.any(values != values[0]))
+
+
+def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT_NAMESPACE,
+                 bag: str | Path | None = None) -> dict[str, Any]:
+    """What run a recording holds: sea, weights, duration, step and horizon.
+
+    Read from the bag's own topics (``wave/status`` names the sea, ``weight_ctrl/status``
+    the supervisor's mode, J_d and t_bd, ``mpc/status`` the weights, ``plant/costs`` the
+    time axis, ``mpc/plan`` the horizon); what they lack is taken from the ``summary.json``
+    that ``degwec run --out DIR`` writes next to ``DIR/bag``.  Keys that neither tells are
+    left out.  ``weights`` is ``fixed`` (with ``w2``), ``index`` (a fixed weight index, with
+    ``index`` and ``w2``), ``adaptive`` (with ``initial_index``, ``damage_target``,
+    ``target_time_s``) or ``varying`` (the weights change, controller unknown).
+    """
+    def get(name: str) -> TopicData | None:
+        item = data.get(interfaces.topic(namespace, name))
+        return item if item is not None and len(item) else None
+
+    info: dict[str, Any] = {}
+    sources: list[str] = []
+    wave = get(interfaces.TOPIC_WAVE_STATUS)
+    seas = [v for v in (wave.text.get("sea", []) if wave is not None else []) if v]
+    if seas:
+        info["sea"] = seas[-1]
+    series = _series(data, namespace)
+    clock = series.get("J2") or series.get("theta_rad")
+    if clock is not None and clock[0].size > 1:
+        t = clock[0]
+        steps = np.diff(t)
+        steps = steps[steps > 0]
+        if steps.size:
+            info["step_s"] = float(np.round(np.median(steps), 9))
+        info["t_start_s"] = float(t[0])
+        info["duration_s"] = float(t[-1] - t[0])
+    plan = get(interfaces.TOPIC_PLAN)
+    if plan is not None:
+        horizon = plan.fields["last_time_from_start"]
+        horizon = horizon[np.isfinite(horizon)]
+        if horizon.size:
+            info["horizon_s"] = float(np.median(horizon))
+    ctrl = get(interfaces.TOPIC_WEIGHT_STATUS)
+    mpc = get(interfaces.TOPIC_MPC_STATUS)
+    w2 = series.get("w2")
+    w2_values = w2[1] if w2 is not None else (
+        mpc.fields["w2"] if mpc is not None and "w2" in mpc.fields else np.zeros(0))
+    w2_values = w2_values[np.isfinite(w2_values)]
+    index = series.get("weight_index")
+    if ctrl is not None and _last(ctrl, "adaptive") is not None:
+        first_index = (float(index[1][0]) if index is not None
+                       else ctrl.fields.get("index", np.full(1, np.nan))[0])
+        if _last(ctrl, "adaptive") == 1.0:
+            info["weights"] = "adaptive"
+            if np.isfinite(first_index):
+                info["initial_index"] = int(first_index)
+            for key in ("damage_target", "target_time_s"):
+                value = _last(ctrl, key)
+                if value is not None:
+                    info[key] = value
+        elif np.isfinite(first_index) and first_index >= 1:
+            info["weights"], info["index"] = "index", int(first_index)
+        else:
+            info["weights"] = "fixed"
+    elif w2_values.size:
+        info["weights"] = "varying" if _changes(w2_values) else "fixed"
+    if info.get("weights") in ("fixed", "index") and w2_values.size:
+        info["w2"] = float(w2_values[-1])
+    if info:
+        sources.append("bag")
+    stored = _run_summary(Path(bag) if bag is not None else None)
+    if stored is not None:
+        scenario = stored["scenario"]
+        wave_spec = scenario.get("wave") or {}
+        known = {"sea": _sea_label(wave_spec),
+                 "duration_s": scenario.get("duration_s"),
+                 "step_s": scenario.get("step_s"), "horizon_s": scenario.get("horizon_s"),
+                 "plant": scenario.get("plant"),
+                 "wave_scale": wave_spec.get("scale"),
+                 "forecast_error": wave_spec.get("forecast_error")}
+        if scenario.get("adaptive"):
+            known.update(weights="adaptive", initial_index=scenario.get("index"),
+                         damage_target=scenario.get("damage_target"),
+                         target_time_s=scenario.get("target_time_s"),
+                         eval_every_s=scenario.get("eval_every_s"))
+        elif scenario.get("index"):
+            known.update(weights="index", index=scenario.get("index"))
+        else:
+            known.update(weights="fixed", w2=scenario.get("w2"))
+        added = {k: v for k, v in known.items() if v is not None and k not in info}
+        if added:
+            info.update(added)
+            sources.append("summary.json")
+    if info:
+        info["sources"] = sources
+    return info
+
+
+def _sea_label(wave: dict[str, Any]) -> str | None:
+    """``WaveSpec.label`` of a stored wave specification."""
+    if wave.get("record"):
+        return f"{wave['record']}:{wave.get('column', '')}"
+    if "seed" in wave:
+        return f"bretschneider seed {wave['seed']}"
+    return None
+
+
+def _sea_text(info: dict[str, Any]) -> str:
+    """The sea in a few words: the record's file name and column, or the generator's seed."""
+    label = str(info.get("sea") or "")
+    if not label:
+        return ""
+    if label.startswith("bretschneider seed "):
+        text = f"Bretschneider sea, seed {label.removeprefix('bretschneider seed ')}"
+    else:
+        record, _, column = label.rpartition(":")
+        text = f"wave record {Path(record).name}, {column}" if record else label
+    scale = info.get("wave_scale")
+    if scale is not None and scale != 1.0:
+        text += f" x{scale:g}"
+    if info.get("forecast_error"):
+        text += f", forecast error {info['forecast_error']:g}"
+    return text
+
+
+def _weights_text(info: dict[str, Any]) -> str:
+    mode = info.get("weights")
+    if mode == "adaptive":
+        text = "adaptive weights"
+        if "damage_target" in info:
+            text += f": J_d = {info['damage_target']:g}"
+            if "target_time_s" in info:
+                text += f" at t_bd = {info['target_time_s']:g} s"
+        return text
+    if mode == "index":
+        text = f"fixed weight index {info['index']}"
+        return text + (f" (w2 = {info['w2']:.4g})" if "w2" in info else "")
+    if mode == "fixed":
+        return f"fixed weights, w2 = {info['w2']:.4g}" if "w2" in info else "fixed weights"
+    if mode == "varying":
+        return "varying weights"
+    return ""
+
+
+def run_title(info: dict[str, Any], bag: str | Path | None = None) -> str:
+    """Two-line figure title of a run: sea, weights and duration, then the details."""
+    first = [part for part in (_sea_text(info), _weights_text(info)) if part]
+    if "duration_s" in info:
+        first.append(f"{info['duration_s']:g} s")
+    details = []
+    if info.get("weights") == "adaptive":
+        if "initial_index" in info:
+            details.append(f"initial index {info['initial_index']}")
+        if info.get("eval_every_s"):
+            details.append(f"evaluation every {info['eval_every_s']:g} s")
+    if "horizon_s" in info:
+        details.append(f"horizon {info['horizon_s']:g} s")
+    if "step_s" in info:
+        details.append(f"step {info['step_s']:g} s")
+    if info.get("plant"):
+        details.append(f"{info['plant']} plant")
+    if bag is not None:
+        path = Path(bag)
+        details.append(f"bag {path.parent.name}/{path.name}" if path.parent.name
+                       else f"bag {path.name}")
+    lines = ["; ".join(first) or "DEG-WEC run", ", ".join(details)]
+    return "\n".join(line for line in lines if line)
+
+
+# -- figures ---------------------------------------------------------------------------
+def _time_axis(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[float, str]:
+    """Offset and label of the plots' time axis: sim time as it is, wall-clock log time
+    (a recording without sim time) from the first message."""
+    starts = [float(t[0]) for t, _ in series.values() if t.size]
+    start = min(starts, default=0.0)
+    if start < 1e6:  # sim time (a wall-clock epoch is ~1.7e9 s)
+        return 0.0, "sim time [s]"
+    return start, "time since the first message [s]"
+
+
+def overview_figure(data: dict[str, TopicData],
+                    namespace: str = interfaces.DEFAULT_NAMESPACE,
+                    info: dict[str, Any] | None = None, title: str = ""):
+    """The overview as a matplotlib figure (None if the bag holds nothing to plot).
+
+    One panel per present quantity: flap angle; input u (applied by the plant, and what the
+    plans asked for at each instant, drawn on top); excitation; J1; J2 (with the damage
+    target J_d, and t_bd, when the weights are adaptive); the weight index (only when it
+    changes); MPC solve time.  ``info`` is :func:`describe_run` (computed if None).
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = _series(data, namespace)
+    info = describe_run(data, namespace) if info is None else info
+    u_applied = "u_applied_kV2" if "u_applied_kV2" in series else None
+    if u_applied is None and "u_plan_kV2" in series:
+        u_applied = "u_plan_kV2"  # each plan's first sample is the input applied then
+    index_key = next((k for k in ("weight_index", "w2")
+                      if k in series and _changes(series[k][1])), None)
+    panels = [name for name, present in (
+        ("theta", "theta_rad" in series),
+        ("u", u_applied is not None or "u_planned_kV2" in series),
+        ("d", "excitation_Nm" in series),
+        ("J1", "J1_MJ" in series or "J1_with_storage_MJ" in series),
+        ("J2", "J2" in series),
+        ("index", index_key is not None),
+        ("solve", "solve_ms" in series)) if present]
+    if not panels:
+        return None
+    offset, time_label = _time_axis({k: series[k] for k in series})
+    t_end = max(float(t[-1]) for t, _ in series.values() if t.size)
+    fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
+                             figsize=(10, 1.9 * len(panels) + 1.2))
+    for ax, panel in zip(axes[:, 0], panels, strict=True):
+        def line(key, label, scale=1.0, ax=ax, **style):
+            t, v = series[key]
+            return ax.plot(t - offset, v * scale, label=label, **style)[0]
+
+        if panel == "theta":
+            line("theta_rad", "theta", 180.0 / math.pi, lw=0.9)
+            ax.set_ylabel("flap angle\ntheta [deg]", fontsize=8)
+        elif panel == "u":
+            if u_applied is not None:
+                line(u_applied, "applied (plant)", lw=2.6, color="tab:orange", alpha=0.55,
+                     zorder=2, gid="u_applied")
+            if "u_planned_kV2" in series:
+                line("u_planned_kV2", "planned (mpc/plan, for that instant)", lw=0.8,
+                     color="tab:blue", zorder=3, gid="u_planned")
+            ax.axhline(DAMAGE_THRESHOLD_KV2, color="red", ls="--", lw=0.8,
+                       label=f"damage threshold {DAMAGE_THRESHOLD_KV2:g} kV$^2$")
+            ax.set_ylabel("input u [kV$^2$]", fontsize=8)
+        elif panel == "d":
+            line("excitation_Nm", "d", 1e-6, lw=0.9)
+            ax.set_ylabel("excitation\ntorque d [MN m]", fontsize=8)
+        elif panel == "J1":
+            for key, label in (("J1_MJ", "J1"), ("J1_with_storage_MJ", "J1 + storage")):
+                if key in series:
+                    line(key, label, lw=0.9)
+            ax.set_ylabel("J1 [MJ]\n(< 0: harvested)", fontsize=8)
+        elif panel == "J2":
+            line("J2", "J2", lw=1.0)
+            target = info.get("damage_target") if info.get("weights") == "adaptive" else None
+            if target is not None:
+                t_bd = info.get("target_time_s")
+                label = f"damage target J_d = {target:g}" + (
+                    f" (at t_bd = {t_bd:g} s)" if t_bd is not None else "")
+                ax.axhline(target, color="tab:red", ls="--", lw=0.9, label=label,
+                           gid="damage_target")
+                if t_bd is not None and t_bd <= t_end + 1e-9:
+                    ax.axvline(t_bd - offset, color="tab:red", ls=":", lw=0.9,
+                               label="t_bd", gid="target_time")
+            ax.set_ylabel("damage J2 [-]", fontsize=8)
+        elif panel == "index":
+            t, v = series[index_key]
+            # a latched value holds until the end of the run
+            ax.step(np.append(t, max(t_end, t[-1])) - offset, np.append(v, v[-1]),
+                    where="post", lw=1.0, label=index_key)
+            ax.set_ylabel("weight index [-]" if index_key == "weight_index"
+                          else "damage weight w2 [-]", fontsize=8)
+        elif panel == "solve":
+            line("solve_ms", "solve", lw=0.9)
+            ax.set_ylabel("MPC solve\ntime [ms]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+        if len(ax.get_lines()) > 1:
+            # One legend row in headroom above the data, so that it hides none of it.
+            low, high = ax.get_ylim()
+            ax.set_ylim(low, high + 0.3 * (high - low))
+            ax.legend(fontsize=7, loc="upper left", ncol=len(ax.get_lines()),
+                      framealpha=0.9)
+    axes[-1, 0].set_xlabel(time_label)
+    fig.suptitle(title or run_title(info), fontsize=10)
+    fig.tight_layout()
+    return fig
 
 
 def plot_run(data: dict[str, TopicData], out_dir: str | Path,
-             namespace: str = interfaces.DEFAULT_NAMESPACE, title: str = "") -> list[Path]:
-    """Write ``overview.png`` (one panel per present quantity) and, if the MPC status is
-    present, ``mpc_solve_time.png`` (histogram); returns the written paths."""
+             namespace: str = interfaces.DEFAULT_NAMESPACE, title: str = "",
+             info: dict[str, Any] | None = None) -> list[Path]:
+    """Write ``overview.png`` (:func:`overview_figure`) and, if the MPC status is present,
+    ``mpc_solve_time.png`` (histogram); returns the written paths."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    series = _series(data, namespace)
-    panels = [(label, [(k, n, s) for k, n, s in keys if k in series])
-              for label, keys in _PANELS]
-    panels = [(label, keys) for label, keys in panels if keys]
+    info = describe_run(data, namespace) if info is None else info
+    title = title or run_title(info)
     written: list[Path] = []
-    if not panels:
+    fig = overview_figure(data, namespace, info, title)
+    if fig is None:
         return written
-    t0 = min(float(series[k][0][0]) for _, keys in panels for k, _, _ in keys
-             if series[k][0].size)
-    t_end = max(float(series[k][0][-1]) for _, keys in panels for k, _, _ in keys
-                if series[k][0].size)
-    fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
-                             figsize=(10, 1.9 * len(panels) + 0.8))
-    for ax, (label, keys) in zip(axes[:, 0], panels, strict=True):
-        for key, name, scale in keys:
-            t, v = series[key]
-            if key == "weight_index":  # a latched value holds until the end of the run
-                ax.step(np.append(t, max(t_end, t[-1])) - t0, np.append(v, v[-1]) * scale,
-                        where="post", label=name)
-            else:
-                ax.plot(t - t0, v * scale, label=name, lw=0.9)
-        if label.startswith("input"):
-            ax.axhline(DAMAGE_THRESHOLD_KV2, color="red", ls="--", lw=0.8,
-                       label="damage threshold")
-        ax.set_ylabel(label, fontsize=8)
-        ax.grid(True, alpha=0.3)
-        if len(keys) > 1 or label.startswith("input"):
-            ax.legend(fontsize=7, loc="upper right")
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(title or "DEG-WEC run")
-    fig.tight_layout()
     path = out / "overview.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     written.append(path)
+    series = _series(data, namespace)
     if "solve_ms" in series:
         values = series["solve_ms"][1]
         values = values[np.isfinite(values)]
         if values.size:
-            fig, ax = plt.subplots(figsize=(6, 3.5))
+            fig, ax = plt.subplots(figsize=(7, 4))
             ax.hist(values, bins=min(50, max(5, values.size // 10)))
             ax.set_xlabel("MPC solve time [ms]")
             ax.set_ylabel("steps")
+            ax.set_title(title, fontsize=8)
             ax.grid(True, alpha=0.3)
             fig.tight_layout()
             path = out / "mpc_solve_time.png"
@@ -390,17 +687,30 @@ def plot_run(data: dict[str, TopicData], out_dir: str | Path,
     return written
 
 
+def default_report_dir(bag: str | Path) -> Path:
+    """``<bag>_report`` next to the bag directory (a bag directory holds only rosbag2's
+    files, so the report never goes inside it)."""
+    bag = Path(bag)
+    if bag.name in ("", ".", ".."):
+        bag = bag.resolve()
+    return bag.with_name(bag.name + "_report")
+
+
 def write_report(bag: str | Path, out_dir: str | Path | None = None,
                  namespace: str = interfaces.DEFAULT_NAMESPACE,
                  plots: bool = True) -> dict[str, Any]:
     """Load ``bag``, write ``summary.json`` and the plots into ``out_dir`` (default
-    ``<bag>/report``); returns the summary (with the written file names)."""
+    :func:`default_report_dir`: ``<bag>_report`` next to the bag); returns the summary (with
+    the written file names)."""
     bag = Path(bag)
-    out = Path(out_dir) if out_dir is not None else bag / "report"
+    out = Path(out_dir) if out_dir is not None else default_report_dir(bag)
     data = load_bag(bag)
     summary = summarize(data, namespace=namespace, bag=bag)
+    info = describe_run(data, namespace, bag)
+    summary["run"] = info
     out.mkdir(parents=True, exist_ok=True)
-    files = [str(p) for p in plot_run(data, out, namespace, title=bag.name)] if plots else []
+    files = [str(p) for p in plot_run(data, out, namespace, title=run_title(info, bag),
+                                      info=info)] if plots else []
     summary["files"] = files + [str(out / "summary.json")]
     summary = _clean(summary)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",

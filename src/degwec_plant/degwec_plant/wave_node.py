@@ -86,6 +86,7 @@ class WaveNode(Node):
         spec = wave_spec_from(self, get("forecast_error"), get("forecast_seed"))
         self._source = make_wave_source(spec, params)
         self._forecaster = make_forecaster(spec, self._source)
+        self._sea = spec.label  # named in wave/status, so that a recording says which sea
         self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
         self._pub_forecast = self.create_publisher(
             JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST), itf.CONTROL_STREAM)
@@ -170,7 +171,8 @@ class WaveNode(Node):
             self.counters["excitations_published"] += 1
         if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
             self._pub_status.publish(status_bytes(stamp_ns, "wave", "degwec_plant", OK,
-                                                  "running", dict(self.counters)))
+                                                  "running", {**self.counters,
+                                                              "sea": self._sea}))
         self._last_k = k
 
     def _publish_forecast(self, k: int, ahead: bool) -> bool:
