@@ -2,13 +2,23 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from degwec_bringup import cli_report
 from degwec_bringup.bag import BagWriter
-from degwec_bringup.report import load_bag, summarize, write_report
+from degwec_bringup.report import (
+    default_report_dir,
+    describe_run,
+    load_bag,
+    overview_figure,
+    summarize,
+    write_report,
+)
 from degwec_plant import interfaces
 
 pytest.importorskip("rosbags")
@@ -31,22 +41,32 @@ def joint_state(t, names, position):
         velocity=np.zeros(0), effort=np.zeros(0))
 
 
-def plan(t, u):
+def plan(t, u, u_next, step=0.5):
     duration = T["builtin_interfaces/msg/Duration"]
-    point = T["trajectory_msgs/msg/JointTrajectoryPoint"](
-        positions=np.array([u]), velocities=np.zeros(0), accelerations=np.zeros(0),
-        effort=np.zeros(0), time_from_start=duration(sec=0, nanosec=0))
+
+    def point(value, dt):
+        sec = int(dt)
+        return T["trajectory_msgs/msg/JointTrajectoryPoint"](
+            positions=np.array([value]), velocities=np.zeros(0), accelerations=np.zeros(0),
+            effort=np.zeros(0),
+            time_from_start=duration(sec=sec, nanosec=int(round((dt - sec) * 1e9))))
+
     return T["trajectory_msgs/msg/JointTrajectory"](
-        header=header(t), joint_names=[interfaces.INPUT_JOINT], points=[point])
+        header=header(t), joint_names=[interfaces.INPUT_JOINT],
+        points=[point(u, 0.0), point(u_next, step), point(0.0, 60.0)])
 
 
-def status(t, solve_ms, iterations, text):
+def diagnostic(t, name, values):
     kv = T["diagnostic_msgs/msg/KeyValue"]
     st = T["diagnostic_msgs/msg/DiagnosticStatus"](
-        level=0, name="mpc", message="", hardware_id="",
-        values=[kv(key="solve_ms", value=f"{solve_ms:.3f}"),
-                kv(key="iterations", value=str(iterations)), kv(key="status", value=text)])
+        level=0, name=name, message="", hardware_id="",
+        values=[kv(key=k, value=v) for k, v in values.items()])
     return T["diagnostic_msgs/msg/DiagnosticArray"](header=header(t), status=[st])
+
+
+def status(t, solve_ms, iterations, text, w2=0.4):
+    return diagnostic(t, "mpc", {"solve_ms": f"{solve_ms:.3f}", "iterations": str(iterations),
+                                 "status": text, "w1": f"{1 - w2:g}", "w2": f"{w2:g}"})
 
 
 def excitation(t, d):
@@ -56,35 +76,59 @@ def excitation(t, d):
     return T["geometry_msgs/msg/WrenchStamped"](header=header(t), wrench=wrench)
 
 
-@pytest.fixture
-def synthetic_bag(tmp_path):
-    """60 s of a fake run at 0.5 s steps; the weight index changes once at 30 s."""
-    bag = tmp_path / "synthetic"
-    steps = 120
+STEPS = 120
+SAFE_STEP = 40  # the plant applied u = 0 there instead of what the plan asked for
+
+
+def u_of(k):
+    if k == SAFE_STEP:
+        return 0.0
+    return 600.0 if k % 4 == 0 else 100.0
+
+
+def write_run(bag, adaptive=True, sea="bretschneider seed 3"):
+    """60 s of a fake run at 0.5 s steps.  Adaptive: the weight index changes once at 30 s,
+    J_d = 0.05, t_bd = 50 s; else fixed weights w2 = 0.4 (index 0).  At SAFE_STEP the
+    applied input differs from the planned one."""
     with BagWriter(bag) as writer:
         def put(name, type_name, msg, t):
             data = bytes(STORE.serialize_cdr(msg, type_name))
             writer.write(interfaces.topic(NS, name), type_name, data, int(t * 1e9))
 
-        for k in range(steps):
+        for k in range(STEPS):
             t = 0.5 * k
             theta = 0.1 * np.sin(0.5 * t)
-            u = 600.0 if k % 4 == 0 else 100.0
-            if k in (0, 60):
+            u = u_of(k)
+            if k in (0, 60) and (adaptive or k == 0):
                 put(interfaces.TOPIC_WEIGHT_INDEX, "std_msgs/msg/Int32",
-                    T["std_msgs/msg/Int32"](data=6 if k == 0 else 5), t)
+                    T["std_msgs/msg/Int32"](data=(6 if k == 0 else 5) if adaptive else 0), t)
+            if k % 20 == 0:
+                put(interfaces.TOPIC_WAVE_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
+                    diagnostic(t, "wave", {"forecasts_published": str(k), "sea": sea}), t)
+                index = (6 if k < 60 else 5) if adaptive else 0
+                put(interfaces.TOPIC_WEIGHT_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
+                    diagnostic(t, "weight_ctrl: weight index", {
+                        "index": str(index), "adaptive": "true" if adaptive else "false",
+                        "damage_target": "0.05", "target_time_s": "50"}), t)
             put(interfaces.TOPIC_EXCITATION, "geometry_msgs/msg/WrenchStamped",
                 excitation(t, 1e6 * np.cos(0.5 * t)), t)
             put(interfaces.TOPIC_STATE, "sensor_msgs/msg/JointState",
                 joint_state(t, interfaces.STATE_JOINT_NAMES,
                             [theta, 0.0, 0.0, 0.0, 0.0, u]), t)
-            put(interfaces.TOPIC_PLAN, "trajectory_msgs/msg/JointTrajectory", plan(t, u), t)
+            put(interfaces.TOPIC_PLAN, "trajectory_msgs/msg/JointTrajectory",
+                plan(t, u, 600.0 if (k + 1) % 4 == 0 else 100.0), t)
             put(interfaces.TOPIC_COSTS, "sensor_msgs/msg/JointState",
                 joint_state(t, interfaces.COST_JOINT_NAMES,
                             [-0.01 * k, -0.01 * k + 0.001, 1e-3 * k, u, u * (k + 1)]), t)
+            w2 = (0.4 if k < 60 else 0.35) if adaptive else 0.4
             put(interfaces.TOPIC_MPC_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
-                status(t, 20.0 + k % 5, 10 + k % 3, "Solve_Succeeded"), t)
-    return bag, steps
+                status(t, 20.0 + k % 5, 10 + k % 3, "Solve_Succeeded", w2), t)
+    return bag
+
+
+@pytest.fixture
+def synthetic_bag(tmp_path):
+    return write_run(tmp_path / "synthetic"), STEPS
 
 
 def test_load_bag_gives_arrays_per_topic(synthetic_bag):
@@ -112,11 +156,13 @@ def test_summary_and_plots(synthetic_bag, tmp_path):
     assert (out / "mpc_solve_time.png").is_file()
     stored = json.loads((out / "summary.json").read_text())
     assert stored["final_costs"]["J2"] == pytest.approx(1e-3 * (steps - 1))
-    assert stored["input"]["fraction_above_damage_threshold"] == pytest.approx(0.25)
+    assert stored["input"]["fraction_above_damage_threshold"] == pytest.approx(
+        (steps // 4 - 1) / steps)
     assert stored["mpc"]["solve_ms"]["max"] == pytest.approx(24.0)
     assert stored["mpc"]["status_counts"] == {"Solve_Succeeded": steps}
     assert stored["weight_index"] == {"initial": 6.0, "final": 5.0, "changes": 1}
-    assert summary["message_count"] == 5 * steps + 2
+    assert summary["message_count"] == 5 * steps + 2 + 2 * steps // 20
+    assert stored["run"]["weights"] == "adaptive" and stored["run"]["damage_target"] == 0.05
 
 
 def test_report_tolerates_missing_topics(tmp_path):
@@ -128,5 +174,129 @@ def test_report_tolerates_missing_topics(tmp_path):
     summary = summarize(load_bag(bag))
     assert "final_costs" not in summary and summary["weight_index"]["final"] == 3.0
     result = write_report(bag, tmp_path / "out")
+    # a constant weight index is no panel: nothing to plot, the summary is still written
+    assert result["files"] == [str(tmp_path / "out" / "summary.json")]
     assert (tmp_path / "out" / "summary.json").is_file()
-    assert any(f.endswith("overview.png") for f in result["files"])
+    with BagWriter(tmp_path / "costs_only") as writer:
+        for k in range(3):
+            msg = joint_state(0.5 * k, interfaces.COST_JOINT_NAMES, [-0.1 * k, 0.0, 0.01 * k])
+            writer.write(interfaces.topic(NS, interfaces.TOPIC_COSTS),
+                         "sensor_msgs/msg/JointState",
+                         bytes(STORE.serialize_cdr(msg, "sensor_msgs/msg/JointState")),
+                         int(0.5e9 * k))
+    result = write_report(tmp_path / "costs_only", tmp_path / "out2")
+    assert [Path(f).name for f in result["files"]] == ["overview.png", "summary.json"]
+    assert result["run"] == {"step_s": 0.5, "t_start_s": 0.0, "duration_s": 1.0,
+                             "sources": ["bag"]}
+
+
+# -- what the figures show -------------------------------------------------------------
+def _axis(fig, ylabel_start):
+    found = [ax for ax in fig.axes if ax.get_ylabel().startswith(ylabel_start)]
+    return found[0] if found else None
+
+
+def _by_gid(ax, gid):
+    return [line for line in ax.get_lines() if line.get_gid() == gid]
+
+
+def test_adaptive_run_figure(synthetic_bag):
+    plt = pytest.importorskip("matplotlib.pyplot")
+    bag, steps = synthetic_bag
+    data = load_bag(bag)
+    info = describe_run(data, bag=bag)
+    assert info["sea"] == "bretschneider seed 3" and info["weights"] == "adaptive"
+    assert info["damage_target"] == 0.05 and info["target_time_s"] == 50.0
+    assert info["initial_index"] == 6 and info["duration_s"] == pytest.approx(59.5)
+    assert info["step_s"] == 0.5 and info["horizon_s"] == 60.0 and info["sources"] == ["bag"]
+    fig = overview_figure(data, info=info)
+    try:
+        title = fig._suptitle.get_text()
+        for part in ("Bretschneider sea, seed 3", "adaptive weights", "J_d = 0.05",
+                     "t_bd = 50 s", "59.5 s", "horizon 60 s", "initial index 6"):
+            assert part in title, (part, title)
+        j2 = _axis(fig, "damage J2")
+        target, = _by_gid(j2, "damage_target")
+        assert set(target.get_ydata()) == {0.05}
+        t_bd, = _by_gid(j2, "target_time")
+        assert set(t_bd.get_xdata()) == {50.0}
+        assert _axis(fig, "weight index") is not None
+        u_axis = _axis(fig, "input u")
+        applied, = _by_gid(u_axis, "u_applied")
+        planned, = _by_gid(u_axis, "u_planned")
+        # both drawn, the plan on top; they differ where the plant applied the safe input
+        assert planned.get_zorder() > applied.get_zorder()
+        assert planned.get_linewidth() < applied.get_linewidth()
+        labels = [text.get_text() for text in u_axis.get_legend().get_texts()]
+        assert any(lbl.startswith("applied") for lbl in labels)
+        assert any(lbl.startswith("planned") for lbl in labels)
+        t_safe = 0.5 * SAFE_STEP
+        at = np.flatnonzero(np.isclose(applied.get_xdata(), t_safe))
+        pt = np.flatnonzero(np.isclose(planned.get_xdata(), t_safe))
+        assert applied.get_ydata()[at].tolist() == [0.0]
+        assert planned.get_ydata()[pt].tolist() == [600.0]
+        # the planned series is each plan's next sample at its instant
+        np.testing.assert_allclose(planned.get_xdata(), 0.5 * np.arange(1, steps + 1))
+    finally:
+        plt.close(fig)
+
+
+def test_fixed_weight_figure_has_no_index_panel_and_no_target(tmp_path):
+    plt = pytest.importorskip("matplotlib.pyplot")
+    bag = write_run(tmp_path / "fixed", adaptive=False,
+                    sea="/data/wave_records.csv:seed_2_Nm")
+    info = describe_run(load_bag(bag))
+    assert info["weights"] == "fixed" and info["w2"] == 0.4
+    fig = overview_figure(load_bag(bag), info=info)
+    try:
+        title = fig._suptitle.get_text()
+        assert "wave record wave_records.csv, seed_2_Nm" in title
+        assert "fixed weights, w2 = 0.4" in title and "J_d" not in title
+        assert _axis(fig, "weight index") is None
+        assert not _by_gid(_axis(fig, "damage J2"), "damage_target")
+        assert len(fig.axes) == 6  # theta, u, d, J1, J2, solve time
+    finally:
+        plt.close(fig)
+
+
+def test_scenario_from_the_run_summary_next_to_the_bag(tmp_path):
+    """What the bag does not say (plant, evaluation interval; the sea of a wave node that
+    does not name it) comes from the summary.json of ``degwec run --out DIR``."""
+    run = tmp_path / "run"
+    run.mkdir()
+    bag = write_run(run / "bag", sea="")
+    scenario = {"wave": {"record": "", "column": "", "seed": 7, "scale": 1.0,
+                         "forecast_error": 0.1, "forecast_seed": 0},
+                "duration_s": 60.0, "horizon_s": 60.0, "step_s": 0.5, "plant": "nominal",
+                "index": 6, "adaptive": True, "damage_target": 0.2, "target_time_s": 3000.0,
+                "eval_every_s": 25.0, "w2": 0.4}
+    (run / "summary.json").write_text(json.dumps({"bag": str(bag), "scenario": scenario}))
+    info = describe_run(load_bag(bag), bag=bag)
+    assert info["sources"] == ["bag", "summary.json"]
+    assert info["sea"] == "bretschneider seed 7" and info["plant"] == "nominal"
+    assert info["eval_every_s"] == 25.0 and info["forecast_error"] == 0.1
+    assert info["damage_target"] == 0.05  # the bag's own value wins
+    write_report(bag)
+    stored = json.loads((run / "bag_report" / "summary.json").read_text())
+    assert stored["run"]["plant"] == "nominal"
+    # a summary of another bag is not taken
+    (run / "summary.json").write_text(json.dumps({"bag": "elsewhere/other",
+                                                  "scenario": scenario}))
+    assert "plant" not in describe_run(load_bag(bag), bag=bag)
+
+
+def test_default_output_directory_is_next_to_the_bag(synthetic_bag, tmp_path, monkeypatch,
+                                                     capsys):
+    bag, _ = synthetic_bag
+    assert default_report_dir(bag) == tmp_path / "synthetic_report"
+    assert default_report_dir(str(bag) + "/") == tmp_path / "synthetic_report"
+    monkeypatch.chdir(bag)
+    assert default_report_dir(".") == tmp_path / "synthetic_report"
+    monkeypatch.chdir(tmp_path)
+    args = argparse.Namespace(bag="synthetic", out=None, namespace=NS, no_plots=False)
+    assert cli_report.main(args) == 0
+    assert "wrote synthetic_report/overview.png" in capsys.readouterr().out
+    assert (tmp_path / "synthetic_report" / "overview.png").is_file()
+    assert (tmp_path / "synthetic_report" / "summary.json").is_file()
+    # the bag directory holds only rosbag2's files
+    assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "synthetic_0.mcap"]

@@ -563,6 +563,7 @@ def overview_figure(data: dict[str, TopicData],
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     series = _series(data, namespace)
     info = describe_run(data, namespace) if info is None else info
@@ -629,8 +630,11 @@ def overview_figure(data: dict[str, TopicData],
             # a latched value holds until the end of the run
             ax.step(np.append(t, max(t_end, t[-1])) - offset, np.append(v, v[-1]),
                     where="post", lw=1.0, label=index_key)
-            ax.set_ylabel("weight index [-]" if index_key == "weight_index"
-                          else "damage weight w2 [-]", fontsize=8)
+            if index_key == "weight_index":
+                ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+                ax.set_ylabel("weight index [-]", fontsize=8)
+            else:
+                ax.set_ylabel("damage weight w2 [-]", fontsize=8)
         elif panel == "solve":
             line("solve_ms", "solve", lw=0.9)
             ax.set_ylabel("MPC solve\ntime [ms]", fontsize=8)
