@@ -244,14 +244,19 @@ def test_adaptive_run_figure(synthetic_bag):
 def test_fixed_weight_figure_has_no_index_panel_and_no_target(tmp_path):
     plt = pytest.importorskip("matplotlib.pyplot")
     bag = write_run(tmp_path / "fixed", adaptive=False,
-                    sea="/data/wave_records.csv:seed_2_Nm")
+                    sea="/data/a_wave_record_file_with_a_rather_long_name_of_many_words"
+                        "_so_that_the_title_must_wrap.csv:seed_2_Nm")
     info = describe_run(load_bag(bag))
     assert info["weights"] == "fixed" and info["w2"] == 0.4
     fig = overview_figure(load_bag(bag), info=info)
     try:
         title = fig._suptitle.get_text()
-        assert "wave record wave_records.csv, seed_2_Nm" in title
+        assert title.splitlines()[1] == "fixed weights, w2 = 0.4; 59.5 s"  # wrapped at "; "
+        assert "_must_wrap.csv, seed_2_Nm" in title
         assert "fixed weights, w2 = 0.4" in title and "J_d" not in title
+        fig.canvas.draw()
+        box = fig._suptitle.get_window_extent(fig.canvas.get_renderer())
+        assert box.x0 >= 0 and box.x1 <= fig.bbox.x1  # the title fits
         assert _axis(fig, "weight index") is None
         assert not _by_gid(_axis(fig, "damage J2"), "damage_target")
         assert len(fig.axes) == 6  # theta, u, d, J1, J2, solve time

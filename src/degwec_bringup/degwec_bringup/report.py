@@ -540,6 +540,26 @@ def run_title(info: dict[str, Any], bag: str | Path | None = None) -> str:
 
 
 # -- figures ---------------------------------------------------------------------------
+def _wrapped(text: str, fig, fontsize: float) -> str:
+    """``text`` with each line wrapped to the figure's width (a title never runs off), at
+    its "; " separators where possible."""
+    import textwrap
+
+    width = max(20, int(fig.get_figwidth() * 72.0 / (0.6 * fontsize)))
+    out: list[str] = []
+    for line in text.splitlines():
+        current = ""
+        for part in line.split("; "):
+            joined = f"{current}; {part}" if current else part
+            if len(joined) <= width or not current:
+                current = joined
+            else:
+                out.append(current + ";")
+                current = part
+        out.extend(textwrap.wrap(current, width) or [""])
+    return "\n".join(out)
+
+
 def _time_axis(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[float, str]:
     """Offset and label of the plots' time axis: sim time as it is, wall-clock log time
     (a recording without sim time) from the first message."""
@@ -646,7 +666,7 @@ def overview_figure(data: dict[str, TopicData],
             ax.legend(fontsize=7, loc="upper left", ncol=len(ax.get_lines()),
                       framealpha=0.9)
     axes[-1, 0].set_xlabel(time_label)
-    fig.suptitle(title or run_title(info), fontsize=10)
+    fig.suptitle(_wrapped(title or run_title(info), fig, 10.0), fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -681,7 +701,7 @@ def plot_run(data: dict[str, TopicData], out_dir: str | Path,
             ax.hist(values, bins=min(50, max(5, values.size // 10)))
             ax.set_xlabel("MPC solve time [ms]")
             ax.set_ylabel("steps")
-            ax.set_title(title, fontsize=8)
+            ax.set_title(_wrapped(title, fig, 8.0), fontsize=8)
             ax.grid(True, alpha=0.3)
             fig.tight_layout()
             path = out / "mpc_solve_time.png"

@@ -66,17 +66,22 @@ def main(args: argparse.Namespace) -> int:
     rows = analyse(gt, by_h, args.step)
     out = Path(args.out)
     write_table(out / "horizon_study.csv", rows, ROW_COLUMNS)
-    write_ground_truth(gt, out, stem="ocp", plot=not args.no_plots)
+    from .experiments.plots import sea_title
+
+    sea = sea_title(wave)
+    write_ground_truth(gt, out, stem="ocp", plot=not args.no_plots, sea=sea)
     if not args.no_plots:
         from .experiments.plots import plot_horizon_comparison, plot_horizon_study
 
-        plot_horizon_study(rows, out / "horizon_study.png")
+        title = (f"MPC against the ground-truth OCP\n{sea}, [{args.t0:g}, "
+                 f"{args.t0 + args.window:g}] s, w2 = {args.w2:g}, nominal plant")
+        plot_horizon_study(rows, out / "horizon_study.png", title=title)
         shown = [h for h in args.compare if h in by_h]
         if shown:
             plot_horizon_comparison(
                 gt, {h: closed_loop_inputs(by_h[h]) for h in shown},
                 {h: [gt.xi[0, 0], *by_h[h]["trace"]["theta_rad"]] for h in shown},
-                out / "horizon_comparison.png")
+                out / "horizon_comparison.png", title=title)
     print(f"ground truth on {wave_name(wave)}, [{args.t0:g}, {args.t0 + args.window:g}] s, "
           f"w2 = {args.w2:g}: J1 = {gt.J1_MJ:.6f} MJ, J2 = {gt.J2:.6g} ({gt.status}, "
           f"solve {gt.solve_time_s:.2f} s)")

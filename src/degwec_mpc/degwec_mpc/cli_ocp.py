@@ -38,6 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from .experiments.ground_truth import solve_ground_truth, write_ground_truth
     from .experiments.options import error, mpc_options_from_args, waves_from_args
+    from .experiments.plots import sea_title
 
     try:
         if not 0.0 <= args.w2 <= 1.0:
@@ -46,7 +47,8 @@ def main(args: argparse.Namespace) -> int:
         gt = solve_ground_truth(wave, t0=args.t0, window_s=args.window, step_s=args.step,
                                 weights=(1.0 - args.w2, args.w2), x0=args.x0, u0=args.u0,
                                 mpc_options=mpc_options_from_args(args))
-        paths = write_ground_truth(gt, args.out, plot=not args.no_plots)
+        paths = write_ground_truth(gt, args.out, plot=not args.no_plots,
+                                   sea=sea_title(wave))
     except (ValueError, OSError) as exc:
         return error("ocp", exc)
     s = gt.summary()

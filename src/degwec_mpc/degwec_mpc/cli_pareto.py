@@ -69,10 +69,11 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out)
     write_table(out / "pareto_front.csv", rows, FRONT_COLUMNS)
     if not args.no_plots:
-        from .experiments.plots import plot_pareto
+        from .experiments.plots import plot_pareto, seas_title
 
         plot_pareto(rows, out / "pareto_front.png",
-                    title=f"fixed-weight MPC, {duration:g} s, horizon {args.horizon:g} s")
+                    title=f"fixed-weight MPC: {seas_title(waves)}, {duration:g} s, horizon "
+                          f"{args.horizon:g} s, {args.plant} plant")
     print(format_table(rows, FRONT_COLUMNS))
     for wave, spread in energy_spread_pct(rows).items():
         print(f"{wave}: energy spread over the weights {spread:.2f} %")

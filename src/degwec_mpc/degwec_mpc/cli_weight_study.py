@@ -92,16 +92,20 @@ def main(args: argparse.Namespace) -> int:
     if front:
         write_table(out / "weight_front.csv", front, FRONT_COLUMNS)
     if not args.no_plots:
-        from .experiments.plots import plot_pareto, plot_weight_study
+        from .experiments.plots import plot_pareto, plot_weight_study, seas_title
 
         traces = {k: results[c.key]["result"]["trace"] for k, c in adaptive.items()}
-        plot_weight_study(traces, out / "weight_study.png")
+        plot_weight_study(traces, out / "weight_study.png",
+                          title=f"adaptive weights: {seas_title(waves)}, {duration:g} s\n"
+                                f"t_bd = {target_time:g} s, evaluation every "
+                                f"{args.eval_every:g} s, initial index {args.initial_index}")
         if front:
             front_waves = {r["wave"] for r in front}
             points = [{**r, "J1_MJ": -r["energy_MJ"]} for r in rows if r["wave"] in front_waves]
             plot_pareto(front, out / "weight_vs_front.png", adaptive=points,
-                        title=f"adaptive vs fixed weights, {duration:g} s, t_bd "
-                              f"{target_time:g} s")
+                        title=f"adaptive against fixed weights: "
+                              f"{seas_title(waves[:args.front_waves])}, {duration:g} s, "
+                              f"t_bd = {target_time:g} s")
     print(f"{duration:g} s runs, t_bd = {target_time:g} s, evaluation every "
           f"{args.eval_every:g} s")
     print(format_table(rows, TABLE_COLUMNS))

@@ -22,7 +22,7 @@ GroundTruth
 solve_ground_truth(wave, t0, window_s, step_s, weights, x0=None, u0=0.0, mpc_options=None,
                    params=None) -> GroundTruth
 shrinking_horizon_inputs(wave, t0, window_s, step_s, weights, ...) -> ndarray
-write_ground_truth(gt, out_dir, stem="ocp") -> dict of written paths
+write_ground_truth(gt, out_dir, stem="ocp", plot=True, sea="") -> dict of written paths
 """
 
 from __future__ import annotations
@@ -203,8 +203,9 @@ def shrinking_horizon_inputs(wave: WaveSpec, t0: float, window_s: float, step_s:
 
 
 def write_ground_truth(gt: GroundTruth, out_dir: str | Path, stem: str = "ocp",
-                       plot: bool = True) -> dict[str, str]:
-    """Write ``<stem>.csv`` (trajectories), ``<stem>.json`` (summary) and ``<stem>.png``."""
+                       plot: bool = True, sea: str = "") -> dict[str, str]:
+    """Write ``<stem>.csv`` (trajectories), ``<stem>.json`` (summary) and ``<stem>.png``
+    (titled with ``sea``, e.g. :func:`.plots.sea_title` of the wave)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"csv": str(out / f"{stem}.csv"), "json": str(out / f"{stem}.json")}
@@ -219,5 +220,5 @@ def write_ground_truth(gt: GroundTruth, out_dir: str | Path, stem: str = "ocp",
         from .plots import plot_ground_truth
 
         paths["png"] = str(out / f"{stem}.png")
-        plot_ground_truth(gt, paths["png"])
+        plot_ground_truth(gt, paths["png"], sea=sea)
     return paths

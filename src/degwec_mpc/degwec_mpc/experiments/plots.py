@@ -1,12 +1,18 @@
 """Figures of the experiments (matplotlib, Agg backend, small PNGs).
 
+Each figure has a builder that returns the matplotlib figure (``*_figure``, for notebooks and
+tests) and a ``plot_*`` that writes it as PNG and returns the path.  Titles name what was
+computed: the sea (:func:`sea_title`), the window or duration and the weights.
+
 Public API
 ----------
-plot_ground_truth(gt, path)
-plot_horizon_study(rows, path)
-plot_horizon_comparison(gt, inputs_by_horizon, states_by_horizon, path)
-plot_pareto(rows, path, adaptive=None)
-plot_weight_study(traces, targets, path)
+sea_title(wave) -> str, seas_title(waves) -> str
+ground_truth_figure(gt, sea="") / plot_ground_truth(gt, path, sea="")
+horizon_study_figure(rows, title="") / plot_horizon_study(rows, path, title="")
+horizon_comparison_figure(gt, inputs_by_horizon, angles_by_horizon, title="") /
+    plot_horizon_comparison(gt, inputs_by_horizon, angles_by_horizon, path, title="")
+pareto_figure(rows, adaptive=None, title=...) / plot_pareto(rows, path, adaptive=None, title=...)
+weight_study_figure(traces, title="") / plot_weight_study(traces, path, title="")
 """
 
 from __future__ import annotations
@@ -16,10 +22,15 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["plot_ground_truth", "plot_horizon_study", "plot_horizon_comparison",
-           "plot_pareto", "plot_weight_study"]
+__all__ = ["sea_title", "seas_title", "ground_truth_figure", "plot_ground_truth",
+           "horizon_study_figure", "plot_horizon_study", "horizon_comparison_figure",
+           "plot_horizon_comparison",
+           "pareto_figure", "plot_pareto", "weight_study_figure", "plot_weight_study"]
 
 DPI = 90
+
+#: Input above which the DEG accumulates damage [kV^2] (drawn on the input axes).
+DAMAGE_THRESHOLD_KV2 = 484.0
 
 
 def _pyplot():
@@ -38,25 +49,69 @@ def _save(fig, path: str | Path) -> str:
     return str(path)
 
 
-def plot_ground_truth(gt, path: str | Path) -> str:
-    """Input, flap angle and accumulated costs of the ground-truth OCP."""
+def _suptitle(fig, text: str, fontsize: float = 10.0) -> None:
+    """Figure title, each line wrapped to the figure's width (so that it never runs off)."""
+    import textwrap
+
+    width = max(20, int(fig.get_figwidth() * 72.0 / (0.6 * fontsize)))
+    lines = [part for line in text.splitlines() for part in textwrap.wrap(line, width) or [""]]
+    fig.suptitle("\n".join(lines), fontsize=fontsize)
+
+
+def sea_title(wave) -> str:
+    """The sea of a :class:`~degwec_plant.scenario.WaveSpec` in a few words: the record's file
+    name and column, or the generator's seed (and scale)."""
+    if wave.record:
+        return f"wave record {Path(wave.record).name}, {wave.column}"
+    scale = f" x{wave.scale:g}" if wave.scale != 1.0 else ""
+    return f"Bretschneider sea, seed {wave.seed}{scale}"
+
+
+def seas_title(waves: Sequence) -> str:
+    """Several seas in a few words: the record file (the columns are in the legends) or the
+    generator, else each sea."""
+    records = {Path(w.record).name for w in waves}
+    if len(records) == 1 and all(w.record for w in waves):
+        return f"wave record {records.pop()}"
+    if waves and not any(w.record for w in waves):
+        return "Bretschneider sea"
+    return "; ".join(sea_title(w) for w in waves)
+
+
+def _threshold(ax) -> None:
+    ax.axhline(DAMAGE_THRESHOLD_KV2, color="red", ls="--", lw=0.7,
+               label=f"damage threshold {DAMAGE_THRESHOLD_KV2:g} kV$^2$")
+
+
+def ground_truth_figure(gt, sea: str = ""):
+    """Input, flap angle, accumulated J1 and J2 (each on its own axes) of the ground truth."""
     plt = _pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(4, 1, figsize=(8, 7.5), sharex=True, constrained_layout=True)
     t = gt.time_s
-    axes[0].plot(t, gt.u, lw=0.8)
-    axes[0].set_ylabel("u [kV$^2$]")
-    axes[0].set_title(f"ground-truth OCP, w2 = {gt.weights[1]:g}: J1 = {gt.J1_MJ:.4f} MJ, "
-                      f"J2 = {gt.J2:.4g} ({gt.status}, {gt.solve_time_s:.1f} s)")
+    axes[0].plot(t, gt.u, lw=0.8, label="u")
+    _threshold(axes[0])
+    axes[0].set_ylabel("input u [kV$^2$]")
+    axes[0].legend(loc="upper left", fontsize=8)
     axes[1].plot(t, gt.xi[:, 0], lw=0.8)
-    axes[1].set_ylabel("theta [rad]")
-    axes[2].plot(t, gt.xi[:, 5], lw=1.0, label="J1 [MJ]")
-    axes[2].plot(t, gt.xi[:, 6], lw=1.0, label="J2 [-]")
-    axes[2].legend(loc="best")
-    axes[2].set_xlabel("time [s]")
-    return _save(fig, path)
+    axes[1].set_ylabel("flap angle\ntheta [rad]")
+    axes[2].plot(t, gt.xi[:, 5], lw=1.0, color="tab:green")
+    axes[2].set_ylabel("accumulated J1 [MJ]\n(< 0: harvested)")
+    axes[3].plot(t, gt.xi[:, 6], lw=1.0, color="tab:red")
+    axes[3].set_ylabel("accumulated\ndamage J2 [-]")
+    axes[3].set_xlabel("time [s]")
+    where = ", ".join(part for part in (
+        sea, f"[{t[0]:g}, {t[-1]:g}] s", f"w2 = {gt.weights[1]:g}") if part)
+    _suptitle(fig, f"ground-truth OCP: {where}\nJ1 = {gt.J1_MJ:.4f} MJ, J2 = {gt.J2:.4g}; "
+              f"{gt.status} after {gt.iterations} iterations, solve {gt.solve_time_s:.1f} s")
+    return fig
 
 
-def plot_horizon_study(rows: Sequence[Mapping[str, Any]], path: str | Path) -> str:
+def plot_ground_truth(gt, path: str | Path, sea: str = "") -> str:
+    """Write :func:`ground_truth_figure` to ``path``."""
+    return _save(ground_truth_figure(gt, sea), path)
+
+
+def horizon_study_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
     """Deviation from the ground truth, energy difference and solve time per horizon."""
     plt = _pyplot()
     h = np.array([r["horizon_s"] for r in rows])
@@ -66,58 +121,86 @@ def plot_horizon_study(rows: Sequence[Mapping[str, Any]], path: str | Path) -> s
                  label="MAE, window minus longest horizon")
     axes[0].set_ylabel("mean |u_MPC - u_OCP| [kV$^2$]")
     ax2 = axes[0].twinx()
-    ax2.plot(h, [r["L2_kV2_sqrt_s"] for r in rows], "^:", color="tab:red", label="L2 norm")
+    ax2.plot(h, [r["L2_kV2_sqrt_s"] for r in rows], "^:", color="tab:red",
+             label="L2 norm (right axis)")
     ax2.set_ylabel("L2 norm [kV$^2$ s$^{1/2}$]", color="tab:red")
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title("MPC vs ground-truth OCP (nominal plant)")
-    axes[1].plot(h, [r["energy_diff_pct"] for r in rows], "o-")
+    handles = axes[0].get_lines() + ax2.get_lines()
+    axes[0].legend(handles, [line.get_label() for line in handles], loc="upper right",
+                   fontsize=8)
+    axes[1].plot(h, [r["energy_diff_pct"] for r in rows], "o-", label="this study")
     axes[1].axhline(0.0, color="k", lw=0.5)
-    axes[1].axhline(-0.5, color="tab:gray", lw=0.5, ls="--")
+    axes[1].axhline(-0.5, color="tab:gray", lw=0.7, ls="--", label="-0.5 % (the paper at 60 s)")
     axes[1].set_ylabel("(E_MPC - E_OCP)/E_OCP [%]")
+    axes[1].legend(loc="lower right", fontsize=8)
     axes[2].plot(h, [r["solve_ms_median"] for r in rows], "o-", label="median")
     axes[2].plot(h, [r["solve_ms_p95"] for r in rows], "s--", label="p95")
-    axes[2].set_ylabel("solve time [ms]")
+    axes[2].set_ylabel("solve time per step [ms]")
     axes[2].set_xlabel("prediction horizon [s]")
-    axes[2].legend(loc="upper left", fontsize=8)
-    return _save(fig, path)
+    axes[2].legend(loc="best", fontsize=8)
+    _suptitle(fig, title or "MPC against the ground-truth OCP")
+    return fig
 
 
-def plot_horizon_comparison(gt, inputs: Mapping[float, np.ndarray],
-                            angles: Mapping[float, np.ndarray], path: str | Path) -> str:
+def plot_horizon_study(rows: Sequence[Mapping[str, Any]], path: str | Path,
+                       title: str = "") -> str:
+    """Write :func:`horizon_study_figure` to ``path``."""
+    return _save(horizon_study_figure(rows, title), path)
+
+
+def horizon_comparison_figure(gt, inputs: Mapping[float, np.ndarray],
+                              angles: Mapping[float, np.ndarray], title: str = ""):
     """Input and flap angle of MPCs with a few horizons next to the ground truth."""
     plt = _pyplot()
     hs = sorted(inputs)
-    fig, axes = plt.subplots(2, len(hs), figsize=(5 * len(hs), 5), sharex=True, squeeze=False,
-                             constrained_layout=True)
+    fig, axes = plt.subplots(2, len(hs), figsize=(5 * len(hs), 5.4), sharex=True,
+                             squeeze=False, constrained_layout=True)
     t = gt.time_s
     for j, h in enumerate(hs):
         axes[0, j].plot(t, gt.u, color="k", lw=1.2, label="OCP")
         axes[0, j].plot(t, inputs[h], color="tab:orange", lw=0.8, label=f"MPC {h:g} s")
-        axes[0, j].set_title(f"horizon {h:g} s")
-        axes[0, j].set_ylabel("u [kV$^2$]")
-        axes[0, j].legend(loc="upper right", fontsize=8)
+        axes[0, j].set_title(f"horizon {h:g} s", fontsize=9)
+        axes[0, j].set_ylabel("input u [kV$^2$]")
+        axes[0, j].legend(loc="best", fontsize=8)
         axes[1, j].plot(t, gt.xi[:, 0], color="k", lw=1.2, label="OCP")
         axes[1, j].plot(t, angles[h], color="tab:orange", lw=0.8, label="MPC")
-        axes[1, j].set_ylabel("theta [rad]")
+        axes[1, j].set_ylabel("flap angle theta [rad]")
         axes[1, j].set_xlabel("time [s]")
-    return _save(fig, path)
+    _suptitle(fig, title or "MPC against the ground-truth OCP")
+    return fig
 
 
-def plot_pareto(rows: Sequence[Mapping[str, Any]], path: str | Path,
-                adaptive: Sequence[Mapping[str, Any]] | None = None,
-                title: str = "fixed-weight MPC") -> str:
-    """J1 against J2 per wave; optional adaptive runs as stars."""
+def plot_horizon_comparison(gt, inputs: Mapping[float, np.ndarray],
+                            angles: Mapping[float, np.ndarray], path: str | Path,
+                            title: str = "") -> str:
+    """Write :func:`horizon_comparison_figure` to ``path``."""
+    return _save(horizon_comparison_figure(gt, inputs, angles, title), path)
+
+
+def pareto_figure(rows: Sequence[Mapping[str, Any]],
+                  adaptive: Sequence[Mapping[str, Any]] | None = None,
+                  title: str = "fixed-weight MPC"):
+    """J1 against J2 per wave, the extreme weights named; optional adaptive runs as stars
+    with their damage target J_d as a dashed line of the same colour."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     waves = sorted({r["wave"] for r in rows})
     for wave in waves:
         items = sorted((r for r in rows if r["wave"] == wave), key=lambda r: r["w2"])
-        ax.plot([r["J1_MJ"] for r in items], [r["J2"] for r in items], "o-", ms=4,
-                label=f"fixed w2, {wave}")
+        line, = ax.plot([r["J1_MJ"] for r in items], [r["J2"] for r in items], "o-", ms=4,
+                        label=f"fixed weights, {wave}")
+        # the smallest damage weight (most damage) to the right of its point, the largest
+        # (least damage, most to the right) above and to the left of it
+        ends = [(items[0], (6, 2), "left")]
+        if len(items) > 1:
+            ends.append((items[-1], (-4, 8), "right"))
+        for r, offset, align in ends:
+            ax.annotate(f"w2 = {r['w2']:.3g}", (r["J1_MJ"], r["J2"]), xytext=offset,
+                        textcoords="offset points", fontsize=7, ha=align,
+                        color=line.get_color())
     for a in adaptive or []:
-        ax.plot(a["J1_MJ"], a["J2"], "*", ms=12,
-                label=f"adaptive J_d = {a['J_d']:g}, {a['wave']}")
-        ax.axhline(a["J_d"], color="tab:gray", lw=0.6, ls="--")
+        star, = ax.plot(a["J1_MJ"], a["J2"], "*", ms=12,
+                        label=f"adaptive, J_d = {a['J_d']:g} (dashed), {a['wave']}")
+        ax.axhline(a["J_d"], color=star.get_color(), lw=0.8, ls="--")
     if adaptive:
         # Zoom on the damage budgets: the extreme weights lie far outside.
         top = 2.0 * max(a["J_d"] for a in adaptive)
@@ -125,33 +208,56 @@ def plot_pareto(rows: Sequence[Mapping[str, Any]], path: str | Path,
         pad = 0.05 * (max(shown) - min(shown) or 1.0)
         ax.set_ylim(-0.02 * top, top)
         ax.set_xlim(min(shown) - pad, max(shown) + pad)
+    else:
+        ax.margins(x=0.1)  # room for the weights' names at the ends
     ax.set_xlabel("J1 [MJ] (negative = harvested)")
-    ax.set_ylabel("J2 [-]")
-    ax.set_title(title)
+    ax.set_ylabel("damage J2 [-]")
+    _suptitle(fig, title)
+    ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    return _save(fig, path)
+    return fig
 
 
-def plot_weight_study(traces: Mapping[tuple[str, float], Mapping[str, Sequence[float]]],
-                      path: str | Path) -> str:
-    """Paper's three-row figure: damage, weight index and energy over time, a column per sea."""
+def plot_pareto(rows: Sequence[Mapping[str, Any]], path: str | Path,
+                adaptive: Sequence[Mapping[str, Any]] | None = None,
+                title: str = "fixed-weight MPC") -> str:
+    """Write :func:`pareto_figure` to ``path``."""
+    return _save(pareto_figure(rows, adaptive, title), path)
+
+
+def weight_study_figure(traces: Mapping[tuple[str, float], Mapping[str, Sequence[float]]],
+                        title: str = ""):
+    """Paper's three-row figure: damage (with each J_d dashed), weight index and energy over
+    time, a column per sea."""
     plt = _pyplot()
+    from matplotlib.ticker import MaxNLocator
+
     waves = sorted({w for w, _ in traces})
-    fig, axes = plt.subplots(3, len(waves), figsize=(4.2 * len(waves), 7), sharex=True,
+    fig, axes = plt.subplots(3, len(waves), figsize=(4.2 * len(waves), 7.4), sharex=True,
                              squeeze=False, constrained_layout=True)
     for j, wave in enumerate(waves):
         for (w, target), tr in sorted(traces.items()):
             if w != wave:
                 continue
             t = np.asarray(tr["time_s"])
-            line, = axes[0, j].plot(t, tr["J2"], lw=1.0, label=f"J_d = {target:g}")
+            line, = axes[0, j].plot(t, tr["J2"], lw=1.0,
+                                    label=f"J2 with J_d = {target:g} (dashed)")
             axes[0, j].axhline(target, color=line.get_color(), lw=0.6, ls="--")
             axes[1, j].step(t, tr["weight_index"], where="post", lw=1.0, color=line.get_color())
             axes[2, j].plot(t, -np.asarray(tr["J1_MJ"]), lw=1.0, color=line.get_color())
         axes[0, j].set_title(wave, fontsize=9)
         axes[0, j].legend(fontsize=8, loc="upper left")
+        axes[1, j].yaxis.set_major_locator(MaxNLocator(integer=True))
         axes[2, j].set_xlabel("time [s]")
     axes[0, 0].set_ylabel("damage J2 [-]")
-    axes[1, 0].set_ylabel("weight index")
+    axes[1, 0].set_ylabel("weight index [-]")
     axes[2, 0].set_ylabel("energy -J1 [MJ]")
-    return _save(fig, path)
+    if title:
+        _suptitle(fig, title)
+    return fig
+
+
+def plot_weight_study(traces: Mapping[tuple[str, float], Mapping[str, Sequence[float]]],
+                      path: str | Path, title: str = "") -> str:
+    """Write :func:`weight_study_figure` to ``path``."""
+    return _save(weight_study_figure(traces, title), path)
