@@ -188,14 +188,11 @@ def pareto_figure(rows: Sequence[Mapping[str, Any]],
         items = sorted((r for r in rows if r["wave"] == wave), key=lambda r: r["w2"])
         line, = ax.plot([r["J1_MJ"] for r in items], [r["J2"] for r in items], "o-", ms=4,
                         label=f"fixed weights, {wave}")
-        # the smallest damage weight (most damage) to the right of its point, the largest
-        # (least damage, most to the right) above and to the left of it
-        ends = [(items[0], (6, 2), "left")]
-        if len(items) > 1:
-            ends.append((items[-1], (-4, 8), "right"))
-        for r, offset, align in ends:
-            ax.annotate(f"w2 = {r['w2']:.3g}", (r["J1_MJ"], r["J2"]), xytext=offset,
-                        textcoords="offset points", fontsize=7, ha=align,
+        # right of the end points: a front runs from its top left (smallest damage weight)
+        # to its bottom right, so nothing of it lies there
+        for r in (items[0], items[-1]) if len(items) > 1 else items[:1]:
+            ax.annotate(f"w2 = {r['w2']:.3g}", (r["J1_MJ"], r["J2"]), xytext=(7, 0),
+                        textcoords="offset points", fontsize=7, va="center",
                         color=line.get_color())
     for a in adaptive or []:
         star, = ax.plot(a["J1_MJ"], a["J2"], "*", ms=12,
@@ -208,8 +205,9 @@ def pareto_figure(rows: Sequence[Mapping[str, Any]],
         pad = 0.05 * (max(shown) - min(shown) or 1.0)
         ax.set_ylim(-0.02 * top, top)
         ax.set_xlim(min(shown) - pad, max(shown) + pad)
-    else:
-        ax.margins(x=0.1)  # room for the weights' names at the ends
+    else:  # room for the weights' names right of the fronts
+        low, high = ax.get_xlim()
+        ax.set_xlim(low, high + 0.12 * (high - low))
     ax.set_xlabel("J1 [MJ] (negative = harvested)")
     ax.set_ylabel("damage J2 [-]")
     _suptitle(fig, title)
