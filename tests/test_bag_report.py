@@ -235,8 +235,8 @@ def test_adaptive_run_figure(synthetic_bag):
         pt = np.flatnonzero(np.isclose(planned.get_xdata(), t_safe))
         assert applied.get_ydata()[at].tolist() == [0.0]
         assert planned.get_ydata()[pt].tolist() == [600.0]
-        # the planned series is each plan's next sample at its instant
-        np.testing.assert_allclose(planned.get_xdata(), 0.5 * np.arange(1, steps + 1))
+        # the planned series is each plan's next sample at its instant (within the run)
+        np.testing.assert_allclose(planned.get_xdata(), 0.5 * np.arange(1, steps))
     finally:
         plt.close(fig)
 

@@ -602,8 +602,9 @@ def overview_figure(data: dict[str, TopicData],
         ("solve", "solve_ms" in series)) if present]
     if not panels:
         return None
-    offset, time_label = _time_axis({k: series[k] for k in series})
-    t_end = max(float(t[-1]) for t, _ in series.values() if t.size)
+    shown = {k: v for k, v in series.items() if k != "u_planned_kV2"} or series
+    offset, time_label = _time_axis(shown)
+    t_end = max(float(t[-1]) for t, _ in shown.values() if t.size)
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
                              figsize=(10, 1.9 * len(panels) + 1.2))
     for ax, panel in zip(axes[:, 0], panels, strict=True):
@@ -619,8 +620,12 @@ def overview_figure(data: dict[str, TopicData],
                 line(u_applied, "applied (plant)", lw=2.6, color="tab:orange", alpha=0.55,
                      zorder=2, gid="u_applied")
             if "u_planned_kV2" in series:
-                line("u_planned_kV2", "planned (mpc/plan, for that instant)", lw=0.8,
-                     color="tab:blue", zorder=3, gid="u_planned")
+                t, v = series["u_planned_kV2"]
+                if u_applied is not None:  # not the plan for an instant after the run
+                    keep = t <= series[u_applied][0][-1] + 1e-9
+                    t, v = t[keep], v[keep]
+                ax.plot(t - offset, v, label="planned (mpc/plan, for that instant)", lw=0.8,
+                        color="tab:blue", zorder=3, gid="u_planned")
             ax.axhline(DAMAGE_THRESHOLD_KV2, color="red", ls="--", lw=0.8,
                        label=f"damage threshold {DAMAGE_THRESHOLD_KV2:g} kV$^2$")
             ax.set_ylabel("input u [kV$^2$]", fontsize=8)
