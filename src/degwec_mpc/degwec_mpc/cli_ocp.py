@@ -39,6 +39,7 @@ def main(args: argparse.Namespace) -> int:
     from .cli_paths import check_dir, writing_into
     from .experiments.ground_truth import solve_ground_truth, write_ground_truth
     from .experiments.options import error, mpc_options_from_args, waves_from_args
+    from .experiments.plots import sea_title
 
     try:
         if not 0.0 <= args.w2 <= 1.0:
@@ -52,7 +53,8 @@ def main(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         return error("ocp", exc)
     with writing_into(args.out, "--out"):
-        paths = write_ground_truth(gt, args.out, plot=not args.no_plots)
+        paths = write_ground_truth(gt, args.out, plot=not args.no_plots,
+                                   sea=sea_title(wave))
     s = gt.summary()
     print(f"OCP over [{s['t0_s']:g}, {s['t0_s'] + s['window_s']:g}] s ({s['n_intervals']} "
           f"intervals) on {wave.label}, w2 = {args.w2:g}: {s['status']} after "
