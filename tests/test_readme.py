@@ -24,9 +24,9 @@ def test_every_node_parameter_is_documented():
     from degwec_mpc.mpc_node import PARAMS as MPC
     from degwec_plant.plant_node import PARAMS as PLANT
     from degwec_plant.wave_node import PARAMS as WAVE
-    from degwec_weight_ctrl.weight_ctrl_node import PARAMETERS as WEIGHT
+    from degwec_weight_ctrl.weight_ctrl_node import PARAMS as WEIGHT
 
-    names = [s.name for s in (*PLANT, *WAVE, *MPC)] + list(WEIGHT)
+    names = [s.name for s in (*PLANT, *WAVE, *MPC, *WEIGHT)]
     missing = [n for n in names if f"| `{n}` |" not in README]
     assert not missing, f"README lacks parameters {missing}: run tools/param_tables.py"
 

@@ -28,7 +28,7 @@ from degwec_plant.interfaces import (
     topic,
 )
 from degwec_weight_ctrl.heuristic import WeightControllerConfig, WeightSet
-from degwec_weight_ctrl.weight_ctrl_node import PARAMETERS, WeightCtrlNode
+from degwec_weight_ctrl.weight_ctrl_node import PARAMS, WeightCtrlNode
 
 TIMEOUT_S = 10.0
 ALL_WEIGHTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -231,7 +231,7 @@ def test_parameter_services_answer_like_ros2_param(harness):
     assert h.spin(client.services_are_ready)
 
     listed = _future_result(h, client.list_parameters()).result.names
-    assert set(PARAMETERS) <= set(listed) and "use_sim_time" in listed
+    assert {s.name for s in PARAMS} <= set(listed) and "use_sim_time" in listed
 
     described = _future_result(h, client.describe_parameters(["n_weights", "c_d"])).descriptors
     n_weights, c_d = described

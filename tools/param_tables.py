@@ -25,22 +25,14 @@ def _spec_rows(specs):
         elif s.low is None and s.high is None:
             span = ""
         else:
-            lo = "" if s.low is None else f"{s.low:g}"
-            hi = "" if s.high is None else f"{s.high:g}"
+            lo = "" if s.low is None else _number(s.low, s.default)
+            hi = "" if s.high is None else _number(s.high, s.default)
             span = f"{lo} .. {hi}"
         yield s.name, _text(s.default), span, not s.read_only, s.description
 
 
-def _descriptor_rows(parameters):
-    for name, (default, desc) in parameters.items():
-        span = ""
-        if desc.floating_point_range:
-            r = desc.floating_point_range[0]
-            span = f"{r.from_value:g} .. {r.to_value:g}"
-        elif desc.integer_range:
-            r = desc.integer_range[0]
-            span = f"{r.from_value} .. {r.to_value}"
-        yield name, _text(default), span, not desc.read_only, desc.description
+def _number(x, default) -> str:
+    return str(int(x)) if isinstance(default, int) else f"{x:g}"
 
 
 def main() -> None:
@@ -52,7 +44,7 @@ def main() -> None:
         ("plant", _spec_rows(plant_node.PARAMS)),
         ("wave", _spec_rows(wave_node.PARAMS)),
         ("mpc", _spec_rows(mpc_node.PARAMS)),
-        ("weight_ctrl", _descriptor_rows(weight_ctrl_node.PARAMETERS)),
+        ("weight_ctrl", _spec_rows(weight_ctrl_node.PARAMS)),
     ]
     for node, rows in tables:
         print(f"#### `{node}`\n")

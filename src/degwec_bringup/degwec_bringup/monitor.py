@@ -8,6 +8,17 @@ keeps the latest status of every node for the per-node figures.
 The loop's topics are polled (:mod:`~degwec_bringup.polling`): a steady timer every
 ``poll_period_s`` takes what is queued instead of one executor wake-up per message, so the
 monitor stays off the two cores the control loop needs.
+
+Nothing a node publishes after the first step may be lost for the monitor: the runner
+releases the plant only once :meth:`RunMonitor.heard_every_node` holds.  Seeing a node's
+publisher in the graph is not enough: discovery is not symmetric, and the publisher may not
+have matched the monitor's reader yet when the monitor sees it (a status sent in that gap
+never reached the monitor, and the trace lacked the supervisor's index for the first
+evaluation interval in about one run of three).  The status topics are therefore transient
+local (:data:`~degwec_plant.interfaces.STATUS`) and read transient local here, and every
+node publishes a status when it starts: that status arrives only over a made match, so once
+the monitor has it from every node, every later status reaches it too (reliable).  The
+plant waits for its own readers (``min_*_subscribers``).
 """
 
 from __future__ import annotations
@@ -33,7 +44,7 @@ from degwec_plant.ros_messages import (
 
 from .polling import PolledGroup, never_called, take_all
 
-__all__ = ["RunMonitor", "MONITOR_QOS"]
+__all__ = ["RunMonitor", "MONITOR_QOS", "MONITOR_STATUS_QOS", "STARTUP_STATUS_TOPICS"]
 
 #: Latched status topic of the recorder node (relative to the prefix).
 RECORDER_STATUS_TOPIC = "recorder/status"
@@ -42,6 +53,14 @@ RECORDER_STATUS_TOPIC = "recorder/status"
 MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+#: The same for the status topics, transient local: what a node published before the match
+#: is delivered when the match is made.
+MONITOR_STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The status topics of the nodes that publish a status when they start (the plant, held
+#: until the run starts, waits for its status readers itself).
+STARTUP_STATUS_TOPICS = (itf.TOPIC_WAVE_STATUS, itf.TOPIC_MPC_STATUS, itf.TOPIC_WEIGHT_STATUS)
 
 
 @dataclass
@@ -83,16 +102,17 @@ class RunMonitor(Node):
         group = PolledGroup()
         self._polled = []  # (subscription, handler), polled in this order
 
-        def polled(msg_type, name: str, handler, raw: bool = False) -> None:
+        def polled(msg_type, name: str, handler, qos=MONITOR_QOS, raw: bool = False) -> None:
             subscription = self.create_subscription(msg_type, t(name), never_called,
-                                                    MONITOR_QOS, callback_group=group, raw=raw)
+                                                    qos, callback_group=group, raw=raw)
             self._polled.append((subscription, handler))
 
         polled(JointState, itf.TOPIC_COSTS, self._on_costs, raw=True)
         polled(JointState, itf.TOPIC_STATE, self._on_state, raw=True)
         for name in (itf.TOPIC_MPC_STATUS, itf.TOPIC_WEIGHT_STATUS, itf.TOPIC_PLANT_STATUS,
                      itf.TOPIC_WAVE_STATUS):
-            polled(DiagnosticArray, name, self._status_callback(name), raw=True)
+            polled(DiagnosticArray, name, self._status_callback(name), MONITOR_STATUS_QOS,
+                   raw=True)
         self.create_subscription(DiagnosticArray, t(RECORDER_STATUS_TOPIC),
                                  self._on_recorder_status, itf.LATCHED)
         self.create_timer(float(poll_period_s), self.poll,
@@ -116,6 +136,11 @@ class RunMonitor(Node):
                 return
             self._on_status(name, stamp_ns, values)
         return callback
+
+    def heard_every_node(self) -> bool:
+        """True once a status of every node of :data:`STARTUP_STATUS_TOPICS` has been taken:
+        their status publishers have matched this monitor."""
+        return all(name.split("/")[0] in self.node_status for name in STARTUP_STATUS_TOPICS)
 
     def _on_recorder_status(self, msg: DiagnosticArray) -> None:
         self.recorder_status = status_values(msg)

@@ -43,12 +43,7 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -56,6 +51,9 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from degwec_plant import interfaces
+from degwec_plant.diagnostics import NO_HARDWARE, NodeDiagnostics
+from degwec_plant.ros_params import ParamSpec, check_command_line, declare_all
+from degwec_plant.ros_params import values as parameter_values
 
 from .bag import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter
 from .bag.qos import adapt_request_to_offers
@@ -68,7 +66,47 @@ from .bag.ros_glue import (
 from .bag.schema import SchemaError
 from .polling import PolledGroup, never_called, take_all
 
-__all__ = ["STATUS_TOPIC", "RecorderNode", "default_bag_name", "main", "signals_deferred"]
+__all__ = ["STATUS_TOPIC", "PARAMS", "RecorderNode", "default_bag_name", "main",
+           "signals_deferred"]
+
+#: The recorder's parameters (all fixed at start-up).
+PARAMS = (
+    ParamSpec("bag_path", "", "bag directory to create (default degwec_<date-time> in the "
+              "working directory)", read_only=True),
+    ParamSpec("namespace", interfaces.DEFAULT_NAMESPACE,
+              "prefix of the topics recorded by default", read_only=True),
+    ParamSpec("topics", Parameter.Type.STRING_ARRAY,
+              "explicit list of absolute topic names (unset: the whole namespace)",
+              read_only=True),
+    ParamSpec("topic_regex", "", "regular expression of topic names to record (in addition "
+              "to topics)", read_only=True),
+    ParamSpec("exclude_regex", "", "regular expression of topic names never to record",
+              read_only=True),
+    ParamSpec("include_clock", True, "also record /clock when recording the whole namespace",
+              read_only=True),
+    ParamSpec("expected_topics", Parameter.Type.STRING_ARRAY,
+              "topics that must be subscribed before the status reports ready",
+              read_only=True),
+    ParamSpec("discovery_period_s", 0.25, "graph polling period for late topics [s]",
+              low=0.01, high=60.0, read_only=True),
+    ParamSpec("compression", "none", "chunk compression", choices=COMPRESSIONS,
+              read_only=True),
+    ParamSpec("chunk_size", DEFAULT_CHUNK_SIZE, "chunk size [bytes]", low=1024, high=1 << 30,
+              read_only=True),
+    ParamSpec("flush_interval_s", 1.0, "write a chunk at the latest this long after its "
+              "first message [s] (0: size only)", low=0.0, high=3600.0, read_only=True),
+    ParamSpec("max_bag_size", 0, "split into a new file at this size [bytes] (0: never)",
+              low=0, high=1 << 62, read_only=True),
+    ParamSpec("max_bag_duration_s", 0.0, "split into a new file after this much recorded "
+              "time [s] (0: never)", low=0.0, high=1e9, read_only=True),
+    ParamSpec("qos_depth", 1000, "subscription history depth", low=1, high=100000,
+              read_only=True),
+    ParamSpec("fsync", False, "fsync each written chunk", read_only=True),
+    ParamSpec("poll_period_s", 0.02, "period at which queued messages are taken and written "
+              "[s, steady clock]", low=0.0005, high=1.0, read_only=True),
+)
+_NAMES = frozenset(spec.name for spec in PARAMS)
+
 
 def _reception_time(item: tuple[int, int, bytes]) -> int:
     return item[0]
@@ -93,47 +131,14 @@ def default_bag_name(now: datetime.datetime | None = None) -> str:
 class RecorderNode(Node):
     """Record topics into a bag directory; see the module docstring.
 
-    Parameters (ROS, all read-only at run time)
-    -------------------------------------------
-    bag_path : str
-        Bag directory to create (default: ``degwec_<date-time>`` in the working directory).
-    namespace : str
-        Prefix of the topics recorded by default (``/degwec``).
-    topics : str[]
-        Explicit topic list (absolute names); empty: everything under ``namespace``.
-    topic_regex : str
-        Regular expression of topics to record (in addition to ``topics``).
-    exclude_regex : str
-        Regular expression of topics never to record.
-    include_clock : bool
-        Also record ``/clock`` when recording the whole namespace.
-    expected_topics : str[]
-        Topics whose subscription makes the status say ``ready: true``.
-    discovery_period_s : float
-        Graph polling period for late topics [s, steady clock].
-    compression : str
-        Chunk compression: none, zstd, lz4.
-    chunk_size : int
-        Chunk size [bytes].
-    flush_interval_s : float
-        A chunk is written at the latest this long after its first message [s, steady].
-    max_bag_size : int
-        Split into a new file at this size [bytes]; 0: never.
-    max_bag_duration_s : float
-        Split into a new file after this much recorded time [s]; 0: never.
-    qos_depth : int
-        Subscription history depth (large, so bursts are not dropped).
-    fsync : bool
-        fsync each chunk (power-loss safety at a throughput cost).
-    poll_period_s : float
-        Period at which queued messages are taken and written [s, steady clock].
+    Parameters: :data:`PARAMS` (ROS parameters, all read-only at run time; ``--help`` of
+    ``degwec-recorder`` lists them).
     """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("degwec_recorder", **kwargs)
-        self._declare_parameters()
+        p = parameter_values(self, declare_all(self, PARAMS))
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        p = {name: self.get_parameter_or(name).value for name in self._PARAMETERS}
         for name in ("topics", "expected_topics"):
             p[name] = list(p[name] or [])  # an unset string array reads as None
         self._check(p)
@@ -181,65 +186,16 @@ class RecorderNode(Node):
         self._status_timer = self.create_timer(1.0, self._publish_status, clock=steady)
         self._drain_timer = self.create_timer(float(p["poll_period_s"]), self._drain,
                                               clock=steady)
+        self._diagnostics = NodeDiagnostics(self, "recording", NO_HARDWARE,
+                                            self._diagnostic_report)
         self.get_logger().info(f"recording into {self.bag_path}")
         self._discover()
 
     # -- parameters ---------------------------------------------------------------------
-    _PARAMETERS = (
-        "bag_path", "namespace", "topics", "topic_regex", "exclude_regex", "include_clock",
-        "expected_topics", "discovery_period_s", "compression", "chunk_size",
-        "flush_interval_s", "max_bag_size", "max_bag_duration_s", "qos_depth", "fsync",
-        "poll_period_s")
-
-    def _declare_parameters(self) -> None:
-        def descriptor(text: str, **extra: Any) -> ParameterDescriptor:
-            return ParameterDescriptor(description=text, read_only=True, **extra)
-
-        self.declare_parameter("bag_path", "", descriptor(
-            "bag directory to create (default degwec_<date-time>)"))
-        self.declare_parameter("namespace", interfaces.DEFAULT_NAMESPACE, descriptor(
-            "prefix of the topics recorded by default"))
-        self.declare_parameter("topics", Parameter.Type.STRING_ARRAY, descriptor(
-            "explicit list of absolute topic names (empty: the whole namespace)"))
-        self.declare_parameter("topic_regex", "", descriptor(
-            "regular expression of topic names to record"))
-        self.declare_parameter("exclude_regex", "", descriptor(
-            "regular expression of topic names never to record"))
-        self.declare_parameter("include_clock", True, descriptor(
-            "also record /clock when recording the whole namespace"))
-        self.declare_parameter("expected_topics", Parameter.Type.STRING_ARRAY, descriptor(
-            "topics that must be subscribed before the status reports ready"))
-        self.declare_parameter("discovery_period_s", 0.25, descriptor(
-            "graph polling period for late topics [s]",
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
-        self.declare_parameter("compression", "none", descriptor(
-            f"chunk compression, one of {list(COMPRESSIONS)}"))
-        self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE, descriptor(
-            "chunk size [bytes]",
-            integer_range=[IntegerRange(from_value=1024, to_value=1 << 30, step=1)]))
-        self.declare_parameter("flush_interval_s", 1.0, descriptor(
-            "write a chunk at the latest this long after its first message [s] (0: size only)",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
-        self.declare_parameter("max_bag_size", 0, descriptor(
-            "split into a new file at this size [bytes] (0: never)",
-            integer_range=[IntegerRange(from_value=0, to_value=1 << 62, step=1)]))
-        self.declare_parameter("max_bag_duration_s", 0.0, descriptor(
-            "split into a new file after this much recorded time [s] (0: never)",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)]))
-        self.declare_parameter("qos_depth", 1000, descriptor(
-            "subscription history depth",
-            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
-        self.declare_parameter("fsync", False, descriptor("fsync each written chunk"))
-        self.declare_parameter("poll_period_s", 0.02, descriptor(
-            "period at which queued messages are taken and written [s, steady clock]",
-            floating_point_range=[FloatingPointRange(from_value=0.0005, to_value=1.0)]))
-
     @staticmethod
     def _check(p: dict[str, Any]) -> None:
-        """Refuse bad values at start-up with a reason (the descriptors check ranges)."""
-        if p["compression"] not in COMPRESSIONS:
-            raise ValueError(f"parameter compression={p['compression']!r}: expected one of "
-                             f"{list(COMPRESSIONS)}")
+        """Refuse bad values at start-up with a reason (:func:`declare_all` checks ranges and
+        choices)."""
         for key in ("topic_regex", "exclude_regex"):
             try:
                 re.compile(p[key])
@@ -252,7 +208,7 @@ class RecorderNode(Node):
                 raise ValueError(f"parameter {key}: topic names must be absolute, got {bad}")
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        names = [p.name for p in parameters if p.name in self._PARAMETERS]
+        names = [p.name for p in parameters if p.name in _NAMES]
         if names:
             return SetParametersResult(successful=False,
                                        reason=f"{names} can only be set at start-up")
@@ -378,9 +334,13 @@ class RecorderNode(Node):
             "topics": ",".join(self.recorded_topics), "missing": ",".join(missing),
             "message_count": str(count), "persisted_message_count": str(persisted),
             "error": self.error}
-        return DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
-                                message=message, hardware_id="",
+        return DiagnosticStatus(level=level, name=self._diagnostics.name,
+                                message=message, hardware_id=self._diagnostics.hardware_id,
                                 values=[KeyValue(key=k, value=v) for k, v in values.items()])
+
+    def _diagnostic_report(self):
+        status = self._status()
+        return status.level, status.message, {kv.key: kv.value for kv in status.values}
 
     def _publish_status(self) -> None:
         msg = DiagnosticArray(status=[self._status()])
@@ -446,11 +406,16 @@ class RecorderNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Console script ``degwec-recorder``; returns (and exits with) 1 on a write error."""
+    """Console script ``degwec-recorder``; returns (and exits with) 1 on a write error.
+
+    ``--help`` lists the parameters and exits 0 without recording; an argument that is no
+    ROS argument exits 2.
+    """
     from rclpy._rclpy_pybind11 import RCLError
 
     from degwec_plant.executor import make_executor
 
+    check_command_line("degwec-recorder", __doc__, PARAMS, args)
     rclpy.init(args=args)
     node = None
     executor = None

@@ -435,7 +435,8 @@ def _died_during_startup(system: SystemRun) -> str:
 
 def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions,
                     stop: threading.Event) -> str:
-    """Spin until the other nodes' topics are discovered; returns an error text or ""."""
+    """Spin until the other nodes' topics are discovered and their start-up statuses have
+    reached the monitor (so their publishers have matched it); an error text or ""."""
     deadline = time.monotonic() + options.startup_timeout_s
     topics = [peer_topic(options.topic_prefix, name) for name in PEER_TOPICS]
     while time.monotonic() < deadline and not stop.is_set():
@@ -443,7 +444,8 @@ def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions,
         died = _died_during_startup(system)
         if died:
             return died
-        if all(monitor.count_publishers(t) > 0 for t in topics) and monitor.recorder_ready():
+        if all(monitor.count_publishers(t) > 0 for t in topics) and monitor.recorder_ready() \
+                and monitor.heard_every_node():
             return ""
     return f"the nodes did not come up within {options.startup_timeout_s} s; logs in " \
         f"{system.log_dir}"

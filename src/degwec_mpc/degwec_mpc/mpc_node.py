@@ -33,6 +33,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from degwec_plant import interfaces as itf
+from degwec_plant.diagnostics import NodeDiagnostics, system_hardware_id
 from degwec_plant.params import load_params
 from degwec_plant.ros_messages import (
     ERROR,
@@ -142,6 +143,16 @@ class MpcNode(Node):
         self._readers_deadline_ns = self._steady.now().nanoseconds + int(
             PLAN_READERS_WAIT_S * 1e9)
         self.create_timer(0.05, self._on_watchdog, clock=self._steady)
+        self._diagnostics = NodeDiagnostics(
+            self, "solver", system_hardware_id(prefix), self._status_report,
+            progress=lambda: self.counters["solves"], waiting_for="new instant to solve")
+        #: (level, message, values) of the last solve's status (None before the first).
+        self._last_status: tuple | None = None
+        # A status at the start: a reader of mpc/status (transient local) that has it knows
+        # that the status publisher has matched it.
+        self._pub_status.publish(status_bytes(
+            nanoseconds_from_seconds(self._t0), self._diagnostics.name,
+            self._diagnostics.hardware_id, *self._status_report()))
         self.get_logger().info(
             f"mpc ready: N = {self._n}, step {self._step} s, NLP built in "
             f"{controller.build_time_s:.2f} s")
@@ -303,7 +314,9 @@ class MpcNode(Node):
                   "objective": sol.objective,
                   "time_limit_hits": getattr(self._mpc, "time_limit_hits", 0)}
         values.update(self.counters)
-        status = status_bytes(stamp_ns, "mpc", "degwec_mpc", level, message, values)
+        status = status_bytes(stamp_ns, self._diagnostics.name,
+                              self._diagnostics.hardware_id, level, message, values)
+        self._last_status = (level, message, values)
         self._last_plan = (plan, prediction, status)
         self._publish(None, prediction, status)
 
@@ -349,7 +362,16 @@ class MpcNode(Node):
         stamp = stamp_from_seconds(self._t0 + max(self._last_solved_k, 0) * self._step)
         values = dict(self.counters)
         values["reason"] = reason
-        self._pub_status.publish(status_msg(stamp, "mpc", "degwec_mpc", WARN, reason, values))
+        self._pub_status.publish(status_msg(stamp, self._diagnostics.name,
+                                            self._diagnostics.hardware_id, WARN, reason,
+                                            values))
+
+    def _status_report(self):
+        """The last solve's status with the current counters (for ``/diagnostics``)."""
+        if self._last_status is None:
+            return OK, "waiting for state and forecast", dict(self.counters)
+        level, message, values = self._last_status
+        return level, message, {**values, **self.counters}
 
     @property
     def last_solved_step(self) -> int:
@@ -357,7 +379,7 @@ class MpcNode(Node):
 
 
 def main(args=None) -> None:
-    run_node(MpcNode, "mpc", args)
+    run_node(MpcNode, "mpc", args, prog="degwec-mpc", summary=__doc__, params=PARAMS)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,13 @@ topic (relative to prefix)     type                             QoS profile
 ``weight_ctrl/index``          std_msgs/Int32                   ``LATCHED``
 ``weight_ctrl/status``         diagnostic_msgs/DiagnosticArray  ``STATUS``
 ``/clock``                     rosgraph_msgs/Clock              ``CLOCK``
+``/diagnostics``               diagnostic_msgs/DiagnosticArray  ``DIAGNOSTICS``
 =============================  ===============================  =======================
+
+``/diagnostics`` is global like ``/clock``: it is where ROS tools (diagnostic_aggregator,
+rqt_robot_monitor, ``ros2 topic echo /diagnostics``) look for node health.  Every node
+publishes its status there once per :data:`DIAGNOSTICS_PERIOD_S` of wall time (see
+:mod:`degwec_plant.diagnostics`); the per-step status topics stay as they are.
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ __all__ = [
     "TOPIC_WEIGHT_INDEX",
     "TOPIC_WEIGHT_STATUS",
     "TOPIC_CLOCK",
+    "TOPIC_DIAGNOSTICS",
     "STATE_JOINT_NAMES",
     "COST_JOINT_NAMES",
     "WEIGHT_JOINT_NAMES",
@@ -63,6 +70,9 @@ __all__ = [
     "STATUS",
     "LATCHED",
     "CLOCK",
+    "DIAGNOSTICS",
+    "DIAGNOSTICS_PERIOD_S",
+    "STALE_AFTER_S",
     "topic",
 ]
 
@@ -82,6 +92,7 @@ TOPIC_WEIGHTS = "weight_ctrl/weights"
 TOPIC_WEIGHT_INDEX = "weight_ctrl/index"
 TOPIC_WEIGHT_STATUS = "weight_ctrl/status"
 TOPIC_CLOCK = "/clock"
+TOPIC_DIAGNOSTICS = "/diagnostics"
 
 #: ``plant/state``: JointState.position holds the model state in this order
 #: (theta [rad], delta [rad/s], radiation states z1..z3 [model units]) followed by the input
@@ -119,8 +130,18 @@ of a lockstep run is complete; subscribers may ask for best effort."""
 
 STATUS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=20,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-"""diagnostic_msgs status of each node."""
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""diagnostic_msgs status of each node: reliable, transient local, keep last 20.
+
+Transient local because a status says how the node stands, and a reader that matches late
+must not miss what was published before: discovery is not symmetric, so a reader may
+already see the publisher while the publisher has not matched the reader yet, and a
+volatile status sent in that gap is lost for it.  With this profile the writer hands its
+last 20 statuses to every reader that asks for transient local when they match (a run
+monitor, a recorder, ``ros2 topic echo``); a volatile reader still matches and gets the
+new ones.  Every node publishes a status when it starts, so a reader knows the match is
+made once that one has arrived (``degwec run`` waits for it before the first step).  The
+history costs nothing per message: a reliable writer keeps the same 20 samples anyway."""
 
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -132,6 +153,19 @@ CLOCK = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 """``/clock``: rclpy's TimeSource subscribes best effort with depth 1; a reliable publisher
 serves it and also a reliable recorder."""
+
+DIAGNOSTICS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""``/diagnostics``: reliable and volatile, as diagnostic_updater publishes it and as
+diagnostic_aggregator subscribes (system default QoS)."""
+
+#: Period of the ``/diagnostics`` reports [s of wall time]: diagnostic_updater's default
+#: period, and the rate at which diagnostic_aggregator republishes.
+DIAGNOSTICS_PERIOD_S = 1.0
+#: A node whose input has not advanced for this long [s of wall time] reports STALE on
+#: ``/diagnostics`` (the timeout after which diagnostic_aggregator marks an item stale).
+STALE_AFTER_S = 5.0
 
 
 def topic(namespace: str, name: str) -> str:

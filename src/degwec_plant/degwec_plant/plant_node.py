@@ -29,6 +29,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import interfaces as itf
 from .cdr import encode_clock, encode_joint_state
+from .diagnostics import NodeDiagnostics, system_hardware_id
 from .model import pto_torque
 from .params import load_params
 from .plant_sim import PLANT_MODES, PlantSimulator
@@ -141,6 +142,9 @@ class PlantNode(Node):
                          "plans_malformed": 0, "safe_input_steps": 0, "deadline_misses": 0,
                          "state_resends": 0, "messages_published": 0}
         self._start_wall_ns = self._steady.now().nanoseconds
+        self._last_event = "waiting"
+        self._diagnostics = NodeDiagnostics(self, "simulation", system_hardware_id(prefix),
+                                            self._diagnostic_report)
         if self._time_mode == "realtime":
             period = self._step / float(get("realtime_factor"))
             self._timer = self.create_timer(period, self._on_realtime_tick, clock=self._steady)
@@ -233,6 +237,29 @@ class PlantNode(Node):
             f"deadline misses {self.counters['deadline_misses']}")
 
     def _publish_status(self, event: str) -> None:
+        level, message, values = self._status_report(event)
+        self._last_event = event
+        self._pub_status.publish(status_bytes(nanoseconds_from_seconds(self._t(self._k)),
+                                              self._diagnostics.name,
+                                              self._diagnostics.hardware_id, level, message,
+                                              values))
+        self.counters["messages_published"] += 1
+
+    def _diagnostic_report(self):
+        """The status of now for ``/diagnostics`` (once a second, not per step)."""
+        if not self._started:
+            event = "held" if self.get_parameter("hold").value else "waiting"
+            return self._status_report(event)
+        level, message, values = self._status_report(self._last_event)
+        waited = (self._steady.now().nanoseconds - self._published_at_ns) * 1e-9
+        # Lockstep: a plan that is this late is worth a warning before the safe input comes.
+        if not self._finished and self._time_mode == "lockstep" \
+                and waited > itf.STALE_AFTER_S:
+            level = max(level, WARN)
+            message = f"no plan for t = {self._t(self._k)} s for {waited:.0f} s"
+        return level, message, values
+
+    def _status_report(self, event: str):
         level = OK
         message = "running"
         if event == "safe":
@@ -241,15 +268,15 @@ class PlantNode(Node):
             message = "finished"
         elif event == "waiting":
             message = "waiting for peers"
+        elif event == "held":
+            message = "held until the parameter hold is set to false"
         values = dict(self.counters)
         values.update({"t_s": self._t(self._k), "finished": self._finished,
                        "J1_MJ": self._sim.J1, "J2": self._sim.J2,
                        "wall_time_s": (self._steady.now().nanoseconds
                                        - self._start_wall_ns) * 1e-9,
                        "time_mode": self._time_mode, "event": event})
-        self._pub_status.publish(status_bytes(nanoseconds_from_seconds(self._t(self._k)),
-                                              "plant", "degwec_plant", level, message, values))
-        self.counters["messages_published"] += 1
+        return level, message, values
 
     def _start(self) -> None:
         self._started = True
@@ -333,7 +360,7 @@ class PlantNode(Node):
 
 
 def main(args=None) -> None:
-    run_node(PlantNode, "plant", args)
+    run_node(PlantNode, "plant", args, prog="degwec-plant", summary=__doc__, params=PARAMS)
 
 
 if __name__ == "__main__":

@@ -380,3 +380,4 @@ def status_values_bytes(data: bytes) -> tuple[int, dict[str, str]]:
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
+STALE = DiagnosticStatus.STALE

@@ -21,6 +21,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import interfaces as itf
 from .cdr import encode_wrench_stamped
+from .diagnostics import NodeDiagnostics, system_hardware_id
 from .params import load_params
 from .ros_messages import (
     OK,
@@ -108,6 +109,12 @@ class WaveNode(Node):
         if self._min_readers:
             self._readers_timer = self.create_timer(0.02, self._on_readers_tick,
                                                     clock=self._steady)
+        self._diagnostics = NodeDiagnostics(
+            self, "forecast", system_hardware_id(prefix), self._status_report,
+            progress=lambda: self.counters["states_received"], waiting_for="plant state")
+        # A status at the start: a reader of wave/status (transient local) that has it knows
+        # that the status publisher has matched it.
+        self._publish_status(nanoseconds_from_seconds(self._t0))
         self.get_logger().info(f"wave ready: {spec.label}, horizon {horizon} s, forecast "
                                f"error {spec.forecast_error}")
 
@@ -169,9 +176,18 @@ class WaveNode(Node):
                 torque=(0.0, self._forecaster.true_excitation(t_k), 0.0)))
             self.counters["excitations_published"] += 1
         if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
-            self._pub_status.publish(status_bytes(stamp_ns, "wave", "degwec_plant", OK,
-                                                  "running", dict(self.counters)))
+            self._publish_status(stamp_ns)
         self._last_k = k
+
+    def _status_report(self):
+        if not self.counters["states_received"]:
+            return OK, "waiting for the first plant state", dict(self.counters)
+        return OK, "running", dict(self.counters)
+
+    def _publish_status(self, stamp_ns: int) -> None:
+        self._pub_status.publish(status_bytes(stamp_ns, self._diagnostics.name,
+                                              self._diagnostics.hardware_id,
+                                              *self._status_report()))
 
     def _publish_forecast(self, k: int, ahead: bool) -> bool:
         """Publish the forecast stamped ``t_k``; False if the sea cannot serve it."""
@@ -196,7 +212,7 @@ class WaveNode(Node):
 
 
 def main(args=None) -> None:
-    run_node(WaveNode, "wave", args)
+    run_node(WaveNode, "wave", args, prog="degwec-wave", summary=__doc__, params=PARAMS)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""ROS 2 node ``weight_ctrl``: the weight-index supervisor around :mod:`.heuristic`.
+"""``weight_ctrl`` node: the supervisor that moves the MPC's weight index so that the damage
+reaches its budget at the target time (the rule: :mod:`.heuristic`).
 
 The node is thin glue: it converts ``plant/costs`` messages into calls of
 :meth:`~degwec_weight_ctrl.heuristic.WeightController.update` and publishes the result.
@@ -31,12 +32,18 @@ warning, counted) and the unchanged weights are published with its stamp, so tha
 MPC is not blocked by one bad message.  Messages with a stamp that is not increasing or not on
 the step grid are dropped without an answer.
 
-The node takes every time from message stamps; it never reads the wall clock.  Run it with
-``use_sim_time:=true`` like every node of the system (log stamps then follow ``/clock``).
+The node takes every time it decides on from message stamps; only its once-a-second report
+on ``/diagnostics`` runs on the wall clock.  Run it with ``use_sim_time:=true`` like every
+node of the system (log stamps then follow ``/clock``).
+
+With ``fixed_w2`` set, the weights are ``(1 - fixed_w2, fixed_w2)`` with index 0 and the
+index rule does not run (the node behaves as with ``adaptive`` false, whatever ``adaptive``
+says; a live change of ``adaptive`` to true is refused); the log and the status name the
+weights really published.
 
 Parameters
 ----------
-See :data:`PARAMETERS` (names, defaults, descriptions); the settings of the heuristic carry
+See :data:`PARAMS` (names, defaults, descriptions, ranges); the settings of the heuristic carry
 the field names of :class:`~degwec_weight_ctrl.heuristic.WeightControllerConfig`.  Changes at
 run time are validated as a whole configuration and refused with the reason; the weight set,
 the initial index, the step, the time origin, the topic prefix and the state file are
@@ -57,17 +64,13 @@ from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32
 
+from degwec_plant.diagnostics import NodeDiagnostics, system_hardware_id
 from degwec_plant.interfaces import (
     CONTROL_STREAM,
     COST_JOINT_NAMES,
@@ -88,7 +91,7 @@ from degwec_plant.ros_messages import (
     parse_costs_bytes,
     status_bytes,
 )
-from degwec_plant.ros_params import check_no_unknown_overrides, run_node
+from degwec_plant.ros_params import ParamSpec, check_change, declare_all, run_node
 from degwec_weight_ctrl.heuristic import (
     ControllerState,
     Decision,
@@ -96,7 +99,7 @@ from degwec_weight_ctrl.heuristic import (
     WeightControllerConfig,
 )
 
-__all__ = ["NODE_NAME", "PARAMETERS", "WeightCtrlNode", "main"]
+__all__ = ["NODE_NAME", "PARAMS", "WeightCtrlNode", "main"]
 
 NODE_NAME = "weight_ctrl"
 
@@ -112,75 +115,58 @@ _U_APPLIED = COST_JOINT_NAMES.index("u_applied_kV2")
 _DEFAULTS = WeightControllerConfig()
 
 
-def _float_range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
-
-
-def _int_range(low: int, high: int) -> list[IntegerRange]:
-    return [IntegerRange(from_value=low, to_value=high, step=1)]
-
-
-def _descriptor(description: str, *, read_only: bool = False, constraints: str = "",
-                floating: list[FloatingPointRange] | None = None,
-                integer: list[IntegerRange] | None = None) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=description, read_only=read_only, additional_constraints=constraints,
-        floating_point_range=floating or [], integer_range=integer or [])
-
-
-#: name -> (default, descriptor).  Names that are fields of WeightControllerConfig feed it.
-PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
-    "topic_prefix": (DEFAULT_NAMESPACE, _descriptor(
-        "namespace prefix of all DEG-WEC topics", read_only=True)),
-    "n_weights": (_DEFAULTS.n_weights, _descriptor(
-        "number n_w of weight pairs (w1, w2) = (w_i, 1 - w_i)", read_only=True,
-        integer=_int_range(2, 1000))),
-    "w_min": (_DEFAULTS.w_min, _descriptor(
-        "smallest energy weight w1 (index 1 = most damage weight) [-]", read_only=True,
-        constraints="0 < w_min < w_max < 1", floating=_float_range(0.0, 1.0))),
-    "w_max": (_DEFAULTS.w_max, _descriptor(
-        "largest energy weight w1 (index n_weights = least damage weight) [-]",
-        read_only=True, constraints="0 < w_min < w_max < 1", floating=_float_range(0.0, 1.0))),
-    "initial_index": (_DEFAULTS.initial_index, _descriptor(
-        "weight index at start (1-based); the fixed index when adaptive is false",
-        read_only=True, constraints="1 <= initial_index <= n_weights",
-        integer=_int_range(1, 1000))),
-    "eval_interval_steps": (_DEFAULTS.eval_interval_steps, _descriptor(
-        "N_p: MPC steps between evaluations (interval in seconds = N_p * step_s)",
-        integer=_int_range(1, 1_000_000))),
-    "step_s": (_DEFAULTS.step_s, _descriptor(
-        "MPC step / sampling period of the costs messages [s]", read_only=True,
-        floating=_float_range(1e-3, 3600.0))),
-    "damage_target": (_DEFAULTS.damage_target, _descriptor(
-        "J_d: damage budget to reach at target_time_s [-]", constraints="> 0",
-        floating=_float_range(0.0, 1e9))),
-    "target_time_s": (_DEFAULTS.target_time_s, _descriptor(
-        "t_bd: sim time at which the damage should reach damage_target [s]",
-        constraints="> 0", floating=_float_range(0.0, 1e12))),
-    "c_d": (_DEFAULTS.c_d, _descriptor(
-        "increase band: raise the index when the prediction is below c_d * damage_target",
-        floating=_float_range(0.0, 1.0))),
-    "activity_threshold_kV2": (_DEFAULTS.activity_threshold_kV2, _descriptor(
-        "no change when the applied input summed over the interval is below this [kV^2]",
-        floating=_float_range(0.0, 1e12))),
-    "increase_every_evaluations": (_DEFAULTS.increase_every_evaluations, _descriptor(
-        "raise the index only at steps that are multiples of this many intervals",
-        integer=_int_range(1, 1000))),
-    "adaptive": (_DEFAULTS.adaptive, _descriptor(
-        "true: adapt the index; false: keep initial_index (predictions still reported)")),
-    "t_start_s": (0.0, _descriptor(
-        "sim time of step k = 0 [s]", read_only=True, floating=_float_range(-1e12, 1e12))),
-    "fixed_w2": (-1.0, _descriptor(
-        "in [0, 1]: publish the fixed weights (1 - fixed_w2, fixed_w2) with index 0 instead of "
-        "the indexed set (the 'degwec run --w2' case); < 0: use the weight index",
-        read_only=True, floating=_float_range(-1.0, 1.0))),
-    "status_every_steps": (20, _descriptor(
-        "publish weight_ctrl/status at least every this many steps (and at every "
-        "evaluation, change and dropped message)", integer=_int_range(1, 1_000_000))),
-    "state_file": ("", _descriptor(
-        "JSON file to restore the controller state from at start and to save it to after "
-        "every evaluation; empty: no persistence", read_only=True)),
-}
+#: The node's parameters.  Names that are fields of WeightControllerConfig feed it.
+PARAMS = (
+    ParamSpec("topic_prefix", DEFAULT_NAMESPACE, "namespace prefix of all DEG-WEC topics",
+              read_only=True),
+    ParamSpec("n_weights", _DEFAULTS.n_weights,
+              "number n_w of weight pairs (w1, w2) = (w_i, 1 - w_i)", low=2, high=1000,
+              read_only=True),
+    ParamSpec("w_min", _DEFAULTS.w_min,
+              "smallest energy weight w1 (index 1 = most damage weight) [-]", low=0.0,
+              high=1.0, read_only=True, constraints="0 < w_min < w_max < 1"),
+    ParamSpec("w_max", _DEFAULTS.w_max,
+              "largest energy weight w1 (index n_weights = least damage weight) [-]", low=0.0,
+              high=1.0, read_only=True, constraints="0 < w_min < w_max < 1"),
+    ParamSpec("initial_index", _DEFAULTS.initial_index,
+              "weight index at start (1-based); the fixed index when adaptive is false",
+              low=1, high=1000, read_only=True, constraints="1 <= initial_index <= n_weights"),
+    ParamSpec("eval_interval_steps", _DEFAULTS.eval_interval_steps,
+              "N_p: MPC steps between evaluations (interval in seconds = N_p * step_s)",
+              low=1, high=1_000_000),
+    ParamSpec("step_s", _DEFAULTS.step_s, "MPC step / sampling period of the costs messages [s]",
+              low=1e-3, high=3600.0, read_only=True),
+    ParamSpec("damage_target", _DEFAULTS.damage_target,
+              "J_d: damage budget to reach at target_time_s [-]", low=0.0, high=1e9,
+              constraints="> 0"),
+    ParamSpec("target_time_s", _DEFAULTS.target_time_s,
+              "t_bd: sim time at which the damage should reach damage_target [s]", low=0.0,
+              high=1e12, constraints="> 0"),
+    ParamSpec("c_d", _DEFAULTS.c_d,
+              "increase band: raise the index when the prediction is below c_d * damage_target",
+              low=0.0, high=1.0),
+    ParamSpec("activity_threshold_kV2", _DEFAULTS.activity_threshold_kV2,
+              "no change when the applied input summed over the interval is below this [kV^2]",
+              low=0.0, high=1e12),
+    ParamSpec("increase_every_evaluations", _DEFAULTS.increase_every_evaluations,
+              "raise the index only at steps that are multiples of this many intervals",
+              low=1, high=1000),
+    ParamSpec("adaptive", _DEFAULTS.adaptive,
+              "true: adapt the index; false: keep initial_index (predictions still reported); "
+              "no effect while fixed_w2 is set"),
+    ParamSpec("t_start_s", 0.0, "sim time of step k = 0 [s]", low=-1e12, high=1e12,
+              read_only=True),
+    ParamSpec("fixed_w2", -1.0,
+              "in [0, 1]: publish the fixed weights (1 - fixed_w2, fixed_w2) with index 0 "
+              "instead of the indexed set (the 'degwec run --w2' case; the index is then not "
+              "adapted); < 0: use the weight index", low=-1.0, high=1.0, read_only=True),
+    ParamSpec("status_every_steps", 20,
+              "publish weight_ctrl/status at least every this many steps (and at every "
+              "evaluation, change and dropped message)", low=1, high=1_000_000),
+    ParamSpec("state_file", "",
+              "JSON file to restore the controller state from at start and to save it to "
+              "after every evaluation; empty: no persistence", read_only=True),
+)
 
 _CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(WeightControllerConfig))
 
@@ -213,9 +199,7 @@ class WeightCtrlNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        for name, (default, descriptor) in PARAMETERS.items():
-            self.declare_parameter(name, default, descriptor)
-        check_no_unknown_overrides(self)
+        self._specs = declare_all(self, PARAMS)
         config = self._config_from_parameters({})
         self._controller = self._restore_or_create(config)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -240,23 +224,47 @@ class WeightCtrlNode(Node):
             self._last_stamp_s = history[-1].time_s
         self._announced_k = -1
         self._published_index: int | None = None
+        self._diagnostics = NodeDiagnostics(
+            self, "weight index", system_hardware_id(prefix), self._diagnostic_report,
+            progress=lambda: self._last_stamp_s, waiting_for="plant costs")
+        # The start value; also the status a reader of weight_ctrl/status (transient local)
+        # gets first, so that it knows the status publisher has matched it.
         self._publish(start_stamp, step_index=None, damage=math.nan)
-        w1, w2 = self._controller.weights
-        self.get_logger().info(
-            f"weight index {self._controller.index} (w1={w1:.4g}, w2={w2:.4g}), "
-            f"{'adaptive' if config.adaptive else 'fixed'}; listening on "
-            f"{self._sub_costs.topic_name}")
+        index, w1, w2 = self._current()
+        if self._fixed_w2 is not None:
+            what = f"fixed weights w1={w1:.4g}, w2={w2:.4g} (fixed_w2; index 0, not adapted)"
+        else:
+            what = (f"weight index {index} (w1={w1:.4g}, w2={w2:.4g}), "
+                    f"{'adaptive' if config.adaptive else 'fixed'}")
+        self.get_logger().info(f"{what}; listening on {self._sub_costs.topic_name}")
 
     # ------------------------------------------------------------------ parameters
+    @property
+    def _fixed_w2(self) -> float | None:
+        """The fixed damage weight (read-only parameter ``fixed_w2``), None if unset."""
+        fixed = float(self.get_parameter("fixed_w2").value)
+        return fixed if fixed >= 0.0 else None
+
     def _config_from_parameters(self, changes: dict[str, Any]) -> WeightControllerConfig:
         values = {name: self.get_parameter(name).value for name in _CONFIG_FIELDS}
         values.update(changes)
+        if self._fixed_w2 is not None:
+            # Fixed weights: the index is not used, so the rule never runs (predictions are
+            # still reported, as with adaptive false).
+            values["adaptive"] = False
         return WeightControllerConfig(**values)
 
     def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        checked = check_change(self._specs, parameters)
+        if not checked.successful:
+            return checked
         changes = {p.name: p.value for p in parameters if p.name in _CONFIG_FIELDS}
         if not changes:
             return SetParametersResult(successful=True)
+        if changes.get("adaptive") and self._fixed_w2 is not None:
+            return SetParametersResult(successful=False, reason=(
+                f"adaptive = True: the weights are fixed by fixed_w2 = {self._fixed_w2!r} "
+                "(read-only), so there is no index to adapt"))
         try:
             self._config_from_parameters(changes)
         except ValueError as exc:
@@ -382,7 +390,8 @@ class WeightCtrlNode(Node):
         if k > self._announced_k or changed:
             self._publish_weights(stamp_ns)
             self._announced_k = max(self._announced_k, k)
-        if not self._may_change_at(k + 1) and self._announced_k < k + 1:
+        # (never with fixed_w2: the controller is not adaptive then)
+        if not self._controller.may_change_at(k + 1) and self._announced_k < k + 1:
             t_next = self.get_parameter("t_start_s").value \
                 + (k + 1) * self._controller.config.step_s
             self._publish_weights(_nanoseconds(t_next))
@@ -391,16 +400,11 @@ class WeightCtrlNode(Node):
         if status:
             self._pub_status.publish(self._status(stamp_ns, k, damage))
 
-    def _may_change_at(self, k: int) -> bool:
-        if float(self.get_parameter("fixed_w2").value) >= 0.0:
-            return False
-        return self._controller.may_change_at(k)
-
     # ------------------------------------------------------------------ output
     def _current(self) -> tuple[int, float, float]:
         """(index, w1, w2) to publish; index 0 with the fixed weights of ``fixed_w2``."""
-        fixed = float(self.get_parameter("fixed_w2").value)
-        if fixed >= 0.0:
+        fixed = self._fixed_w2
+        if fixed is not None:
             return 0, 1.0 - fixed, fixed
         w1, w2 = self._controller.weights
         return self._controller.index, w1, w2
@@ -422,13 +426,24 @@ class WeightCtrlNode(Node):
             self._published_index = index
 
     def _status(self, stamp_ns: int, step_index: int | None, damage: float) -> bytes:
+        return status_bytes(stamp_ns, self._diagnostics.name, self._diagnostics.hardware_id,
+                            *self._report(step_index, damage))
+
+    def _diagnostic_report(self):
+        """The status of now for ``/diagnostics`` (once a second, not per step)."""
+        history = self._controller.history
+        return self._report(self._controller.last_step_index,
+                            history[-1].damage if history else math.nan)
+
+    def _report(self, step_index: int | None, damage: float):
+        """(level, message, values) of the status."""
         ctrl = self._controller
         cfg = ctrl.config
         index, w1, w2 = self._current()
         last = self._last_evaluation
         level = DiagnosticStatus.OK
         message = last.reason if last is not None else "no evaluation yet"
-        if last is not None and last.predicted_damage > cfg.damage_target and ctrl.index == 1:
+        if last is not None and last.predicted_damage > cfg.damage_target and index == 1:
             level = DiagnosticStatus.WARN
             message = f"damage budget will be exceeded at the lowest index: {last.reason}"
         values = {
@@ -450,13 +465,13 @@ class WeightCtrlNode(Node):
             "damage_target": f"{cfg.damage_target:.6g}",
             "target_time_s": f"{cfg.target_time_s:.6g}",
         }
-        return status_bytes(stamp_ns, f"{self.get_name()}: weight index", "degwec", level,
-                            message, values)
+        return level, message, values
 
 
 def main(args: list[str] | None = None) -> None:
     """Entry point ``degwec-weight-ctrl``."""
-    run_node(WeightCtrlNode, NODE_NAME, args)
+    run_node(WeightCtrlNode, NODE_NAME, args, prog="degwec-weight-ctrl", summary=__doc__,
+             params=PARAMS)
 
 
 if __name__ == "__main__":
