@@ -312,3 +312,53 @@ def test_shipped_params_file_loads_with_ros_args(ros_context):
         assert node.get_parameter("topic_prefix").value == "/degwec"
     finally:
         node.destroy_node()
+
+
+class _NodeLog:
+    """The info lines a node named ``name`` logs (rclpy's logger, captured per call)."""
+
+    def __init__(self, monkeypatch, name: str):
+        from rclpy.impl.rcutils_logger import RcutilsLogger
+
+        self.lines: list[str] = []
+        original = RcutilsLogger.info
+
+        def info(logger, message, **kwargs):
+            if logger.name == name:
+                self.lines.append(str(message))
+            return original(logger, message, **kwargs)
+
+        monkeypatch.setattr(RcutilsLogger, "info", info)
+
+
+def test_fixed_w2_alone_logs_its_weights_and_never_runs_the_index_rule(harness, monkeypatch):
+    log = _NodeLog(monkeypatch, "weight_ctrl")
+    # Started alone with fixed_w2 (adaptive keeps its default, true), fed costs that would
+    # make the adaptive rule decrease the index at k = 4 and k = 8 (see the first test).
+    h = harness(fixed_w2=0.4)
+    assert any("fixed weights w1=0.6, w2=0.4" in line for line in log.lines), log.lines
+    assert not any("weight index 6" in line for line in log.lines), log.lines
+    for k in range(9):
+        answer = h.send(float(k), 0.02 * k)
+        assert tuple(answer.position) == pytest.approx((0.6, 0.4))
+    assert h.indices == [0]
+    values = h.status_values()
+    assert values["index"] == "0" and values["w2"] == "0.4" and values["adaptive"] == "false"
+    assert values["changes"] == "0" and "adaptation off" in values["last_decision"]
+    assert h.node._controller.index == 6 and h.node._controller.changes == 0
+    assert not any("->" in line for line in log.lines), "no index change may be logged"
+    # adaptive cannot be switched on while the weights are fixed
+    result = h.node.set_parameters([Parameter("adaptive", value=True)])[0]
+    assert not result.successful and "fixed_w2" in result.reason
+
+
+def test_fixed_index_logs_the_weights_of_that_index(harness, monkeypatch):
+    log = _NodeLog(monkeypatch, "weight_ctrl")
+    h = harness(adaptive=False, initial_index=2)
+    w1, w2 = WeightSet.linspace().pair(2)
+    assert any(f"weight index 2 (w1={w1:.4g}, w2={w2:.4g}), fixed" in line
+               for line in log.lines), log.lines
+    for k in range(9):
+        answer = h.send(float(k), 0.02 * k)
+        assert tuple(answer.position) == pytest.approx((w1, w2))
+    assert h.indices == [2] and h.status_values()["changes"] == "0"

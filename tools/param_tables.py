@@ -11,6 +11,10 @@ from __future__ import annotations
 
 
 def _text(value) -> str:
+    from rclpy.parameter import Parameter
+
+    if isinstance(value, Parameter.Type):
+        return "unset"
     if isinstance(value, bool):
         return f"`{str(value).lower()}`"
     if isinstance(value, str):
@@ -36,6 +40,7 @@ def _number(x, default) -> str:
 
 
 def main() -> None:
+    from degwec_bringup import recorder_node
     from degwec_mpc import mpc_node
     from degwec_plant import plant_node, wave_node
     from degwec_weight_ctrl import weight_ctrl_node
@@ -45,6 +50,7 @@ def main() -> None:
         ("wave", _spec_rows(wave_node.PARAMS)),
         ("mpc", _spec_rows(mpc_node.PARAMS)),
         ("weight_ctrl", _spec_rows(weight_ctrl_node.PARAMS)),
+        ("recorder", _spec_rows(recorder_node.PARAMS)),
     ]
     for node, rows in tables:
         print(f"#### `{node}`\n")

@@ -96,7 +96,7 @@ PARAMS = (
     ParamSpec("flush_interval_s", 1.0, "write a chunk at the latest this long after its "
               "first message [s] (0: size only)", low=0.0, high=3600.0, read_only=True),
     ParamSpec("max_bag_size", 0, "split into a new file at this size [bytes] (0: never)",
-              low=0, high=1 << 62, read_only=True),
+              low=0, read_only=True),
     ParamSpec("max_bag_duration_s", 0.0, "split into a new file after this much recorded "
               "time [s] (0: never)", low=0.0, high=1e9, read_only=True),
     ParamSpec("qos_depth", 1000, "subscription history depth", low=1, high=100000,
@@ -416,7 +416,11 @@ def main(args: list[str] | None = None) -> int:
     from degwec_plant.executor import make_executor
 
     check_command_line("degwec-recorder", __doc__, PARAMS, args)
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - e.g. malformed --ros-args: say why, no trace
+        print(f"degwec-recorder: cannot start: {exc}", file=sys.stderr, flush=True)
+        return 1
     node = None
     executor = None
     status = 0

@@ -1,0 +1,110 @@
+"""Every node executable answers ``--help`` without starting and refuses unknown arguments.
+
+Each case runs the executable as a process in an empty working directory with an invalid
+``ROS_DOMAIN_ID``: rcl refuses to initialise with it, so a process that tried to start ROS
+(a participant, a log file) would fail; ``--help`` must exit 0 and leave the directory empty.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from rclpy.parameter import Parameter
+
+from degwec_bringup import recorder_node
+from degwec_mpc import mpc_node
+from degwec_plant import plant_node, wave_node
+from degwec_weight_ctrl import weight_ctrl_node
+
+BIN = Path(sys.executable).parent
+
+#: executable -> (module, parameter table)
+EXECUTABLES = {
+    "degwec-plant": ("degwec_plant.plant_node", plant_node.PARAMS),
+    "degwec-wave": ("degwec_plant.wave_node", wave_node.PARAMS),
+    "degwec-mpc": ("degwec_mpc.mpc_node", mpc_node.PARAMS),
+    "degwec-weight-ctrl": ("degwec_weight_ctrl.weight_ctrl_node", weight_ctrl_node.PARAMS),
+    "degwec-recorder": ("degwec_bringup.recorder_node", recorder_node.PARAMS),
+}
+
+
+def _run(command: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, ROS_DOMAIN_ID="not-a-domain", ROS_HOME=str(cwd / "ros_home"),
+               ROS_LOG_DIR=str(cwd / "ros_log"))
+    return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=120)
+
+
+def _command(executable: str, form: str) -> list[str]:
+    if form == "script":
+        return [str(BIN / executable)]
+    return [sys.executable, "-m", EXECUTABLES[executable][0]]
+
+
+def _empty_dir(tmp_path: Path) -> Path:
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    return cwd
+
+
+@pytest.mark.parametrize("form", ["script", "module"])
+@pytest.mark.parametrize("executable", sorted(EXECUTABLES))
+def test_help_lists_every_parameter_with_its_default_and_starts_nothing(executable, form,
+                                                                        tmp_path):
+    cwd = _empty_dir(tmp_path)
+    proc = _run(_command(executable, form) + ["--help"], cwd)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(f"usage: {executable} ")
+    lines = proc.stdout.splitlines()
+    for spec in EXECUTABLES[executable][1]:
+        if isinstance(spec.default, Parameter.Type):  # no default: listed as unset
+            assert any(line.startswith(f"  {spec.name}  (") and "unset" in line
+                       for line in lines), spec.name
+            continue
+        line = next((line for line in lines if line.startswith(f"  {spec.name}:=")), None)
+        assert line is not None, f"{spec.name} is not listed"
+        shown = line[len(f"  {spec.name}:="):].split("  (")[0]
+        assert yaml.safe_load(shown) == spec.default, (spec.name, shown)
+        assert ("read-only" in line) == spec.read_only, line
+        description = " ".join(spec.description.split())
+        assert description[:40] in " ".join(proc.stdout.split()), spec.name
+    assert os.listdir(cwd) == [], "--help must not start anything"
+
+
+@pytest.mark.parametrize("executable", sorted(EXECUTABLES))
+def test_without_help_the_same_environment_refuses_to_start(executable, tmp_path):
+    # The check above relies on this: a real start fails in that environment.
+    proc = _run(_command(executable, "script") + ["--ros-args", "-p", "use_sim_time:=true"],
+                _empty_dir(tmp_path))
+    assert proc.returncode == 1
+    assert "ROS_DOMAIN_ID" in proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize("form", ["script", "module"])
+@pytest.mark.parametrize("executable", sorted(EXECUTABLES))
+def test_an_unknown_argument_is_refused_with_its_name(executable, form, tmp_path):
+    cwd = _empty_dir(tmp_path)
+    proc = _run(_command(executable, form)
+                + ["--ros-args", "-p", "use_sim_time:=true", "--", "--bag-path=x"], cwd)
+    assert proc.returncode == 2
+    message = proc.stderr.strip()
+    assert len(message.splitlines()) == 1 and "'--bag-path=x'" in message, message
+    assert message.startswith(f"{executable}: error: ")
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    assert os.listdir(cwd) == []
+
+
+def test_ros_arguments_alone_are_not_refused():
+    from degwec_plant.ros_params import non_ros_arguments
+
+    argv = ["prog", "--ros-args", "-p", "a:=1", "--params-file", "f.yaml", "-r",
+            "__ns:=/x", "--", "--ros-args", "--log-level", "debug"]
+    assert non_ros_arguments(argv) == []
+    assert non_ros_arguments(["prog", "extra", "--ros-args", "-p", "a:=1", "--", "-h"]) \
+        == ["extra", "-h"]
