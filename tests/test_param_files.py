@@ -15,6 +15,8 @@ from degwec_plant.plant_node import PARAMS as PLANT_PARAMS
 from degwec_plant.plant_node import PlantNode
 from degwec_plant.wave_node import PARAMS as WAVE_PARAMS
 from degwec_plant.wave_node import WaveNode
+from degwec_weight_ctrl.weight_ctrl_node import PARAMS as WEIGHT_PARAMS
+from degwec_weight_ctrl.weight_ctrl_node import WeightCtrlNode
 
 pytestmark = pytest.mark.ros
 
@@ -23,6 +25,8 @@ FILES = {
     "plant": (SRC / "degwec_plant" / "config" / "plant.yaml", PLANT_PARAMS, PlantNode),
     "wave": (SRC / "degwec_plant" / "config" / "wave.yaml", WAVE_PARAMS, WaveNode),
     "mpc": (SRC / "degwec_mpc" / "config" / "mpc.yaml", MPC_PARAMS, MpcNode),
+    "weight_ctrl": (SRC / "degwec_weight_ctrl" / "config" / "weight_ctrl.yaml", WEIGHT_PARAMS,
+                    WeightCtrlNode),
 }
 
 
@@ -40,8 +44,10 @@ def test_parameter_file_loads_with_ros_args(name, tmp_path):
     path, _, node_class = FILES[name]
     # Change one value in a copy to see that the file is really read.
     data = yaml.safe_load(path.read_text())
-    key = {"plant": "plan_timeout_s", "wave": "status_every", "mpc": "default_w2"}[name]
-    data["/**"]["ros__parameters"][key] = {"plant": 7.5, "wave": 3, "mpc": 0.25}[name]
+    key = {"plant": "plan_timeout_s", "wave": "status_every", "mpc": "default_w2",
+           "weight_ctrl": "c_d"}[name]
+    data["/**"]["ros__parameters"][key] = {"plant": 7.5, "wave": 3, "mpc": 0.25,
+                                           "weight_ctrl": 0.5}[name]
     copy = tmp_path / f"{name}.yaml"
     copy.write_text(yaml.safe_dump(data))
     context = Context()

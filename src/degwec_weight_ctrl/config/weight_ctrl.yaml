@@ -1,7 +1,7 @@
 # Parameters of the weight_ctrl node (degwec-weight-ctrl --ros-args --params-file weight_ctrl.yaml).
 # Defaults follow the public example of the paper; the paper's figures use damage_target 0.3
 # and 0.5.  Read-only parameters (fixed at start): topic_prefix, n_weights, w_min, w_max,
-# initial_index, step_s, t_start_s, state_file.  The others may be changed at run time
+# initial_index, step_s, t_start_s, fixed_w2, state_file.  The others may be changed at run time
 # (ros2 param set /weight_ctrl damage_target 0.5); invalid values are refused with a reason.
 /**:
   ros__parameters:
@@ -14,6 +14,7 @@
     w_max: 0.95
     initial_index: 6              # also the fixed index when adaptive is false
     adaptive: true
+    fixed_w2: -1.0                # in [0, 1]: fixed weights (1 - fixed_w2, fixed_w2), index 0
     # evaluation every eval_interval_steps MPC steps: 50 * 0.5 s = 25 s
     eval_interval_steps: 50
     step_s: 0.5                   # [s] must equal the MPC/plant step
