@@ -139,9 +139,10 @@ already see the publisher while the publisher has not matched the reader yet, an
 volatile status sent in that gap is lost for it.  With this profile the writer hands its
 last 20 statuses to every reader that asks for transient local when they match (a run
 monitor, a recorder, ``ros2 topic echo``); a volatile reader still matches and gets the
-new ones.  Every node publishes a status when it starts, so a reader knows the match is
-made once that one has arrived (``degwec run`` waits for it before the first step).  The
-history costs nothing per message: a reliable writer keeps the same 20 samples anyway."""
+new ones.  The wave node, the MPC and the supervisor publish a status when they start, so a
+reader knows that the match is made once that one has arrived (``degwec run`` waits for it
+before the plant's first step; the plant waits for its own status readers).  The history
+costs nothing per message: a reliable writer holds up to the same 20 samples anyway."""
 
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,

@@ -200,6 +200,9 @@ class WeightCtrlNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self._specs = declare_all(self, PARAMS)
+        fixed = float(self.get_parameter("fixed_w2").value)  # read-only
+        #: The fixed damage weight of ``fixed_w2``, None if it is not set.
+        self._fixed_w2: float | None = fixed if fixed >= 0.0 else None
         config = self._config_from_parameters({})
         self._controller = self._restore_or_create(config)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -239,12 +242,6 @@ class WeightCtrlNode(Node):
         self.get_logger().info(f"{what}; listening on {self._sub_costs.topic_name}")
 
     # ------------------------------------------------------------------ parameters
-    @property
-    def _fixed_w2(self) -> float | None:
-        """The fixed damage weight (read-only parameter ``fixed_w2``), None if unset."""
-        fixed = float(self.get_parameter("fixed_w2").value)
-        return fixed if fixed >= 0.0 else None
-
     def _config_from_parameters(self, changes: dict[str, Any]) -> WeightControllerConfig:
         values = {name: self.get_parameter(name).value for name in _CONFIG_FIELDS}
         values.update(changes)
