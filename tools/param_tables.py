@@ -11,6 +11,10 @@ from __future__ import annotations
 
 
 def _text(value) -> str:
+    from rclpy.parameter import Parameter
+
+    if isinstance(value, Parameter.Type):
+        return "unset"
     if isinstance(value, bool):
         return f"`{str(value).lower()}`"
     if isinstance(value, str):
@@ -25,25 +29,18 @@ def _spec_rows(specs):
         elif s.low is None and s.high is None:
             span = ""
         else:
-            lo = "" if s.low is None else f"{s.low:g}"
-            hi = "" if s.high is None else f"{s.high:g}"
+            lo = "" if s.low is None else _number(s.low, s.default)
+            hi = "" if s.high is None else _number(s.high, s.default)
             span = f"{lo} .. {hi}"
         yield s.name, _text(s.default), span, not s.read_only, s.description
 
 
-def _descriptor_rows(parameters):
-    for name, (default, desc) in parameters.items():
-        span = ""
-        if desc.floating_point_range:
-            r = desc.floating_point_range[0]
-            span = f"{r.from_value:g} .. {r.to_value:g}"
-        elif desc.integer_range:
-            r = desc.integer_range[0]
-            span = f"{r.from_value} .. {r.to_value}"
-        yield name, _text(default), span, not desc.read_only, desc.description
+def _number(x, default) -> str:
+    return str(int(x)) if isinstance(default, int) else f"{x:g}"
 
 
 def main() -> None:
+    from degwec_bringup import recorder_node
     from degwec_mpc import mpc_node
     from degwec_plant import plant_node, wave_node
     from degwec_weight_ctrl import weight_ctrl_node
@@ -52,7 +49,8 @@ def main() -> None:
         ("plant", _spec_rows(plant_node.PARAMS)),
         ("wave", _spec_rows(wave_node.PARAMS)),
         ("mpc", _spec_rows(mpc_node.PARAMS)),
-        ("weight_ctrl", _descriptor_rows(weight_ctrl_node.PARAMETERS)),
+        ("weight_ctrl", _spec_rows(weight_ctrl_node.PARAMS)),
+        ("recorder", _spec_rows(recorder_node.PARAMS)),
     ]
     for node, rows in tables:
         print(f"#### `{node}`\n")
