@@ -7,7 +7,6 @@ virtual machine (no C compilation) unless the test is about the default configur
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -300,9 +299,7 @@ def test_ros_case_gives_the_offline_figures(tmp_path):
     offline = sweep.closed_loop_case(scenario, "offline")
     ros = sweep.closed_loop_case(scenario, "ros", ros=True)
     assert offline.key != ros.key
-    domain = int(os.environ.get("ROS_DOMAIN_ID", "80"))
-    results = sweep.run_cases([offline, ros], tmp_path, jobs=1, ros_domain_base=domain,
-                              ros_domain_span=1)
+    results = sweep.run_cases([offline, ros], tmp_path, jobs=1)
     a = results[offline.key]["result"]
     b = results[ros.key]["result"]
     assert b["summary"]["J1_MJ"] == a["summary"]["J1_MJ"]

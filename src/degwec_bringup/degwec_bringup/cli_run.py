@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import math
+import re
+import shutil
 import sys
 from pathlib import Path
 
@@ -15,22 +18,30 @@ from degwec_mpc.cli_simulate import (
     write_summary,
 )
 
-__all__ = ["add_arguments", "main"]
+__all__ = ["add_arguments", "main", "RUN_OUTPUTS"]
+
+#: What a run writes into its ``--out`` directory (and all that ``--overwrite`` removes).
+RUN_OUTPUTS = ("bag", "summary.json", "trace.csv", "logs")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     system = parser.add_argument_group("ROS system")
-    system.add_argument("--realtime", type=float, default=0.0, metavar="FACTOR",
-                        help="run in real time scaled by FACTOR (e.g. 1 or 10); default: "
+    system.add_argument("--realtime", type=float, default=None, metavar="FACTOR",
+                        help="run in real time scaled by FACTOR > 0 (e.g. 1 or 10); default: "
                              "lockstep simulated time, as fast as the solver")
     system.add_argument("--out", metavar="DIR", default="",
                         help="write everything of the run here: DIR/bag (recording), "
-                             "DIR/summary.json, DIR/trace.csv, DIR/logs/")
+                             "DIR/summary.json, DIR/trace.csv, DIR/logs/; a DIR that holds "
+                             "a previous run is refused unless --overwrite")
+    system.add_argument("--overwrite", action="store_true",
+                        help="replace the previous run in --out DIR (only what a run writes "
+                             "there: bag, summary.json, trace.csv, logs/) or the --bag DIR")
     system.add_argument("--bag", metavar="DIR", default="",
                         help="record all topics into this rosbag2 (MCAP) directory")
-    system.add_argument("--domain-id", type=int, default=None,
-                        help="ROS_DOMAIN_ID of the run (default: derived from the pid)")
+    system.add_argument("--domain-id", type=int, default=None, metavar="N",
+                        help="ROS_DOMAIN_ID of the run (default: the exported ROS_DOMAIN_ID, "
+                             "else the ROS default 0)")
     system.add_argument("--network", action="store_true",
                         help="allow DDS discovery beyond this host (default: localhost only)")
     system.add_argument("--topic-prefix", default="/degwec", help="namespace of all topics")
@@ -42,7 +53,76 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "lockstep, 2 s in real time)")
     system.add_argument("--log-dir", default="", metavar="DIR",
                         help="directory for the nodes' logs (default: a temporary directory)")
+    supervision = parser.add_argument_group("supervision")
+    supervision.add_argument("--respawn-delay", type=float, default=0.5, metavar="S",
+                             help="a wave node, MPC or supervisor that dies before the "
+                                  "scenario ends is started again after S seconds "
+                                  "(default %(default)s); the plant's death ends the run")
+    supervision.add_argument("--max-restarts", type=int, default=3, metavar="N",
+                             help="restarts per node; one more death ends the run "
+                                  "(default %(default)s)")
+    supervision.add_argument("--no-respawn", action="store_true",
+                             help="fail fast: the death of any node ends the run (exit 1)")
+    supervision.add_argument("--pause-at-step", type=int, default=-1, metavar="K",
+                             help="debugging: the plant pauses once instant K is published; "
+                                  "resume with 'ros2 param set /plant hold false' (the "
+                                  "command is printed)")
     add_output_arguments(parser)
+
+
+def _fail(text: str) -> int:
+    print(f"degwec run: error: {text}", file=sys.stderr)
+    return 2
+
+
+def _previous_run(out: Path) -> list[str]:
+    """What of an earlier run is in ``out``."""
+    return [name for name in RUN_OUTPUTS if (out / name).exists()]
+
+
+#: Files a run writes into a bag directory and into its log directory.
+_BAG_FILES = re.compile(r"^(metadata\.yaml|.*\.mcap)$")
+_LOG_FILES = re.compile(r"^(.*\.log|fastdds_discovery\.xml|weight_ctrl_state\.json(\.tmp)?)$")
+
+
+def _foreign(path: Path, pattern: re.Pattern) -> list[str]:
+    """Entries of a directory a run does not write (all of them for a file)."""
+    if not path.is_dir() or path.is_symlink():
+        return [path.name]
+    return sorted(p.name for p in path.iterdir() if not (p.is_file() and pattern.match(p.name)))
+
+
+def _check_removable(paths: list[Path], bag: str) -> str:
+    """Why ``--overwrite`` must not remove one of ``paths`` ("" if it may)."""
+    for path in paths:
+        if path.name in ("summary.json", "trace.csv") and path.is_file():
+            continue
+        pattern = _LOG_FILES if path.name == "logs" else _BAG_FILES
+        if path == Path(bag) or path.name in ("bag", "logs"):
+            foreign = _foreign(path, pattern)
+            if not foreign:
+                continue
+            return (f"--overwrite: {path} holds what a run does not write "
+                    f"({', '.join(foreign[:3])}): expected only a previous run's output "
+                    "there; move it away yourself")
+        return f"--overwrite: {path} is not what a run writes; move it away yourself"
+    return ""
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir():
+        shutil.rmtree(path)
+    else:
+        path.unlink()
+
+
+def _notifier(quiet: bool):
+    def notify(kind: str, text: str) -> None:
+        if kind == "start" and quiet:
+            return
+        lead = "" if kind == "start" or quiet else "\n"  # below a progress line
+        print(f"{lead}degwec run: {text}", file=sys.stderr, flush=True)
+    return notify
 
 
 def main(args: argparse.Namespace) -> int:
@@ -51,31 +131,50 @@ def main(args: argparse.Namespace) -> int:
     from degwec_plant.scenario import ScenarioError
     from degwec_plant.waves import WaveError
 
-    from .runner import RunOptions, run_system
+    from .runner import RunOptions, check_run, run_system
 
+    replace: list[Path] = []
     if args.out:
         out = Path(args.out)
-        if (out / "bag").exists():
-            print(f"degwec run: error: {out / 'bag'} exists already: expected a new --out "
-                  "directory (a bag is never overwritten)", file=sys.stderr)
-            return 2
+        previous = _previous_run(out)
+        if previous and not args.overwrite:
+            return _fail(f"{out} holds a previous run ({', '.join(previous)}): expected a new "
+                         "--out directory, or --overwrite to replace that run")
+        replace = [out / name for name in previous]
         args.bag = args.bag or str(out / "bag")
         args.summary = args.summary or str(out / "summary.json")
         args.trace = args.trace or str(out / "trace.csv")
         args.log_dir = args.log_dir or str(out / "logs")
+    if args.overwrite and args.bag and Path(args.bag).exists():
+        replace.append(Path(args.bag))
     try:
         scenario = scenario_from_args(args)
-        if args.realtime < 0:
-            raise ScenarioError(f"--realtime = {args.realtime!r}: expected a factor > 0")
-        options = RunOptions(realtime_factor=args.realtime, bag=args.bag,
+        if args.realtime is not None and not (math.isfinite(args.realtime)
+                                              and args.realtime > 0):
+            raise ScenarioError(f"--realtime = {args.realtime!r}: expected a factor > 0 "
+                                "(without --realtime the run is in lockstep)")
+        options = RunOptions(realtime_factor=args.realtime or 0.0, bag=args.bag,
                              domain_id=args.domain_id, network=args.network,
                              topic_prefix=args.topic_prefix, plan_timeout_s=args.plan_timeout,
-                             solve_time_limit_s=args.solve_time_limit, log_dir=args.log_dir)
+                             solve_time_limit_s=args.solve_time_limit, log_dir=args.log_dir,
+                             respawn=not args.no_respawn,
+                             respawn_delay_s=args.respawn_delay,
+                             max_restarts=args.max_restarts,
+                             pause_at_step=args.pause_at_step)
+        check_run(scenario, options)  # before anything of a previous run is removed
+        replace = list(dict.fromkeys(replace))
+        refused = _check_removable(replace, args.bag)
+        if refused:
+            return _fail(refused)
+        for path in replace:
+            _remove(path)
         summary = run_system(scenario, options,
-                             progress=None if args.quiet else _Progress())
+                             progress=None if args.quiet else _Progress(),
+                             notify=_notifier(args.quiet))
     except (ScenarioError, WaveError, ParameterError, ValueError) as exc:
-        print(f"degwec run: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(str(exc))
+    except OSError as exc:
+        return _fail(f"cannot replace the previous run: {exc}")
     rows = summary.pop("rows")
     if args.summary:
         write_summary(args.summary, summary)
@@ -84,6 +183,7 @@ def main(args: argparse.Namespace) -> int:
     print_summary(summary)
     for node, figures in summary["nodes"].items():
         print(f"  {node}: " + ", ".join(f"{k} {v}" for k, v in figures.items()))
+    _print_restarts(summary)
     if summary["bag"]:
         print(f"recording: {summary['bag']}")
     if summary.get("recorder_error"):
@@ -97,3 +197,18 @@ def main(args: argparse.Namespace) -> int:
         print("degwec run: interrupted; the summary holds what was gathered", file=sys.stderr)
         return 130
     return 0
+
+
+def _print_restarts(summary: dict) -> None:
+    """One line on the restarts and what the outage cost (nothing without a restart)."""
+    events = summary.get("restart_events") or []
+    if not events:
+        return
+    told = []
+    for e in events:
+        back = f"back at step {e['restarted_at_step']}" if e["restarted_at_step"] is not None \
+            else "not restarted before the end"
+        told.append(f"{e['node']} (exit code {e['exit_code']} at step {e['step']}, {back})")
+    what = "deadline misses" if summary["mode"] == "realtime" else "safe-input steps"
+    print(f"restarts: {', '.join(told)}; steps without a plan in time: "
+          f"{summary['outage_steps']} ({what})")

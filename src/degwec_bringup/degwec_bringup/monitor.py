@@ -3,7 +3,11 @@
 ``degwec run`` spins one :class:`RunMonitor` next to the node processes it starts; it turns
 ``plant/costs``, ``plant/state``, ``mpc/status`` and ``weight_ctrl/status`` into the same
 :class:`~degwec_mpc.closed_loop.TraceRow` list and summary dictionary as the offline loop, and
-keeps the latest status of every node for the per-node figures.
+keeps the latest status of every node for the per-node figures.  When the runner restarts a
+node it calls :meth:`RunMonitor.new_process`: the last figures of the old process are kept
+(``previous_status``) and the new process's figures start a set of their own.  The plant's
+status says whether it is paused (``plant_paused``), so that a stall watchdog can tell a
+paused loop from a stuck one.
 
 The loop's topics are polled (:mod:`~degwec_bringup.polling`): a steady timer every
 ``poll_period_s`` takes what is queued instead of one executor wake-up per message, so the
@@ -65,10 +69,14 @@ class RunMonitor(Node):
         Whether :meth:`recorder_ready` waits for a recorder's ``ready`` status.
     poll_period_s : float
         Period of the steady timer that takes the queued samples [s].
+    namespace : str
+        Node namespace (that of the run's nodes).
     """
 
     def __init__(self, prefix: str, t0: float, step_s: float, expect_recorder: bool = False,
-                 poll_period_s: float = 0.05, **kwargs) -> None:
+                 poll_period_s: float = 0.05, namespace: str = "", **kwargs) -> None:
+        if namespace:
+            kwargs["namespace"] = namespace
         super().__init__("degwec_run_monitor", **kwargs)
         self.prefix, self.t0, self.step_s = prefix, float(t0), float(step_s)
         self.expect_recorder = expect_recorder
@@ -76,8 +84,11 @@ class RunMonitor(Node):
         self.steps: dict[int, _Step] = {}
         self._completed = 0
         self.node_status: dict[str, dict[str, str]] = {}
+        self.previous_status: dict[str, list[dict[str, str]]] = {}  # of restarted processes
         self.status_step: dict[str, int] = {}  # node -> step index of its last status
         self.plant_finished = False
+        self.plant_paused = False
+        self.plant_step = 0  # the plant's instant in its last status
         self.malformed = 0
         t = lambda name: itf.topic(self.prefix, name)  # noqa: E731
         group = PolledGroup()
@@ -159,13 +170,21 @@ class RunMonitor(Node):
             self.status_step[node] = step_index(stamp_ns, self.t0, self.step_s)
         except MessageError:
             pass
-        if topic_name == itf.TOPIC_PLANT_STATUS and values.get("finished") == "true":
-            self.plant_finished = True
+        if topic_name == itf.TOPIC_PLANT_STATUS:
+            if values.get("finished") == "true":
+                self.plant_finished = True
+            self.plant_paused = values.get("paused") == "true"
+            self.plant_step = int(values.get("step_index", self.plant_step) or 0)
         if topic_name == itf.TOPIC_MPC_STATUS and "step_index" in values \
                 and "solve_ms" in values and "reason" not in values:
             self.steps.setdefault(int(values["step_index"]), _Step()).mpc = values
         if topic_name == itf.TOPIC_WEIGHT_STATUS and values.get("step_index"):
             self.steps.setdefault(int(values["step_index"]), _Step()).weight = values
+
+    def new_process(self, node: str) -> None:
+        """``node`` runs in a new process from now on: keep the old process's last figures
+        apart (call :meth:`poll` first, so that everything it sent is in)."""
+        self.previous_status.setdefault(node, []).append(self.node_status.pop(node, {}))
 
     # -- results -------------------------------------------------------------------------
     def completed_steps(self) -> int:

@@ -45,10 +45,14 @@ class RunOptions:
     bag: str = ""
     """Record every topic into this rosbag2 directory (empty: no recording)."""
     domain_id: int | None = None
-    """ROS_DOMAIN_ID of the run (default: derived from the process id)."""
+    """ROS_DOMAIN_ID of the run (default: the exported ROS_DOMAIN_ID, else the ROS default)."""
     network: bool = False
     """Allow DDS discovery beyond this host."""
     topic_prefix: str = "/degwec"
+    namespace: str = ""
+    """Node namespace of every process of the run (empty: the root, nodes ``/plant`` ...);
+    ``/clock`` is then remapped to ``NAMESPACE/clock``, so that several runs share a domain
+    (each with its own sim time).  The topic prefix must equal it."""
     plan_timeout_s: float = 10.0
     """Lockstep: wall time the plant waits for a plan before it applies u = 0 [s]."""
     solve_time_limit_s: float | None = None
@@ -61,6 +65,18 @@ class RunOptions:
     """Wall time allowed for all nodes to come up [s]."""
     log_dir: str = ""
     """Where the nodes' stdout/stderr go (default: a temporary directory)."""
+    respawn: bool = True
+    """Start a wave node, MPC or supervisor that dies before the scenario ends again (the
+    plant, the clock, is never restarted: its death ends the run)."""
+    respawn_delay_s: float = 0.5
+    """Wall time between the death of a node and its new start [s]."""
+    max_restarts: int = 3
+    """Restarts allowed per node; one more death ends the run with an error."""
+    pause_at_step: int = -1
+    """The plant pauses once instant k = ``pause_at_step`` is published (-1: never)."""
+    supervisor_state_file: str = ""
+    """The supervisor's ``state_file`` (empty: none).  The runner sets it in the run's log
+    directory when it respawns nodes, so that a restarted supervisor resumes."""
 
 
 def peer_topic(prefix: str, name: str) -> str:
@@ -118,7 +134,9 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
             "min_clock_subscribers": 3 + recording,
             "min_status_subscribers": monitor + recording,
             "min_joint_states_subscribers": recording,
-            "hold": bool(monitored), "start_timeout_s": float(options.startup_timeout_s)},
+            "hold": bool(monitored), "start_timeout_s": float(options.startup_timeout_s),
+            **({"pause_at_step": int(options.pause_at_step)}
+               if options.pause_at_step >= 0 else {})},
         "wave": {
             "topic_prefix": prefix, "step_s": scenario.step_s,
             "horizon_s": float(scenario.horizon_s), **sea,
@@ -140,7 +158,9 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
             "damage_target": float(scenario.damage_target),
             "target_time_s": float(scenario.target_time_s), "t_start_s": float(scenario.t0),
             "fixed_w2": float(scenario.w2) if scenario.index == 0 else -1.0,
-            "status_every_steps": STATUS_EVERY["weight_ctrl"], "use_sim_time": True},
+            "status_every_steps": STATUS_EVERY["weight_ctrl"], "use_sim_time": True,
+            **({"state_file": options.supervisor_state_file}
+               if options.supervisor_state_file else {})},
     }
     if options.bag:
         params["recorder"] = {

@@ -153,6 +153,8 @@ class RecorderNode(Node):
         self._takers: list[tuple[Any, int]] = []
         self._manual_group = PolledGroup()
         self._clock_channel: int | None = None
+        # /clock as this node sees it (a run in a namespace remaps it into that)
+        self._clock_topic = self.resolve_topic_name(interfaces.TOPIC_CLOCK)
         self._sim_time_ns: int | None = None
         self._types: dict[str, str] = {}
         self._warned_types: set[str] = set()
@@ -301,7 +303,7 @@ class RecorderNode(Node):
             callback_group=self._manual_group)
         self._subscriptions_by_topic[name] = subscription
         self._takers.append((subscription, channel_id))
-        if name == interfaces.TOPIC_CLOCK:
+        if name == self._clock_topic:
             self._clock_channel = channel_id
         self._types[name] = type_name
         return True

@@ -6,19 +6,34 @@ spins a :class:`~degwec_bringup.monitor.RunMonitor` in its own process, waits fo
 report that the scenario has ended, stops everything cleanly and returns the summary (the same
 keys as ``degwec simulate`` plus per-node figures).
 
+Supervision, like a launch file with respawn: a wave node, MPC or supervisor process that
+dies after the start is started again after ``respawn_delay_s`` (at most ``max_restarts``
+times per node; its log goes on in the same file); the plant is the clock, and its death ends
+the run with an error and the summary of what was gathered.  A restarted supervisor resumes
+from its state file in the run's log directory.  The summary counts the restarts per node
+and the steps without a plan in time (``outage_steps``); a node's counters are summed over
+its processes.  ``respawn=False`` keeps the fail-fast behaviour: any death ends the run.
+A node that dies during the start-up always ends the run (a restart would not mend a bad
+configuration).  The plant's ``hold``/``pause_at_step`` pause the loop at a known step; the
+stall watchdog does not count a paused plant.
+
 Process hygiene: every child runs in its own process group and is asked to die with the
 runner (``PR_SET_PDEATHSIG`` on Linux); on any exit path (end of scenario, Ctrl-C, SIGTERM,
-an exception, a child that dies) the runner sends SIGINT, then SIGTERM, then SIGKILL to each
-group, so no child outlives it.  A recorder that dies (killed, disk full) does not stop the
-control loop: the run goes on and the summary's ``recorder_error`` says what happened.
-DDS discovery stays on this host unless ``network`` is set, and the run uses its own
-``ROS_DOMAIN_ID``.
+an exception, a node that dies for good) the runner sends SIGINT, then SIGTERM, then SIGKILL
+to each group, so no child outlives it.  A recorder that dies (killed, disk full) does not
+stop the control loop: the run goes on and the summary's ``recorder_error`` says what
+happened.  DDS discovery stays on this host unless ``network`` is set.  The domain is
+``domain_id``, else the exported ``ROS_DOMAIN_ID``, else the ROS default (0), as for every
+ROS tool; several runs can share a domain when each has a ``namespace`` of its own.
 """
 
 from __future__ import annotations
 
 import ctypes
+import dataclasses
+import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -40,21 +55,98 @@ from .node_params import (
     solve_time_limit,
 )
 
-__all__ = ["RunOptions", "SystemRun", "run_system", "node_commands", "RunError"]
+__all__ = ["RunOptions", "SystemRun", "run_system", "node_commands", "RunError",
+           "check_run", "domain_id", "discovery_range", "inspect_command",
+           "SUPERVISOR_STATE_FILE"]
 
 STOP_ORDER = ("plant", "wave", "mpc", "weight_ctrl", "recorder")
+
+#: Nodes the runner starts again when they die (the plant is the clock; the recorder's death
+#: is reported as ``recorder_error`` and the loop goes on).
+RESPAWNED = ("wave", "mpc", "weight_ctrl")
+
+#: The supervisor's state file in the run's log directory (removed at the start of a run,
+#: so that only a restart within the run restores it).
+SUPERVISOR_STATE_FILE = "weight_ctrl_state.json"
+
+_NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
 
 
 class RunError(RuntimeError):
     """The system could not be run (a node failed to start or died)."""
 
 
-def _domain_id(options: RunOptions) -> int:
+def domain_id(options: RunOptions, environ=None) -> int | None:
+    """The run's ROS_DOMAIN_ID: ``options.domain_id``, else the exported ``ROS_DOMAIN_ID``,
+    else None (unset: the ROS default, 0).  ValueError for a value outside 0..232."""
+    environ = os.environ if environ is None else environ
     if options.domain_id is not None:
-        if not 0 <= options.domain_id <= 232:
-            raise ValueError(f"domain id = {options.domain_id!r}: expected 0..232")
-        return options.domain_id
-    return 1 + os.getpid() % 100
+        value, name = options.domain_id, "domain id"
+    else:
+        text = environ.get("ROS_DOMAIN_ID", "").strip()
+        if not text:
+            return None
+        try:
+            value = int(text)
+        except ValueError:
+            raise ValueError(f"ROS_DOMAIN_ID = {text!r}: expected an integer 0..232 "
+                             "(or unset for the ROS default)") from None
+        name = "ROS_DOMAIN_ID"
+    if not 0 <= value <= 232:
+        raise ValueError(f"{name} = {value!r}: expected 0..232")
+    return value
+
+
+def discovery_range(options: RunOptions, environ=None) -> str:
+    """The run's ``ROS_AUTOMATIC_DISCOVERY_RANGE`` ("" = the ROS default, SUBNET)."""
+    environ = os.environ if environ is None else environ
+    if not options.network:
+        return "LOCALHOST"
+    return environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").strip()
+
+
+def inspect_command(domain: int | None, range_: str, command: str = "ros2 topic list") -> str:
+    """The shell command that sees the running system from another terminal (a terminal
+    without the discovery range of a LOCALHOST run may not discover it)."""
+    words = [f"ROS_DOMAIN_ID={domain if domain is not None else 0}"]
+    if range_ and range_ != "SUBNET":
+        words.append(f"ROS_AUTOMATIC_DISCOVERY_RANGE={range_}")
+    return " ".join([*words, command])
+
+
+def check_run(scenario: Scenario, options: RunOptions) -> None:
+    """Refuse bad options and a scenario the sea cannot serve (ValueError, WaveError), before
+    anything is started or removed."""
+    from degwec_plant.params import default_params
+    from degwec_plant.scenario import make_wave_source
+    from degwec_plant.waves import check_forecast_window
+
+    factor = options.realtime_factor
+    if not (math.isfinite(factor) and factor >= 0):
+        raise ValueError(f"realtime factor {factor!r}: expected a factor > 0 (0 = lockstep)")
+    solve_time_limit(options)
+    domain_id(options)
+    if options.namespace:
+        if not _NAMESPACE.match(options.namespace):
+            raise ValueError(f"namespace {options.namespace!r}: expected an absolute ROS "
+                             "namespace such as /case_1")
+        if "/" + options.topic_prefix.strip("/") != options.namespace:
+            raise ValueError(f"topic prefix {options.topic_prefix!r}: expected the namespace "
+                             f"{options.namespace!r} (every topic of the run, /clock too, "
+                             "lives under it)")
+    delay = options.respawn_delay_s
+    if not (math.isfinite(delay) and delay >= 0):
+        raise ValueError(f"respawn delay {delay!r} s: expected a finite number >= 0")
+    if options.max_restarts < 0:
+        raise ValueError(f"max restarts {options.max_restarts!r}: expected >= 0")
+    if not -1 <= options.pause_at_step < scenario.n_steps:
+        raise ValueError(f"pause at step {options.pause_at_step!r}: expected a step "
+                         f"0..{scenario.n_steps - 1} of the scenario ({scenario.n_steps} "
+                         "steps)")
+    source = make_wave_source(scenario.wave, default_params())
+    check_forecast_window(source, scenario.t0, scenario.step_s,
+                          scenario.n_steps - 1 + int(round(scenario.horizon_s
+                                                           / scenario.step_s)))
 
 
 def _ros_args(params: dict[str, object]) -> list[str]:
@@ -81,8 +173,13 @@ def _quoted(text: str) -> str:
 
 
 def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str]]:
-    """Command line of every node process of a run (parameters: :func:`node_parameters`)."""
-    return {name: [sys.executable, "-m", NODE_MODULES[name]] + _ros_args(params)
+    """Command line of every node process of a run (parameters: :func:`node_parameters`;
+    with a namespace, the node namespace and ``/clock`` remapped into it)."""
+    remaps = []
+    if options.namespace:
+        ns = options.namespace
+        remaps = ["-r", f"__ns:={ns}", "-r", f"/clock:={ns}/clock"]
+    return {name: [sys.executable, "-m", NODE_MODULES[name]] + _ros_args(params) + remaps
             for name, params in node_parameters(scenario, options).items()}
 
 
@@ -162,6 +259,7 @@ class SystemRun:
         self.env = env
         self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen] = {}
+        self.previous_exit_codes: dict[str, list[int]] = {}  # of restarted children
         self._logs: list = []
 
     def __enter__(self) -> SystemRun:
@@ -172,17 +270,33 @@ class SystemRun:
         """Start the named children (each once)."""
         try:
             for name in names:
-                if name in self.procs:
-                    continue
-                log = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115
-                self._logs.append(log)
-                self.procs[name] = subprocess.Popen(
-                    self.commands[name], env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                    stdin=subprocess.DEVNULL,
-                    preexec_fn=_child_setup(NICENESS.get(name, 0)))
+                if name not in self.procs:
+                    self._spawn(name, "wb", b"")
         except BaseException:
             self.stop()
             raise
+
+    def restart(self, name: str, note: str) -> None:
+        """Start an exited child again; its log goes on in the same file after ``note``."""
+        old = self.procs.pop(name)
+        if old.poll() is None:
+            raise RunError(f"node '{name}' is still running: expected an exited process")
+        self.previous_exit_codes.setdefault(name, []).append(old.returncode)
+        try:
+            self._spawn(name, "ab", f"\n----- {note} -----\n".encode())
+        except BaseException:
+            self.stop()
+            raise
+
+    def _spawn(self, name: str, mode: str, header: bytes) -> None:
+        log = open(self.log_dir / f"{name}.log", mode)  # noqa: SIM115
+        self._logs.append(log)
+        if header:
+            log.write(header)
+            log.flush()
+        self.procs[name] = subprocess.Popen(
+            self.commands[name], env=self.env, stdout=log, stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL, preexec_fn=_child_setup(NICENESS.get(name, 0)))
 
     def __exit__(self, *exc) -> None:
         self.stop()
@@ -241,29 +355,40 @@ def _signal_group(proc: subprocess.Popen, sig: int) -> None:
 
 
 def run_system(scenario: Scenario, options: RunOptions,
-               progress: Callable[[int, int], None] | None = None) -> dict:
-    """Run ``scenario`` through the node processes and return the summary dictionary."""
-    from degwec_plant.params import default_params
-    from degwec_plant.scenario import make_wave_source
-    from degwec_plant.waves import check_forecast_window
+               progress: Callable[[int, int], None] | None = None,
+               notify: Callable[[str, str], None] | None = None) -> dict:
+    """Run ``scenario`` through the node processes and return the summary dictionary.
 
-    # Refuse bad options and a scenario the sea cannot serve before any process starts.
-    solve_time_limit(options)
-    source = make_wave_source(scenario.wave, default_params())
-    check_forecast_window(source, scenario.t0, scenario.step_s,
-                          scenario.n_steps - 1 + int(round(scenario.horizon_s
-                                                           / scenario.step_s)))
+    ``progress(done, total)`` is called when steps complete; ``notify(kind, text)`` with one
+    line for each thing a user should hear of: ``"start"`` (the domain, the discovery range
+    and the command that inspects the running system), ``"restart"`` (a node died and is
+    started again), ``"pause"`` (the plant paused or resumed).
+    """
+    check_run(scenario, options)
+    domain = domain_id(options)
+    range_ = discovery_range(options)
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(_domain_id(options))
-    if not options.network:
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if domain is None:
+        env.pop("ROS_DOMAIN_ID", None)
+    else:
+        env["ROS_DOMAIN_ID"] = str(domain)
+    if range_:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = range_
     env.setdefault("PYTHONUNBUFFERED", "1")
     log_dir = Path(options.log_dir or tempfile.mkdtemp(prefix="degwec_run_"))
     log_dir.mkdir(parents=True, exist_ok=True)
     profile = _discovery_profile(env, log_dir)
-    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-    if not options.network:
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if options.respawn:
+        state_file = log_dir / SUPERVISOR_STATE_FILE
+        for path in (state_file, state_file.with_name(state_file.name + ".tmp")):
+            path.unlink(missing_ok=True)  # a run never starts from an earlier run's state
+        options = dataclasses.replace(options, supervisor_state_file=str(state_file))
+    if notify is not None:
+        source = "" if options.domain_id is not None else \
+            " (ROS_DOMAIN_ID)" if domain is not None else " (the ROS default)"
+        notify("start", f"ROS domain {domain if domain is not None else 0}{source}, "
+               f"discovery {range_ or 'SUBNET (the ROS default)'}; inspect the running "
+               f"system with: {inspect_command(domain, range_)}")
 
     wall_start = time.perf_counter()
     commands = node_commands(scenario, options)
@@ -281,146 +406,234 @@ def run_system(scenario: Scenario, options: RunOptions,
             # monitor sees the other nodes and releases it, and then waits until its own
             # readers match.
             system.start(list(commands))
-            return _run_started(scenario, options, system, env, log_dir, profile, stop,
-                                wall_start, progress)
+            run = _Run(scenario, options, system, stop, progress, notify,
+                       domain=domain, range_=range_, profile=profile)
+            return run.execute(wall_start)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
 
-def _run_started(scenario: Scenario, options: RunOptions, system: SystemRun,
-                 env: dict[str, str], log_dir: Path, profile: str, stop: threading.Event,
-                 wall_start: float, progress: Callable[[int, int], None] | None) -> dict:
-    """The part of :func:`run_system` after the children were started."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.signals import SignalHandlerOptions
+class _Run:
+    """The part of :func:`run_system` after the children were started: the monitor, the
+    supervision of the children, the summary."""
 
-    from degwec_mpc.closed_loop import summarize
-    from degwec_plant.executor import LeanExecutor
+    def __init__(self, scenario: Scenario, options: RunOptions, system: SystemRun,
+                 stop: threading.Event, progress, notify, *, domain: int | None,
+                 range_: str, profile: str) -> None:
+        self.scenario, self.options, self.system, self.stop = scenario, options, system, stop
+        self.progress, self.notify = progress, notify or (lambda kind, text: None)
+        self.domain, self.range, self.profile = domain, range_, profile
+        self.restarts = {name: 0 for name in RESPAWNED if name in system.procs}
+        self.events: list[dict] = []
+        self.due: dict[str, float] = {}  # node -> monotonic time of its restart
+        self.error = ""
+        self.recorder_error = ""
 
-    from .monitor import RunMonitor
+    def execute(self, wall_start: float) -> dict:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.signals import SignalHandlerOptions
 
-    context = Context()
-    # The monitor's participant gets the discovery profile too (only while it is created, so
-    # that nothing later in this process refers to the run's log directory).  Fast DDS reads
-    # the profile file once per process: in a process that has made participants before,
-    # the monitor keeps the defaults (the children still get the profile).
-    saved = {name: os.environ.get(name) for name in _PROFILE_VARIABLES}
-    if profile and not any(saved.values()):
-        os.environ.update({name: profile for name in _PROFILE_VARIABLES})
-    # rclpy must not install its own signal handlers that would shut the context down under
-    # the runner.
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    interrupted = False
-    error = ""
-    recorder_error = ""
-    try:
-        try:  # the participant comes with the first node
-            monitor = RunMonitor(options.topic_prefix, scenario.t0, scenario.step_s,
-                                 expect_recorder=bool(options.bag), context=context)
-        finally:
-            for name, value in saved.items():
-                if value is None:
-                    os.environ.pop(name, None)
-                else:
-                    os.environ[name] = value
-        executor = LeanExecutor(context=context)
-        executor.add_node(monitor)
+        from degwec_plant.executor import LeanExecutor
+
+        from .monitor import RunMonitor
+
+        scenario, options, system = self.scenario, self.options, self.system
+        context = Context()
+        # The monitor's participant gets the run's discovery range and profile too (only
+        # while it is created: nothing later in this process refers to the run's log
+        # directory, and the caller's environment is left as it was).  Fast DDS reads the
+        # profile file once per process: in a process that has made participants before, the
+        # monitor keeps the defaults (the children still get the profile).
+        names = (*_PROFILE_VARIABLES, "ROS_AUTOMATIC_DISCOVERY_RANGE")
+        saved = {name: os.environ.get(name) for name in names}
+        if self.profile and not any(saved[name] for name in _PROFILE_VARIABLES):
+            os.environ.update({name: self.profile for name in _PROFILE_VARIABLES})
+        if self.range:
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = self.range
+        interrupted = False
         try:
-            error = _wait_for_peers(monitor, executor, system, options, stop)
-            if not error and not stop.is_set():
-                error = _release_plant(monitor, executor, system, options, stop)
-            last_progress = last_done = -1
-            last_change = time.monotonic()
-            while not error and not stop.is_set() and not monitor.plant_finished \
-                    and monitor.completed_steps() < scenario.n_steps:
-                executor.spin_once(timeout_sec=0.05)
-                done = monitor.completed_steps()
-                if progress is not None and done != last_progress:
-                    progress(done, scenario.n_steps)
-                    last_progress = done
-                dead = system.dead()
-                if "recorder" in dead and not recorder_error:
-                    # Losing the recording must not stop the control loop.
-                    recorder_error = (
-                        f"recorder exited with code {dead['recorder']} at step {done}; "
-                        f"the control loop went on; last lines of its log:\n"
-                        f"{system.log_tail('recorder')}")
-                dead.pop("recorder", None)
-                if dead:
-                    name, code = next(iter(dead.items()))
-                    error = (f"node '{name}' exited with code {code} before the scenario "
-                             f"ended; last lines of its log:\n{system.log_tail(name)}")
-                    break
-                if done != last_done:
-                    last_done, last_change = done, time.monotonic()
-                limit = options.startup_timeout_s if done == 0 else \
-                    max(60.0, 3.0 * options.plan_timeout_s)
-                if time.monotonic() - last_change > limit:
-                    error = (f"no step completed for {limit:g} s (after step {done}); "
-                             f"node logs in {log_dir}")
-                    break
-            # Collect what is still in flight (final costs and statuses) before the
-            # publishers go away: on a busy machine the monitor may lag the plant by
-            # many steps, so wait as long as it catches up (2 s without progress ends).
-            last, deadline = -1, time.monotonic() + 2.0
-            while not error and not stop.is_set() and time.monotonic() < deadline:
-                done = monitor.completed_steps()
-                if done >= scenario.n_steps and _final_statuses_in(monitor, done):
-                    break
-                if done > last:
-                    last, deadline = done, time.monotonic() + 2.0
-                executor.spin_once(timeout_sec=0.05)
-        except KeyboardInterrupt:
-            stop.set()
+            try:
+                # rclpy must not install its own signal handlers that would shut the context
+                # down under the runner.  The participant comes with the first node.
+                rclpy.init(context=context, domain_id=self.domain,
+                           signal_handler_options=SignalHandlerOptions.NO)
+                monitor = RunMonitor(options.topic_prefix, scenario.t0, scenario.step_s,
+                                     expect_recorder=bool(options.bag), context=context,
+                                     namespace=options.namespace)
+            finally:
+                for name, value in saved.items():
+                    if value is None:
+                        os.environ.pop(name, None)
+                    else:
+                        os.environ[name] = value
+            executor = LeanExecutor(context=context)
+            executor.add_node(monitor)
+            try:
+                self.error = _wait_for_peers(monitor, executor, system, options, self.stop)
+                if not self.error and not self.stop.is_set():
+                    self.error = _release_plant(monitor, executor, system, options,
+                                                self.stop)
+                if not self.error:
+                    self._supervise(monitor, executor)
+                    self._collect_last(monitor, executor)
+            except KeyboardInterrupt:
+                self.stop.set()
+            finally:
+                interrupted = self.stop.is_set()
+                exit_codes = system.stop()
+                if exit_codes.get("recorder") not in (None, 0) and not self.recorder_error:
+                    # e.g. the disk filled up with the last chunk, or closing the bag failed
+                    self.recorder_error = (
+                        f"recorder exited with code {exit_codes['recorder']} when stopped; "
+                        f"last lines of its log:\n{system.log_tail('recorder')}")
+            monitor.poll()  # what is still queued after the nodes stopped
+            executor.shutdown(timeout_sec=1.0)
+            monitor.destroy_node()
         finally:
-            interrupted = stop.is_set()
-            exit_codes = system.stop()
-            if exit_codes.get("recorder") not in (None, 0) and not recorder_error:
-                # e.g. the disk filled up with the last chunk, or closing the bag failed
-                recorder_error = (
-                    f"recorder exited with code {exit_codes['recorder']} when stopped; "
-                    f"last lines of its log:\n{system.log_tail('recorder')}")
-        monitor.poll()  # what is still queued after the nodes stopped
-        rows = monitor.rows()
-        node_status = monitor.node_status
-        executor.shutdown(timeout_sec=1.0)
-        monitor.destroy_node()
-    finally:
-        context.try_shutdown()
+            context.try_shutdown()
+        return self._summary(monitor, exit_codes, interrupted, wall_start)
 
-    final = rows[-1] if rows else None
-    plant = node_status.get("plant", {})
-    mpc = node_status.get("mpc", {})
-    j1ws = float(plant.get("J1_MJ", "nan"))
-    summary = summarize(
-        scenario,
-        J1=final.J1_MJ if final else float("nan"),
-        J1_with_storage=_final_with_storage(monitor, j1ws),
-        J2=final.J2 if final else float("nan"),
-        steps=len(rows),
-        solve_ms=[r.solve_ms for r in rows],
-        failures=int(mpc.get("failures", 0) or 0),
-        fallbacks=int(mpc.get("fallbacks", 0) or 0),
-        index_history=[r.weight_index for r in rows],
-        wall_time_s=time.perf_counter() - wall_start,
-        extra={
-            "mode": "realtime" if options.realtime_factor > 0 else "lockstep",
-            "realtime_factor": options.realtime_factor,
-            "interrupted": interrupted,
-            "error": error,
-            "recorder_error": recorder_error,
-            "complete": len(rows) == scenario.n_steps and not error and not interrupted,
-            "bag": options.bag,
-            "domain_id": int(env["ROS_DOMAIN_ID"]),
-            "log_dir": str(log_dir),
-            "exit_codes": exit_codes,
-            "nodes": _node_figures(node_status),
-            "wave": scenario.wave.label,
-        })
-    summary["rows"] = rows
-    return summary
+    # -- the loop ------------------------------------------------------------------------
+    def _supervise(self, monitor, executor) -> None:
+        """Spin the monitor until the scenario ends; restart nodes that die."""
+        scenario, options, system = self.scenario, self.options, self.system
+        last_progress = last_done = -1
+        last_change = time.monotonic()
+        paused = False
+        while not self.stop.is_set() and not monitor.plant_finished \
+                and monitor.completed_steps() < scenario.n_steps:
+            executor.spin_once(timeout_sec=0.05)
+            done = monitor.completed_steps()
+            if self.progress is not None and done != last_progress:
+                self.progress(done, scenario.n_steps)
+                last_progress = done
+            self.error = self._handle_exits(monitor, done)
+            if self.error:
+                return
+            if monitor.plant_paused != paused:
+                paused = monitor.plant_paused
+                self._say_paused(paused, monitor.plant_step)
+            now = time.monotonic()
+            if done != last_done or paused:  # a paused plant is not a stuck loop
+                last_done, last_change = done, now
+            limit = options.startup_timeout_s if done == 0 else \
+                max(60.0, 3.0 * options.plan_timeout_s)
+            if now - last_change > limit:
+                self.error = (f"no step completed for {limit:g} s (after step {done}); "
+                              f"node logs in {system.log_dir}")
+                return
+
+    def _handle_exits(self, monitor, done: int) -> str:
+        """Note dead children, restart those that are due; an error text or ""."""
+        options, system = self.options, self.system
+        dead = system.dead()
+        if "recorder" in dead and not self.recorder_error:
+            # Losing the recording must not stop the control loop.
+            self.recorder_error = (
+                f"recorder exited with code {dead['recorder']} at step {done}; "
+                f"the control loop went on; last lines of its log:\n"
+                f"{system.log_tail('recorder')}")
+        dead.pop("recorder", None)
+        for name, code in dead.items():
+            if name in self.due:
+                continue
+            text = f"node '{name}' exited with code {code} before the scenario ended"
+            if name not in self.restarts or not options.respawn:
+                return f"{text}; last lines of its log:\n{system.log_tail(name)}"
+            if self.restarts[name] >= options.max_restarts:
+                return (f"{text}, after {self.restarts[name]} restart(s) (the limit, "
+                        f"--max-restarts {options.max_restarts}); last lines of its log:\n"
+                        f"{system.log_tail(name)}")
+            self.due[name] = time.monotonic() + options.respawn_delay_s
+            self.events.append({"node": name, "exit_code": code, "step": done,
+                                "restarted_at_step": None})
+            self.notify("restart", f"{text} (at step {done}); starting it again in "
+                        f"{options.respawn_delay_s:g} s (restart {self.restarts[name] + 1} "
+                        f"of at most {options.max_restarts})")
+        for name, when in list(self.due.items()):
+            if time.monotonic() < when:
+                continue
+            del self.due[name]
+            monitor.poll()  # everything the old process said is its own
+            monitor.new_process(name)
+            self.restarts[name] += 1
+            event = [e for e in self.events if e["node"] == name][-1]
+            event["restarted_at_step"] = monitor.completed_steps()
+            system.restart(name, f"restart {self.restarts[name]} (the previous process "
+                                 f"exited with code {event['exit_code']} at step "
+                                 f"{event['step']})")
+        return ""
+
+    def _say_paused(self, paused: bool, step: int) -> None:
+        plant = f"{self.options.namespace}/plant"
+        if paused:
+            self.notify("pause", f"the plant paused at step {step}; resume with: "
+                        + inspect_command(self.domain, self.range,
+                                          f"ros2 param set {plant} hold false"))
+        else:
+            self.notify("pause", f"the plant resumed at step {step}")
+
+    def _collect_last(self, monitor, executor) -> None:
+        """Collect what is still in flight (final costs and statuses) before the publishers
+        go away: on a busy machine the monitor may lag the plant by many steps, so wait as
+        long as it catches up (2 s without progress ends)."""
+        last, deadline = -1, time.monotonic() + 2.0
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            done = monitor.completed_steps()
+            if done >= self.scenario.n_steps and _final_statuses_in(monitor, done):
+                break
+            if done > last:
+                last, deadline = done, time.monotonic() + 2.0
+            executor.spin_once(timeout_sec=0.05)
+
+    # -- the result ----------------------------------------------------------------------
+    def _summary(self, monitor, exit_codes: dict, interrupted: bool,
+                 wall_start: float) -> dict:
+        from degwec_mpc.closed_loop import summarize
+
+        scenario, options = self.scenario, self.options
+        rows = monitor.rows()
+        figures, by_process = _node_figures(monitor.node_status, monitor.previous_status)
+        plant, mpc = figures.get("plant", {}), figures.get("mpc", {})
+        final = rows[-1] if rows else None
+        realtime = options.realtime_factor > 0
+        outage = plant.get("deadline_misses" if realtime else "safe_input_steps", 0)
+        summary = summarize(
+            scenario,
+            J1=final.J1_MJ if final else float("nan"),
+            J1_with_storage=_final_with_storage(
+                monitor, float(monitor.node_status.get("plant", {}).get("J1_MJ", "nan"))),
+            J2=final.J2 if final else float("nan"),
+            steps=len(rows),
+            solve_ms=[r.solve_ms for r in rows],
+            failures=int(mpc.get("failures", 0) or 0),
+            fallbacks=int(mpc.get("fallbacks", 0) or 0),
+            index_history=[r.weight_index for r in rows],
+            wall_time_s=time.perf_counter() - wall_start,
+            extra={
+                "mode": "realtime" if realtime else "lockstep",
+                "realtime_factor": options.realtime_factor,
+                "interrupted": interrupted,
+                "error": self.error,
+                "recorder_error": self.recorder_error,
+                "complete": len(rows) == scenario.n_steps and not self.error
+                and not interrupted,
+                "bag": options.bag,
+                "domain_id": self.domain if self.domain is not None else 0,
+                "namespace": options.namespace,
+                "log_dir": str(self.system.log_dir),
+                "exit_codes": exit_codes,
+                "restarts": dict(self.restarts),
+                "restart_events": self.events,
+                "outage_steps": int(outage or 0),
+                "nodes": figures,
+                "node_processes": by_process,
+                "wave": scenario.wave.label,
+            })
+        summary["rows"] = rows
+        return summary
 
 
 def _died_during_startup(system: SystemRun) -> str:
@@ -456,7 +669,8 @@ def _release_plant(monitor, executor, system: SystemRun, options: RunOptions,
     from rclpy.parameter_client import AsyncParameterClient
 
     deadline = time.monotonic() + options.startup_timeout_s
-    client = AsyncParameterClient(monitor, "/plant")  # lives as long as the monitor
+    # lives as long as the monitor
+    client = AsyncParameterClient(monitor, f"{options.namespace}/plant")
     future = None
     while time.monotonic() < deadline and not stop.is_set():
         executor.spin_once(timeout_sec=0.02)
@@ -496,22 +710,52 @@ def _final_with_storage(monitor, fallback: float) -> float:
     return float(entry.costs[1])
 
 
-def _node_figures(node_status: dict[str, dict[str, str]]) -> dict[str, dict]:
-    """The counters each node reported last (messages, deadline misses, fallbacks ...)."""
-    keep = {
-        "plant": ("steps", "messages_published", "plans_received", "plans_used", "plans_late",
-                  "plans_malformed", "safe_input_steps", "deadline_misses", "state_resends"),
-        "mpc": ("solves", "failures", "fallbacks", "plans_published", "dropped_states",
-                "dropped_forecasts", "dropped_weights", "repeated_states", "time_limit_hits"),
-        "weight_ctrl": ("index", "evaluations", "changes", "dropped_messages"),
-        "wave": ("forecasts_published", "excitations_published", "states_received",
-                 "states_dropped", "out_of_record"),
-    }
-    out: dict[str, dict] = {}
-    for node, keys in keep.items():
-        values = node_status.get(node, {})
-        out[node] = {k: _number(values[k]) for k in keys if k in values}
-    return out
+#: Counters reported in the summary, per node.
+NODE_COUNTERS = {
+    "plant": ("steps", "messages_published", "plans_received", "plans_used", "plans_late",
+              "plans_malformed", "safe_input_steps", "deadline_misses", "state_resends",
+              "costs_resends", "pauses"),
+    "mpc": ("solves", "failures", "fallbacks", "plans_published", "dropped_states",
+            "dropped_forecasts", "dropped_weights", "repeated_states", "stale_weight_solves",
+            "time_limit_hits"),
+    "weight_ctrl": ("index", "evaluations", "changes", "dropped_messages"),
+    "wave": ("forecasts_published", "excitations_published", "states_received",
+             "states_dropped", "out_of_record"),
+}
+
+#: Figures a restarted node carries over itself (the supervisor restores them from its state
+#: file): the last process's value is the run's, not the sum over the processes.
+CARRIED_OVER = {"weight_ctrl": ("index", "evaluations", "changes")}
+
+
+def _node_figures(node_status: dict[str, dict[str, str]],
+                  previous: dict[str, list[dict[str, str]]] | None = None
+                  ) -> tuple[dict[str, dict], dict[str, list[dict]]]:
+    """The counters of every node over the whole run, and those of each process of the
+    nodes that were restarted.
+
+    A node's counters are those its processes reported last, summed over its processes (a
+    new process counts from 0), except :data:`CARRIED_OVER`.
+    """
+    previous = previous or {}
+    totals: dict[str, dict] = {}
+    by_process: dict[str, list[dict]] = {}
+    for node, keys in NODE_COUNTERS.items():
+        processes = [*previous.get(node, []), node_status.get(node, {})]
+        figures = [{k: _number(values[k]) for k in keys if k in values}
+                   for values in processes]
+        total: dict = {}
+        for key in keys:
+            seen = [f[key] for f in figures if key in f]
+            if not seen:
+                continue
+            numbers = all(isinstance(v, (int, float)) for v in seen)
+            total[key] = sum(seen) if numbers and key not in CARRIED_OVER.get(node, ()) \
+                else seen[-1]
+        totals[node] = total
+        if len(processes) > 1:
+            by_process[node] = figures
+    return totals, by_process
 
 
 def _number(text: str):

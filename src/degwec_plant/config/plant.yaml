@@ -48,7 +48,9 @@
     min_joint_states_subscribers: 0
     # ^ subscribers of plant/joint_states to wait for before the first step (e.g. a recorder) (read-only)
     hold: false
-    # ^ true: do not take the first step until this is set to false (a runner that starts every process at once releases the plant when the other nodes and its monitor are up); changes after the start are ignored
+    # ^ true: pause before the next step (also before the first: a runner that starts every process at once releases the plant when the other nodes and its monitor are up); false: go on. While paused no timeout runs, and in real time the clock stops
+    pause_at_step: -1
+    # ^ set hold to true once instant k = pause_at_step is published (the plant then waits before taking that step); -1 = never
     start_timeout_s: 30.0
     # ^ start anyway after this wall time [s] (counted from the release of hold) (read-only)
     status_every_steps: 20

@@ -15,6 +15,17 @@ Time model (DESIGN.md section 3):
     that plan has run out.
 
 Whatever a plan says, the applied input is clamped to ``[0, u_max]`` (non-finite -> 0).
+
+Pause: ``hold`` is live.  True pauses the plant before its next step (before the first one
+too, which is how a runner that starts every process at once releases it); false resumes.
+``pause_at_step`` sets ``hold`` once instant k = ``pause_at_step`` is published, so that a
+test or a user can stop the loop at a known step (``ros2 param set /plant hold false``
+resumes).  While paused nothing advances: no plan is used, no timeout runs (the plan timeout
+and the state resend count from the release), and in real time the clock stops.
+
+A restarted node: when a new reader of ``plant/state`` or ``plant/costs`` matches while an
+instant is pending, the plant republishes that instant's state or costs (a node that comes
+back needs the instant the loop waits at), and arms the one state resend again.
 """
 
 from __future__ import annotations
@@ -23,6 +34,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -47,6 +59,9 @@ from .scenario import make_wave_source
 __all__ = ["PlantNode", "main", "PARAMS"]
 
 TIME_MODES = ("lockstep", "realtime")
+
+#: Period of the steady timer that watches timeouts, new readers and pauses [s].
+WATCH_PERIOD_S = 0.05
 
 PARAMS = (
     ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
@@ -83,9 +98,13 @@ PARAMS = (
               read_only=True),
     ParamSpec("min_joint_states_subscribers", 0, "subscribers of plant/joint_states to wait "
               "for before the first step (e.g. a recorder)", low=0, high=100, read_only=True),
-    ParamSpec("hold", False, "true: do not take the first step until this is set to false "
-              "(a runner that starts every process at once releases the plant when the "
-              "other nodes and its monitor are up); changes after the start are ignored"),
+    ParamSpec("hold", False, "true: pause before the next step (also before the first: a "
+              "runner that starts every process at once releases the plant when the other "
+              "nodes and its monitor are up); false: go on. While paused no timeout runs, "
+              "and in real time the clock stops"),
+    ParamSpec("pause_at_step", -1, "set hold to true once instant k = pause_at_step is "
+              "published (the plant then waits before taking that step); -1 = never",
+              low=-1),
     ParamSpec("start_timeout_s", 30.0, "start anyway after this wall time [s] (counted "
               "from the release of hold)", low=0.0,
               read_only=True),
@@ -115,7 +134,10 @@ class PlantNode(Node):
         duration = float(get("duration_s"))
         self._n_steps = int(round(duration / self._step)) if duration > 0 else None
         self._time_mode = get("time_mode")
+        self._hold = bool(get("hold"))
+        self._pause_at = int(get("pause_at_step"))
         self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
+        self.add_post_set_parameters_callback(self._on_parameters_set)
 
         self._pub_clock = self.create_publisher(ClockMsg, itf.TOPIC_CLOCK, itf.CLOCK)
         self._pub_state = self.create_publisher(
@@ -135,17 +157,26 @@ class PlantNode(Node):
         self._started = False
         self._finished = False
         self._published_at_ns = 0
+        self._resend_from_ns = 0
         self._resent = False
+        self._paused = False  # hold took effect after the start
+        self._readers = (0, 0)  # matched readers of state and costs at the last look
         self._latest_plan: tuple[int, np.ndarray] | None = None
         self.counters = {"steps": 0, "plans_received": 0, "plans_used": 0, "plans_late": 0,
                          "plans_malformed": 0, "safe_input_steps": 0, "deadline_misses": 0,
-                         "state_resends": 0, "messages_published": 0}
+                         "state_resends": 0, "costs_resends": 0, "pauses": 0,
+                         "messages_published": 0}
         self._start_wall_ns = self._steady.now().nanoseconds
         if self._time_mode == "realtime":
             period = self._step / float(get("realtime_factor"))
             self._timer = self.create_timer(period, self._on_realtime_tick, clock=self._steady)
+            # Readers and pauses are looked at on a slow timer of their own in real time, so
+            # that the per-step tick does no more than before.
+            self._watch_timer = self.create_timer(WATCH_PERIOD_S, self._watch,
+                                                  clock=self._steady)
         else:
-            self._timer = self.create_timer(0.05, self._on_lockstep_tick, clock=self._steady)
+            self._timer = self.create_timer(WATCH_PERIOD_S, self._on_lockstep_tick,
+                                            clock=self._steady)
         self.get_logger().info(
             f"plant ready: {self._time_mode}, {get('plant_mode')} integrator, step "
             f"{self._step} s, duration {duration} s, sea {wave_spec_from(self).label}")
@@ -158,6 +189,10 @@ class PlantNode(Node):
     @property
     def step_count(self) -> int:
         return self._k
+
+    @property
+    def paused(self) -> bool:
+        return self._paused
 
     # -- helpers -------------------------------------------------------------------------
     def _t(self, k: int) -> float:
@@ -187,7 +222,7 @@ class PlantNode(Node):
         self._pub_costs.publish(named_values_bytes(
             stamp_ns, itf.COST_JOINT_NAMES,
             [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum]))
-        self._published_at_ns = self._steady.now().nanoseconds
+        self._published_at_ns = self._resend_from_ns = self._steady.now().nanoseconds
         self._resent = False
         self._pub_clock.publish(encode_clock(stamp_ns))
         self.counters["messages_published"] += 3
@@ -198,14 +233,44 @@ class PlantNode(Node):
             self.counters["messages_published"] += 1
         sim.prepare()  # the next period's excitation, while the MPC solves
 
-    def _republish_state(self) -> None:
+    def _republish_state(self, rearm: bool = False) -> None:
+        """The pending instant's state again: the one timed resend, or (``rearm``) for a new
+        reader, after which the timed resend is armed again (counted from now)."""
         sim = self._sim
         self._pub_state.publish(named_values_bytes(
             nanoseconds_from_seconds(self._t(self._k)), itf.STATE_JOINT_NAMES,
             [*sim.xi[:5], sim.u]))
         self.counters["state_resends"] += 1
         self.counters["messages_published"] += 1
-        self._resent = True
+        self._resent = not rearm
+        if rearm:
+            self._resend_from_ns = self._steady.now().nanoseconds
+
+    def _republish_costs(self) -> None:
+        sim = self._sim
+        self._pub_costs.publish(named_values_bytes(
+            nanoseconds_from_seconds(self._t(self._k)), itf.COST_JOINT_NAMES,
+            [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum]))
+        self.counters["costs_resends"] += 1
+        self.counters["messages_published"] += 1
+
+    def _watch_readers(self) -> None:
+        """Republish the pending instant to readers that matched since the last look (a
+        restarted wave node, MPC or supervisor, a recorder, a tool)."""
+        readers = (self._pub_state.get_subscription_count(),
+                   self._pub_costs.get_subscription_count())
+        new_state, new_costs = (count > before for count, before
+                                in zip(readers, self._readers, strict=True))
+        self._readers = readers
+        if not self._started or self._finished:
+            return
+        if new_state:
+            self.get_logger().info(
+                f"a new reader of plant/state: republishing the state of t = "
+                f"{self._t(self._k)} s")
+            self._republish_state(rearm=True)
+        if new_costs:
+            self._republish_costs()
 
     def _advance(self, u_next: float, how: str) -> None:
         self._sim.advance(u_next)
@@ -222,10 +287,18 @@ class PlantNode(Node):
         every = int(self.get_parameter("status_every_steps").value)
         if how != "plan" or self._k % every == 0:
             self._publish_status(how)
+        if self._k == self._pause_at:
+            self._request_pause()
+
+    def _request_pause(self) -> None:
+        """``hold`` = true (as ``ros2 param set`` would do, so that it shows there)."""
+        self.set_parameters([Parameter("hold", value=True)])
 
     def _finish(self) -> None:
         self._finished = True
         self._timer.cancel()
+        if self._time_mode == "realtime":
+            self._watch_timer.cancel()
         self._publish_status("finished")
         self.get_logger().info(
             f"finished after {self._k} steps: J1 = {self._sim.J1:.6f} MJ, J2 = "
@@ -241,8 +314,11 @@ class PlantNode(Node):
             message = "finished"
         elif event == "waiting":
             message = "waiting for peers"
+        elif event == "paused":
+            message = "paused (hold); set hold to false to resume"
         values = dict(self.counters)
         values.update({"t_s": self._t(self._k), "finished": self._finished,
+                       "paused": self._paused, "step_index": self._k,
                        "J1_MJ": self._sim.J1, "J2": self._sim.J2,
                        "wall_time_s": (self._steady.now().nanoseconds
                                        - self._start_wall_ns) * 1e-9,
@@ -253,9 +329,49 @@ class PlantNode(Node):
 
     def _start(self) -> None:
         self._started = True
+        self._readers = (self._pub_state.get_subscription_count(),
+                         self._pub_costs.get_subscription_count())
         self.get_logger().info(f"starting at t = {self._t(0)} s")
         self._publish_instant()
         self._publish_status("started")
+        if self._pause_at == 0:
+            self._request_pause()
+
+    # -- pause ---------------------------------------------------------------------------
+    def _on_parameters_set(self, parameters: list[Parameter]) -> None:
+        for param in parameters:
+            if param.name == "pause_at_step":
+                self._pause_at = int(param.value)
+            elif param.name == "hold":
+                self._hold = bool(param.value)
+                if not self._started or self._finished:
+                    continue
+                if self._hold and not self._paused:
+                    self._pause()
+                elif not self._hold and self._paused:
+                    self._resume()
+
+    def _pause(self) -> None:
+        self._paused = True
+        self.counters["pauses"] += 1
+        self.get_logger().info(
+            f"paused at t = {self._t(self._k)} s (step {self._k}): set hold to false to "
+            "resume")
+        self._publish_status("paused")
+
+    def _resume(self) -> None:
+        """Go on from the pending instant; its timeouts count from now."""
+        self._paused = False
+        now = self._steady.now().nanoseconds
+        self._published_at_ns = self._resend_from_ns = now
+        self._resent = False
+        self.get_logger().info(f"resumed at t = {self._t(self._k)} s (step {self._k})")
+        self._publish_status("resumed")
+        plan = self._latest_plan
+        if self._time_mode == "lockstep" and plan is not None and plan[0] == self._k:
+            # The plan of the pending instant came while paused: take the step now.
+            self.counters["plans_used"] += 1
+            self._advance(float(plan[1][1]), "plan")
 
     # -- callbacks -----------------------------------------------------------------------
     def _on_plan(self, data: bytes) -> None:
@@ -281,12 +397,14 @@ class PlantNode(Node):
         if k_plan != self._k:
             self.counters["plans_late"] += 1
             return
+        if self._paused:
+            return  # kept in _latest_plan: used when the plant resumes
         self.counters["plans_used"] += 1
         self._advance(float(samples[1, 0]), "plan")
 
     def _maybe_start(self) -> None:
         """Start once released and the expected readers are matched (or timed out)."""
-        if self.get_parameter("hold").value:
+        if self._hold:
             self._start_wall_ns = self._steady.now().nanoseconds
             return
         waited = (self._steady.now().nanoseconds - self._start_wall_ns) * 1e-9
@@ -302,6 +420,9 @@ class PlantNode(Node):
         if not self._started:
             self._maybe_start()
             return
+        self._watch_readers()
+        if self._paused or self._finished:
+            return
         now = self._steady.now().nanoseconds
         waited = (now - self._published_at_ns) * 1e-9
         if waited > self.get_parameter("plan_timeout_s").value:
@@ -309,8 +430,14 @@ class PlantNode(Node):
                 f"no plan for t = {self._t(self._k)} s within {waited:.2f} s: applying the "
                 "safe input u = 0", throttle_duration_sec=5.0)
             self._advance(0.0, "safe")
-        elif waited > self.get_parameter("resend_after_s").value and not self._resent:
+        elif not self._resent and (now - self._resend_from_ns) * 1e-9 \
+                > self.get_parameter("resend_after_s").value:
             self._republish_state()
+
+    def _watch(self) -> None:
+        """Real time: the slow timer (new readers; the start is taken by the step tick)."""
+        if self._started and not self._finished:
+            self._watch_readers()
 
     def _on_realtime_tick(self) -> None:
         if self._finished:
@@ -318,6 +445,8 @@ class PlantNode(Node):
         if not self._started:
             self._maybe_start()
             return
+        if self._paused:
+            return  # the clock stands still
         plan = self._latest_plan
         if plan is not None and plan[0] == self._k:
             self.counters["plans_used"] += 1

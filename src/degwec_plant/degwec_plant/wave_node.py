@@ -64,6 +64,8 @@ PARAMS = (
 
 #: Longest wait for ``min_forecast_subscribers`` after the start [s].
 READERS_WAIT_S = 10.0
+#: Period at which the node looks for new forecast readers [s, steady clock].
+NEW_READERS_PERIOD_S = 0.1
 
 
 class WaveNode(Node):
@@ -108,6 +110,9 @@ class WaveNode(Node):
         if self._min_readers:
             self._readers_timer = self.create_timer(0.02, self._on_readers_tick,
                                                     clock=self._steady)
+        # A reader that matches later (a restarted MPC) gets the current forecasts at once,
+        # not only with the next state.
+        self.create_timer(NEW_READERS_PERIOD_S, self._on_new_readers_tick, clock=self._steady)
         self.get_logger().info(f"wave ready: {spec.label}, horizon {horizon} s, forecast "
                                f"error {spec.forecast_error}")
 
@@ -146,6 +151,16 @@ class WaveNode(Node):
             self._answer(k)
         if not self._min_readers:
             self._readers_timer.cancel()
+
+    def _on_new_readers_tick(self) -> None:
+        """Republish the forecasts of the current instant (and the one ahead) when a reader
+        has matched since the last look."""
+        readers = self._pub_forecast.get_subscription_count()
+        new_reader = readers > self._readers
+        self._readers = readers
+        if new_reader and self._last_k >= 0 and self._held_k is None:
+            if self._publish_forecast(self._last_k, ahead=False) and self._ahead:
+                self._publish_forecast(self._last_k + 1, ahead=True)
 
     def _answer(self, k: int) -> None:
         """Forecast (and the one ahead), excitation and status of instant k."""

@@ -49,6 +49,16 @@ def _parse_ints(text: str) -> list[int]:
             f"{text!r}: expected comma-separated integers, e.g. 1,2,3") from None
 
 
+def _domain_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 232:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a ROS domain id 0..232")
+    return value
+
+
 def add_sweep_arguments(parser: argparse.ArgumentParser, default_out: str) -> None:
     """Output directory, parallelism, distributed engine, ROS backend."""
     g = parser.add_argument_group("sweep")
@@ -64,9 +74,10 @@ def add_sweep_arguments(parser: argparse.ArgumentParser, default_out: str) -> No
     g.add_argument("--ros", action="store_true",
                    help="run each closed loop through the ROS 2 node processes (one bag per "
                         "case under DIR/bags/)")
-    g.add_argument("--ros-domain-base", type=int, default=80, metavar="ID",
-                   help="ROS_DOMAIN_ID of the first --ros case; case i uses ID + i %% 10 "
-                        "(default %(default)s)")
+    g.add_argument("--domain-id", type=_domain_id, default=None, metavar="N",
+                   help="ROS_DOMAIN_ID of the --ros cases (default: the exported "
+                        "ROS_DOMAIN_ID, else the ROS default 0); cases that run at the same "
+                        "time share it, each in a ROS namespace of its own")
     g.add_argument("--mpc-option", action="append", default=[], metavar="FIELD=VALUE",
                    help="an MpcConfig field for every MPC, e.g. solver=fatrop (repeatable)")
     g.add_argument("--no-plots", action="store_true", help="write tables only")
@@ -204,7 +215,7 @@ def run_sweep(cases, args: argparse.Namespace) -> dict[str, dict]:
 
     return run_cases(cases, args.out, jobs=args.jobs, dask_scheduler=args.dask_scheduler,
                      progress=None if args.quiet else SweepProgress(),
-                     ros_domain_base=args.ros_domain_base)
+                     domain_id=args.domain_id)
 
 
 def write_table(path: str | Path, rows: Sequence[Mapping[str, Any]],

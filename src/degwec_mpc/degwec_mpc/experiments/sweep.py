@@ -23,8 +23,8 @@ closed_loop_case(scenario, label, mpc_options=None, ros=False)
 ocp_case(wave, t0, window_s, step_s, weights, label, x0=None, u0=0.0, mpc_options=None)
 wave_name(wave)
     Short name of a sea (record column or generator seed).
-run_cases(cases, out_dir, jobs=None, dask_scheduler="", progress=None, ros_domain_base=80,
-          ros_domain_span=10) -> dict[str, dict]
+run_cases(cases, out_dir, jobs=None, dask_scheduler="", progress=None, domain_id=None)
+    -> dict[str, dict]
 execute_case(case, runtime) -> dict
     Compute one case (what a worker does); also usable directly.
 load_result(out_dir, case) -> dict | None
@@ -59,6 +59,7 @@ __all__ = [
     "load_result",
     "effective_mpc_options",
     "result_path",
+    "ros_namespace",
     "SweepProgress",
     "SweepError",
     "RESULT_VERSION",
@@ -246,10 +247,12 @@ def _run_closed_loop_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, A
 
             shutil.rmtree(bag)
         bag.parent.mkdir(parents=True, exist_ok=True)
+        # Cases that run at the same time share the domain; each one's nodes, topics and
+        # sim time (/clock) live in a namespace of its own, so that they never meet.
+        namespace = ros_namespace(case)
         summary = run_system(scenario, RunOptions(
-            bag=str(bag), domain_id=int(runtime.get("domain_id", 80)),
-            topic_prefix=f"/degwec_{case.key[:10]}",
-            log_dir=str(out_dir / "logs" / case.key)))
+            bag=str(bag), domain_id=runtime.get("domain_id"), topic_prefix=namespace,
+            namespace=namespace, log_dir=str(out_dir / "logs" / case.key)))
         rows = summary.pop("rows")
         if not summary.get("complete", False):
             raise SweepError(f"case {case.label!r}: the ROS run did not complete "
@@ -262,6 +265,11 @@ def _run_closed_loop_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, A
     summary["fallback_steps"] = sum(1 for r in rows if r.fallback)
     summary["solver_statuses"] = sorted({r.solver_status for r in rows})
     return {"summary": summary, "trace": _trace_columns(rows)}
+
+
+def ros_namespace(case: Case) -> str:
+    """The ROS namespace of a case run through the nodes (nodes, topics and its /clock)."""
+    return f"/degwec_{case.key[:10]}"
 
 
 def _optional_module(name: str, why: str):
@@ -290,7 +298,8 @@ def execute_case(case: Case, runtime: Mapping[str, Any] | None = None) -> dict[s
     """Compute ``case`` and return its result document (what is written to the file).
 
     ``runtime`` holds settings that do not change the result: ``out_dir`` (bags, logs and
-    the execution log), ``domain_id`` (ROS runs).
+    the execution log), ``domain_id`` (ROS runs; None: the exported ``ROS_DOMAIN_ID``, else
+    the ROS default).
     """
     runtime = dict(runtime or {})
     start = time.perf_counter()
@@ -373,7 +382,7 @@ class SweepProgress:
 
 def run_cases(cases: Iterable[Case], out_dir: str | Path, *, jobs: int | None = None,
               dask_scheduler: str = "", progress: Callable[[int, int, int, str], None] | None
-              = None, ros_domain_base: int = 80, ros_domain_span: int = 10,
+              = None, domain_id: int | None = None,
               dask_client=None) -> dict[str, dict[str, Any]]:
     """Compute every case not already stored in ``out_dir``; return all results by key.
 
@@ -389,8 +398,10 @@ def run_cases(cases: Iterable[Case], out_dir: str | Path, *, jobs: int | None = 
         Address of a dask.distributed scheduler; the cases are submitted there instead.
     progress : callable, optional
         ``progress(done, total, reused, label)`` after each case.
-    ros_domain_base, ros_domain_span : int
-        ROS cases get ``ROS_DOMAIN_ID = base + (i % span)`` (and their own topic prefix).
+    domain_id : int, optional
+        ROS_DOMAIN_ID of the ROS cases (default: the exported ``ROS_DOMAIN_ID``, else the ROS
+        default).  Cases that run at the same time share it: each runs in its own namespace
+        (:func:`ros_namespace`: node names, topics and ``/clock`` under it).
     dask_client : distributed.Client, optional
         An existing client (instead of ``dask_scheduler``), e.g. of a LocalCluster.
 
@@ -416,10 +427,8 @@ def run_cases(cases: Iterable[Case], out_dir: str | Path, *, jobs: int | None = 
     reused = len(results)
     if progress is not None and reused:
         progress(reused, total, reused, "stored results")
-    runtimes = {}
-    for i, case in enumerate(pending):
-        runtimes[case.key] = {"out_dir": str(out.resolve()),
-                              "domain_id": ros_domain_base + i % max(1, ros_domain_span)}
+    runtimes = {case.key: {"out_dir": str(out.resolve()), "domain_id": domain_id}
+                for case in pending}
     failures: list[str] = []
 
     def accept(case: Case, doc: dict[str, Any] | None, error: BaseException | None) -> None:
