@@ -1,17 +1,22 @@
 """Fault injection with the nodes as separate processes (as ``degwec run`` starts them).
 
-- The MPC process is killed mid-run: the plant applies the safe input after its timeout,
-  says so (status, log), and uses plans again once a new MPC process is up; the recording
-  (recorder process, read back) shows the gap: no plan for those instants, a plant/status
-  ``safe`` event for each of them, u = 0 applied.
-- The weight supervisor is killed: the lockstep MPC does not block (stale weights, said in
-  its status); a restarted supervisor takes over from its state file.
+- ``degwec run`` supervises its nodes: a wave node, MPC or supervisor killed with SIGKILL in
+  the middle of a lockstep and of a real-time run is started again, the run completes on its
+  own (exit 0) and its summary and bag cover the whole duration; the restarted supervisor
+  resumes from its state file.  The plant's death, and any death with ``--no-respawn``,
+  ends the run with an error and the summary of what was gathered.
+- The MPC process is killed mid-run without a runner: the plant applies the safe input after
+  its timeout, says so (status, log), and uses plans again once a new MPC process is up; the
+  recording shows the gap: no plan for those instants, a ``safe`` event for each, u = 0.
 - The recorder is killed with SIGKILL during ``degwec run``: the run goes on to the end and
   says so; ``degwec bag repair`` recovers every message up to the last chunk.
 - The bag's filesystem fills up: the recorder stops with a clear error, the run goes on.
 - The runner keeps DDS discovery on this host unless ``--network``.
 
-Every test uses its own topic prefix; waits are on conditions, never fixed sleeps.
+No test races the loop's speed: a node is killed while the plant is paused at a known step
+(``pause_at_step``; the pause shows in the plant's parameters, which are read through its
+parameter service, so no message can be missed), then the plant is released.  Every test
+uses its own topic prefix; waits are on conditions, never fixed sleeps.
 """
 
 from __future__ import annotations
@@ -28,7 +33,10 @@ from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -37,12 +45,14 @@ from degwec_bringup.monitor import RunMonitor
 from degwec_bringup.runner import RunOptions, SystemRun, node_commands
 from degwec_plant import interfaces as itf
 from degwec_plant.ros_messages import status_values, step_index
-from degwec_plant.scenario import Scenario, WaveSpec
+from degwec_plant.scenario import Scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-EXCERPT = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
 STEP_S = 0.5
+#: Module of each node process, as it appears on its command line.
+MODULES = {"plant": "plant_node", "wave": "wave_node", "mpc": "mpc_node",
+           "weight_ctrl": "weight_ctrl_node", "recorder": "recorder_node"}
 
 
 def _processes_with(tag: str) -> list[str]:
@@ -62,6 +72,39 @@ def _env() -> dict[str, str]:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+class PlantControl:
+    """The plant's pause control through its parameter service (as ``ros2 param``)."""
+
+    def __init__(self, node: Node, spin, name: str = "/plant") -> None:
+        self.client = AsyncParameterClient(node, name)
+        self.spin = spin  # spin(condition, timeout_s) -> bool
+
+    def _answer(self, future):
+        assert self.spin(future.done, 30.0), "the plant's parameter service did not answer"
+        return future.result()
+
+    def get(self) -> tuple[bool, int] | None:
+        """(hold, pause_at_step), or None while the plant's service is not up."""
+        if not self.client.services_are_ready():
+            return None
+        values = self._answer(self.client.get_parameters(["hold", "pause_at_step"])).values
+        return values[0].bool_value, values[1].integer_value
+
+    def set(self, **values) -> None:
+        """Set parameters in the given order (e.g. the next pause first, then the release)."""
+        assert self.spin(self.client.services_are_ready, 30.0)
+        results = self._answer(self.client.set_parameters(
+            [Parameter(k, value=v) for k, v in values.items()])).results
+        assert all(r.successful for r in results), [r.reason for r in results]
+
+    def wait_paused(self, timeout_s: float = 120.0, alive=lambda: True) -> bool:
+        """Until a ``pause_at_step`` has triggered: hold is true and the request is back at
+        -1 (before the release by the runner hold is true with the request still set)."""
+        def paused() -> bool:
+            return not alive() or self.get() == (True, -1)
+        return self.spin(paused, timeout_s) and alive()
 
 
 class StatusLog:
@@ -151,8 +194,12 @@ def _bag_messages(bag: Path, prefix: str):
              itf.TOPIC_MPC_STATUS: DiagnosticArray}
     out = []
     with BagReader(bag) as reader:
-        topics = [itf.topic(prefix, name) for name in types]
+        topics = [itf.topic(prefix, name) for name in types] + [itf.TOPIC_CLOCK]
         for m in reader.messages(topics):
+            if m.topic == itf.TOPIC_CLOCK:
+                clock = deserialize_message(m.data, Clock)
+                out.append((m.topic, step_index(clock.clock, 0.0, STEP_S), clock))
+                continue
             name = m.topic[len(prefix) + 1:]
             msg = deserialize_message(m.data, types[name])
             out.append((name, step_index(msg.header.stamp, 0.0, STEP_S), msg))
@@ -163,16 +210,17 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
         ros_context, tmp_path):
     tag = f"/pf_mpc_{os.getpid()}"
     bag = tmp_path / "bag"
-    # 240 steps: the loop (a few ms per step) is still running when the monitor, which
-    # polls at 20 Hz, has seen the first steps and the MPC is killed.
-    scenario = Scenario(duration_s=120.0, horizon_s=10.0, plant="nominal", w2=0.4)
+    k_kill = 6
+    scenario = Scenario(duration_s=30.0, horizon_s=5.0, plant="nominal", w2=0.4)
     options = RunOptions(bag=str(bag), topic_prefix=tag, plan_timeout_s=0.5)
     n = scenario.n_steps
-    with ProcessSystem(ros_context, scenario, options, tmp_path / "logs") as run:
+    extra = {"plant": ["-p", f"pause_at_step:={k_kill}"]}
+    with ProcessSystem(ros_context, scenario, options, tmp_path / "logs", extra) as run:
         monitor = run.monitor
-        assert run.spin(lambda: monitor.completed_steps() >= 6, 120.0), run.logs()
+        plant = PlantControl(monitor, run.spin)
+        assert plant.wait_paused(), run.logs()
         run.kill("mpc")
-        k_kill = monitor.completed_steps()
+        plant.set(hold=False)
         plant_status = run.status.messages[itf.TOPIC_PLANT_STATUS]
         assert run.spin(lambda: sum(1 for s in plant_status if s[2].get("event") == "safe")
                         >= 3, 60.0), run.logs()
@@ -199,7 +247,7 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
     # The gap: contiguous instants from the kill on, each one a recorded safe-input event
     # with u = 0 applied; plans before and after it (the loop resumed).
     assert gap and gap == list(range(gap[0], gap[-1] + 1)), gap
-    assert gap[0] >= k_kill - 1 and gap[-1] < n - 1
+    assert gap[0] in (k_kill, k_kill + 1) and gap[-1] < n - 1
     assert set(gap) <= safe and len(safe) == safe_steps
     assert all(applied[k + 1] == 0.0 for k in safe)
     assert min(plans) == 0 and max(plans) >= n - 1
@@ -210,99 +258,218 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
                                 if "fallback" in v)
 
 
-def test_killed_supervisor_does_not_block_and_its_restart_resumes_from_the_state_file(
-        ros_context, tmp_path):
-    tag = f"/pf_sup_{os.getpid()}"
-    state_file = tmp_path / "weight_ctrl_state.json"
-    # Long enough that the loop is still running when the new supervisor is up.
-    scenario = Scenario(duration_s=600.0, horizon_s=10.0, plant="nominal", index=15,
-                        adaptive=True, damage_target=1e-3, target_time_s=100.0,
-                        eval_every_s=2.5,
-                        wave=WaveSpec(record=str(EXCERPT), column="seed_4_Nm"))
-    options = RunOptions(topic_prefix=tag, plan_timeout_s=10.0)
-    extra = {"weight_ctrl": ["-p", f"state_file:={state_file}"],
-             "mpc": ["-p", "weights_timeout_s:=0.5"]}
-    with ProcessSystem(ros_context, scenario, options, tmp_path / "logs", extra) as run:
-        weight_status = run.status.messages[itf.TOPIC_WEIGHT_STATUS]
-        mpc_status = run.status.messages[itf.TOPIC_MPC_STATUS]
-        assert run.spin(lambda: any(int(s[2].get("changes", 0)) >= 1 for s in weight_status),
-                        180.0), run.logs()
-        evaluations = int(weight_status[-1][2]["evaluations"])
-        assert run.spin(lambda: int(weight_status[-1][2]["evaluations"]) > evaluations, 60.0)
-        run.kill("weight_ctrl")
-        saved = json.loads(state_file.read_text())
-        assert run.spin(lambda: sum(1 for s in mpc_status
-                                    if s[2].get("weights_stale") == "true") >= 4, 60.0), \
-            run.logs()
-        assert "solving with the last weights" in run.log("mpc")
-        stale = [s for s in mpc_status if s[2].get("weights_stale") == "true"]
-        assert all(s[0] >= 1 and "stale weights" in s[1] for s in stale)
-        assert len({s[2]["w2"] for s in stale}) == 1, "the last weights are kept"
-        before_restart = len(weight_status)
-        run.restart("weight_ctrl")
-        assert run.spin(lambda: len(weight_status) > before_restart + 2, 60.0), run.logs()
-        assert run.spin(lambda: run.monitor.plant_finished, 240.0), run.logs()
-        restart_log = run.log("weight_ctrl")
-        final_plant = run.monitor.node_status["plant"]
-    assert _processes_with(tag) == []
-    # The restarted supervisor took over the recorded state, not a fresh one.
-    assert f"index {saved['index']}" in restart_log and "restored weight controller" in \
-        restart_log
-    # Its counters go on from the saved ones (its very first status, published before the
-    # monitor may have discovered the new process, can be missed: look at all of them).
-    after = [s[2] for s in weight_status[before_restart:]]
-    assert saved["evaluations"] > 0 and saved["changes"] >= 1
-    assert all(int(v["evaluations"]) >= saved["evaluations"] for v in after)
-    assert all(int(v["changes"]) >= saved["changes"] for v in after)
-    initial = [v for v in after if v["step_index"] == ""]
-    assert all(int(v["index"]) == saved["index"] for v in initial)
-    assert int(after[-1]["evaluations"]) > saved["evaluations"]
-    # Once the supervisor was back, the MPC waited for its weights again.
-    later = [s for s in mpc_status[-10:] if "weights_stale" in s[2]]
-    assert later and all(s[2]["weights_stale"] == "false" for s in later)
-    assert int(final_plant["safe_input_steps"]) == 0
-    assert int(final_plant["steps"]) == scenario.n_steps
-
-
 def _degwec(*args: str) -> list[str]:
     return [sys.executable, "-m", "degwec_bringup.cli", *args]
 
 
-def _run_args(tag: str, duration: float) -> list[str]:
-    return ["run", "--horizon", "10", "--duration", str(duration), "--plant", "nominal",
-            "--topic-prefix", tag, "--domain-id", os.environ["ROS_DOMAIN_ID"], "--quiet"]
+def _run_args(tag: str, duration: float, horizon: float = 10.0) -> list[str]:
+    return ["run", "--horizon", str(horizon), "--duration", str(duration), "--plant",
+            "nominal", "--topic-prefix", tag, "--domain-id", os.environ["ROS_DOMAIN_ID"],
+            "--quiet"]
+
+
+class RunProcess:
+    """``degwec run`` as a subprocess and a probe node of this process in its domain."""
+
+    def __init__(self, ros_context, executor, command: list[str]) -> None:
+        self.probe = Node(f"fault_probe_{os.getpid()}", context=ros_context)
+        executor.add_node(self.probe)
+        self.executor = executor
+        self.proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env=_env())
+        self.plant = PlantControl(self.probe, self.spin)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def spin(self, condition, timeout_s: float) -> bool:
+        return spin_until(self.executor, condition, timeout_s)
+
+    def finish(self, timeout_s: float = 240.0) -> tuple[str, str]:
+        return self.proc.communicate(timeout=timeout_s)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.communicate()
+        self.probe.destroy_node()
+
+    def failed(self) -> str:
+        if self.proc.poll() is None:
+            return "the run is still going"
+        out, err = self.proc.communicate()
+        return f"degwec run exited with {self.proc.returncode}: {err[-3000:]}"
+
+
+def _subscriber_gids(node: Node, topic: str, node_name: str) -> set[bytes]:
+    """Endpoint ids of the subscriptions of ``node_name`` on ``topic`` (as the graph has
+    them: a killed process's endpoints stay until their lease ends)."""
+    return {bytes(info.endpoint_gid) for info in node.get_subscriptions_info_by_topic(topic)
+            if info.node_name == node_name}
+
+
+#: The scenario of the respawn tests: 60 steps with a short horizon and an adaptive
+#: supervisor that evaluates every 5 steps (so that its state file holds decisions).
+RESPAWN_SCENARIO = ["--adaptive", "--index", "15", "--damage-target", "0.001",
+                    "--target-time", "100", "--eval-every", "2.5"]
+RESPAWN_STEPS = 60
+#: The node is killed while the plant is paused at K_KILL; the plant pauses again at
+#: K_BACK until the new process is up, so that it takes part in the rest of the run.
+K_KILL, K_BACK = 12, 16
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+@pytest.mark.parametrize("node", ["wave", "mpc", "weight_ctrl"])
+def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorded(
+        ros_context, executor, tmp_path, node, mode):
+    tag = f"/pf_re_{node}_{mode}_{os.getpid()}"
+    out = tmp_path / "run"
+    n = RESPAWN_STEPS
+    scenario = [*RESPAWN_SCENARIO, "--horizon", "5", "--duration", str(n * STEP_S),
+                "--plant", "nominal"]
+    # The domain is the exported ROS_DOMAIN_ID (conftest sets one per test process): no
+    # --domain-id here.
+    command = _degwec("run", *scenario, "--topic-prefix", tag, "--out", str(out), "--quiet",
+                      "--pause-at-step", str(K_KILL), "--respawn-delay", "1")
+    # Lockstep: a plan timeout that no restart reaches, so the outage costs no step.
+    command += ["--realtime", "10"] if mode == "realtime" else ["--plan-timeout", "60"]
+    run = RunProcess(ros_context, executor, command)
+    reader_topic = itf.topic(tag, itf.TOPIC_COSTS if node == "weight_ctrl"
+                             else itf.TOPIC_STATE)
+    try:
+        assert run.plant.wait_paused(alive=run.alive), run.failed()
+        before = _subscriber_gids(run.probe, reader_topic, node)
+        pid = _pid_of(tag, MODULES[node])
+        os.kill(pid, signal.SIGKILL)
+        # Until the runner has reaped it (it notes the death at the step the plant is at).
+        assert run.spin(lambda: not Path(f"/proc/{pid}").exists(), 60.0), run.failed()
+        # Released while the node is down (in real time the outage shows as deadline
+        # misses); paused again at K_BACK until the restarted process has subscribed.
+        run.plant.set(pause_at_step=K_BACK, hold=False)
+        assert run.plant.wait_paused(alive=run.alive), run.failed()
+        assert run.spin(lambda: _subscriber_gids(run.probe, reader_topic, node) - before
+                        or not run.alive(), 120.0) and run.alive(), run.failed()
+        run.plant.set(hold=False)
+        stdout, stderr = run.finish()
+    finally:
+        run.close()
+    assert run.proc.returncode == 0, stderr + stdout
+    assert f"node '{node}' exited with code -9" in stderr and "starting it again" in stderr
+    assert f"restarts: {node} (exit code -9 at step {K_KILL}" in stdout
+    assert _processes_with(tag) == []
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] and not summary["error"] and summary["mpc_steps"] == n
+    assert summary["restarts"] == {name: int(name == node)
+                                   for name in ("wave", "mpc", "weight_ctrl")}
+    (event,) = summary["restart_events"]
+    assert event["node"] == node and event["exit_code"] == -signal.SIGKILL
+    assert event["step"] == K_KILL and K_KILL <= event["restarted_at_step"] <= K_BACK
+    assert set(summary["exit_codes"].values()) == {0}
+    plant = summary["nodes"]["plant"]
+    assert plant["steps"] == n and plant["pauses"] == 2
+    outage = plant["deadline_misses"] if mode == "realtime" else plant["safe_input_steps"]
+    assert summary["outage_steps"] == outage
+    # The node's figures of both processes; the new one did its part of the run.
+    first, second = summary["node_processes"][node]
+    work = {"wave": "forecasts_published", "mpc": "solves", "weight_ctrl": "evaluations"}
+    assert second.get(work[node], 0) > 0
+    assert len((out / "trace.csv").read_text().splitlines()) == n + 1
+
+    messages = _bag_messages(out / "bag", tag)
+    for topic in (itf.TOPIC_STATE, itf.TOPIC_COSTS, "/clock"):
+        stamps = {k for name, k, _ in messages if name == topic}
+        assert stamps == set(range(n + 1)), f"{topic}: every instant is in the bag"
+    planned = {k for name, k, _ in messages if name == itf.TOPIC_PLAN}
+    if mode == "lockstep":
+        # No step fell back: every instant has its plan, in the bag too.
+        assert outage == 0 and planned >= set(range(n))
+    else:
+        # Every instant without a recorded plan was a deadline miss; with the wave node or
+        # the MPC down there were some (the plant ran K_KILL..K_BACK without them).
+        assert len(set(range(n)) - planned) <= outage
+        assert outage >= (1 if node in ("wave", "mpc") else 0)
+    if node == "mpc":
+        # Nothing of either process is missing from the bag, and the summary sums them.
+        plans = sum(1 for name, _, _ in messages if name == itf.TOPIC_PLAN)
+        assert summary["nodes"]["mpc"]["plans_published"] == plans \
+            == first["plans_published"] + second["plans_published"]
+    log = (out / "logs" / f"{node}.log").read_text()
+    assert "----- restart 1 (the previous process exited with code -9" in log
+    if node == "weight_ctrl":
+        # The restarted supervisor took over from the state file in the run's directory,
+        # and its counters go on from the saved ones (they are carried over, not summed).
+        state_file = out / "logs" / "weight_ctrl_state.json"
+        assert f"restored weight controller state from {state_file}" in log
+        saved = json.loads(state_file.read_text())
+        assert summary["nodes"]["weight_ctrl"]["evaluations"] == second["evaluations"] \
+            == saved["evaluations"] > first["evaluations"] > 0
+    if node == "wave" and mode == "lockstep":
+        # The restarted wave node serves the same forecasts: the result is that of the
+        # offline loop, bit for bit.
+        sim = subprocess.run(_degwec("simulate", *scenario, "--quiet", "--trace",
+                                     str(tmp_path / "sim.csv")),
+                             capture_output=True, text=True, timeout=300)
+        assert sim.returncode == 0, sim.stderr
+        column = lambda path: [line.split(",")[1]  # noqa: E731
+                               for line in path.read_text().splitlines()]
+        assert column(out / "trace.csv") == column(tmp_path / "sim.csv")
+
+
+@pytest.mark.parametrize(("node", "options"), [("plant", []), ("mpc", ["--no-respawn"])])
+def test_the_plants_death_and_any_death_without_respawn_end_the_run_with_its_summary(
+        ros_context, executor, tmp_path, node, options):
+    tag = f"/pf_end_{node}_{os.getpid()}"
+    out = tmp_path / "run"
+    run = RunProcess(ros_context, executor, _degwec(
+        *_run_args(tag, 20.0, horizon=5.0), "--out", str(out), "--pause-at-step", "8",
+        *options))
+    try:
+        assert run.plant.wait_paused(alive=run.alive), run.failed()
+        os.kill(_pid_of(tag, MODULES[node]), signal.SIGKILL)
+        if node != "plant":
+            run.plant.set(hold=False)
+        stdout, stderr = run.finish()
+    finally:
+        run.close()
+    assert run.proc.returncode == 1, stderr
+    assert f"error: node '{node}' exited with code -9 before the scenario ended" in stderr
+    assert "starting it again" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert not summary["complete"] and summary["error"]
+    assert 8 <= summary["mpc_steps"] < 40
+    assert summary["restarts"] == {"wave": 0, "mpc": 0, "weight_ctrl": 0}
+    assert (out / "bag" / "metadata.yaml").is_file()
+    assert _processes_with(tag) == []
 
 
 def test_recorder_killed_during_a_run_the_loop_goes_on_and_repair_recovers_the_bag(
         ros_context, executor, tmp_path):
     tag = f"/pf_rec_{os.getpid()}"
     out = tmp_path / "run"
-    probe = Node("recorder_probe", context=ros_context)
+    steps = 80
     recorder = {}
-    probe.create_subscription(DiagnosticArray, itf.topic(tag, "recorder/status"),
-                              lambda m: recorder.update(status_values(m)), itf.LATCHED)
-    executor.add_node(probe)
-    # Long enough that the loop still runs when the first chunks are on disk (the loop
-    # steps a 10 s horizon in a few ms: 80 steps were over before the first flush).
-    steps = 800
-    proc = subprocess.Popen(_degwec(*_run_args(tag, steps * STEP_S), "--out", str(out)),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=_env())
+    run = RunProcess(ros_context, executor, _degwec(
+        *_run_args(tag, steps * STEP_S), "--out", str(out), "--pause-at-step", "40"))
+    run.probe.create_subscription(DiagnosticArray, itf.topic(tag, "recorder/status"),
+                                  lambda m: recorder.update(status_values(m)), itf.LATCHED)
     try:
-        assert spin_until(executor, lambda: int(recorder.get("persisted_message_count", 0))
-                          >= 150 or proc.poll() is not None, 180.0)
-        assert proc.poll() is None, proc.communicate()
-        os.kill(_pid_of(tag, "recorder_node"), signal.SIGKILL)
-        stdout, stderr = proc.communicate(timeout=300)
+        # Paused halfway: the recorder writes its chunks meanwhile (at least every second).
+        assert run.plant.wait_paused(alive=run.alive), run.failed()
+        assert run.spin(lambda: int(recorder.get("persisted_message_count", 0)) >= 150
+                        or not run.alive(), 120.0) and run.alive(), run.failed()
+        os.kill(_pid_of(tag, MODULES["recorder"]), signal.SIGKILL)
+        run.plant.set(hold=False)
+        stdout, stderr = run.finish()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 1, stderr
+        run.close()
+    assert run.proc.returncode == 1, stderr
     assert "recording failed: recorder exited with code -9" in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] and summary["mpc_steps"] == steps and not summary["error"]
     assert summary["nodes"]["plant"]["safe_input_steps"] == 0
-    assert summary["recorder_error"]
+    assert summary["recorder_error"] and summary["restarts"] == {
+        "wave": 0, "mpc": 0, "weight_ctrl": 0}
     assert _processes_with(tag) == []
 
     repaired = subprocess.run(_degwec("bag", "repair", str(out / "bag")), capture_output=True,
@@ -315,7 +482,7 @@ def test_recorder_killed_during_a_run_the_loop_goes_on_and_repair_recovers_the_b
         total = sum(1 for _ in reader.messages())
     # Everything up to the last chunk: a prefix of the run with no hole.
     assert total >= 150
-    assert stamps == list(range(len(stamps))) and 0 < len(stamps) <= steps + 1
+    assert stamps == list(range(len(stamps))) and 0 < len(stamps) <= 41
 
 
 def test_full_disk_stops_the_recorder_with_a_clear_error_and_the_loop_goes_on(tmp_path):

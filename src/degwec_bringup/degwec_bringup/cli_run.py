@@ -24,7 +24,26 @@ __all__ = ["add_arguments", "main", "RUN_OUTPUTS"]
 RUN_OUTPUTS = ("bag", "summary.json", "trace.csv", "logs")
 
 
+EPILOG = """\
+ROS domain: --domain-id, else the exported ROS_DOMAIN_ID, else the ROS default (0); the
+first line printed names it with the command that inspects the running system from
+another terminal. DDS discovery stays on this host unless --network.
+
+Supervision: a wave node, MPC or supervisor process that dies before the scenario ends is
+started again after --respawn-delay (at most --max-restarts per node; the supervisor
+resumes from its state file in the log directory); the summary counts the restarts and
+the steps without a plan in time (outage_steps). The plant is the clock: its death ends
+the run. A node that dies during the start-up ends the run too.
+
+Exit status: 0 the scenario completed (restarts included), 1 an error (a node died for
+good, the recording failed), 2 a bad option, 130 interrupted (Ctrl-C, SIGTERM); the
+summary is written in every case.
+"""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = EPILOG
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     add_scenario_arguments(parser)
     system = parser.add_argument_group("ROS system")
     system.add_argument("--realtime", type=float, default=None, metavar="FACTOR",

@@ -50,7 +50,7 @@
     hold: false
     # ^ true: pause before the next step (also before the first: a runner that starts every process at once releases the plant when the other nodes and its monitor are up); false: go on. While paused no timeout runs, and in real time the clock stops
     pause_at_step: -1
-    # ^ set hold to true once instant k = pause_at_step is published (the plant then waits before taking that step); -1 = never
+    # ^ once instant k = pause_at_step is published, set hold to true (the plant then waits before taking that step) and this back to -1; -1 = no pause to come
     start_timeout_s: 30.0
     # ^ start anyway after this wall time [s] (counted from the release of hold) (read-only)
     status_every_steps: 20

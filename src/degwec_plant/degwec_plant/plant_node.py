@@ -18,9 +18,9 @@ Whatever a plan says, the applied input is clamped to ``[0, u_max]`` (non-finite
 
 Pause: ``hold`` is live.  True pauses the plant before its next step (before the first one
 too, which is how a runner that starts every process at once releases it); false resumes.
-``pause_at_step`` sets ``hold`` once instant k = ``pause_at_step`` is published, so that a
-test or a user can stop the loop at a known step (``ros2 param set /plant hold false``
-resumes).  While paused nothing advances: no plan is used, no timeout runs (the plan timeout
+``pause_at_step`` sets ``hold`` (and itself back to -1) once instant k = ``pause_at_step``
+is published, so that a test or a user can stop the loop at a known step
+(``ros2 param set /plant hold false`` resumes).  While paused nothing advances: no plan is used, no timeout runs (the plan timeout
 and the state resend count from the release), and in real time the clock stops.
 
 A restarted node: when a new reader of ``plant/state`` or ``plant/costs`` matches while an
@@ -102,9 +102,9 @@ PARAMS = (
               "runner that starts every process at once releases the plant when the other "
               "nodes and its monitor are up); false: go on. While paused no timeout runs, "
               "and in real time the clock stops"),
-    ParamSpec("pause_at_step", -1, "set hold to true once instant k = pause_at_step is "
-              "published (the plant then waits before taking that step); -1 = never",
-              low=-1),
+    ParamSpec("pause_at_step", -1, "once instant k = pause_at_step is published, set hold "
+              "to true (the plant then waits before taking that step) and this back to -1; "
+              "-1 = no pause to come", low=-1),
     ParamSpec("start_timeout_s", 30.0, "start anyway after this wall time [s] (counted "
               "from the release of hold)", low=0.0,
               read_only=True),
@@ -291,8 +291,11 @@ class PlantNode(Node):
             self._request_pause()
 
     def _request_pause(self) -> None:
-        """``hold`` = true (as ``ros2 param set`` would do, so that it shows there)."""
-        self.set_parameters([Parameter("hold", value=True)])
+        """``pause_at_step`` has triggered: it goes back to -1 (a one-shot request, so that
+        ``ros2 param get`` tells a pause that has happened from one still to come) and
+        ``hold`` becomes true, as ``ros2 param set`` would do it."""
+        self.set_parameters([Parameter("pause_at_step", value=-1),
+                             Parameter("hold", value=True)])
 
     def _finish(self) -> None:
         self._finished = True
