@@ -20,8 +20,9 @@ Pause: ``hold`` is live.  True pauses the plant before its next step (before the
 too, which is how a runner that starts every process at once releases it); false resumes.
 ``pause_at_step`` sets ``hold`` (and itself back to -1) once instant k = ``pause_at_step``
 is published, so that a test or a user can stop the loop at a known step
-(``ros2 param set /plant hold false`` resumes).  While paused nothing advances: no plan is used, no timeout runs (the plan timeout
-and the state resend count from the release), and in real time the clock stops.
+(``ros2 param set /plant hold false`` resumes).  While paused nothing advances: no plan is
+used, no timeout runs (the plan timeout and the state resend count from the release), and in
+real time the clock stops.
 
 A restarted node: when a new reader of ``plant/state`` or ``plant/costs`` matches while an
 instant is pending, the plant republishes that instant's state or costs (a node that comes

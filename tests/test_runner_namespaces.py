@@ -1,0 +1,52 @@
+"""Parallel ``--ros`` cases of an experiment share the exported domain and stay apart: each
+case's nodes, topics and sim time (``/clock``) live in a namespace of its own."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+
+from degwec_bringup.bag import BagReader
+from degwec_mpc.experiments import sweep
+from degwec_plant.ros_messages import step_index
+from degwec_plant.scenario import Scenario, WaveSpec
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")
+T0, STEP_S = 100.0, 0.5
+
+
+def test_parallel_ros_cases_in_one_domain_give_the_offline_figures_and_separate_bags(
+        tmp_path):
+    scenarios = [Scenario(wave=WaveSpec(record=RECORD, column=column), duration_s=4.0,
+                          horizon_s=5.0, step_s=STEP_S, plant="nominal", t0=T0, w2=w2)
+                 for column, w2 in (("seed_1_Nm", 0.1), ("seed_4_Nm", 0.6))]
+    offline = [sweep.closed_loop_case(s, f"offline {i}") for i, s in enumerate(scenarios)]
+    ros = [sweep.closed_loop_case(s, f"ros {i}", ros=True) for i, s in enumerate(scenarios)]
+    expected = sweep.run_cases(offline, tmp_path / "offline", jobs=1)
+    # Both ROS cases at once, in the domain of this test process (no domain id given).
+    results = sweep.run_cases(ros, tmp_path / "ros", jobs=2)
+    n = scenarios[0].n_steps
+    namespaces = {sweep.ros_namespace(case) for case in ros}
+    assert len(namespaces) == 2
+    for off, case in zip(offline, ros, strict=True):
+        a, b = expected[off.key]["result"], results[case.key]["result"]
+        assert b["summary"]["complete"] and b["summary"]["mpc_steps"] == n
+        assert b["summary"]["J1_MJ"] == a["summary"]["J1_MJ"]
+        assert b["summary"]["J2"] == a["summary"]["J2"]
+        assert b["trace"]["u_kV2"] == a["trace"]["u_kV2"]
+        ns = sweep.ros_namespace(case)
+        with BagReader(tmp_path / "ros" / "bags" / case.key) as reader:
+            topics = {t.name for t in reader.topics}
+            clock = [step_index(deserialize_message(m.data, Clock).clock, T0, STEP_S)
+                     for m in reader.messages([f"{ns}/clock"])]
+        # Only this case's topics, and only its own clock: one tick per instant.
+        assert topics and all(t.startswith(ns + "/") for t in topics), topics
+        assert clock == list(range(n + 1))
+        assert b["summary"]["namespace"] == ns
+        log = (tmp_path / "ros" / "logs" / case.key / "plant.log").read_text()
+        assert f"[{ns.strip('/')}.plant]" in log, "the plant runs in the case's namespace"

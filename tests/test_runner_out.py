@@ -1,0 +1,110 @@
+"""``degwec run --out DIR``: a second run is refused with the way out, ``--overwrite``
+replaces only what a run writes; bad ``--realtime`` factors are refused before anything runs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from degwec_bringup import cli
+from degwec_bringup.runner import RunOptions, check_run
+from degwec_plant.scenario import Scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _degwec(*args: str) -> list[str]:
+    return [sys.executable, "-m", "degwec_bringup.cli", *args]
+
+
+def _previous_run(out: Path) -> None:
+    """What a run leaves in its directory (enough for the checks, no ROS)."""
+    (out / "bag").mkdir(parents=True)
+    (out / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    (out / "bag" / "bag_0.mcap").write_bytes(b"")
+    (out / "logs").mkdir()
+    (out / "logs" / "plant.log").write_text("old\n")
+    (out / "summary.json").write_text("{}\n")
+
+
+@pytest.mark.parametrize("factor", ["0", "-2", "nan", "inf"])
+def test_a_realtime_factor_that_is_not_positive_is_refused_like_a_negative_one(
+        factor, capsys, tmp_path):
+    code = cli.main(["run", "--realtime", factor, "--duration", "1", "--quiet",
+                     "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"--realtime = {float(factor)!r}: expected a factor > 0" in err
+    assert not (tmp_path / "run").exists(), "nothing was started or written"
+
+
+@pytest.mark.parametrize("factor", [-1.0, math.nan])
+def test_the_runner_refuses_a_bad_realtime_factor_too(factor):
+    with pytest.raises(ValueError, match="expected a factor > 0"):
+        check_run(Scenario(duration_s=1.0), RunOptions(realtime_factor=factor))
+
+
+def test_an_out_directory_with_a_previous_run_is_refused_naming_it_and_the_way_out(
+        capsys, tmp_path):
+    out = tmp_path / "demo"
+    _previous_run(out)
+    code = cli.main(["run", "--out", str(out), "--duration", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"{out} holds a previous run (bag, summary.json, logs)" in err
+    assert "--overwrite" in err
+    assert (out / "bag" / "bag_0.mcap").exists() and (out / "summary.json").exists()
+
+
+@pytest.mark.parametrize("foreign", ["bag/notes.txt", "logs/notes.txt", "logs/sub/x.log"])
+def test_overwrite_refuses_to_remove_what_a_run_does_not_write(foreign, capsys, tmp_path):
+    out = tmp_path / "demo"
+    _previous_run(out)
+    path = out / foreign
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("mine\n")
+    code = cli.main(["run", "--out", str(out), "--overwrite", "--duration", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--overwrite:" in err and "move it away yourself" in err
+    assert path.read_text() == "mine\n" and (out / "summary.json").exists()
+
+
+def test_overwrite_with_a_bad_option_removes_nothing(capsys, tmp_path):
+    out = tmp_path / "demo"
+    _previous_run(out)
+    code = cli.main(["run", "--out", str(out), "--overwrite", "--duration", "1", "--quiet",
+                     "--pause-at-step", "99"])
+    assert code == 2 and "pause at step 99" in capsys.readouterr().err
+    assert (out / "bag" / "bag_0.mcap").exists() and (out / "logs" / "plant.log").exists()
+
+
+def test_the_readme_command_runs_a_second_time_and_keeps_other_files(tmp_path):
+    """``degwec run --out runs/demo --overwrite`` (the README's first command) twice."""
+    readme = (ROOT / "README.md").read_text()
+    assert "./tools/bootstrap.sh && .venv/bin/degwec run --out runs/demo --overwrite" in readme
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine\n")
+    tag = f"/out_{os.getpid()}"
+    command = _degwec("run", "--out", str(out), "--overwrite", "--duration", "2",
+                      "--horizon", "5", "--plant", "nominal", "--topic-prefix", tag,
+                      "--quiet")
+    for _ in range(2):
+        proc = subprocess.run(command, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["complete"] and summary["mpc_steps"] == 4
+        assert (out / "bag" / "metadata.yaml").is_file()
+        assert len((out / "trace.csv").read_text().splitlines()) == 5
+        (out / "summary.json").write_text('{"previous": true}\n')  # replaced by the next
+    assert (out / "notes.txt").read_text() == "mine\n"
+    again = subprocess.run([a for a in command if a != "--overwrite"], capture_output=True,
+                           text=True, timeout=120)
+    assert again.returncode == 2 and "holds a previous run" in again.stderr
