@@ -9,8 +9,10 @@ counters the nodes report.  It prints a table (``--json FILE`` also writes the f
 
 What it checks (and reports as ``ok``): every lockstep topic holds exactly one message per
 instant (plus the plant's state resends and the answers to them), no fallback, no safe-input
-step, no deadline miss, the run complete, and the memory of no process grows by more than
-``--rss-growth-mb`` between the first and the last quarter of the run.
+step, no deadline miss, no node restart, the run complete, and the memory of no process
+grows by more than ``--rss-growth-mb`` between the first and the last quarter of the run.
+Like every command that starts nodes it runs in the exported ``ROS_DOMAIN_ID`` (the ROS
+default when unset) unless ``--domain-id`` is given.
 
 Usage::
 
@@ -116,17 +118,20 @@ def expected_counts(n_steps: int, nodes: dict) -> dict[str, tuple[int, int]]:
     each forecast one instant early (``publish_ahead``), so there is one for 0..n+1, plus one
     per resend.  The supervisor publishes its initial value, then the weights of every
     instant once (decided or announced early), possibly those of n + 1, and once more after a
-    live reconfiguration; its index goes out at start and at every change.
+    live reconfiguration; its index goes out at start and at every change.  The plant
+    republishes the pending state and costs to a reader that matches late (counted as
+    resends).
     """
     plant = nodes.get("plant", {})
     weight = nodes.get("weight_ctrl", {})
     resends = int(plant.get("state_resends", 0) or 0)
+    costs_resends = int(plant.get("costs_resends", 0) or 0)
     changes = int(weight.get("changes", 0) or 0)
     instants = n_steps + 1
     return {
         "/clock": (instants, instants),
         "plant/state": (instants + resends, instants + resends),
-        "plant/costs": (instants, instants),
+        "plant/costs": (instants + costs_resends, instants + costs_resends),
         "plant/joint_states": (instants, instants),
         "wave/forecast": (instants, instants + 1 + resends),
         "wave/excitation": (n_steps, instants + resends),
@@ -237,6 +242,9 @@ def run(args: argparse.Namespace) -> dict:
             problems.append(f"plant {key} = {plant[key]}")
     if summary.get("fallbacks"):
         problems.append(f"fallbacks = {summary['fallbacks']}")
+    restarted = {node: n for node, n in (summary.get("restarts") or {}).items() if n}
+    if restarted:
+        problems.append(f"node restarts: {restarted}")
     for name, row in memory.items():
         if row["growth_mb"] > args.rss_growth_mb:
             problems.append(f"{name} RSS grew by {row['growth_mb']:.1f} MB")
@@ -303,7 +311,9 @@ def main(argv=None) -> int:
                         help="largest acceptable RSS growth of a process (default %(default)s)")
     parser.add_argument("--plan-timeout", type=float, default=10.0, metavar="S",
                         help="the plant's plan timeout [s] (default %(default)s)")
-    parser.add_argument("--domain-id", type=int, default=None)
+    parser.add_argument("--domain-id", type=int, default=None, metavar="N",
+                        help="ROS_DOMAIN_ID of the run (default: the exported one, else the "
+                             "ROS default)")
     parser.add_argument("--wave-record", default="", metavar="FILE")
     parser.add_argument("--wave-column", default="", metavar="NAME")
     args = parser.parse_args(argv)

@@ -284,7 +284,8 @@ def time_system(duration_s: float, extra_args: Sequence[str] = ()) -> dict[str, 
 
     Returns ``{"simulate_s", "run_s", "ratio"}``, or ``{"error": ...}`` when a command fails.
     Both run as subprocesses of the ``degwec`` command (package degwec_bringup, which depends
-    on this package: it is not imported here).
+    on this package: it is not imported here); the run is in the exported ``ROS_DOMAIN_ID``
+    (the ROS default when unset), like any ``degwec run``.
     """
     out: dict[str, Any] = {"duration_s": duration_s}
     for command in ("simulate", "run"):
