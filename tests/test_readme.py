@@ -13,7 +13,9 @@ README = (ROOT / "README.md").read_text()
 
 def test_readme_starts_with_the_two_commands_and_they_exist():
     block = re.search(r"```bash\n(.*?)```", README, re.S).group(1).splitlines()
-    assert block[0].startswith("./tools/bootstrap.sh && .venv/bin/degwec run")
+    # --overwrite: the first command works a second time (tests/test_runner_out.py runs it)
+    assert block[0].startswith("./tools/bootstrap.sh && .venv/bin/degwec run --out runs/demo "
+                               "--overwrite")
     assert block[1].startswith("./tools/bootstrap.sh --test && .venv/bin/python -m pytest")
     assert (ROOT / "tools" / "bootstrap.sh").stat().st_mode & 0o111
     ci = (ROOT / ".ci" / "run").read_text()
