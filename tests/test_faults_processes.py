@@ -26,6 +26,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -81,21 +82,31 @@ class PlantControl:
         self.client = AsyncParameterClient(node, name)
         self.spin = spin  # spin(condition, timeout_s) -> bool
 
-    def _answer(self, future):
-        assert self.spin(future.done, 30.0), "the plant's parameter service did not answer"
-        return future.result()
+    def _call(self, send, timeout_s: float = 60.0):
+        """The answer to a request, sent again every 2 s until one comes: a request goes
+        only to the servers matched when it is sent (the graph may still hold the service
+        of a plant of an earlier run in this domain, e.g. a killed one, whose lease has not
+        ended yet; the requests here are idempotent)."""
+        futures = []
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.spin(self.client.services_are_ready, max(0.0, deadline - time.monotonic())):
+                futures.append(send())
+                if self.spin(lambda: any(f.done() for f in futures), 2.0):
+                    return next(f for f in futures if f.done()).result()
+        raise AssertionError("the plant's parameter service did not answer")
 
     def get(self) -> tuple[bool, int] | None:
         """(hold, pause_at_step), or None while the plant's service is not up."""
         if not self.client.services_are_ready():
             return None
-        values = self._answer(self.client.get_parameters(["hold", "pause_at_step"])).values
+        values = self._call(lambda: self.client.get_parameters(
+            ["hold", "pause_at_step"])).values
         return values[0].bool_value, values[1].integer_value
 
     def set(self, **values) -> None:
         """Set parameters in the given order (e.g. the next pause first, then the release)."""
-        assert self.spin(self.client.services_are_ready, 30.0)
-        results = self._answer(self.client.set_parameters(
+        results = self._call(lambda: self.client.set_parameters(
             [Parameter(k, value=v) for k, v in values.items()])).results
         assert all(r.successful for r in results), [r.reason for r in results]
 

@@ -69,6 +69,9 @@ RESPAWNED = ("wave", "mpc", "weight_ctrl")
 #: so that only a restart within the run restores it).
 SUPERVISOR_STATE_FILE = "weight_ctrl_state.json"
 
+#: Wall time after which the release of the plant is requested again [s].
+RELEASE_RETRY_S = 1.0
+
 _NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
 
 
@@ -671,16 +674,22 @@ def _release_plant(monitor, executor, system: SystemRun, options: RunOptions,
     deadline = time.monotonic() + options.startup_timeout_s
     # lives as long as the monitor
     client = AsyncParameterClient(monitor, f"{options.namespace}/plant")
-    future = None
+    futures: list = []
+    sent_at = 0.0
     while time.monotonic() < deadline and not stop.is_set():
         executor.spin_once(timeout_sec=0.02)
         died = _died_during_startup(system)
         if died:
             return died
-        if future is None and client.services_are_ready():
-            future = client.set_parameters([Parameter("hold", value=False)])
-        if future is not None and future.done():
-            result = future.result().results[0]
+        # A request reaches only the servers matched when it is sent: the graph may still
+        # hold the service of a plant of an earlier run in this domain (killed, its lease
+        # not over yet), so the (idempotent) request goes again until this plant answers.
+        if time.monotonic() - sent_at > RELEASE_RETRY_S and client.services_are_ready():
+            futures.append(client.set_parameters([Parameter("hold", value=False)]))
+            sent_at = time.monotonic()
+        done = [f for f in futures if f.done()]
+        if done:
+            result = done[0].result().results[0]
             return "" if result.successful else f"the plant refused to start: {result.reason}"
     if stop.is_set():
         return ""
