@@ -112,6 +112,8 @@ def test_a_namespaced_run_puts_every_node_and_its_clock_in_the_namespace():
     assert set(commands) == {"plant", "wave", "mpc", "weight_ctrl", "recorder"}
     for command in commands.values():
         assert command[-4:] == ["-r", f"__ns:={ns}", "-r", f"/clock:={ns}/clock"]
+    # The recorder records the namespace, the run's clock included, and no global /clock.
+    assert "include_clock:=false" in commands["recorder"]
     assert all("__ns" not in " ".join(c) for c in node_commands(SCENARIO, RunOptions())
                .values())
 

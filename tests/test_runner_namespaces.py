@@ -1,11 +1,16 @@
 """Parallel ``--ros`` cases of an experiment share the exported domain and stay apart: each
-case's nodes, topics and sim time (``/clock``) live in a namespace of its own."""
+case's nodes, topics and sim time (``/clock``) live in a namespace of its own, and a
+``/clock`` of another system in the domain reaches none of them."""
 
 from __future__ import annotations
 
+import os
+import threading
 from pathlib import Path
 
 import pytest
+from builtin_interfaces.msg import Time
+from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
@@ -20,16 +25,43 @@ RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")
 T0, STEP_S = 100.0, 0.5
 
 
+class ForeignClock:
+    """Another system's /clock in the domain, ticking from a thread while the cases run."""
+
+    def __init__(self, context) -> None:
+        self.node = Node(f"foreign_clock_{os.getpid()}", context=context)
+        self.publisher = self.node.create_publisher(Clock, "/clock", 10)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._tick, daemon=True)
+        self.thread.start()
+
+    def _tick(self) -> None:
+        t = 0
+        while not self.stop.wait(0.05):
+            t += 1
+            self.publisher.publish(Clock(clock=Time(sec=10_000 + t)))
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join()
+        self.node.destroy_node()
+
+
 def test_parallel_ros_cases_in_one_domain_give_the_offline_figures_and_separate_bags(
-        tmp_path):
+        ros_context, tmp_path):
     scenarios = [Scenario(wave=WaveSpec(record=RECORD, column=column), duration_s=4.0,
                           horizon_s=5.0, step_s=STEP_S, plant="nominal", t0=T0, w2=w2)
                  for column, w2 in (("seed_1_Nm", 0.1), ("seed_4_Nm", 0.6))]
     offline = [sweep.closed_loop_case(s, f"offline {i}") for i, s in enumerate(scenarios)]
     ros = [sweep.closed_loop_case(s, f"ros {i}", ros=True) for i, s in enumerate(scenarios)]
     expected = sweep.run_cases(offline, tmp_path / "offline", jobs=1)
-    # Both ROS cases at once, in the domain of this test process (no domain id given).
-    results = sweep.run_cases(ros, tmp_path / "ros", jobs=2)
+    # Both ROS cases at once, in the domain of this test process (no domain id given), with
+    # a third system's /clock there.
+    foreign = ForeignClock(ros_context)
+    try:
+        results = sweep.run_cases(ros, tmp_path / "ros", jobs=2)
+    finally:
+        foreign.close()
     n = scenarios[0].n_steps
     namespaces = {sweep.ros_namespace(case) for case in ros}
     assert len(namespaces) == 2

@@ -166,4 +166,8 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
         params["recorder"] = {
             "bag_path": options.bag, "namespace": prefix, "use_sim_time": True,
             "expected_topics": [peer_topic(prefix, name) for name in PEER_TOPICS]}
+        if options.namespace:
+            # The run's clock is NAMESPACE/clock, under the recorded prefix; a global /clock
+            # in the domain belongs to someone else.
+            params["recorder"]["include_clock"] = False
     return params
