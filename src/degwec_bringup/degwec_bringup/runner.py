@@ -542,6 +542,8 @@ class _Run:
         for name, code in dead.items():
             if name in self.due:
                 continue
+            monitor.poll()  # the step it died at: what reached the monitor until now
+            done = monitor.completed_steps()
             text = f"node '{name}' exited with code {code} before the scenario ended"
             if name not in self.restarts or not options.respawn:
                 return f"{text}; last lines of its log:\n{system.log_tail(name)}"
