@@ -22,6 +22,7 @@ uses its own topic prefix; waits are on conditions, never fixed sleeps.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -62,10 +63,14 @@ def _processes_with(tag: str) -> list[str]:
     return [line for line in out.splitlines() if tag in line and "ps -ww" not in line]
 
 
+def _pids_of(tag: str, module: str) -> set[int]:
+    return {int(line.split()[0]) for line in _processes_with(tag) if module in line}
+
+
 def _pid_of(tag: str, module: str) -> int:
-    lines = [line for line in _processes_with(tag) if module in line]
-    assert len(lines) == 1, lines
-    return int(lines[0].split()[0])
+    pids = _pids_of(tag, module)
+    assert len(pids) == 1, _processes_with(tag)
+    return pids.pop()
 
 
 def _env() -> dict[str, str]:
@@ -350,6 +355,9 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
                              else itf.TOPIC_STATE)
     try:
         assert run.plant.wait_paused(alive=run.alive), run.failed()
+        # The node's subscription as this process's graph sees it (known before the kill,
+        # so that only the new process's can turn up later).
+        assert run.spin(lambda: _subscriber_gids(run.probe, reader_topic, node), 60.0)
         before = _subscriber_gids(run.probe, reader_topic, node)
         pid = _pid_of(tag, MODULES[node])
         os.kill(pid, signal.SIGKILL)
@@ -359,8 +367,11 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
         # misses); paused again at K_BACK until the restarted process has subscribed.
         run.plant.set(pause_at_step=K_BACK, hold=False)
         assert run.plant.wait_paused(alive=run.alive), run.failed()
-        assert run.spin(lambda: _subscriber_gids(run.probe, reader_topic, node) - before
-                        or not run.alive(), 120.0) and run.alive(), run.failed()
+
+        def back() -> bool:
+            return not run.alive() or bool(_pids_of(tag, MODULES[node]) - {pid}) and bool(
+                _subscriber_gids(run.probe, reader_topic, node) - before)
+        assert run.spin(back, 120.0) and run.alive(), run.failed()
         run.plant.set(hold=False)
         stdout, stderr = run.finish()
     finally:
@@ -372,6 +383,7 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
 
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] and not summary["error"] and summary["mpc_steps"] == n
+    assert all(math.isfinite(v) for v in summary["solve_ms"].values())
     assert summary["restarts"] == {name: int(name == node)
                                    for name in ("wave", "mpc", "weight_ctrl")}
     (event,) = summary["restart_events"]

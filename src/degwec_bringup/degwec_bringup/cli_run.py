@@ -207,6 +207,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"recording: {summary['bag']}")
     if summary.get("recorder_error"):
         print(f"degwec run: recording failed: {summary['recorder_error']}", file=sys.stderr)
+    if summary.get("recorder_note"):
+        print(f"degwec run: note: {summary['recorder_note']}", file=sys.stderr)
     if summary["error"]:
         print(f"degwec run: error: {summary['error']}", file=sys.stderr)
         return 1

@@ -422,17 +422,20 @@ class RecorderNode(Node):
         writer, self.writer = self.writer, None
         if writer is None:
             return
-        for subscription in self._subscriptions_by_topic.values():
-            self.destroy_subscription(subscription)
-        self._subscriptions_by_topic.clear()
+        # The bag is complete before any middleware entity is torn down (tearing down a
+        # subscription after the shutdown has been seen to crash the process when a peer
+        # had been killed).
         try:
             metadata = writer.close()
         except BagError as exc:
             self.error = self.error or str(exc)
             self._say(f"closing the bag failed: {exc}", error=True)
-            return
-        self._say(f"closed {self.bag_path}: {metadata.message_count} messages on "
-                  f"{len(metadata.topics)} topics")
+        else:
+            self._say(f"closed {self.bag_path}: {metadata.message_count} messages on "
+                      f"{len(metadata.topics)} topics")
+        for subscription in self._subscriptions_by_topic.values():
+            self.destroy_subscription(subscription)
+        self._subscriptions_by_topic.clear()
 
     def _say(self, text: str, error: bool = False) -> None:
         # after SIGINT/SIGTERM the context is already shut down and /rosout is gone

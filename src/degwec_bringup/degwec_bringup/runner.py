@@ -432,6 +432,7 @@ class _Run:
         self.due: dict[str, float] = {}  # node -> monotonic time of its restart
         self.error = ""
         self.recorder_error = ""
+        self.recorder_note = ""
 
     def execute(self, wall_start: float) -> dict:
         import rclpy
@@ -486,11 +487,21 @@ class _Run:
             finally:
                 interrupted = self.stop.is_set()
                 exit_codes = system.stop()
-                if exit_codes.get("recorder") not in (None, 0) and not self.recorder_error:
-                    # e.g. the disk filled up with the last chunk, or closing the bag failed
-                    self.recorder_error = (
-                        f"recorder exited with code {exit_codes['recorder']} when stopped; "
-                        f"last lines of its log:\n{system.log_tail('recorder')}")
+                code = exit_codes.get("recorder")
+                if code not in (None, 0) and not self.recorder_error:
+                    if code < 0 and options.bag \
+                            and (Path(options.bag) / "metadata.yaml").is_file():
+                        # It closed the bag first (the middleware's teardown has been seen
+                        # to crash after a peer had been killed): the recording is whole.
+                        self.recorder_note = (
+                            f"the recorder ended with code {code} after it had closed the "
+                            f"bag; the recording is complete")
+                    else:
+                        # e.g. the disk filled up with the last chunk, or closing the bag
+                        # failed
+                        self.recorder_error = (
+                            f"recorder exited with code {code} when stopped; last lines of "
+                            f"its log:\n{system.log_tail('recorder')}")
             monitor.poll()  # what is still queued after the nodes stopped
             executor.shutdown(timeout_sec=1.0)
             monitor.destroy_node()
@@ -612,7 +623,8 @@ class _Run:
                 monitor, float(monitor.node_status.get("plant", {}).get("J1_MJ", "nan"))),
             J2=final.J2 if final else float("nan"),
             steps=len(rows),
-            solve_ms=[r.solve_ms for r in rows],
+            # the solves there were (a step without a plan in time has no solve time)
+            solve_ms=[r.solve_ms for r in rows if math.isfinite(r.solve_ms)],
             failures=int(mpc.get("failures", 0) or 0),
             fallbacks=int(mpc.get("fallbacks", 0) or 0),
             index_history=[r.weight_index for r in rows],
@@ -623,6 +635,7 @@ class _Run:
                 "interrupted": interrupted,
                 "error": self.error,
                 "recorder_error": self.recorder_error,
+                "recorder_note": self.recorder_note,
                 "complete": len(rows) == scenario.n_steps and not self.error
                 and not interrupted,
                 "bag": options.bag,
