@@ -108,6 +108,8 @@ class PlantControl:
             return None
         values = self._call(lambda: self.client.get_parameters(
             ["hold", "pause_at_step"])).values
+        if len(values) != 2:  # not a plant of this project
+            return None
         return values[0].bool_value, values[1].integer_value
 
     def set(self, **values) -> None:
@@ -211,11 +213,12 @@ def _bag_messages(bag: Path, prefix: str):
              itf.TOPIC_MPC_STATUS: DiagnosticArray}
     out = []
     with BagReader(bag) as reader:
-        topics = [itf.topic(prefix, name) for name in types] + [itf.TOPIC_CLOCK]
+        clocks = (itf.TOPIC_CLOCK, itf.topic(prefix, "clock"))  # global, or the run's own
+        topics = [itf.topic(prefix, name) for name in types] + list(clocks)
         for m in reader.messages(topics):
-            if m.topic == itf.TOPIC_CLOCK:
+            if m.topic in clocks:
                 clock = deserialize_message(m.data, Clock)
-                out.append((m.topic, step_index(clock.clock, 0.0, STEP_S), clock))
+                out.append(("clock", step_index(clock.clock, 0.0, STEP_S), clock))
                 continue
             name = m.topic[len(prefix) + 1:]
             msg = deserialize_message(m.data, types[name])
@@ -229,12 +232,13 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
     bag = tmp_path / "bag"
     k_kill = 6
     scenario = Scenario(duration_s=30.0, horizon_s=5.0, plant="nominal", w2=0.4)
-    options = RunOptions(bag=str(bag), topic_prefix=tag, plan_timeout_s=0.5)
+    # In a namespace of its own: other systems in this domain never answer for its plant.
+    options = RunOptions(bag=str(bag), topic_prefix=tag, namespace=tag, plan_timeout_s=0.5)
     n = scenario.n_steps
     extra = {"plant": ["-p", f"pause_at_step:={k_kill}"]}
     with ProcessSystem(ros_context, scenario, options, tmp_path / "logs", extra) as run:
         monitor = run.monitor
-        plant = PlantControl(monitor, run.spin)
+        plant = PlantControl(monitor, run.spin, f"{tag}/plant")
         assert plant.wait_paused(), run.logs()
         run.kill("mpc")
         plant.set(hold=False)
@@ -285,16 +289,23 @@ def _run_args(tag: str, duration: float, horizon: float = 10.0) -> list[str]:
             "--quiet"]
 
 
+def _isolated_run_args(tag: str, duration: float, horizon: float = 10.0) -> list[str]:
+    """A run whose nodes, topics and clock are in the namespace ``tag`` (in this domain, which
+    other systems may share, nothing else answers for its plant)."""
+    return ["run", "--horizon", str(horizon), "--duration", str(duration), "--plant",
+            "nominal", "--namespace", tag, "--quiet"]
+
+
 class RunProcess:
     """``degwec run`` as a subprocess and a probe node of this process in its domain."""
 
-    def __init__(self, ros_context, executor, command: list[str]) -> None:
+    def __init__(self, ros_context, executor, command: list[str], namespace: str) -> None:
         self.probe = Node(f"fault_probe_{os.getpid()}", context=ros_context)
         executor.add_node(self.probe)
         self.executor = executor
         self.proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, env=_env())
-        self.plant = PlantControl(self.probe, self.spin)
+        self.plant = PlantControl(self.probe, self.spin, f"{namespace}/plant")
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -346,11 +357,11 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
                 "--plant", "nominal"]
     # The domain is the exported ROS_DOMAIN_ID (conftest sets one per test process): no
     # --domain-id here.
-    command = _degwec("run", *scenario, "--topic-prefix", tag, "--out", str(out), "--quiet",
+    command = _degwec("run", *scenario, "--namespace", tag, "--out", str(out), "--quiet",
                       "--pause-at-step", str(K_KILL), "--respawn-delay", "1")
     # Lockstep: a plan timeout that no restart reaches, so the outage costs no step.
     command += ["--realtime", "10"] if mode == "realtime" else ["--plan-timeout", "60"]
-    run = RunProcess(ros_context, executor, command)
+    run = RunProcess(ros_context, executor, command, tag)
     reader_topic = itf.topic(tag, itf.TOPIC_COSTS if node == "weight_ctrl"
                              else itf.TOPIC_STATE)
     try:
@@ -401,7 +412,7 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
     assert len((out / "trace.csv").read_text().splitlines()) == n + 1
 
     messages = _bag_messages(out / "bag", tag)
-    for topic in (itf.TOPIC_STATE, itf.TOPIC_COSTS, "/clock"):
+    for topic in (itf.TOPIC_STATE, itf.TOPIC_COSTS, "clock"):
         stamps = {k for name, k, _ in messages if name == topic}
         assert stamps == set(range(n + 1)), f"{topic}: every instant is in the bag"
     planned = {k for name, k, _ in messages if name == itf.TOPIC_PLAN}
@@ -446,8 +457,8 @@ def test_the_plants_death_and_any_death_without_respawn_end_the_run_with_its_sum
     tag = f"/pf_end_{node}_{os.getpid()}"
     out = tmp_path / "run"
     run = RunProcess(ros_context, executor, _degwec(
-        *_run_args(tag, 20.0, horizon=5.0), "--out", str(out), "--pause-at-step", "8",
-        *options))
+        *_isolated_run_args(tag, 20.0, horizon=5.0), "--out", str(out), "--pause-at-step", "8",
+        *options), tag)
     try:
         assert run.plant.wait_paused(alive=run.alive), run.failed()
         os.kill(_pid_of(tag, MODULES[node]), signal.SIGKILL)
@@ -474,7 +485,8 @@ def test_recorder_killed_during_a_run_the_loop_goes_on_and_repair_recovers_the_b
     steps = 80
     recorder = {}
     run = RunProcess(ros_context, executor, _degwec(
-        *_run_args(tag, steps * STEP_S), "--out", str(out), "--pause-at-step", "40"))
+        *_isolated_run_args(tag, steps * STEP_S), "--out", str(out), "--pause-at-step", "40"),
+        tag)
     run.probe.create_subscription(DiagnosticArray, itf.topic(tag, "recorder/status"),
                                   lambda m: recorder.update(status_values(m)), itf.LATCHED)
     try:

@@ -63,7 +63,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "else the ROS default 0)")
     system.add_argument("--network", action="store_true",
                         help="allow DDS discovery beyond this host (default: localhost only)")
-    system.add_argument("--topic-prefix", default="/degwec", help="namespace of all topics")
+    system.add_argument("--topic-prefix", default=None,
+                        help="namespace of all topics (default /degwec; with --namespace NS: "
+                             "NS)")
+    system.add_argument("--namespace", default="", metavar="NS",
+                        help="run every node in the ROS namespace NS (nodes NS/plant ..., "
+                             "topics NS/plant/state ..., /clock remapped to NS/clock), so "
+                             "that several runs share a domain without seeing each other")
     system.add_argument("--plan-timeout", type=float, default=10.0, metavar="S",
                         help="lockstep: wall time the plant waits for a plan before applying "
                              "u = 0 (default %(default)s)")
@@ -85,7 +91,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     supervision.add_argument("--pause-at-step", type=int, default=-1, metavar="K",
                              help="debugging: the plant pauses once instant K is published; "
                                   "resume with 'ros2 param set /plant hold false' (the "
-                                  "command is printed)")
+                                  "command is printed; NS/plant with --namespace)")
     add_output_arguments(parser)
 
 
@@ -174,7 +180,8 @@ def main(args: argparse.Namespace) -> int:
                                 "(without --realtime the run is in lockstep)")
         options = RunOptions(realtime_factor=args.realtime or 0.0, bag=args.bag,
                              domain_id=args.domain_id, network=args.network,
-                             topic_prefix=args.topic_prefix, plan_timeout_s=args.plan_timeout,
+                             topic_prefix=args.topic_prefix or args.namespace or "/degwec",
+                             namespace=args.namespace, plan_timeout_s=args.plan_timeout,
                              solve_time_limit_s=args.solve_time_limit, log_dir=args.log_dir,
                              respawn=not args.no_respawn,
                              respawn_delay_s=args.respawn_delay,

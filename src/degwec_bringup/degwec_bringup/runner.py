@@ -389,9 +389,10 @@ def run_system(scenario: Scenario, options: RunOptions,
     if notify is not None:
         source = "" if options.domain_id is not None else \
             " (ROS_DOMAIN_ID)" if domain is not None else " (the ROS default)"
+        where = f", namespace {options.namespace}" if options.namespace else ""
         notify("start", f"ROS domain {domain if domain is not None else 0}{source}, "
-               f"discovery {range_ or 'SUBNET (the ROS default)'}; inspect the running "
-               f"system with: {inspect_command(domain, range_)}")
+               f"discovery {range_ or 'SUBNET (the ROS default)'}{where}; inspect the "
+               f"running system with: {inspect_command(domain, range_)}")
 
     wall_start = time.perf_counter()
     commands = node_commands(scenario, options)
