@@ -158,6 +158,8 @@ class RecorderNode(Node):
         self._takers: list[tuple[Any, int]] = []
         self._manual_group = PolledGroup()
         self._clock_channel: int | None = None
+        # /clock as this node sees it (a run in a namespace remaps it into that)
+        self._clock_topic = self.resolve_topic_name(interfaces.TOPIC_CLOCK)
         self._sim_time_ns: int | None = None
         self._types: dict[str, str] = {}
         self._warned_types: set[str] = set()
@@ -257,7 +259,7 @@ class RecorderNode(Node):
             callback_group=self._manual_group)
         self._subscriptions_by_topic[name] = subscription
         self._takers.append((subscription, channel_id))
-        if name == interfaces.TOPIC_CLOCK:
+        if name == self._clock_topic:
             self._clock_channel = channel_id
         self._types[name] = type_name
         return True
@@ -380,17 +382,20 @@ class RecorderNode(Node):
         writer, self.writer = self.writer, None
         if writer is None:
             return
-        for subscription in self._subscriptions_by_topic.values():
-            self.destroy_subscription(subscription)
-        self._subscriptions_by_topic.clear()
+        # The bag is complete before any middleware entity is torn down (tearing down a
+        # subscription after the shutdown has been seen to crash the process when a peer
+        # had been killed).
         try:
             metadata = writer.close()
         except BagError as exc:
             self.error = self.error or str(exc)
             self._say(f"closing the bag failed: {exc}", error=True)
-            return
-        self._say(f"closed {self.bag_path}: {metadata.message_count} messages on "
-                  f"{len(metadata.topics)} topics")
+        else:
+            self._say(f"closed {self.bag_path}: {metadata.message_count} messages on "
+                      f"{len(metadata.topics)} topics")
+        for subscription in self._subscriptions_by_topic.values():
+            self.destroy_subscription(subscription)
+        self._subscriptions_by_topic.clear()
 
     def _say(self, text: str, error: bool = False) -> None:
         # after SIGINT/SIGTERM the context is already shut down and /rosout is gone
