@@ -7,7 +7,7 @@
 # requirements nor the packaging files changed since the last successful run, it does nothing.
 #
 #   ./tools/bootstrap.sh            run time: .venv/bin/degwec and the node executables
-#   ./tools/bootstrap.sh --test     also pytest, rosbags, ruff and colcon
+#   ./tools/bootstrap.sh --test     also pytest, rosbags, ruff, colcon and dask
 #
 # Environment: PYTHON=/path/to/python3.x picks the interpreter for a new .venv
 # (default: python3.11, else python3).  The full pip output goes to .venv/bootstrap.log.
