@@ -192,9 +192,9 @@ def test_ros_cases_run_their_nodes_on_the_workers(cluster, tmp_path):
     argv = ["pareto", "--wave-record", RECORD, "--wave-columns", "seed_1_Nm", "--t0", "100",
             "--w2", "0.1,0.5", "--duration", "3", "--horizon", "5", "--step", "0.5",
             "--no-plots", "--quiet"]
-    domain = int(os.environ.get("ROS_DOMAIN_ID", "80"))
     ros, offline = tmp_path / "ros", tmp_path / "offline"
-    _degwec([*argv, "--ros", "--ros-domain-base", str(domain), "--out", str(ros),
+    # The cases run in the test's exported ROS_DOMAIN_ID, each in a namespace of its own.
+    _degwec([*argv, "--ros", "--out", str(ros),
              "--dask-scheduler", cluster.address])
     _degwec([*argv, "--out", str(offline), "--jobs", "1"])
     by_w2 = {d: {doc["case"]["config"]["scenario"]["w2"]: doc for doc in _cases(d).values()}

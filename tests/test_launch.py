@@ -28,7 +28,7 @@ import yaml
 from conftest import spin_until
 
 from degwec_bringup import launch_args
-from degwec_bringup.cli_run import add_arguments
+from degwec_bringup.cli_run import add_arguments, run_options_from_args
 from degwec_bringup.launch_args import ARGUMENTS, LaunchArgumentError, launch_plan
 from degwec_bringup.node_params import RunOptions, node_parameters
 from degwec_mpc.cli_simulate import add_scenario_arguments, scenario_from_args
@@ -152,10 +152,15 @@ def test_every_scenario_option_of_degwec_run_is_a_launch_argument_with_its_defau
     assert EARLIER_ARGUMENTS | {"respawn_delay", "state_file"} <= names
     assert len(names) == len(ARGUMENTS)
     defaults = _run_parser().parse_args([])
+    # Left out, degwec run's --realtime means lockstep and --topic-prefix /degwec; a launch
+    # argument always has a value: realtime:=0 and topic_prefix:=/degwec say the same.
+    spelled_out = {"realtime": 0.0, "topic_prefix": "/degwec"}
     for dest, argument in by_dest.items():
         assert argument.name == dest  # --wave-record -> wave_record:=
         value = launch_args.parse_value(argument, launch_args.default_text(argument))
-        assert value == getattr(defaults, dest), dest
+        assert value == spelled_out.get(dest, getattr(defaults, dest)), dest
+    assert launch_args.launch_plan({}, run_dir="unused").options == \
+        run_options_from_args(defaults)
 
 
 def _expected_from_degwec_run(argv: list[str], plan) -> dict:
@@ -164,9 +169,7 @@ def _expected_from_degwec_run(argv: list[str], plan) -> dict:
     args = _run_parser().parse_args(argv)
     scenario = scenario_from_args(args)
     assert plan.scenario == scenario
-    options = RunOptions(realtime_factor=args.realtime, bag=args.bag,
-                         topic_prefix=args.topic_prefix, plan_timeout_s=args.plan_timeout,
-                         solve_time_limit_s=args.solve_time_limit)
+    options = run_options_from_args(args)  # what degwec run runs with
     expected = node_parameters(scenario, options, monitored=False)
     expected["plant"].update(exit_on_finish=True, use_sim_time=False)
     expected["weight_ctrl"]["state_file"] = plan.state_file

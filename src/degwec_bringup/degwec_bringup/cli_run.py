@@ -151,13 +151,30 @@ def _notifier(quiet: bool):
     return notify
 
 
+def run_options_from_args(args: argparse.Namespace):
+    """The :class:`~.node_params.RunOptions` of ``degwec run``'s parsed options (also what
+    the launch file builds from its arguments); a bad ``--realtime`` raises ValueError."""
+    from .node_params import RunOptions
+
+    if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
+        raise ValueError(f"--realtime = {args.realtime!r}: expected a factor > 0 "
+                         "(without --realtime the run is in lockstep)")
+    return RunOptions(realtime_factor=args.realtime or 0.0, bag=args.bag,
+                      domain_id=args.domain_id, network=args.network,
+                      topic_prefix=args.topic_prefix or args.namespace or "/degwec",
+                      namespace=args.namespace, plan_timeout_s=args.plan_timeout,
+                      solve_time_limit_s=args.solve_time_limit, log_dir=args.log_dir,
+                      respawn=not args.no_respawn, respawn_delay_s=args.respawn_delay,
+                      max_restarts=args.max_restarts, pause_at_step=args.pause_at_step)
+
+
 def main(args: argparse.Namespace) -> int:
     from degwec_mpc.closed_loop import write_trace_csv
     from degwec_plant.params import ParameterError
     from degwec_plant.scenario import ScenarioError
     from degwec_plant.waves import WaveError
 
-    from .runner import RunOptions, check_run, run_system
+    from .runner import check_run, run_system
 
     replace: list[Path] = []
     if args.out:
@@ -176,19 +193,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         scenario = scenario_from_args(args)
         check_output_arguments(args)
-        if args.realtime is not None and not (math.isfinite(args.realtime)
-                                              and args.realtime > 0):
-            raise ScenarioError(f"--realtime = {args.realtime!r}: expected a factor > 0 "
-                                "(without --realtime the run is in lockstep)")
-        options = RunOptions(realtime_factor=args.realtime or 0.0, bag=args.bag,
-                             domain_id=args.domain_id, network=args.network,
-                             topic_prefix=args.topic_prefix or args.namespace or "/degwec",
-                             namespace=args.namespace, plan_timeout_s=args.plan_timeout,
-                             solve_time_limit_s=args.solve_time_limit, log_dir=args.log_dir,
-                             respawn=not args.no_respawn,
-                             respawn_delay_s=args.respawn_delay,
-                             max_restarts=args.max_restarts,
-                             pause_at_step=args.pause_at_step)
+        options = run_options_from_args(args)
         check_run(scenario, options)  # before anything of a previous run is removed
         replace = list(dict.fromkeys(replace))
         refused = _check_removable(replace, args.bag)

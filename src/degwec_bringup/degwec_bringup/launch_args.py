@@ -28,7 +28,9 @@ import yaml
 
 from degwec_plant.scenario import Scenario
 
+from .cli_run import run_options_from_args
 from .node_params import RunOptions, node_parameters
+from .runner import check_run
 
 __all__ = ["Argument", "ARGUMENTS", "SCENARIO_ARGUMENTS", "SYSTEM_ARGUMENTS",
            "LaunchArgumentError", "LaunchPlan", "launch_plan", "parse_value", "default_text",
@@ -97,14 +99,14 @@ SCENARIO_ARGUMENTS = (
 #: the launch's own).
 SYSTEM_ARGUMENTS = (
     Argument("realtime", "float", "real time scaled by this factor (e.g. 1 or 10); 0: "
-             "lockstep simulated time, as fast as the solver", dest="realtime"),
+             "lockstep simulated time, as fast as the solver", default="0", dest="realtime"),
     Argument("plan_timeout", "float", "lockstep: wall time the plant waits for a plan "
              "before it applies u = 0 [s]", dest="plan_timeout"),
     Argument("solve_time_limit", "float_or_empty", "the MPC's wall-time limit per solve "
              "[s], 0 = none; empty: none in lockstep, 2 s in real time", default="",
              dest="solve_time_limit"),
     Argument("topic_prefix", "str", "namespace of every topic of the system",
-             dest="topic_prefix"),
+             default="/degwec", dest="topic_prefix"),
     Argument("use_sim_time", "bool", "run the nodes other than the plant on the plant's "
              "/clock", default="true"),
     Argument("record", "bool", "also start the MCAP recorder (rosbag2-compatible bag)",
@@ -232,7 +234,7 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
         if argument.dest:
             setattr(run_args, argument.dest, typed[argument.name])
     scenario = scenario_from_args(run_args)
-    if run_args.realtime < 0:
+    if typed["realtime"] < 0:
         raise LaunchArgumentError(f"launch argument realtime:={values.get('realtime')!r}: "
                                   "expected a factor > 0, or 0 for lockstep")
     delay = typed["respawn_delay"]
@@ -261,11 +263,11 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
                 "start from that state; expected a new bag_path, or state_file:="
                 f"{state_file} to resume from it on purpose")
 
-    options = RunOptions(realtime_factor=run_args.realtime, bag=bag,
-                         topic_prefix=run_args.topic_prefix,
-                         plan_timeout_s=run_args.plan_timeout,
-                         solve_time_limit_s=run_args.solve_time_limit)
-    _check_sea(scenario)
+    # degwec run's options from the same values: lockstep is --realtime left out there.
+    run_args.realtime = typed["realtime"] or None
+    run_args.bag = bag
+    options = run_options_from_args(run_args)
+    check_run(scenario, options)  # what degwec run refuses before it starts anything
     parameters = node_parameters(scenario, options, monitored=False)
     # What only a launch adds: nobody stops the plant, so it ends the launch by exiting.
     parameters["plant"]["exit_on_finish"] = True
@@ -279,18 +281,6 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
         # Only a recorder subscribes to /clock then.
         parameters["plant"]["min_clock_subscribers"] = 1 if bag else 0
     return LaunchPlan(scenario, options, parameters, float(delay), state_file)
-
-
-def _check_sea(scenario: Scenario) -> None:
-    """Refuse a scenario the sea cannot serve (a record too short), as ``degwec run``."""
-    from degwec_plant.params import default_params
-    from degwec_plant.scenario import make_wave_source
-    from degwec_plant.waves import check_forecast_window
-
-    source = make_wave_source(scenario.wave, default_params())
-    n_horizon = int(round(scenario.horizon_s / scenario.step_s))
-    check_forecast_window(source, scenario.t0, scenario.step_s,
-                          scenario.n_steps - 1 + n_horizon)
 
 
 def write_parameter_files(parameters: Mapping[str, Mapping[str, object]],
