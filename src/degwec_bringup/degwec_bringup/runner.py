@@ -595,14 +595,16 @@ class _Run:
     def _collect_last(self, monitor, executor) -> None:
         """Collect what is still in flight (final costs and statuses) before the publishers
         go away: on a busy machine the monitor may lag the plant by many steps, so wait as
-        long as it catches up (2 s without progress ends)."""
-        last, deadline = -1, time.monotonic() + 2.0
+        long as it catches up (FINAL_WAIT_S without progress ends; in a run without a fault
+        everything is in at once, but the last status of a restarted node can only come once
+        the monitor has discovered its new process, which takes seconds on a loaded machine)."""
+        last, deadline = -1, time.monotonic() + FINAL_WAIT_S
         while not self.stop.is_set() and time.monotonic() < deadline:
             done = monitor.completed_steps()
             if done >= self.scenario.n_steps and _final_statuses_in(monitor, done):
                 break
             if done > last:
-                last, deadline = done, time.monotonic() + 2.0
+                last, deadline = done, time.monotonic() + FINAL_WAIT_S
             executor.spin_once(timeout_sec=0.05)
 
     # -- the result ----------------------------------------------------------------------
@@ -713,6 +715,10 @@ def _release_plant(monitor, executor, system: SystemRun, options: RunOptions,
         return ""
     return f"the plant's parameter service did not answer within " \
         f"{options.startup_timeout_s} s; logs in {system.log_dir}"
+
+
+#: Wall time the runner waits without progress for the last figures of a finished run [s].
+FINAL_WAIT_S = 10.0
 
 
 def _final_statuses_in(monitor, n: int) -> bool:
