@@ -7,7 +7,6 @@ Runs :class:`~degwec_bringup.recorder_node.RecorderNode` in this process; the sa
 from __future__ import annotations
 
 import argparse
-import sys
 
 from degwec_plant import interfaces
 
@@ -45,12 +44,9 @@ def main(args: argparse.Namespace) -> int:
         from degwec_mpc.cli_paths import check_dir
 
         check_dir(args.output, "-o")  # before ROS starts: a bad path is refused at once
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
 
-    from .bag import BagError
-    from .recorder_node import RecorderNode, signals_deferred
+    from .recorder_node import record
 
     overrides = [
         Parameter("bag_path", value=args.output),
@@ -69,21 +65,4 @@ def main(args: argparse.Namespace) -> int:
         overrides.append(Parameter("topics", value=list(args.topics)))
     if args.expected_topics:
         overrides.append(Parameter("expected_topics", value=list(args.expected_topics)))
-    rclpy.init()
-    node = None
-    status = 0
-    try:
-        node = RecorderNode(parameter_overrides=overrides)
-        rclpy.spin_until_future_complete(node, node.done)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BagError, ValueError) as exc:
-        print(f"degwec record: error: {exc}", file=sys.stderr)
-        status = 1
-    finally:
-        if node is not None:
-            with signals_deferred():
-                node.destroy_node()
-            status = 1 if node.error else status
-        rclpy.try_shutdown()
-    return status
+    return record(parameter_overrides=overrides, prog="degwec record: error")

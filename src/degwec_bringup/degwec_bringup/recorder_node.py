@@ -19,10 +19,17 @@ topics are recorded, how many messages were written, whether every topic of the
 ``expected_topics`` parameter is subscribed (key ``ready``), and any write error.  The node
 also logs ``recording N topics: ...`` each time the set grows.
 
-Stopping: SIGINT/SIGTERM close the bag cleanly (summary, index, ``metadata.yaml``).  After
-SIGKILL, ``degwec bag repair BAG`` recovers everything up to the last written chunk.  A write
-error (disk full, unwritable path) stops recording, is logged and published on the status
-topic, and makes the process exit with status 1; it never touches other processes.
+Stopping: SIGINT/SIGTERM close the bag cleanly (summary, index, ``metadata.yaml``).  The
+process handles both signals itself (:class:`StopRequest`, rclpy's handlers are not
+installed): a signal only asks the spin loop to stop; then, with the ROS context still valid
+and no middleware call racing with it, the recorder takes what is still queued, closes the
+bag and syncs it to disk, and only after that destroys its subscriptions and shuts the
+context down, so nothing that fails in the middleware's teardown can touch the recording.  A
+second signal while the bag is being closed changes nothing.  After SIGKILL (or a crash
+before the close), ``degwec bag repair BAG`` recovers everything up to the last written
+chunk.  A write error (disk full, unwritable path) stops recording, is logged and published
+on the status topic, and makes the process exit with status 1; it never touches other
+processes.
 
 Example::
 
@@ -66,8 +73,8 @@ from .bag.ros_glue import (
 from .bag.schema import SchemaError
 from .polling import PolledGroup, never_called, take_all
 
-__all__ = ["STATUS_TOPIC", "PARAMS", "RecorderNode", "default_bag_name", "main",
-           "signals_deferred"]
+__all__ = ["STATUS_TOPIC", "PARAMS", "RecorderNode", "StopRequest", "default_bag_name", "main",
+           "record"]
 
 #: The recorder's parameters (all fixed at start-up).
 PARAMS = (
@@ -355,45 +362,54 @@ class RecorderNode(Node):
             return
         self.error = str(exc)
         self.get_logger().error(f"recording stopped: {exc}")
-        for subscription in self._subscriptions_by_topic.values():
-            self.destroy_subscription(subscription)
-        self._subscriptions_by_topic.clear()
         writer, self.writer = self.writer, None
         if writer is not None:
             try:
                 writer.close()
             except BagError:
                 pass
+        for subscription in self._subscriptions_by_topic.values():
+            self.destroy_subscription(subscription)
+        self._subscriptions_by_topic.clear()
+        self._takers.clear()
         self._publish_status()
         if not self.done.done():
             self.done.set_result(1)
 
     # -- shutdown -----------------------------------------------------------------------
     def close_bag(self) -> None:
-        """Stop recording and close the bag (summary, index, metadata.yaml); idempotent."""
+        """Stop recording and close the bag (summary, index, metadata.yaml, synced to disk);
+        idempotent.
+
+        Order: what is still queued is taken and written, the bag is closed, and only then
+        are the subscriptions destroyed (a middleware fault while they are torn down cannot
+        reach a closed bag).
+        """
         if self.writer is None:
             return
         try:
             self._drain()  # what arrived since the last poll
-        except Exception:  # noqa: BLE001 - the middleware may already be shut down
-            pass
+        except Exception as exc:  # noqa: BLE001 - keep what was written: close regardless
+            self._say(f"could not take the last queued messages: {exc}", error=True)
         writer, self.writer = self.writer, None
-        if writer is None:
+        if writer is None:  # the drain hit a write error and closed the bag already
             return
-        for subscription in self._subscriptions_by_topic.values():
-            self.destroy_subscription(subscription)
-        self._subscriptions_by_topic.clear()
         try:
             metadata = writer.close()
         except BagError as exc:
             self.error = self.error or str(exc)
             self._say(f"closing the bag failed: {exc}", error=True)
             return
+        finally:
+            for subscription in self._subscriptions_by_topic.values():
+                self.destroy_subscription(subscription)
+            self._subscriptions_by_topic.clear()
+            self._takers.clear()
         self._say(f"closed {self.bag_path}: {metadata.message_count} messages on "
                   f"{len(metadata.topics)} topics")
 
     def _say(self, text: str, error: bool = False) -> None:
-        # after SIGINT/SIGTERM the context is already shut down and /rosout is gone
+        # the node may be closed after its context was shut down, when /rosout is gone
         if self.context.ok():
             (self.get_logger().error if error else self.get_logger().info)(text)
         else:
@@ -405,67 +421,113 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
+#: Longest time between two checks of a stop request by the spin loop [s].
+STOP_POLL_S = 0.1
+
+
+class StopRequest:
+    """SIGINT/SIGTERM handler of a recording process: a signal only asks for the stop.
+
+    The handler notes the first signal's number and nothing else.  Python runs it in the
+    main thread between two bytecodes, possibly in the middle of a callback or of the bag's
+    close, so it takes no lock, raises nothing and makes no middleware call; the spin loop
+    of :func:`record` checks :attr:`signum`.  Further signals change nothing: once the stop
+    has begun, nothing interrupts closing the bag (SIGKILL still does: then ``degwec bag
+    repair`` recovers the bag).
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        #: Number of the first signal received (0: none yet).
+        self.signum = 0
+
+    def __call__(self, signum: int, _frame: Any = None) -> None:
+        if not self.signum:
+            self.signum = signum
+
+    @contextlib.contextmanager
+    def installed(self):
+        """Handle SIGINT and SIGTERM with this object (main thread only; elsewhere the
+        process's handlers stay); restores the previous handlers afterwards."""
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        previous = {sig: signal.signal(sig, self) for sig in self.SIGNALS}
+        try:
+            yield self
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+
+def record(args: list[str] | None = None, parameter_overrides: list[Parameter] | None = None,
+           prog: str = "degwec-recorder") -> int:
+    """Run a :class:`RecorderNode` in this process until SIGINT/SIGTERM or a write error.
+
+    rclpy is initialised without its signal handlers (they would shut the context down from
+    another thread while the bag is still being written); :class:`StopRequest` handles the
+    signals instead.  On a stop request the spin loop ends, the bag is closed with the
+    context still valid (:meth:`RecorderNode.close_bag`), and only then are the executor,
+    the node and the context torn down.  Returns the exit status: 0, or 1 after a write
+    error, bad parameters or a bag path that cannot be created (said in one line on
+    stderr, prefixed with ``prog``).
+    """
+    from rclpy.signals import SignalHandlerOptions
+
+    from degwec_plant.executor import make_executor
+
+    stop = StopRequest()
+    with stop.installed():
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:  # noqa: BLE001 - e.g. malformed --ros-args: say why, no trace
+            print(f"{prog}: cannot start: {exc}", file=sys.stderr, flush=True)
+            return 1
+        node = None
+        executor = None
+        status = 0
+        try:
+            kwargs = {"parameter_overrides": parameter_overrides} if parameter_overrides else {}
+            node = RecorderNode(**kwargs)
+            executor = make_executor()
+            executor.add_node(node)
+            while not stop.signum and not node.done.done():
+                executor.spin_once(timeout_sec=STOP_POLL_S)
+            if stop.signum:
+                node.get_logger().info(
+                    f"{signal.Signals(stop.signum).name} received: closing the bag")
+            if node.done.done():
+                status = int(node.done.result() or 0)
+        except ExternalShutdownException:
+            pass  # someone shut the context down: close what can be closed
+        except (BagError, ValueError) as exc:
+            # bad parameters or an unwritable bag path: a clear message, no traceback
+            print(f"{prog}: {exc}", file=sys.stderr, flush=True)
+            status = 1
+        finally:
+            try:
+                if node is not None:
+                    node.close_bag()
+                    if node.error:
+                        status = 1
+            finally:
+                if executor is not None:
+                    executor.shutdown()
+                if node is not None:
+                    node.destroy_node()
+                rclpy.try_shutdown()
+    return status
+
+
 def main(args: list[str] | None = None) -> int:
     """Console script ``degwec-recorder``; returns (and exits with) 1 on a write error.
 
     ``--help`` lists the parameters and exits 0 without recording; an argument that is no
     ROS argument exits 2.
     """
-    from rclpy._rclpy_pybind11 import RCLError
-
-    from degwec_plant.executor import make_executor
-
     check_command_line("degwec-recorder", __doc__, PARAMS, args)
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # noqa: BLE001 - e.g. malformed --ros-args: say why, no trace
-        print(f"degwec-recorder: cannot start: {exc}", file=sys.stderr, flush=True)
-        return 1
-    node = None
-    executor = None
-    status = 0
-    try:
-        node = RecorderNode()
-        executor = make_executor()
-        executor.add_node(node)
-        executor.spin_until_future_complete(node.done)
-        status = int(node.done.result() or 0) if node.done.done() else 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RCLError:
-        # SIGINT/SIGTERM can shut the context down while the executor builds its wait set.
-        if rclpy.ok():
-            raise
-    except (BagError, ValueError) as exc:
-        # bad parameters or an unwritable bag path: a clear message, no traceback
-        print(f"degwec-recorder: {exc}", file=sys.stderr)
-        status = 1
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            with signals_deferred():
-                node.destroy_node()
-            if node.error:
-                status = 1
-        rclpy.try_shutdown()
-    return status
-
-
-@contextlib.contextmanager
-def signals_deferred():
-    """Ignore SIGINT/SIGTERM while the bag is being closed (a second Ctrl-C must not leave
-    a half-written summary); restores the previous handlers afterwards."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT,
-                                                                    signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    return record(args)
 
 
 if __name__ == "__main__":

@@ -173,7 +173,9 @@ def read_metadata(bag_dir: str | Path) -> BagMetadata:
 
 
 def write_metadata(bag_dir: str | Path, metadata: BagMetadata) -> Path:
-    """Write ``<bag_dir>/metadata.yaml`` atomically (temporary file + rename).
+    """Write ``<bag_dir>/metadata.yaml`` atomically and durably (temporary file, synced,
+    renamed; then the directory synced): after a crash at any moment the file is either
+    the previous one or the new one, whole.
 
     Raises
     ------
@@ -183,8 +185,27 @@ def write_metadata(bag_dir: str | Path, metadata: BagMetadata) -> Path:
     path = Path(bag_dir) / METADATA_FILENAME
     tmp = path.with_name(path.name + ".tmp")
     try:
-        tmp.write_text(metadata.to_yaml(), encoding="utf-8")
+        with open(tmp, "w", encoding="utf-8") as stream:
+            stream.write(metadata.to_yaml())
+            stream.flush()
+            os.fsync(stream.fileno())
         os.replace(tmp, path)
+        sync_directory(path.parent)
     except OSError as exc:
         raise BagWriteError(f"cannot write {path}: {exc}") from exc
     return path
+
+
+def sync_directory(directory: str | Path) -> None:
+    """fsync a directory, so that the files created or renamed in it survive a power loss
+    (a no-op where directories cannot be opened, e.g. on Windows)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # some file systems refuse fsync on a directory: nothing more can be done
+    finally:
+        os.close(fd)

@@ -13,7 +13,8 @@ log-time order.
 
 Crash safety: a chunk is written to the file (and handed to the operating system) as soon as
 it reaches ``chunk_size`` bytes or is older than ``flush_interval_s``; a process killed
-mid-run leaves a file whose complete chunks ``degwec bag repair`` recovers.
+mid-run leaves a file whose complete chunks ``degwec bag repair`` recovers.  Closing syncs
+each finished file and ``metadata.yaml`` (and the directory entries) to disk.
 
 Public API: :class:`BagWriter`, :data:`COMPRESSIONS`, :data:`DEFAULT_CHUNK_SIZE`.
 
@@ -279,7 +280,10 @@ class _McapFile:
         footer = _record(Footer(summary_start=summary_start,
                                 summary_offset_start=summary_offset_start, summary_crc=crc))
         self._write(summary + footer + MCAP_MAGIC)
-        self._hand_to_os()
+        # A finished file is synced whatever the per-chunk setting: once its bag is closed,
+        # nothing (a crash of the recording process, a power loss) may take it back.
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
         self._stream.close()
 
     def abort(self) -> None:
