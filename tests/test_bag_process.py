@@ -128,3 +128,38 @@ def test_unwritable_path_exits_with_clear_error(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 1
     assert "cannot create bag" in err
+
+
+def test_a_kill_at_any_moment_of_the_close_leaves_a_repairable_bag(tmp_path):
+    # The close writes the last chunk, the summary, the footer, then metadata.yaml: cut the
+    # file at every few bytes after the last complete chunk (a SIGKILL or a crash during
+    # the close) and repair; each cut recovers every message of the complete chunks.
+    import struct
+
+    from degwec_bringup.bag import BagWriter
+
+    def cdr(value):
+        return b"\x00\x01\x00\x00" + struct.pack("<i", value)
+
+    source = tmp_path / "whole"
+    writer = BagWriter(source, chunk_size=1024, flush_interval_s=0)
+    for i in range(300):
+        writer.write("/a", "std_msgs/msg/Int32", cdr(i), i)
+        writer.write("/b", "std_msgs/msg/Int32", cdr(-i), i)
+    writer.flush()  # every message in a complete chunk
+    mcap = source / "whole_0.mcap"
+    before_close = len(mcap.read_bytes())
+    writer.close()
+    whole = mcap.read_bytes()
+    assert len(whole) > before_close + 100  # data end, summary, footer
+    for cut in [*range(before_close, len(whole), 23), len(whole)]:
+        bag = tmp_path / f"cut{cut}"
+        bag.mkdir()
+        (bag / f"{bag.name}_0.mcap").write_bytes(whole[:cut])
+        repair_bag(bag)
+        with BagReader(bag) as reader:
+            values = {topic: [struct.unpack("<i", m.data[4:])[0]
+                              for m in reader.messages([topic])] for topic in ("/a", "/b")}
+            assert {t.name: t.message_count for t in reader.metadata.topics} == \
+                {"/a": 300, "/b": 300}, cut
+        assert values == {"/a": list(range(300)), "/b": [-i for i in range(300)]}, cut

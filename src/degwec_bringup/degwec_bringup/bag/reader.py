@@ -166,14 +166,17 @@ def _read_exact(stream: IO[bytes], length: int) -> bytes | None:
 
 def scan_mcap(path: str | Path,
               on_message: Callable[[Message], None] | None = None) -> ScanResult:
-    """Read every intact record of an MCAP file, front to back, ignoring its summary.
+    """Read every intact record of an MCAP file, front to back; the summary's records are
+    read through (to the footer) but not used.
 
     Messages are collected in :attr:`ScanResult.messages`, or handed to ``on_message`` (which
     keeps memory flat for large files).
 
     Stops at the first truncated or corrupt record (a chunk whose CRC or decompression
     fails counts as corrupt) and says why in :attr:`ScanResult.error`; schemas, channels and
-    messages before that point are returned.
+    messages before that point are returned.  A file is :attr:`ScanResult.complete` only
+    with its footer and the closing magic: one cut anywhere in the summary (the recorder
+    killed while closing) is not.
 
     Raises
     ------
@@ -205,7 +208,10 @@ def scan_mcap(path: str | Path,
                 break
             result.valid_bytes += _RECORD_HEADER.size + length
             if done:
-                result.complete = True
+                if stream.read(len(MCAP_MAGIC)) == MCAP_MAGIC:
+                    result.complete = True
+                else:
+                    result.error = "file ends after the footer without the closing magic"
                 break
     return result
 
@@ -236,6 +242,6 @@ def _take_record(result: ScanResult, opcode: int, body: bytes,
                 result.channels[record.id] = record
             elif isinstance(record, Message):
                 emit(record)
-    elif opcode in (Opcode.DATA_END, Opcode.FOOTER):
+    elif opcode == Opcode.FOOTER:
         return True
     return False
