@@ -504,6 +504,7 @@ def test_recorder_killed_during_a_run_the_loop_goes_on_and_repair_recovers_the_b
         run.close()
     assert run.proc.returncode == 1, stderr
     assert "recording failed: recorder exited with code -9" in stderr
+    assert f"degwec bag repair {out / 'bag'}` recovers it" in stderr  # what to do about it
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] and summary["mpc_steps"] == steps and not summary["error"]
     assert summary["nodes"]["plant"]["safe_input_steps"] == 0

@@ -501,8 +501,9 @@ class _Run:
                         # e.g. the disk filled up with the last chunk, or closing the bag
                         # failed
                         self.recorder_error = (
-                            f"recorder exited with code {code} when stopped; last lines of "
-                            f"its log:\n{system.log_tail('recorder')}")
+                            f"recorder exited with code {code} when stopped"
+                            f"{_repair_hint(options.bag)}; last lines of its log:\n"
+                            f"{system.log_tail('recorder')}")
             monitor.poll()  # what is still queued after the nodes stopped
             executor.shutdown(timeout_sec=1.0)
             monitor.destroy_node()
@@ -547,8 +548,9 @@ class _Run:
         if "recorder" in dead and not self.recorder_error:
             # Losing the recording must not stop the control loop.
             self.recorder_error = (
-                f"recorder exited with code {dead['recorder']} at step {done}; "
-                f"the control loop went on; last lines of its log:\n"
+                f"recorder exited with code {dead['recorder']} at step {done}"
+                f"{_repair_hint(self.options.bag)}; the control loop went on; last lines of "
+                f"its log:\n"
                 f"{system.log_tail('recorder')}")
         dead.pop("recorder", None)
         for name, code in dead.items():
@@ -715,6 +717,13 @@ def _release_plant(monitor, executor, system: SystemRun, options: RunOptions,
         return ""
     return f"the plant's parameter service did not answer within " \
         f"{options.startup_timeout_s} s; logs in {system.log_dir}"
+
+
+def _repair_hint(bag: str) -> str:
+    """What to do with a bag its recorder did not close ("" when it did)."""
+    if not bag or (Path(bag) / "metadata.yaml").is_file():
+        return ""
+    return f" without closing the bag: `degwec bag repair {bag}` recovers it up to its last chunk"
 
 
 #: Wall time the runner waits without progress for the last figures of a finished run [s].
