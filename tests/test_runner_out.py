@@ -76,6 +76,27 @@ def test_overwrite_refuses_to_remove_what_a_run_does_not_write(foreign, capsys, 
     assert path.read_text() == "mine\n" and (out / "summary.json").exists()
 
 
+def test_overwrite_takes_the_old_bags_report_with_it_but_not_a_foreign_file(capsys,
+                                                                           tmp_path):
+    """``degwec report DIR/bag`` writes ``DIR/bag_report``: a report of the replaced bag must
+    not stand next to the new one; a file of the user's in it stops the overwrite."""
+    out = tmp_path / "demo"
+    _previous_run(out)
+    report = out / "bag_report"
+    report.mkdir()
+    for name in ("overview.png", "mpc_solve_time.png", "summary.json"):
+        (report / name).write_bytes(b"old")
+    (report / "mine.txt").write_text("mine\n")
+    code = cli.main(["run", "--out", str(out), "--overwrite", "--duration", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"--overwrite: {report} holds what a run does not write (mine.txt)" \
+        in err
+    (report / "mine.txt").unlink()
+    from degwec_bringup.cli_run import _check_removable
+
+    assert _check_removable([report], str(out / "bag")) == ""
+
+
 def test_overwrite_with_a_bad_option_removes_nothing(capsys, tmp_path):
     out = tmp_path / "demo"
     _previous_run(out)

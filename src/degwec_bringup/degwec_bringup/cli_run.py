@@ -21,8 +21,10 @@ from degwec_mpc.cli_simulate import (
 
 __all__ = ["add_arguments", "main", "RUN_OUTPUTS"]
 
-#: What a run writes into its ``--out`` directory (and all that ``--overwrite`` removes).
-RUN_OUTPUTS = ("bag", "summary.json", "trace.csv", "logs")
+#: What a run writes into its ``--out`` directory, and the report of its bag that
+#: ``degwec report DIR/bag`` writes next to it (all that ``--overwrite`` removes: a report of
+#: the replaced bag must not stand next to the new one).
+RUN_OUTPUTS = ("bag", "summary.json", "trace.csv", "logs", "bag_report")
 
 
 EPILOG = """\
@@ -56,7 +58,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "a previous run is refused unless --overwrite")
     system.add_argument("--overwrite", action="store_true",
                         help="replace the previous run in --out DIR (only what a run writes "
-                             "there: bag, summary.json, trace.csv, logs/) or the --bag DIR")
+                             "there: bag, summary.json, trace.csv, logs/, and the report "
+                             "bag_report/ of that bag) or the --bag DIR")
     system.add_argument("--bag", metavar="DIR", default="",
                         help="record all topics into this rosbag2 (MCAP) directory")
     system.add_argument("--domain-id", type=int, default=None, metavar="N",
@@ -109,6 +112,8 @@ def _previous_run(out: Path) -> list[str]:
 #: Files a run writes into a bag directory and into its log directory.
 _BAG_FILES = re.compile(r"^(metadata\.yaml|.*\.mcap)$")
 _LOG_FILES = re.compile(r"^(.*\.log|fastdds_discovery\.xml|weight_ctrl_state\.json(\.tmp)?)$")
+#: Files ``degwec report`` writes into its default directory ``<bag>_report``.
+_REPORT_FILES = re.compile(r"^(overview\.png|mpc_solve_time\.png|summary\.json)$")
 
 
 def _foreign(path: Path, pattern: re.Pattern) -> list[str]:
@@ -123,8 +128,8 @@ def _check_removable(paths: list[Path], bag: str) -> str:
     for path in paths:
         if path.name in ("summary.json", "trace.csv") and path.is_file():
             continue
-        pattern = _LOG_FILES if path.name == "logs" else _BAG_FILES
-        if path == Path(bag) or path.name in ("bag", "logs"):
+        pattern = {"logs": _LOG_FILES, "bag_report": _REPORT_FILES}.get(path.name, _BAG_FILES)
+        if path == Path(bag) or path.name in ("bag", "logs", "bag_report"):
             foreign = _foreign(path, pattern)
             if not foreign:
                 continue
