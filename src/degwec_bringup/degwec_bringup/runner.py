@@ -54,6 +54,13 @@ from .node_params import (
     peer_topic,
     solve_time_limit,
 )
+from .ros_env import (
+    PROFILE_VARIABLES,
+    discovery_profile,
+    discovery_range,
+    domain_id,
+    inspect_command,
+)
 
 __all__ = ["RunOptions", "SystemRun", "run_system", "node_commands", "RunError",
            "check_run", "domain_id", "discovery_range", "inspect_command",
@@ -77,44 +84,6 @@ _NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
 
 class RunError(RuntimeError):
     """The system could not be run (a node failed to start or died)."""
-
-
-def domain_id(options: RunOptions, environ=None) -> int | None:
-    """The run's ROS_DOMAIN_ID: ``options.domain_id``, else the exported ``ROS_DOMAIN_ID``,
-    else None (unset: the ROS default, 0).  ValueError for a value outside 0..232."""
-    environ = os.environ if environ is None else environ
-    if options.domain_id is not None:
-        value, name = options.domain_id, "domain id"
-    else:
-        text = environ.get("ROS_DOMAIN_ID", "").strip()
-        if not text:
-            return None
-        try:
-            value = int(text)
-        except ValueError:
-            raise ValueError(f"ROS_DOMAIN_ID = {text!r}: expected an integer 0..232 "
-                             "(or unset for the ROS default)") from None
-        name = "ROS_DOMAIN_ID"
-    if not 0 <= value <= 232:
-        raise ValueError(f"{name} = {value!r}: expected 0..232")
-    return value
-
-
-def discovery_range(options: RunOptions, environ=None) -> str:
-    """The run's ``ROS_AUTOMATIC_DISCOVERY_RANGE`` ("" = the ROS default, SUBNET)."""
-    environ = os.environ if environ is None else environ
-    if not options.network:
-        return "LOCALHOST"
-    return environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").strip()
-
-
-def inspect_command(domain: int | None, range_: str, command: str = "ros2 topic list") -> str:
-    """The shell command that sees the running system from another terminal (a terminal
-    without the discovery range of a LOCALHOST run may not discover it)."""
-    words = [f"ROS_DOMAIN_ID={domain if domain is not None else 0}"]
-    if range_ and range_ != "SUBNET":
-        words.append(f"ROS_AUTOMATIC_DISCOVERY_RANGE={range_}")
-    return " ".join([*words, command])
 
 
 def check_run(scenario: Scenario, options: RunOptions) -> None:
@@ -186,52 +155,12 @@ def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str
             for name, params in node_parameters(scenario, options).items()}
 
 
-#: Fast DDS participant profile the runner gives every process of a run (unless a profile
-#: file is set already): ten initial announcements 50 ms apart and a participant
-#: announcement every 0.5 s instead of every 3 s.  Nodes that start at the same time then
-#: find each other in well under a second; with the defaults, discovery took 2-3 s of the
-#: ~5 s start-up of a run on a 2-core machine.
-FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <participant profile_name="degwec_quick_discovery" is_default_profile="true">
-    <rtps>
-      <builtin>
-        <discovery_config>
-          <initialAnnouncements>
-            <count>10</count>
-            <period><sec>0</sec><nanosec>50000000</nanosec></period>
-          </initialAnnouncements>
-          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
-        </discovery_config>
-      </builtin>
-    </rtps>
-  </participant>
-</profiles>
-"""
-_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
-
-
-def _discovery_profile(env: dict[str, str], log_dir: Path) -> str:
-    """Write :data:`FASTDDS_PROFILE` to the log directory and point ``env`` at it.
-
-    Nothing is changed when a profile file is set already or another middleware than Fast
-    DDS (the Jazzy default) is selected.  Returns the path used ("" if none).
-    """
-    if any(env.get(name) for name in _PROFILE_VARIABLES):
-        return ""
-    if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp":
-        return ""
-    path = log_dir / "fastdds_discovery.xml"
-    path.write_text(FASTDDS_PROFILE)
-    for name in _PROFILE_VARIABLES:
-        env[name] = str(path)
-    return str(path)
-
-
 #: Scheduling niceness of the children.  The loop's critical path is plant -> mpc -> plant
 #: (forecast and weights arrive ahead of time); on a machine with few cores the other nodes
 #: yield the CPU to it.  The recorder keeps the default so that it never falls behind.
 NICENESS = {"wave": 5, "weight_ctrl": 5}
+
+
 def _child_setup(niceness: int = 0):
     """Pre-exec hook of a child: own process group, SIGTERM when the runner dies, nice."""
     def setup() -> None:
@@ -380,7 +309,7 @@ def run_system(scenario: Scenario, options: RunOptions,
     env.setdefault("PYTHONUNBUFFERED", "1")
     log_dir = Path(options.log_dir or tempfile.mkdtemp(prefix="degwec_run_"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    profile = _discovery_profile(env, log_dir)
+    profile = discovery_profile(env, log_dir)
     if options.respawn:
         state_file = log_dir / SUPERVISOR_STATE_FILE
         for path in (state_file, state_file.with_name(state_file.name + ".tmp")):
@@ -451,10 +380,10 @@ class _Run:
         # directory, and the caller's environment is left as it was).  Fast DDS reads the
         # profile file once per process: in a process that has made participants before, the
         # monitor keeps the defaults (the children still get the profile).
-        names = (*_PROFILE_VARIABLES, "ROS_AUTOMATIC_DISCOVERY_RANGE")
+        names = (*PROFILE_VARIABLES, "ROS_AUTOMATIC_DISCOVERY_RANGE")
         saved = {name: os.environ.get(name) for name in names}
-        if self.profile and not any(saved[name] for name in _PROFILE_VARIABLES):
-            os.environ.update({name: self.profile for name in _PROFILE_VARIABLES})
+        if self.profile and not any(saved[name] for name in PROFILE_VARIABLES):
+            os.environ.update({name: self.profile for name in PROFILE_VARIABLES})
         if self.range:
             os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = self.range
         interrupted = False
