@@ -11,10 +11,10 @@ x 1 joint; prediction: 121 points x 7 joints) it times, in one process:
 
 * ``objects``: build the message from the generated Python classes (one JointTrajectoryPoint
   and one Duration per point) and serialize it with rclpy, as a publisher does;
-* ``bytes``: :func:`degwec_plant.ros_messages.trajectory_bytes` (what the nodes publish);
+* ``bytes``: :func:`degwec_ros.messages.trajectory_bytes` (what the nodes publish);
 * reading: rclpy's deserializer + :func:`parse_trajectory` against
   :func:`parse_trajectory_bytes` (what the nodes do with a raw subscription: the bytes the
-  nodes publish are read at their known offsets, see :mod:`degwec_plant.cdr`);
+  nodes publish are read at their known offsets, see :mod:`degwec_ros.cdr`);
 * the same for the state (JointState, 6 named values) and the MPC's status (DiagnosticArray,
   two dozen key/values): :func:`named_values_bytes` / :func:`parse_state_bytes` and
   :func:`status_bytes` / :func:`status_values_bytes`.
@@ -36,8 +36,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from degwec_plant import interfaces as itf
-from degwec_plant.ros_messages import (
+from degwec_ros import topics as itf
+from degwec_ros.messages import (
     named_values_bytes,
     named_values_msg,
     parse_state,

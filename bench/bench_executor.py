@@ -32,7 +32,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Int32  # noqa: E402
 
-from degwec_plant.executor import LeanExecutor  # noqa: E402
+from degwec_ros.executor import LeanExecutor  # noqa: E402
 
 EXECUTORS = {"lean": LeanExecutor, "rclpy": SingleThreadedExecutor}
 

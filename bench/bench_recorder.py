@@ -50,7 +50,7 @@ def _step_messages():
     from std_msgs.msg import Int32
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-    from degwec_plant import interfaces as itf
+    from degwec_ros import topics as itf
 
     def trajectory(names, positions=None, effort=None):
         msg = JointTrajectory(joint_names=list(names))
@@ -101,7 +101,7 @@ def run_publisher(rate: float, seconds: float) -> None:
     from rclpy.node import Node
     from rclpy.serialization import serialize_message
 
-    from degwec_plant import interfaces as itf
+    from degwec_ros import topics as itf
 
     rclpy.init()
     node = Node("bench_publisher")
@@ -174,7 +174,7 @@ def _proc_stats(pid: int) -> tuple[float, float]:
 
 
 def _start_recorder(bag: Path, compression: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "degwec_bringup.recorder_node", "--ros-args",
+    cmd = [sys.executable, "-m", "degwec_bringup.nodes.recorder_node", "--ros-args",
            "-p", f"bag_path:={bag}", "-p", f"namespace:={NS}", "-p", "include_clock:=true",
            "-p", f"compression:={compression}", "--log-level", "warn"]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

@@ -38,11 +38,11 @@ import _env  # noqa: F401 - first: a clear message outside the project's environ
 
 #: Module names of the run's processes, as they appear on their command lines.
 PROCESS_NAMES = {
-    "degwec_plant.plant_node": "plant",
-    "degwec_plant.wave_node": "wave",
-    "degwec_mpc.mpc_node": "mpc",
-    "degwec_weight_ctrl.weight_ctrl_node": "weight_ctrl",
-    "degwec_bringup.recorder_node": "recorder",
+    "degwec_plant.nodes.plant_node": "plant",
+    "degwec_plant.nodes.wave_node": "wave",
+    "degwec_mpc.nodes.mpc_node": "mpc",
+    "degwec_weight_ctrl.nodes.weight_ctrl_node": "weight_ctrl",
+    "degwec_bringup.nodes.recorder_node": "recorder",
 }
 
 
@@ -177,7 +177,7 @@ def run(args: argparse.Namespace) -> dict:
     tag = f"/soak_{os.getpid()}"
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    command = [sys.executable, "-m", "degwec_bringup.cli", "run", "--duration",
+    command = [sys.executable, "-m", "degwec_bringup.cli.main", "run", "--duration",
                str(args.duration), "--horizon", str(args.horizon), "--topic-prefix", tag,
                "--out", str(out), "--quiet", "--plan-timeout", str(args.plan_timeout)]
     if args.domain_id is not None:

@@ -35,7 +35,7 @@ def ros_context() -> Iterator[object]:
 def executor(ros_context) -> Iterator[object]:
     """The nodes' executor (``$DEGWEC_EXECUTOR``: the LeanExecutor unless ``rclpy``),
     bound to ``ros_context``."""
-    from degwec_plant.executor import make_executor
+    from degwec_ros.executor import make_executor
 
     ex = make_executor(ros_context)
     try:

@@ -20,7 +20,7 @@ import yaml
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
-from degwec_bringup.cli import main as degwec_main
+from degwec_bringup.cli.main import main as degwec_main
 from degwec_plant.params import ParameterError, load_params
 from degwec_plant.waves import RecordFormatError, WaveRecord
 
@@ -187,10 +187,10 @@ def test_missing_parameter_file_is_named(tmp_path):
 # ------------------------------------------------------------------------------------------
 
 def _node_classes():
-    from degwec_mpc.mpc_node import MpcNode
-    from degwec_plant.plant_node import PlantNode
-    from degwec_plant.wave_node import WaveNode
-    from degwec_weight_ctrl.weight_ctrl_node import WeightCtrlNode
+    from degwec_mpc.nodes.mpc_node import MpcNode
+    from degwec_plant.nodes.plant_node import PlantNode
+    from degwec_plant.nodes.wave_node import WaveNode
+    from degwec_weight_ctrl.nodes.weight_ctrl_node import WeightCtrlNode
 
     return {"plant": PlantNode, "wave": WaveNode, "mpc": MpcNode, "weight_ctrl": WeightCtrlNode}
 
@@ -247,8 +247,8 @@ def _start(module: str, *ros_args: str) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("module, tag", [("degwec_plant.plant_node", "plant"),
-                                         ("degwec_weight_ctrl.weight_ctrl_node",
+@pytest.mark.parametrize("module, tag", [("degwec_plant.nodes.plant_node", "plant"),
+                                         ("degwec_weight_ctrl.nodes.weight_ctrl_node",
                                           "weight_ctrl")])
 def test_node_process_refuses_a_malformed_params_file_with_the_line(tmp_path, module, tag):
     path = tmp_path / "broken.yaml"
@@ -267,7 +267,7 @@ def test_node_process_refuses_a_malformed_params_file_with_the_line(tmp_path, mo
     ({"plan_timeout_s": -5.0}, "plan_timeout_s"),
 ])
 def test_plant_process_refuses_bad_values_without_a_traceback(tmp_path, values, expected):
-    proc = _start("degwec_plant.plant_node", "--params-file",
+    proc = _start("degwec_plant.nodes.plant_node", "--params-file",
                   str(_params_file(tmp_path, {"topic_prefix": "/bad_cfg_proc", **values})))
     out = proc.stdout + proc.stderr
     assert proc.returncode == 1, out
@@ -297,7 +297,7 @@ def test_corrupt_state_file_is_refused_naming_the_file(tmp_path, content, expect
 
 @pytest.mark.ros
 def test_oversized_state_file_is_refused(tmp_path, monkeypatch):
-    from degwec_weight_ctrl import weight_ctrl_node
+    from degwec_weight_ctrl.nodes import weight_ctrl_node
 
     state = tmp_path / "state.json"
     state.write_text(json.dumps({"index": 3, "samples": [[1, 0.5, 0.0, 0.0]] * 50}))

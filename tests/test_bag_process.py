@@ -18,7 +18,7 @@ from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from degwec_bringup.bag import BagFormatError, BagReader, read_metadata, repair_bag  # noqa: E402
-from degwec_plant import interfaces  # noqa: E402
+from degwec_ros import topics as interfaces  # noqa: E402
 
 NS = "/degwec_proc"
 STATE = f"{NS}/plant/state"
@@ -26,7 +26,7 @@ STATUS = f"{NS}/recorder/status"
 
 
 def start_recorder(bag, *extra):
-    cmd = [sys.executable, "-m", "degwec_bringup.recorder_node", "--ros-args",
+    cmd = [sys.executable, "-m", "degwec_bringup.nodes.recorder_node", "--ros-args",
            "-p", f"bag_path:={bag}", "-p", f"namespace:={NS}", "-p", "include_clock:=false",
            "-p", f"expected_topics:=['{STATE}']", "-p", "discovery_period_s:=0.05",
            "-p", "chunk_size:=2048", "-p", "flush_interval_s:=0.2", *extra]

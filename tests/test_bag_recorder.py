@@ -16,9 +16,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Int32  # noqa: E402
 
 from degwec_bringup.bag import BagReader  # noqa: E402
-from degwec_bringup.recorder_node import RecorderNode  # noqa: E402
-from degwec_bringup.replay import BagPlayer  # noqa: E402
-from degwec_plant import interfaces  # noqa: E402
+from degwec_bringup.nodes.recorder_node import RecorderNode  # noqa: E402
+from degwec_bringup.nodes.replay_node import BagPlayer  # noqa: E402
+from degwec_ros import topics as interfaces  # noqa: E402
 
 NS = "/degwec_test"
 STATE = f"{NS}/plant/state"

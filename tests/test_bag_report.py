@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from degwec_bringup import cli_report
 from degwec_bringup.bag import BagWriter
+from degwec_bringup.cli import report as cli_report
 from degwec_bringup.report import (
     default_report_dir,
     describe_run,
@@ -19,7 +19,7 @@ from degwec_bringup.report import (
     summarize,
     write_report,
 )
-from degwec_plant import interfaces
+from degwec_ros import topics as interfaces
 
 pytest.importorskip("rosbags")
 from rosbags.typesys import Stores, get_typestore  # noqa: E402

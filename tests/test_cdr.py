@@ -7,8 +7,8 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from degwec_plant.cdr import TRAJECTORY_FIELDS, CdrError, decode_trajectory, encode_trajectory
-from degwec_plant.ros_messages import (
+from degwec_ros.cdr import TRAJECTORY_FIELDS, CdrError, decode_trajectory, encode_trajectory
+from degwec_ros.messages import (
     MessageError,
     parse_trajectory,
     parse_trajectory_bytes,
@@ -138,7 +138,7 @@ def test_joint_state_encoder_writes_what_the_classes_build(names, position, velo
                                                            frame_id):
     from sensor_msgs.msg import JointState
 
-    from degwec_plant.cdr import encode_joint_state
+    from degwec_ros.cdr import encode_joint_state
 
     data = encode_joint_state(-3_999_999_999, names, position, velocity, effort, frame_id)
     expected = JointState(name=names, position=position, velocity=velocity, effort=effort)
@@ -150,7 +150,7 @@ def test_joint_state_encoder_writes_what_the_classes_build(names, position, velo
 def test_named_values_bytes_equal_the_message():
     from sensor_msgs.msg import JointState
 
-    from degwec_plant.ros_messages import named_values_bytes, named_values_msg
+    from degwec_ros.messages import named_values_bytes, named_values_msg
 
     values = [0.1, 2, np.float64(3.5)]
     assert deserialize_message(named_values_bytes(7_250_000_000, ["a", "b", "c"], values),
@@ -161,8 +161,8 @@ def test_named_values_bytes_equal_the_message():
 def test_status_bytes_equal_the_message():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    from degwec_plant.cdr import Status, encode_diagnostic_array
-    from degwec_plant.ros_messages import WARN, status_bytes, status_msg
+    from degwec_ros.cdr import Status, encode_diagnostic_array
+    from degwec_ros.messages import WARN, status_bytes, status_msg
 
     values = {"solve_ms": 4.25, "success": True, "iterations": 7, "status": "Solve_Succeeded",
               "nan": float("nan"), "empty": "", "ü": "ß"}
@@ -195,7 +195,7 @@ def test_decode_joint_state_reads_what_the_middleware_serializes(names, position
                                                                  effort, frame_id):
     from sensor_msgs.msg import JointState
 
-    from degwec_plant.cdr import decode_joint_state, encode_joint_state
+    from degwec_ros.cdr import decode_joint_state, encode_joint_state
 
     msg = JointState(name=names, position=position, velocity=velocity, effort=effort)
     msg.header.frame_id = frame_id
@@ -214,7 +214,7 @@ def test_decode_joint_state_reads_what_the_middleware_serializes(names, position
 def test_read_named_values_accepts_exactly_the_encoders_layout():
     from sensor_msgs.msg import JointState
 
-    from degwec_plant.cdr import encode_joint_state, read_named_values
+    from degwec_ros.cdr import encode_joint_state, read_named_values
 
     values = [0.1, -0.2, 3e2, 4e2, 5e2, 600.0]
     data = encode_joint_state(7_250_000_000, STATE_NAMES, values)
@@ -247,8 +247,8 @@ def test_read_named_values_accepts_exactly_the_encoders_layout():
 def test_parse_named_values_bytes_reads_every_encoding():
     from sensor_msgs.msg import JointState
 
-    from degwec_plant.cdr import encode_joint_state
-    from degwec_plant.ros_messages import (
+    from degwec_ros.cdr import encode_joint_state
+    from degwec_ros.messages import (
         parse_named_values_bytes,
         parse_state_bytes,
         parse_weights_bytes,
@@ -279,7 +279,7 @@ def test_parse_named_values_bytes_reads_every_encoding():
 
 
 def test_read_trajectory_accepts_exactly_the_encoders_layout():
-    from degwec_plant.cdr import read_trajectory
+    from degwec_ros.cdr import read_trajectory
 
     u = np.linspace(-1.0, 1.0, 121)
     data = encode_trajectory(3_000_000_000, ["deg_input_u"], 500_000_000, u)
@@ -319,8 +319,8 @@ def test_clock_wrench_and_header_stamp_bytes():
     from geometry_msgs.msg import WrenchStamped
     from rosgraph_msgs.msg import Clock
 
-    from degwec_plant.cdr import decode_header_stamp, encode_clock, encode_wrench_stamped
-    from degwec_plant.ros_messages import header_stamp_ns
+    from degwec_ros.cdr import decode_header_stamp, encode_clock, encode_wrench_stamped
+    from degwec_ros.messages import header_stamp_ns
 
     clock = deserialize_message(encode_clock(12_500_000_001), Clock)
     assert (clock.clock.sec, clock.clock.nanosec) == (12, 500_000_001)
@@ -340,8 +340,8 @@ def test_clock_wrench_and_header_stamp_bytes():
 def test_diagnostic_array_decoder_reads_what_the_middleware_serializes():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-    from degwec_plant.cdr import decode_diagnostic_array, encode_diagnostic_array
-    from degwec_plant.ros_messages import status_bytes, status_values, status_values_bytes
+    from degwec_ros.cdr import decode_diagnostic_array, encode_diagnostic_array
+    from degwec_ros.messages import status_bytes, status_values, status_values_bytes
 
     msg = DiagnosticArray()
     msg.header.frame_id = "frame"

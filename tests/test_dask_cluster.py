@@ -20,7 +20,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from degwec_mpc.experiments import sweep
+from degwec_bringup.experiments import sweep
 from degwec_plant.scenario import Scenario, WaveSpec
 
 RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")

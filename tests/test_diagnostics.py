@@ -17,8 +17,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from degwec_plant import interfaces as itf
-from degwec_plant.ros_messages import named_values_msg, stamp_from_seconds
+from degwec_ros import topics as itf
+from degwec_ros.messages import named_values_msg, stamp_from_seconds
 
 pytestmark = pytest.mark.ros
 
@@ -53,11 +53,11 @@ class _Reader:
 
 def test_every_node_reports_a_well_formed_status_on_diagnostics(ros_context, executor,
                                                                  tmp_path):
-    from degwec_bringup.recorder_node import RecorderNode
-    from degwec_mpc.mpc_node import MpcNode
-    from degwec_plant.plant_node import PlantNode
-    from degwec_plant.wave_node import WaveNode
-    from degwec_weight_ctrl.weight_ctrl_node import WeightCtrlNode
+    from degwec_bringup.nodes.recorder_node import RecorderNode
+    from degwec_mpc.nodes.mpc_node import MpcNode
+    from degwec_plant.nodes.plant_node import PlantNode
+    from degwec_plant.nodes.wave_node import WaveNode
+    from degwec_weight_ctrl.nodes.weight_ctrl_node import WeightCtrlNode
 
     prefix = _prefix()
     system_id = prefix.strip("/")
@@ -113,7 +113,7 @@ def test_every_node_reports_a_well_formed_status_on_diagnostics(ros_context, exe
 
 def test_a_node_whose_input_stops_reports_stale_and_recovers(ros_context, executor,
                                                             monkeypatch):
-    from degwec_plant.wave_node import WaveNode
+    from degwec_plant.nodes.wave_node import WaveNode
 
     # Short period and staleness threshold, so that the test does not wait 5 s.
     monkeypatch.setattr(itf, "DIAGNOSTICS_PERIOD_S", 0.1)

@@ -19,8 +19,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Int32
 
-from degwec_bringup.polling import PolledGroup, never_called, take_all
-from degwec_plant.executor import EXECUTOR_ENV, LeanExecutor, make_executor
+from degwec_ros.executor import EXECUTOR_ENV, LeanExecutor, make_executor
+from degwec_ros.polling import PolledGroup, never_called, take_all
 
 KINDS = ("lean", "rclpy")
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from degwec_mpc.experiments.ground_truth import GroundTruth
-from degwec_mpc.experiments.plots import (
+from degwec_bringup.experiments.ground_truth import GroundTruth
+from degwec_bringup.experiments.plots import (
     ground_truth_figure,
     horizon_comparison_figure,
     horizon_study_figure,

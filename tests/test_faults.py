@@ -32,13 +32,15 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from degwec_mpc.closed_loop import run_closed_loop
-from degwec_mpc.mpc_node import MpcNode
+from degwec_bringup.closed_loop import run_closed_loop
+from degwec_mpc.nodes.mpc_node import MpcNode
 from degwec_mpc.ocp import BUSY_STATUS, TIME_LIMIT_STATUS, MpcConfig, MpcController
-from degwec_plant import interfaces as itf
+from degwec_plant.nodes.plant_node import PlantNode
+from degwec_plant.nodes.wave_node import WaveNode
 from degwec_plant.params import default_params
-from degwec_plant.plant_node import PlantNode
-from degwec_plant.ros_messages import (
+from degwec_plant.scenario import Scenario, WaveSpec
+from degwec_ros import topics as itf
+from degwec_ros.messages import (
     named_values_msg,
     nanoseconds_from_stamp,
     stamp_from_seconds,
@@ -46,9 +48,7 @@ from degwec_plant.ros_messages import (
     step_index,
     trajectory_msg,
 )
-from degwec_plant.scenario import Scenario, WaveSpec
-from degwec_plant.wave_node import WaveNode
-from degwec_weight_ctrl.weight_ctrl_node import WeightCtrlNode
+from degwec_weight_ctrl.nodes.weight_ctrl_node import WeightCtrlNode
 
 pytestmark = pytest.mark.ros
 

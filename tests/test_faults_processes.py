@@ -43,11 +43,11 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from degwec_bringup.bag import BagReader
-from degwec_bringup.monitor import RunMonitor
-from degwec_bringup.runner import RunOptions, SystemRun, node_commands
-from degwec_plant import interfaces as itf
-from degwec_plant.ros_messages import status_values, step_index
+from degwec_bringup.runner.monitor import RunMonitor
+from degwec_bringup.runner.supervisor import RunOptions, SystemRun, node_commands
 from degwec_plant.scenario import Scenario
+from degwec_ros import topics as itf
+from degwec_ros.messages import status_values, step_index
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -280,7 +280,7 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
 
 
 def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_bringup.cli", *args]
+    return [sys.executable, "-m", "degwec_bringup.cli.main", *args]
 
 
 def _run_args(tag: str, duration: float, horizon: float = 10.0) -> list[str]:
@@ -554,7 +554,7 @@ def test_runner_keeps_dds_discovery_on_this_host_unless_network(tmp_path, networ
                                                                 monkeypatch):
     """The children's environment: LOCALHOST discovery by default (checked on the command
     environment the runner builds, without starting ROS)."""
-    from degwec_bringup import runner
+    from degwec_bringup.runner import supervisor as runner
 
     seen = {}
 

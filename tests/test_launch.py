@@ -28,10 +28,10 @@ import yaml
 from conftest import spin_until
 
 from degwec_bringup import launch_args
-from degwec_bringup.cli_run import add_arguments, run_options_from_args
+from degwec_bringup.cli.run import add_arguments, run_options_from_args
+from degwec_bringup.cli.simulate import add_scenario_arguments, scenario_from_args
 from degwec_bringup.launch_args import ARGUMENTS, LaunchArgumentError, launch_plan
-from degwec_bringup.node_params import RunOptions, node_parameters
-from degwec_mpc.cli_simulate import add_scenario_arguments, scenario_from_args
+from degwec_bringup.runner.node_params import RunOptions, node_parameters
 
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / "src"
@@ -221,7 +221,7 @@ def test_launch_gives_each_node_the_parameters_of_degwec_run(case, tmp_path):
 
 def test_the_launch_differs_from_degwec_run_only_by_the_monitor_and_the_documented_keys(
         tmp_path):
-    from degwec_bringup.runner import node_commands
+    from degwec_bringup.runner.supervisor import node_commands
 
     bag = str(tmp_path / "bag")
     plan = launch_plan({"record": "true", "bag_path": bag, "adaptive": "true"},
@@ -338,7 +338,7 @@ def test_launch_parameters_override_the_nodes_own_file(tmp_path):
     import rclpy
     from rclpy.context import Context
 
-    from degwec_plant.plant_node import PlantNode
+    from degwec_plant.nodes.plant_node import PlantNode
 
     own = tmp_path / "my_plant.yaml"
     own.write_text(yaml.safe_dump({"/plant": {"ros__parameters": {
@@ -368,8 +368,8 @@ def test_plant_with_exit_on_finish_publishes_its_final_status_then_exits(ros_con
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.node import Node
 
-    from degwec_plant import interfaces as itf
-    from degwec_plant.ros_messages import status_values
+    from degwec_ros import topics as itf
+    from degwec_ros.messages import status_values
 
 
     node = Node("launch_test_listener", context=ros_context)
@@ -380,7 +380,7 @@ def test_plant_with_exit_on_finish_publishes_its_final_status_then_exits(ros_con
     # No other node: every period times out to the safe input; the plant waits for this
     # listener (min_status_subscribers) so that it sees every status.
     proc = subprocess.Popen(
-        [sys.executable, "-m", "degwec_plant.plant_node", "--ros-args",
+        [sys.executable, "-m", "degwec_plant.nodes.plant_node", "--ros-args",
          "-p", "exit_on_finish:=true", "-p", "duration_s:=2.0", "-p", "plant_mode:=nominal",
          "-p", "plan_timeout_s:=0.01", "-p", "min_state_subscribers:=0",
          "-p", "min_costs_subscribers:=0", "-p", "min_status_subscribers:=1"],

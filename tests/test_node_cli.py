@@ -16,20 +16,20 @@ import pytest
 import yaml
 from rclpy.parameter import Parameter
 
-from degwec_bringup import recorder_node
-from degwec_mpc import mpc_node
-from degwec_plant import plant_node, wave_node
-from degwec_weight_ctrl import weight_ctrl_node
+from degwec_bringup.nodes import recorder_node
+from degwec_mpc.nodes import mpc_node
+from degwec_plant.nodes import plant_node, wave_node
+from degwec_weight_ctrl.nodes import weight_ctrl_node
 
 BIN = Path(sys.executable).parent
 
 #: executable -> (module, parameter table)
 EXECUTABLES = {
-    "degwec-plant": ("degwec_plant.plant_node", plant_node.PARAMS),
-    "degwec-wave": ("degwec_plant.wave_node", wave_node.PARAMS),
-    "degwec-mpc": ("degwec_mpc.mpc_node", mpc_node.PARAMS),
-    "degwec-weight-ctrl": ("degwec_weight_ctrl.weight_ctrl_node", weight_ctrl_node.PARAMS),
-    "degwec-recorder": ("degwec_bringup.recorder_node", recorder_node.PARAMS),
+    "degwec-plant": ("degwec_plant.nodes.plant_node", plant_node.PARAMS),
+    "degwec-wave": ("degwec_plant.nodes.wave_node", wave_node.PARAMS),
+    "degwec-mpc": ("degwec_mpc.nodes.mpc_node", mpc_node.PARAMS),
+    "degwec-weight-ctrl": ("degwec_weight_ctrl.nodes.weight_ctrl_node", weight_ctrl_node.PARAMS),
+    "degwec-recorder": ("degwec_bringup.nodes.recorder_node", recorder_node.PARAMS),
 }
 
 
@@ -101,7 +101,7 @@ def test_an_unknown_argument_is_refused_with_its_name(executable, form, tmp_path
 
 
 def test_ros_arguments_alone_are_not_refused():
-    from degwec_plant.ros_params import non_ros_arguments
+    from degwec_ros.params import non_ros_arguments
 
     argv = ["prog", "--ros-args", "-p", "a:=1", "--params-file", "f.yaml", "-r",
             "__ns:=/x", "--", "--ros-args", "--log-level", "debug"]

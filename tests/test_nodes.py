@@ -22,16 +22,16 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from degwec_bringup.monitor import RunMonitor
-from degwec_mpc.closed_loop import run_closed_loop
-from degwec_mpc.mpc_node import MpcNode
+from degwec_bringup.closed_loop import run_closed_loop
+from degwec_bringup.runner.monitor import RunMonitor
+from degwec_mpc.nodes.mpc_node import MpcNode
 from degwec_mpc.ocp import SOLVER_SUCCESS
-from degwec_plant import interfaces as itf
-from degwec_plant.plant_node import PlantNode
-from degwec_plant.ros_messages import named_values_msg, stamp_from_seconds, trajectory_msg
+from degwec_plant.nodes.plant_node import PlantNode
+from degwec_plant.nodes.wave_node import WaveNode
 from degwec_plant.scenario import Scenario, WaveSpec
-from degwec_plant.wave_node import WaveNode
-from degwec_weight_ctrl.weight_ctrl_node import WeightCtrlNode
+from degwec_ros import topics as itf
+from degwec_ros.messages import named_values_msg, stamp_from_seconds, trajectory_msg
+from degwec_weight_ctrl.nodes.weight_ctrl_node import WeightCtrlNode
 
 pytestmark = pytest.mark.ros
 

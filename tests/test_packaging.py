@@ -27,7 +27,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / "src"
 WORKSPACE = REPO / "ros_ws"
-PACKAGES = ("degwec_plant", "degwec_mpc", "degwec_weight_ctrl", "degwec_bringup")
+PACKAGES = ("degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl", "degwec_bringup")
 
 #: console script -> package that must provide it
 CONSOLE_SCRIPTS = {

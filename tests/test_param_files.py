@@ -9,14 +9,14 @@ import rclpy
 import yaml
 from rclpy.context import Context
 
-from degwec_mpc.mpc_node import PARAMS as MPC_PARAMS
-from degwec_mpc.mpc_node import MpcNode
-from degwec_plant.plant_node import PARAMS as PLANT_PARAMS
-from degwec_plant.plant_node import PlantNode
-from degwec_plant.wave_node import PARAMS as WAVE_PARAMS
-from degwec_plant.wave_node import WaveNode
-from degwec_weight_ctrl.weight_ctrl_node import PARAMS as WEIGHT_PARAMS
-from degwec_weight_ctrl.weight_ctrl_node import WeightCtrlNode
+from degwec_mpc.nodes.mpc_node import PARAMS as MPC_PARAMS
+from degwec_mpc.nodes.mpc_node import MpcNode
+from degwec_plant.nodes.plant_node import PARAMS as PLANT_PARAMS
+from degwec_plant.nodes.plant_node import PlantNode
+from degwec_plant.nodes.wave_node import PARAMS as WAVE_PARAMS
+from degwec_plant.nodes.wave_node import WaveNode
+from degwec_weight_ctrl.nodes.weight_ctrl_node import PARAMS as WEIGHT_PARAMS
+from degwec_weight_ctrl.nodes.weight_ctrl_node import WeightCtrlNode
 
 pytestmark = pytest.mark.ros
 

@@ -27,10 +27,10 @@ def test_readme_starts_with_the_two_commands_and_they_exist():
 
 
 def test_every_node_parameter_is_documented():
-    from degwec_mpc.mpc_node import PARAMS as MPC
-    from degwec_plant.plant_node import PARAMS as PLANT
-    from degwec_plant.wave_node import PARAMS as WAVE
-    from degwec_weight_ctrl.weight_ctrl_node import PARAMS as WEIGHT
+    from degwec_mpc.nodes.mpc_node import PARAMS as MPC
+    from degwec_plant.nodes.plant_node import PARAMS as PLANT
+    from degwec_plant.nodes.wave_node import PARAMS as WAVE
+    from degwec_weight_ctrl.nodes.weight_ctrl_node import PARAMS as WEIGHT
 
     names = [s.name for s in (*PLANT, *WAVE, *MPC, *WEIGHT)]
     missing = [n for n in names if f"| `{n}` |" not in README]
@@ -38,7 +38,7 @@ def test_every_node_parameter_is_documented():
 
 
 def test_every_cli_command_is_documented():
-    from degwec_bringup.cli import COMMANDS
+    from degwec_bringup.cli.main import COMMANDS
 
     missing = [c for c in COMMANDS if f"degwec {c}" not in README and f"`{c}`" not in README]
     assert not missing
@@ -111,7 +111,7 @@ def test_the_readme_has_command_examples():
 
 @pytest.mark.parametrize("argv", EXAMPLES, ids=[" ".join(a)[:60] for a in EXAMPLES])
 def test_every_degwec_example_is_a_real_command_with_real_options(argv):
-    from degwec_bringup.cli import COMMANDS, build_parser
+    from degwec_bringup.cli.main import COMMANDS, build_parser
 
     assert argv[0] in COMMANDS
     try:
@@ -126,7 +126,7 @@ def test_every_degwec_example_is_a_real_command_with_real_options(argv):
 def test_every_command_the_readme_names_exists():
     from importlib.metadata import entry_points
 
-    from degwec_bringup.cli import COMMANDS
+    from degwec_bringup.cli.main import COMMANDS
 
     scripts = {e.name for e in entry_points(group="console_scripts")}
     named = set(re.findall(r"(?<![\w/-])degwec ([a-z][a-z-]*)", README))
@@ -179,7 +179,7 @@ def test_a_bench_script_outside_the_environment_says_how_to_get_in():
 def test_the_check_case_snippet_shows_what_the_command_prints(capsys):
     """The README's console block: its command, run as written, prints its lines (the solve
     and wall times, which vary, compared as numbers of the same kind)."""
-    from degwec_bringup.cli import main as degwec
+    from degwec_bringup.cli.main import main as degwec
 
     block = next(b for b in _code_blocks("console") if "wave_records_excerpt" in b)
     command, *shown = block.replace("\\\n", " ").strip().splitlines()

@@ -30,7 +30,7 @@ def _processes_with(tag: str) -> list[str]:
 
 
 def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_bringup.cli", *args]
+    return [sys.executable, "-m", "degwec_bringup.cli.main", *args]
 
 
 def _domain() -> str:

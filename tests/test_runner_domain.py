@@ -13,8 +13,8 @@ import os
 
 import pytest
 
-from degwec_bringup import runner
-from degwec_bringup.runner import RunOptions, inspect_command, node_commands
+from degwec_bringup.runner.supervisor import RunOptions, inspect_command, node_commands
+from degwec_bringup.runner import supervisor as runner
 from degwec_plant.scenario import Scenario
 
 SCENARIO = Scenario(duration_s=1.0, horizon_s=5.0, plant="nominal")
@@ -133,7 +133,7 @@ def test_a_namespace_that_does_not_hold_the_whole_run_is_refused(options, messag
      "topic prefix '/degwec': expected the namespace '/run1'"),
 ])
 def test_degwec_run_refuses_a_namespace_that_would_not_hold_the_run(args, message, capsys):
-    from degwec_bringup import cli
+    from degwec_bringup.cli import main as cli
 
     assert cli.main(["run", "--duration", "1", "--quiet", *args]) == 2
     assert message in capsys.readouterr().err

@@ -15,9 +15,9 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
 from degwec_bringup.bag import BagReader
-from degwec_mpc.experiments import sweep
-from degwec_plant.ros_messages import step_index
+from degwec_bringup.experiments import sweep
 from degwec_plant.scenario import Scenario, WaveSpec
+from degwec_ros.messages import step_index
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

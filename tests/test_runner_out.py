@@ -13,15 +13,15 @@ from pathlib import Path
 
 import pytest
 
-from degwec_bringup import cli
-from degwec_bringup.runner import RunOptions, check_run
+from degwec_bringup.cli import main as cli
+from degwec_bringup.runner.supervisor import RunOptions, check_run
 from degwec_plant.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_bringup.cli", *args]
+    return [sys.executable, "-m", "degwec_bringup.cli.main", *args]
 
 
 def _previous_run(out: Path) -> None:
@@ -92,7 +92,7 @@ def test_overwrite_takes_the_old_bags_report_with_it_but_not_a_foreign_file(caps
     assert code == 2 and f"--overwrite: {report} holds what a run does not write (mine.txt)" \
         in err
     (report / "mine.txt").unlink()
-    from degwec_bringup.cli_run import _check_removable
+    from degwec_bringup.cli.run import _check_removable
 
     assert _check_removable([report], str(out / "bag")) == ""
 

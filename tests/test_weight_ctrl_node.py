@@ -16,7 +16,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32
 
-from degwec_plant.interfaces import (
+from degwec_ros.topics import (
     CONTROL_STREAM,
     COST_JOINT_NAMES,
     LATCHED,
@@ -28,7 +28,7 @@ from degwec_plant.interfaces import (
     topic,
 )
 from degwec_weight_ctrl.heuristic import WeightControllerConfig, WeightSet
-from degwec_weight_ctrl.weight_ctrl_node import PARAMS, WeightCtrlNode
+from degwec_weight_ctrl.nodes.weight_ctrl_node import PARAMS, WeightCtrlNode
 
 TIMEOUT_S = 10.0
 ALL_WEIGHTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,

@@ -40,10 +40,10 @@ def _number(x, default) -> str:
 
 
 def main() -> None:
-    from degwec_bringup import recorder_node
-    from degwec_mpc import mpc_node
-    from degwec_plant import plant_node, wave_node
-    from degwec_weight_ctrl import weight_ctrl_node
+    from degwec_bringup.nodes import recorder_node
+    from degwec_mpc.nodes import mpc_node
+    from degwec_plant.nodes import plant_node, wave_node
+    from degwec_weight_ctrl.nodes import weight_ctrl_node
 
     tables = [
         ("plant", _spec_rows(plant_node.PARAMS)),

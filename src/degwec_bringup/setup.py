@@ -31,8 +31,8 @@ setup(
     python_requires='>=3.10',
     entry_points={
         'console_scripts': [
-            'degwec = degwec_bringup.cli:main',
-            'degwec-recorder = degwec_bringup.recorder_node:main',
+            'degwec = degwec_bringup.cli.main:main',
+            'degwec-recorder = degwec_bringup.nodes.recorder_node:main',
         ],
     },
 )

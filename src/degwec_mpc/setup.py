@@ -27,7 +27,7 @@ setup(
     python_requires='>=3.10',
     entry_points={
         'console_scripts': [
-            'degwec-mpc = degwec_mpc.mpc_node:main',
+            'degwec-mpc = degwec_mpc.nodes.mpc_node:main',
         ],
     },
 )

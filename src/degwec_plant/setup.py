@@ -28,8 +28,8 @@ setup(
     python_requires='>=3.10',
     entry_points={
         'console_scripts': [
-            'degwec-wave = degwec_plant.wave_node:main',
-            'degwec-plant = degwec_plant.plant_node:main',
+            'degwec-wave = degwec_plant.nodes.wave_node:main',
+            'degwec-plant = degwec_plant.nodes.plant_node:main',
         ],
     },
 )

@@ -27,7 +27,7 @@ setup(
     python_requires='>=3.10',
     entry_points={
         'console_scripts': [
-            'degwec-weight-ctrl = degwec_weight_ctrl.weight_ctrl_node:main',
+            'degwec-weight-ctrl = degwec_weight_ctrl.nodes.weight_ctrl_node:main',
         ],
     },
 )

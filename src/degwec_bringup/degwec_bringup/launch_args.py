@@ -7,7 +7,7 @@ Every scenario option of ``degwec run`` is a launch argument of the same name wi
 and ``--topic-prefix``.  :func:`launch_plan` turns the argument strings into the
 :class:`~degwec_plant.scenario.Scenario` and :class:`~.node_params.RunOptions` that
 ``degwec run`` would build from those options (through the same
-:func:`~degwec_mpc.cli_simulate.scenario_from_args`), and the node parameters into
+:func:`~degwec_bringup.cli.simulate.scenario_from_args`), and the node parameters into
 :func:`~.node_params.node_parameters` of them with ``monitored=False``.  What only a launch
 adds (:func:`launch_plan` says it, the README lists it): the plant ends its process when the
 scenario is finished (``exit_on_finish``), the supervisor keeps its state in a file (so a
@@ -26,11 +26,10 @@ from typing import Mapping
 
 import yaml
 
+from degwec_bringup.cli.run import run_options_from_args
+from degwec_bringup.runner.node_params import RunOptions, node_parameters
+from degwec_bringup.runner.supervisor import check_run
 from degwec_plant.scenario import Scenario
-
-from .cli_run import run_options_from_args
-from .node_params import RunOptions, node_parameters
-from .runner import check_run
 
 __all__ = ["Argument", "ARGUMENTS", "SCENARIO_ARGUMENTS", "SYSTEM_ARGUMENTS",
            "LaunchArgumentError", "LaunchPlan", "launch_plan", "parse_value", "default_text",
@@ -130,7 +129,7 @@ def _run_defaults() -> argparse.Namespace:
 
 @functools.lru_cache(maxsize=1)
 def _run_default_values() -> dict:
-    from .cli_run import add_arguments
+    from degwec_bringup.cli.run import add_arguments
 
     parser = argparse.ArgumentParser(add_help=False)
     add_arguments(parser)
@@ -221,7 +220,7 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
     :class:`LaunchArgumentError`, :class:`~degwec_plant.scenario.ScenarioError` or
     :class:`~degwec_plant.waves.WaveError`) naming the bad value, before anything starts.
     """
-    from degwec_mpc.cli_simulate import scenario_from_args
+    from degwec_bringup.cli.simulate import scenario_from_args
 
     unknown = sorted(set(values) - {a.name for a in ARGUMENTS})
     if unknown:

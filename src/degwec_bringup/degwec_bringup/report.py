@@ -8,7 +8,7 @@ Notebook API::
     costs.t, costs.fields["position"][:, 2]      # time [s] and J2 [-]
 
 :func:`load_bag` decodes every message (rclpy's deserializer) and turns each topic into a
-:class:`TopicData` with per-type numeric fields (layouts in :mod:`degwec_plant.interfaces`).
+:class:`TopicData` with per-type numeric fields (layouts in :mod:`degwec_ros.topics`).
 :func:`summarize` condenses a run into a JSON-able dict, :func:`describe_run` says what run it
 was (sea, weights, J_d and t_bd, duration; from the bag's status topics, else from the
 ``summary.json`` of ``degwec run --out`` next to the bag), :func:`overview_figure` /
@@ -32,11 +32,10 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from degwec_plant import interfaces
-
-from .bag import BagReader
-from .bag.ros_glue import message_class
-from .bag.schema import SchemaError
+from degwec_bringup.bag import BagReader
+from degwec_bringup.bag.ros_glue import message_class
+from degwec_bringup.bag.schema import SchemaError
+from degwec_ros import topics as interfaces
 
 __all__ = ["TopicData", "load_bag", "summarize", "describe_run", "run_title",
            "overview_figure", "plot_run", "default_report_dir", "write_report",

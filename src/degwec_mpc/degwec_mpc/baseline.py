@@ -22,16 +22,15 @@ import time
 import casadi as ca
 import numpy as np
 
-from degwec_plant.model import N_EXTENDED, discrete_step_function, rk4_foh_step
-from degwec_plant.params import N_STATE, ModelParams
-
-from .ocp import (
+from degwec_mpc.ocp import (
     EXAMPLE_WARM_START_OPTIONS,
     SOLVER_SUCCESS,
     MpcConfig,
     MpcSolution,
     check_solve_inputs,
 )
+from degwec_plant.model import N_EXTENDED, discrete_step_function, rk4_foh_step
+from degwec_plant.params import N_STATE, ModelParams
 
 __all__ = ["BaselineController"]
 

@@ -36,11 +36,10 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from degwec_mpc.baseline import BaselineController
+from degwec_mpc.ocp import CONFIGURATIONS, MpcConfig, MpcController
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
-
-from .baseline import BaselineController
-from .ocp import CONFIGURATIONS, MpcConfig, MpcController
 
 __all__ = [
     "BASELINE",
@@ -289,7 +288,7 @@ def time_system(duration_s: float, extra_args: Sequence[str] = ()) -> dict[str, 
     """
     out: dict[str, Any] = {"duration_s": duration_s}
     for command in ("simulate", "run"):
-        cmd = [sys.executable, "-m", "degwec_bringup.cli", command, "--duration",
+        cmd = [sys.executable, "-m", "degwec_bringup.cli.main", command, "--duration",
                str(duration_s), *extra_args]
         start = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ))

@@ -1,1 +1,4 @@
-"""DEG-WEC flap model, wave excitation and forecast (pure core), wave and plant ROS 2 nodes."""
+"""DEG-WEC flap model, integrator, seas and forecasters (pure core).
+
+The wave and plant ROS 2 nodes are in :mod:`degwec_plant.nodes`.
+"""

@@ -31,7 +31,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .params import N_RADIATION, N_STATE, ModelParams
+from degwec_plant.params import N_RADIATION, N_STATE, ModelParams
 
 __all__ = [
     "N_EXTENDED",

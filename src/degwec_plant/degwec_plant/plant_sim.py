@@ -22,8 +22,8 @@ from typing import Callable
 
 import numpy as np
 
-from .model import N_EXTENDED, discrete_step_function, fine_step_function, storage
-from .params import N_STATE, ModelParams
+from degwec_plant.model import N_EXTENDED, discrete_step_function, fine_step_function, storage
+from degwec_plant.params import N_STATE, ModelParams
 
 __all__ = ["PlantSimulator", "PLANT_MODES"]
 

@@ -22,8 +22,8 @@ import dataclasses
 import math
 from typing import Any, Mapping
 
-from .params import ModelParams
-from .waves import BretschneiderConfig, BretschneiderSea, Forecaster, WaveRecord
+from degwec_plant.params import ModelParams
+from degwec_plant.waves import BretschneiderConfig, BretschneiderSea, Forecaster, WaveRecord
 
 __all__ = ["WaveSpec", "Scenario", "make_wave_source", "make_forecaster", "ScenarioError"]
 

@@ -7,11 +7,17 @@
 - :mod:`.qos`: QoS profiles in rosbag2's form and rosbag2's adaptation rules.
 """
 
-from .errors import BagError, BagFormatError, BagWriteError
-from .metadata import BagMetadata, FileInfo, TopicInfo, read_metadata, write_metadata
-from .reader import BagMessage, BagReader, scan_mcap
-from .repair import RepairReport, repair_bag
-from .writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
+from degwec_bringup.bag.errors import BagError, BagFormatError, BagWriteError
+from degwec_bringup.bag.metadata import (
+    BagMetadata,
+    FileInfo,
+    TopicInfo,
+    read_metadata,
+    write_metadata,
+)
+from degwec_bringup.bag.reader import BagMessage, BagReader, scan_mcap
+from degwec_bringup.bag.repair import RepairReport, repair_bag
+from degwec_bringup.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
 
 __all__ = [
     "BagError",

@@ -13,8 +13,8 @@ from typing import Any
 
 import yaml
 
-from .errors import BagFormatError, BagWriteError
-from .qos import QosError, parse_profiles
+from degwec_bringup.bag.errors import BagFormatError, BagWriteError
+from degwec_bringup.bag.qos import QosError, parse_profiles
 
 __all__ = [
     "METADATA_FILENAME",

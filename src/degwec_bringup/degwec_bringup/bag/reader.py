@@ -23,9 +23,9 @@ from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Header, Message, Schema
 from mcap.stream_reader import breakup_chunk
 
-from .errors import BagFormatError
-from .metadata import BagMetadata, TopicInfo, read_metadata
-from .writer import MCAP_MAGIC
+from degwec_bringup.bag.errors import BagFormatError
+from degwec_bringup.bag.metadata import BagMetadata, TopicInfo, read_metadata
+from degwec_bringup.bag.writer import MCAP_MAGIC
 
 __all__ = ["BagMessage", "BagReader", "ScanResult", "scan_mcap"]
 

@@ -17,11 +17,17 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import BagFormatError, BagWriteError
-from .metadata import METADATA_FILENAME, BagMetadata, FileInfo, TopicInfo, write_metadata
-from .qos import QosError, parse_profiles
-from .reader import scan_mcap
-from .writer import _McapFile
+from degwec_bringup.bag.errors import BagFormatError, BagWriteError
+from degwec_bringup.bag.metadata import (
+    METADATA_FILENAME,
+    BagMetadata,
+    FileInfo,
+    TopicInfo,
+    write_metadata,
+)
+from degwec_bringup.bag.qos import QosError, parse_profiles
+from degwec_bringup.bag.reader import scan_mcap
+from degwec_bringup.bag.writer import _McapFile
 
 __all__ = ["RepairReport", "repair_bag"]
 
@@ -99,7 +105,7 @@ def repair_bag(bag_dir: str | Path, keep_backup: bool = False) -> RepairReport:
     old = bag / METADATA_FILENAME
     if old.is_file():
         try:
-            from .metadata import read_metadata
+            from degwec_bringup.bag.metadata import read_metadata
             custom = read_metadata(bag).custom_data
         except BagFormatError:
             custom = {}

@@ -22,8 +22,8 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-from .qos import INFINITE_DURATION, make_profile
-from .schema import SchemaError, normalize_type_name
+from degwec_bringup.bag.qos import INFINITE_DURATION, make_profile
+from degwec_bringup.bag.schema import SchemaError, normalize_type_name
 
 __all__ = [
     "message_class",

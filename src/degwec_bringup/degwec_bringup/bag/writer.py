@@ -52,10 +52,10 @@ from mcap.records import (
     SummaryOffset,
 )
 
-from . import schema as schema_lookup
-from .errors import BagError, BagWriteError
-from .metadata import BagMetadata, FileInfo, TopicInfo, write_metadata
-from .qos import QosError, dump_profiles_yaml, parse_profiles
+from degwec_bringup.bag import schema as schema_lookup
+from degwec_bringup.bag.errors import BagError, BagWriteError
+from degwec_bringup.bag.metadata import BagMetadata, FileInfo, TopicInfo, write_metadata
+from degwec_bringup.bag.qos import QosError, dump_profiles_yaml, parse_profiles
 
 __all__ = ["BagWriter", "COMPRESSIONS", "DEFAULT_CHUNK_SIZE", "MCAP_MAGIC", "library_string"]
 

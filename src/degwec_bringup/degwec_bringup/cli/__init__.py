@@ -1,0 +1,1 @@
+"""Command line of the project: ``degwec <command>`` (one module per command, see :mod:`.main`)."""

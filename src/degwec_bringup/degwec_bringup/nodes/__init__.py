@@ -1,0 +1,1 @@
+"""ROS 2 nodes of the bring-up package: the recorder and the replay (MCAP bags)."""

@@ -1,0 +1,237 @@
+"""``wave`` node: publishes the present excitation and its forecast over the MPC horizon.
+
+The node answers every new sampling instant of the plant (the stamp of ``plant/state``): for
+``t_k`` it publishes ``wave/forecast`` (trajectory_msgs/JointTrajectory, joint
+``wave_excitation``, ``effort = [d(t_k + j step)]`` for j = 0..N, ``time_from_start = j step``,
+stamped ``t_k``) and, while it has a subscriber (it only informs), ``wave/excitation``
+(d(t_k), geometry_msgs/WrenchStamped, torque about the hinge axis y [N m]).  The sea is
+either the Bretschneider generator or a recorded CSV; the forecast is perfect or noisy
+(seeded, deterministic for each instant).  Reacting to the plant's instants keeps the
+forecast aligned with the state in lockstep and in real time alike.
+"""
+
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from degwec_plant.nodes.wave_params import WAVE_PARAMS, wave_spec_from
+from degwec_plant.params import load_params
+from degwec_plant.scenario import make_forecaster, make_wave_source
+from degwec_plant.waves import WaveError
+from degwec_ros import topics as itf
+from degwec_ros.cdr import encode_wrench_stamped
+from degwec_ros.diagnostics import NodeDiagnostics, system_hardware_id
+from degwec_ros.messages import (
+    OK,
+    MessageError,
+    header_stamp_ns,
+    nanoseconds_from_seconds,
+    status_bytes,
+    step_index,
+    trajectory_bytes,
+)
+from degwec_ros.params import ParamSpec, check_change, declare_all, run_node
+
+__all__ = ["WaveNode", "main", "PARAMS"]
+
+PARAMS = (
+    ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
+              read_only=True),
+    ParamSpec("step_s", 0.5, "forecast step = MPC step [s]", low=1e-3, high=60.0,
+              read_only=True),
+    ParamSpec("horizon_s", 60.0, "forecast horizon = MPC horizon [s]", low=1e-3,
+              high=36000.0, read_only=True),
+    ParamSpec("params_file", "", "model parameter YAML (for Gamma_F; empty = packaged)",
+              read_only=True),
+    *WAVE_PARAMS,
+    ParamSpec("forecast_error", 0.0, "relative forecast error at the horizon end "
+              "(0 = perfect)", low=0.0, high=10.0, read_only=True),
+    ParamSpec("forecast_seed", 0, "seed of the forecast error", low=0, read_only=True),
+    ParamSpec("publish_ahead", True, "on the state of t_k also publish the forecast of "
+              "t_(k+1), so that it is waiting at the MPC when the plant gets there (saves a "
+              "message hop per step in lockstep); the content is the same either way",
+              read_only=True),
+    ParamSpec("status_every", 20, "publish wave/status every this many instants", low=1),
+    ParamSpec("min_forecast_subscribers", 0, "answer instants only once wave/forecast has "
+              "this many matched subscribers (the MPC, a recorder; at most 10 s after the "
+              "start): a forecast sent before discovery has matched a reader is lost, and the "
+              "loop then waits for the plant's state resend", low=0, high=100,
+              read_only=True),
+)
+
+#: Longest wait for ``min_forecast_subscribers`` after the start [s].
+READERS_WAIT_S = 10.0
+#: Period at which the node looks for new forecast readers [s, steady clock].
+NEW_READERS_PERIOD_S = 0.1
+
+
+class WaveNode(Node):
+    """Excitation and forecast publisher, driven by the plant's sampling instants."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("wave", **kwargs)
+        self._specs = declare_all(self, PARAMS)
+        get = lambda name: self.get_parameter(name).value  # noqa: E731
+        prefix = get("topic_prefix")
+        self._step = float(get("step_s"))
+        horizon = float(get("horizon_s"))
+        n = horizon / self._step
+        if abs(n - round(n)) > 1e-9:
+            raise ValueError(f"horizon_s = {horizon!r}: expected a multiple of step_s "
+                             f"({self._step!r})")
+        self._n = int(round(n))
+        self._t0 = float(get("t0"))
+        params = load_params(get("params_file") or None)
+        spec = wave_spec_from(self, get("forecast_error"), get("forecast_seed"))
+        self._source = make_wave_source(spec, params)
+        self._forecaster = make_forecaster(spec, self._source)
+        self._sea = spec.label  # named in wave/status, so that a recording says which sea
+        self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
+        self._pub_forecast = self.create_publisher(
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST), itf.CONTROL_STREAM)
+        self._pub_excitation = self.create_publisher(
+            WrenchStamped, itf.topic(prefix, itf.TOPIC_EXCITATION), itf.SENSOR_STREAM)
+        self._pub_status = self.create_publisher(
+            DiagnosticArray, itf.topic(prefix, itf.TOPIC_WAVE_STATUS), itf.STATUS)
+        self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
+                                 self._on_state, itf.CONTROL_STREAM, raw=True)
+        self.counters = {"forecasts_published": 0, "excitations_published": 0,
+                         "states_received": 0, "states_dropped": 0, "out_of_record": 0}
+        self._last_k = -1
+        self._sent: set[int] = set()
+        self._readers = 0
+        self._ahead = bool(get("publish_ahead"))
+        self._min_readers = int(get("min_forecast_subscribers"))
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._readers_deadline_ns = self._steady.now().nanoseconds + int(READERS_WAIT_S * 1e9)
+        self._held_k: int | None = None  # an instant held back until the readers match
+        if self._min_readers:
+            self._readers_timer = self.create_timer(0.02, self._on_readers_tick,
+                                                    clock=self._steady)
+        self._diagnostics = NodeDiagnostics(
+            self, "forecast", system_hardware_id(prefix), self._status_report,
+            progress=lambda: self.counters["states_received"], waiting_for="plant state")
+        # A status at the start: a reader of wave/status (transient local) that has it knows
+        # that the status publisher has matched it.
+        self._publish_status(nanoseconds_from_seconds(self._t0))
+        # A reader that matches later (a restarted MPC) gets the current forecasts at once,
+        # not only with the next state.
+        self.create_timer(NEW_READERS_PERIOD_S, self._on_new_readers_tick, clock=self._steady)
+        self.get_logger().info(f"wave ready: {spec.label}, horizon {horizon} s, forecast "
+                               f"error {spec.forecast_error}")
+
+    def _on_state(self, data: bytes) -> None:
+        # Only the instant matters here: the stamp is read without decoding the state.
+        self.counters["states_received"] += 1
+        try:
+            k = step_index(header_stamp_ns(data, JointState), self._t0, self._step)
+        except MessageError as exc:
+            self.counters["states_dropped"] += 1
+            self.get_logger().warning(f"ignored state: {exc}", throttle_duration_sec=5.0)
+            return
+        if self._held_k is not None or not self._readers_matched():
+            self._held_k = k if self._held_k is None else max(self._held_k, k)
+            return
+        self._answer(k)
+
+    def _readers_matched(self) -> bool:
+        """True once wave/forecast has ``min_forecast_subscribers`` (or the wait is over)."""
+        if not self._min_readers:
+            return True
+        if self._pub_forecast.get_subscription_count() >= self._min_readers:
+            self._min_readers = 0  # once: a reader that goes away later never holds the loop
+            return True
+        if self._steady.now().nanoseconds >= self._readers_deadline_ns:
+            self.get_logger().warning(
+                f"answering with {self._pub_forecast.get_subscription_count()} of "
+                f"{self._min_readers} expected forecast subscribers after {READERS_WAIT_S:g} s")
+            self._min_readers = 0
+            return True
+        return False
+
+    def _on_readers_tick(self) -> None:
+        if self._held_k is not None and self._readers_matched():
+            k, self._held_k = self._held_k, None
+            self._answer(k)
+        if not self._min_readers:
+            self._readers_timer.cancel()
+
+    def _on_new_readers_tick(self) -> None:
+        """Republish the forecasts of the current instant (and the one ahead) when a reader
+        has matched since the last look."""
+        readers = self._pub_forecast.get_subscription_count()
+        new_reader = readers > self._readers
+        self._readers = readers
+        if new_reader and self._last_k >= 0 and self._held_k is None:
+            if self._publish_forecast(self._last_k, ahead=False) and self._ahead:
+                self._publish_forecast(self._last_k + 1, ahead=True)
+
+    def _answer(self, k: int) -> None:
+        """Forecast (and the one ahead), excitation and status of instant k."""
+        # A repeated state (the plant resends when no plan came) gets its forecast again, and
+        # so does a new reader (e.g. a restarted MPC that missed the early forecast).
+        readers = self._pub_forecast.get_subscription_count()
+        new_reader = readers > self._readers
+        self._readers = readers
+        if k not in self._sent or k == self._last_k or new_reader:
+            if not self._publish_forecast(k, ahead=False):
+                return
+        if self._ahead and k + 1 not in self._sent:
+            self._publish_forecast(k + 1, ahead=True)
+        if not self.context.ok():
+            return
+        t_k = self._t0 + k * self._step
+        stamp_ns = nanoseconds_from_seconds(t_k)
+        if self._pub_excitation.get_subscription_count():  # it only informs
+            self._pub_excitation.publish(encode_wrench_stamped(
+                stamp_ns, itf.FLAP_JOINT,
+                torque=(0.0, self._forecaster.true_excitation(t_k), 0.0)))
+            self.counters["excitations_published"] += 1
+        if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
+            self._publish_status(stamp_ns)
+        self._last_k = k
+
+    def _status_report(self):
+        values = {**self.counters, "sea": self._sea}
+        if not self.counters["states_received"]:
+            return OK, "waiting for the first plant state", values
+        return OK, "running", values
+
+    def _publish_status(self, stamp_ns: int) -> None:
+        self._pub_status.publish(status_bytes(stamp_ns, self._diagnostics.name,
+                                              self._diagnostics.hardware_id,
+                                              *self._status_report()))
+
+    def _publish_forecast(self, k: int, ahead: bool) -> bool:
+        """Publish the forecast stamped ``t_k``; False if the sea cannot serve it."""
+        t_k = self._t0 + k * self._step
+        try:
+            forecast = self._forecaster.forecast(t_k, self._step, self._n)
+        except WaveError as exc:
+            if not ahead:  # an early forecast past the record's end is simply not sent
+                self.counters["out_of_record"] += 1
+                self.get_logger().error(f"no forecast for t = {t_k} s: {exc}",
+                                        throttle_duration_sec=5.0)
+            return False
+        if not self.context.ok():
+            return False  # shutting down (Ctrl-C while the forecast was computed)
+        self._pub_forecast.publish(trajectory_bytes(
+            nanoseconds_from_seconds(t_k), [itf.EXCITATION_JOINT], self._step, forecast,
+            field="effort"))
+        self.counters["forecasts_published"] += 1
+        self._sent.add(k)
+        self._sent.difference_update([j for j in self._sent if j < k - 4])
+        return True
+
+
+def main(args=None) -> None:
+    run_node(WaveNode, "wave", args, prog="degwec-wave", summary=__doc__, params=PARAMS)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,181 @@
+"""Topic names, message layouts and named QoS profiles shared by every DEG-WEC node.
+
+This is ROS glue (it imports rclpy), not part of the numerical core.  Every node and tool
+takes its topic names and QoS from here so the node graph is defined in one place.
+
+All topics live under one namespace prefix (default ``/degwec``); ``/clock`` stays global
+because rclpy's time source subscribes to exactly that name.
+
+=============================  ===============================  =======================
+topic (relative to prefix)     type                             QoS profile
+=============================  ===============================  =======================
+``wave/excitation``            geometry_msgs/WrenchStamped      ``SENSOR_STREAM``
+``wave/forecast``              trajectory_msgs/JointTrajectory  ``CONTROL_STREAM``
+``wave/status``                diagnostic_msgs/DiagnosticArray  ``STATUS``
+``plant/joint_states``         sensor_msgs/JointState           ``SENSOR_STREAM``
+``plant/state``                sensor_msgs/JointState           ``CONTROL_STREAM``
+``plant/costs``                sensor_msgs/JointState           ``CONTROL_STREAM``
+``plant/status``               diagnostic_msgs/DiagnosticArray  ``STATUS``
+``mpc/plan``                   trajectory_msgs/JointTrajectory  ``CONTROL_STREAM``
+``mpc/prediction``             trajectory_msgs/JointTrajectory  ``SENSOR_STREAM``
+``mpc/status``                 diagnostic_msgs/DiagnosticArray  ``STATUS``
+``weight_ctrl/weights``        sensor_msgs/JointState           ``LATCHED``
+``weight_ctrl/index``          std_msgs/Int32                   ``LATCHED``
+``weight_ctrl/status``         diagnostic_msgs/DiagnosticArray  ``STATUS``
+``/clock``                     rosgraph_msgs/Clock              ``CLOCK``
+``/diagnostics``               diagnostic_msgs/DiagnosticArray  ``DIAGNOSTICS``
+=============================  ===============================  =======================
+
+``/diagnostics`` is global like ``/clock``: it is where ROS tools (diagnostic_aggregator,
+rqt_robot_monitor, ``ros2 topic echo /diagnostics``) look for node health.  Every node
+publishes its status there once per :data:`DIAGNOSTICS_PERIOD_S` of wall time (see
+:mod:`degwec_ros.diagnostics`); the per-step status topics stay as they are.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+__all__ = [
+    "DEFAULT_NAMESPACE",
+    "TOPIC_EXCITATION",
+    "TOPIC_FORECAST",
+    "TOPIC_WAVE_STATUS",
+    "TOPIC_JOINT_STATES",
+    "TOPIC_STATE",
+    "TOPIC_COSTS",
+    "TOPIC_PLANT_STATUS",
+    "TOPIC_PLAN",
+    "TOPIC_PREDICTION",
+    "TOPIC_MPC_STATUS",
+    "TOPIC_WEIGHTS",
+    "TOPIC_WEIGHT_INDEX",
+    "TOPIC_WEIGHT_STATUS",
+    "TOPIC_CLOCK",
+    "TOPIC_DIAGNOSTICS",
+    "STATE_JOINT_NAMES",
+    "COST_JOINT_NAMES",
+    "WEIGHT_JOINT_NAMES",
+    "FLAP_JOINT",
+    "INPUT_JOINT",
+    "EXCITATION_JOINT",
+    "PREDICTION_JOINT_NAMES",
+    "CONTROL_STREAM",
+    "SENSOR_STREAM",
+    "STATUS",
+    "LATCHED",
+    "CLOCK",
+    "DIAGNOSTICS",
+    "DIAGNOSTICS_PERIOD_S",
+    "STALE_AFTER_S",
+    "topic",
+]
+
+DEFAULT_NAMESPACE = "/degwec"
+
+TOPIC_EXCITATION = "wave/excitation"
+TOPIC_WAVE_STATUS = "wave/status"
+TOPIC_FORECAST = "wave/forecast"
+TOPIC_JOINT_STATES = "plant/joint_states"
+TOPIC_STATE = "plant/state"
+TOPIC_COSTS = "plant/costs"
+TOPIC_PLANT_STATUS = "plant/status"
+TOPIC_PLAN = "mpc/plan"
+TOPIC_PREDICTION = "mpc/prediction"
+TOPIC_MPC_STATUS = "mpc/status"
+TOPIC_WEIGHTS = "weight_ctrl/weights"
+TOPIC_WEIGHT_INDEX = "weight_ctrl/index"
+TOPIC_WEIGHT_STATUS = "weight_ctrl/status"
+TOPIC_CLOCK = "/clock"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+
+#: ``plant/state``: JointState.position holds the model state in this order
+#: (theta [rad], delta [rad/s], radiation states z1..z3 [model units]) followed by the input
+#: u being applied at the stamp [kV^2] (with first-order hold the input is part of the state:
+#: it is u[0] of the next MPC problem).
+STATE_JOINT_NAMES = ("theta", "delta", "z1", "z2", "z3", "u")
+#: ``plant/costs``: JointState.position holds the accumulated costs and the input applied
+#: over the last period: J1 [MJ] (integral term), J1 with storage [MJ], J2 [-],
+#: u at the end of the last period [kV^2], sum of applied u samples [kV^2].
+COST_JOINT_NAMES = ("J1_MJ", "J1_with_storage_MJ", "J2", "u_applied_kV2", "u_applied_sum_kV2")
+#: ``weight_ctrl/weights``: JointState.position = [w1, w2] (energy weight, damage weight).
+WEIGHT_JOINT_NAMES = ("w1", "w2")
+#: ``plant/joint_states``: the flap hinge (position theta [rad], velocity delta [rad/s],
+#: effort = PTO torque -C0 theta v^2 [N m]).
+FLAP_JOINT = "flap_hinge"
+#: ``mpc/plan``: JointTrajectory with one joint, positions = [u_k] [kV^2].
+INPUT_JOINT = "deg_input_u"
+#: ``wave/forecast``: JointTrajectory with one joint, effort = [d_k] [N m].
+EXCITATION_JOINT = "wave_excitation"
+#: ``mpc/prediction``: JointTrajectory positions = predicted extended state per sample.
+PREDICTION_JOINT_NAMES = ("theta", "delta", "z1", "z2", "z3", "J1_MJ", "J2")
+
+# Named QoS profiles.  Depths are sized for lockstep operation at up to a few hundred
+# messages per second; nothing here relies on history beyond the latest few samples.
+CONTROL_STREAM = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=20,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""Messages the control loop depends on (state, forecast, plan): reliable, volatile."""
+
+SENSOR_STREAM = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=20,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""Monitoring streams (joint states, excitation, prediction).  Reliable so that a recording
+of a lockstep run is complete; subscribers may ask for best effort."""
+
+STATUS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=20,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""diagnostic_msgs status of each node: reliable, transient local, keep last 20.
+
+Transient local because a status says how the node stands, and a reader that matches late
+must not miss what was published before: discovery is not symmetric, so a reader may
+already see the publisher while the publisher has not matched the reader yet, and a
+volatile status sent in that gap is lost for it.  With this profile the writer hands its
+last 20 statuses to every reader that asks for transient local when they match (a run
+monitor, a recorder, ``ros2 topic echo``); a volatile reader still matches and gets the
+new ones.  The wave node, the MPC and the supervisor publish a status when they start, so a
+reader knows that the match is made once that one has arrived (``degwec run`` waits for it
+before the plant's first step; the plant waits for its own status readers).  The history
+costs nothing per message: a reliable writer holds up to the same 20 samples anyway."""
+
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Configuration-like values (weights, weight index): a late joiner gets the current value."""
+
+CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""``/clock``: rclpy's TimeSource subscribes best effort with depth 1; a reliable publisher
+serves it and also a reliable recorder."""
+
+DIAGNOSTICS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""``/diagnostics``: reliable and volatile, as diagnostic_updater publishes it and as
+diagnostic_aggregator subscribes (system default QoS)."""
+
+#: Period of the ``/diagnostics`` reports [s of wall time]: diagnostic_updater's default
+#: period, and the rate at which diagnostic_aggregator republishes.
+DIAGNOSTICS_PERIOD_S = 1.0
+#: A node whose input has not advanced for this long [s of wall time] reports STALE on
+#: ``/diagnostics`` (the timeout after which diagnostic_aggregator marks an item stale).
+STALE_AFTER_S = 5.0
+
+
+def topic(namespace: str, name: str) -> str:
+    """Absolute topic name of ``name`` under ``namespace`` (``/clock`` stays global).
+
+    >>> topic("/degwec", "plant/state")
+    '/degwec/plant/state'
+    """
+    if name.startswith("/"):
+        return name
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return f"{ns}/{name}"

@@ -1,0 +1,25 @@
+"""ament_python package degwec_ros: also installable with pip into a virtual environment."""
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'degwec_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+    ],
+    # rclpy and the message packages come from the ROS distribution (or the
+    # ros-jazzy-* wheels); only plain Python dependencies are listed here.
+    install_requires=['setuptools', 'numpy', 'pyyaml'],
+    zip_safe=True,
+    maintainer='DEG-WEC MPC maintainers',
+    maintainer_email='degwec-maintainers@users.noreply.github.com',
+    description=('The shared ROS 2 layer of the DEG-WEC nodes: topic names and QoS, '
+                 'message encoding, executor, parameter declaration, node entry point.'),
+    license='Apache-2.0',
+    python_requires='>=3.10',
+)

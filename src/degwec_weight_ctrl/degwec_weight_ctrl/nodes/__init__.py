@@ -1,0 +1,1 @@
+"""ROS 2 node of the supervisor package: the weight-index supervisor node."""
