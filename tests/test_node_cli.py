@@ -101,7 +101,7 @@ def test_an_unknown_argument_is_refused_with_its_name(executable, form, tmp_path
 
 
 def test_ros_arguments_alone_are_not_refused():
-    from degwec_ros.params import non_ros_arguments
+    from degwec_ros.node_main import non_ros_arguments
 
     argv = ["prog", "--ros-args", "-p", "a:=1", "--params-file", "f.yaml", "-r",
             "__ns:=/x", "--", "--ros-args", "--log-level", "debug"]

@@ -68,7 +68,8 @@ from degwec_bringup.bag.ros_glue import (
 from degwec_bringup.bag.schema import SchemaError
 from degwec_ros import topics as interfaces
 from degwec_ros.diagnostics import NO_HARDWARE, NodeDiagnostics
-from degwec_ros.params import ParamSpec, check_command_line, declare_all
+from degwec_ros.node_main import check_command_line
+from degwec_ros.params import ParamSpec, declare_all
 from degwec_ros.params import values as parameter_values
 from degwec_ros.polling import PolledGroup, never_called, take_all
 

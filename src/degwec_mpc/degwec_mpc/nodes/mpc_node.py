@@ -51,7 +51,8 @@ from degwec_ros.messages import (
     step_index,
     trajectory_bytes,
 )
-from degwec_ros.params import ParamSpec, check_change, declare_all, run_node
+from degwec_ros.node_main import run_node
+from degwec_ros.params import ParamSpec, check_change, declare_all
 
 __all__ = ["MpcNode", "main", "PARAMS"]
 

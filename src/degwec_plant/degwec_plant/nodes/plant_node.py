@@ -58,7 +58,8 @@ from degwec_ros.messages import (
     parse_trajectory_bytes,
     status_bytes,
 )
-from degwec_ros.params import ParamSpec, check_change, declare_all, run_node
+from degwec_ros.node_main import run_node
+from degwec_ros.params import ParamSpec, check_change, declare_all
 
 __all__ = ["PlantNode", "main", "PARAMS"]
 

@@ -78,7 +78,8 @@ from degwec_ros.messages import (
     parse_costs_bytes,
     status_bytes,
 )
-from degwec_ros.params import ParamSpec, check_change, declare_all, run_node
+from degwec_ros.node_main import run_node
+from degwec_ros.params import ParamSpec, check_change, declare_all
 from degwec_ros.topics import (
     CONTROL_STREAM,
     COST_JOINT_NAMES,
