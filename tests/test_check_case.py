@@ -2,6 +2,9 @@
 
 Seed 4 of the published wave records, horizon 60 s, step 0.5 s, w2 = 0.4, 600 s, nominal
 plant: J1 = -3.665672235652791 MJ and J2 = 0.024106406326763516 (tests/data/README.md).
+
+The default solver reaches them within 4.8e-7 (J1) and 2.1e-6 (J2) relative; the README
+claims "J1 within 1e-6 and J2 within 1e-5", and this test asserts exactly that claim.
 """
 
 import json
@@ -27,8 +30,8 @@ def test_public_check_case_matches_the_reference(tmp_path):
     assert code == 0
     summary = json.loads(summary_path.read_text())
     assert summary["mpc_steps"] == 1200 and summary["duration_s"] == 600.0
-    assert summary["J1_MJ"] == pytest.approx(REFERENCE_J1_MJ, rel=5e-3)
-    assert summary["J2"] == pytest.approx(REFERENCE_J2, rel=5e-3)
+    assert summary["J1_MJ"] == pytest.approx(REFERENCE_J1_MJ, rel=1e-6, abs=0.0)
+    assert summary["J2"] == pytest.approx(REFERENCE_J2, rel=1e-5, abs=0.0)
     assert summary["solver_failures"] == 0
     assert set(summary["solve_ms"]) == {"median", "p95", "max"}
     lines = trace_path.read_text().splitlines()
