@@ -16,7 +16,7 @@ import pytest
 import yaml
 from rclpy.parameter import Parameter
 
-from degwec_bringup.nodes import recorder_node
+from degwec_bringup.nodes import recorder_node, replay_node
 from degwec_mpc.nodes import mpc_node
 from degwec_plant.nodes import plant_node, wave_node
 from degwec_weight_ctrl.nodes import weight_ctrl_node
@@ -30,6 +30,7 @@ EXECUTABLES = {
     "degwec-mpc": ("degwec_mpc.nodes.mpc_node", mpc_node.PARAMS),
     "degwec-weight-ctrl": ("degwec_weight_ctrl.nodes.weight_ctrl_node", weight_ctrl_node.PARAMS),
     "degwec-recorder": ("degwec_bringup.nodes.recorder_node", recorder_node.PARAMS),
+    "degwec-replay": ("degwec_bringup.nodes.replay_node", replay_node.PARAMS),
 }
 
 

@@ -36,6 +36,7 @@ CONSOLE_SCRIPTS = {
     "degwec-mpc": "degwec_mpc",
     "degwec-weight-ctrl": "degwec_weight_ctrl",
     "degwec-recorder": "degwec_bringup",
+    "degwec-replay": "degwec_bringup",
     "degwec": "degwec_bringup",
 }
 

@@ -33,6 +33,7 @@ setup(
         'console_scripts': [
             'degwec = degwec_bringup.cli.main:main',
             'degwec-recorder = degwec_bringup.nodes.recorder_node:main',
+            'degwec-replay = degwec_bringup.nodes.replay_node:main',
         ],
     },
 )

@@ -2,17 +2,23 @@
 
 :func:`run_node` checks the command line (``--help`` from the node's :class:`ParamSpec` table,
 any argument that is no ROS argument refused), initialises rclpy, spins the node on the
-executor of :func:`degwec_ros.executor.make_executor` and shuts down with the Jazzy idiom.
+executor of :func:`degwec_ros.executor.make_executor` and shuts down with the Jazzy idiom
+(:func:`spin_node`, also for a node run inside another program).  A node that does more
+(the recorder: its own SIGINT/SIGTERM handling, a bag to close before anything is torn down;
+the player: it ends when the bag is played) says so with a :class:`Lifecycle`.
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import sys
-from typing import Iterable, Sequence
+from typing import Any, Callable, ContextManager, Iterable, Sequence
 
 from degwec_ros.params import ParamSpec, command_line_help
 
-__all__ = ["run_node", "check_command_line", "non_ros_arguments"]
+__all__ = ["run_node", "spin_node", "Lifecycle", "check_command_line",
+           "non_ros_arguments"]
 
 
 def non_ros_arguments(args: Sequence[str]) -> list[str]:
@@ -50,10 +56,36 @@ def check_command_line(prog: str, summary: str, specs: Iterable[ParamSpec],
         raise SystemExit(2)
 
 
+@dataclasses.dataclass(frozen=True)
+class Lifecycle:
+    """What a node process does beyond "spin until a signal" (:func:`spin_node`).
+
+    The defaults are those of the system's nodes: rclpy's signal handlers (Ctrl-C ends the
+    spin), spin until the context is shut down, exit status 0, a fatal reason printed as
+    ``[label] FATAL: reason`` on stdout.
+    """
+
+    spin: Callable[[Any, Any], int] | None = None
+    """``spin(executor, node)`` runs the node and returns the exit status (default:
+    ``executor.spin()``, status 0)."""
+    before_teardown: Callable[[Any], int] | None = None
+    """``before_teardown(node)`` runs after the spin (also after an error), while the
+    context is still valid and before the executor, the node and the context are torn down;
+    returns an exit status (the larger of it and the spin's counts)."""
+    signals: Callable[[], ContextManager] | None = None
+    """A context manager that handles SIGINT/SIGTERM itself for the whole run (installed
+    before rclpy starts); rclpy then installs no signal handlers.  None: rclpy's."""
+    errors: tuple[type[BaseException], ...] = ()
+    """Exceptions besides ``ValueError`` and rclpy's ``ParameterException`` that end the
+    run with status 1 and a one-line reason instead of a traceback."""
+    fatal: Callable[[str], None] | None = None
+    """How a fatal reason is told (default: ``[label] FATAL: reason`` on stdout)."""
+
+
 def run_node(node_class, label: str, args=None, *, prog: str = "", summary: str = "",
-             params: Iterable[ParamSpec] = ()) -> None:
-    """Entry point body shared by the nodes: command line, init, spin, the Jazzy shutdown
-    idiom.
+             params: Iterable[ParamSpec] = (), lifecycle: Lifecycle | None = None) -> None:
+    """Entry point body shared by the node executables: the command line, then
+    :func:`spin_node`; exits with its status if that is not 0.
 
     ``--help`` prints the parameters of ``params`` and exits 0, an argument that is no ROS
     argument exits 2 (:func:`check_command_line`; ``prog`` names the executable).  A bad
@@ -61,42 +93,75 @@ def run_node(node_class, label: str, args=None, *, prog: str = "", summary: str 
     process with status 1 and a one-line ``FATAL`` reason instead of a traceback.
     """
     check_command_line(prog or label, summary, params, args)
+    status = spin_node(node_class, label, args, lifecycle=lifecycle)
+    if status:
+        raise SystemExit(status)
+
+
+def spin_node(make_node: Callable[[], Any], label: str, args=None, *,
+              lifecycle: Lifecycle | None = None) -> int:
+    """Run one node in this process: init rclpy with ``args``, ``make_node()``, spin it on
+    the executor of :func:`degwec_ros.executor.make_executor`, shut down with the Jazzy idiom
+    (executor, node, context); returns the exit status (see :class:`Lifecycle`).
+
+    No command-line check: also for a node run inside another program (e.g. a ``degwec``
+    command with its own options).
+    """
+    life = lifecycle or Lifecycle()
+    fatal = life.fatal or (lambda text: print(f"[{label}] FATAL: {text}", flush=True))
+    with life.signals() if life.signals is not None else contextlib.nullcontext():
+        return _spin(make_node, args, life, fatal, label)
+
+
+def _spin(make_node, args, life: Lifecycle, fatal: Callable[[str], None], label: str) -> int:
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
+    # (None: rclpy's default, its handlers for the default context)
+    options = SignalHandlerOptions.NO if life.signals is not None else None
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=options)
     except Exception as exc:  # noqa: BLE001 - say why, no trace
-        print(f"[{label}] FATAL: cannot start: {exc}", flush=True)
-        raise SystemExit(1) from None
+        fatal(f"cannot start: {exc}")
+        return 1
     from degwec_ros.executor import make_executor
 
     node = None
     executor = None
+    status = 0
     profiler = _start_profiler()
     try:
-        node = node_class()
+        node = make_node()
         executor = make_executor()
         executor.add_node(node)
-        executor.spin()
+        if life.spin is None:
+            executor.spin()
+        else:
+            status = int(life.spin(executor, node) or 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, ParameterException) as exc:
-        print(f"[{label}] FATAL: {exc}", flush=True)
-        raise SystemExit(1) from None
+    except (ValueError, ParameterException, *life.errors) as exc:
+        fatal(str(exc))
+        status = 1
     except RCLError:
         # Ctrl-C can shut the context down while the executor builds its wait set.
         if rclpy.ok():
             raise
     finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        _stop_profiler(profiler, label)
+        try:
+            if node is not None and life.before_teardown is not None:
+                status = max(status, int(life.before_teardown(node) or 0))
+        finally:
+            if executor is not None:
+                executor.shutdown()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+            _stop_profiler(profiler, label)
+    return status
 
 
 def _start_profiler():

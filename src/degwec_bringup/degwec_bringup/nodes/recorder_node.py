@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import functools
 import re
 import signal
 import struct
@@ -48,11 +49,8 @@ import sys
 import threading
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -68,8 +66,8 @@ from degwec_bringup.bag.ros_glue import (
 from degwec_bringup.bag.schema import SchemaError
 from degwec_ros import topics as interfaces
 from degwec_ros.diagnostics import NO_HARDWARE, NodeDiagnostics
-from degwec_ros.node_main import check_command_line
-from degwec_ros.params import ParamSpec, declare_all
+from degwec_ros.node_main import Lifecycle, run_node, spin_node
+from degwec_ros.params import ParamSpec, check_change, declare_all
 from degwec_ros.params import values as parameter_values
 from degwec_ros.polling import PolledGroup, never_called, take_all
 
@@ -112,7 +110,6 @@ PARAMS = (
     ParamSpec("poll_period_s", 0.02, "period at which queued messages are taken and written "
               "[s, steady clock]", low=0.0005, high=1.0, read_only=True),
 )
-_NAMES = frozenset(spec.name for spec in PARAMS)
 
 
 def _reception_time(item: tuple[int, int, bytes]) -> int:
@@ -144,8 +141,10 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("degwec_recorder", **kwargs)
-        p = parameter_values(self, declare_all(self, PARAMS))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._specs = declare_all(self, PARAMS)
+        p = parameter_values(self, self._specs)
+        # (all read-only: rclpy refuses a live change before this check is reached)
+        self.add_on_set_parameters_callback(lambda params: check_change(self._specs, params))
         for name in ("topics", "expected_topics"):
             p[name] = list(p[name] or [])  # an unset string array reads as None
         self._check(p)
@@ -215,13 +214,6 @@ class RecorderNode(Node):
             bad = [t for t in p[key] if not str(t).startswith("/")]
             if bad:
                 raise ValueError(f"parameter {key}: topic names must be absolute, got {bad}")
-
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        names = [p.name for p in parameters if p.name in _NAMES]
-        if names:
-            return SetParametersResult(successful=False,
-                                       reason=f"{names} can only be set at start-up")
-        return SetParametersResult(successful=True)
 
     # -- discovery ----------------------------------------------------------------------
     def _discover(self) -> None:
@@ -466,6 +458,32 @@ class StopRequest:
                 signal.signal(sig, handler)
 
 
+def _recording(prog: str) -> Lifecycle:
+    """How a recording process runs (:func:`degwec_ros.node_main.spin_node`): its own
+    SIGINT/SIGTERM handling (:class:`StopRequest`), a spin loop that ends on a stop request
+    or a write error, the bag closed before any ROS entity is torn down, errors said in one
+    line on stderr prefixed with ``prog``."""
+    stop = StopRequest()
+
+    def spin(executor, node: RecorderNode) -> int:
+        while not stop.signum and not node.done.done():
+            executor.spin_once(timeout_sec=STOP_POLL_S)
+        if stop.signum:
+            node.get_logger().info(
+                f"{signal.Signals(stop.signum).name} received: closing the bag")
+        return int(node.done.result() or 0) if node.done.done() else 0
+
+    def close(node: RecorderNode) -> int:
+        node.close_bag()
+        return 1 if node.error else 0
+
+    def fatal(text: str) -> None:
+        print(f"{prog}: {text}", file=sys.stderr, flush=True)
+
+    return Lifecycle(spin=spin, before_teardown=close, signals=stop.installed,
+                     errors=(BagError,), fatal=fatal)
+
+
 def record(args: list[str] | None = None, parameter_overrides: list[Parameter] | None = None,
            prog: str = "degwec-recorder") -> int:
     """Run a :class:`RecorderNode` in this process until SIGINT/SIGTERM or a write error.
@@ -478,62 +496,20 @@ def record(args: list[str] | None = None, parameter_overrides: list[Parameter] |
     error, bad parameters or a bag path that cannot be created (said in one line on
     stderr, prefixed with ``prog``).
     """
-    from rclpy.signals import SignalHandlerOptions
-
-    from degwec_ros.executor import make_executor
-
-    stop = StopRequest()
-    with stop.installed():
-        try:
-            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        except Exception as exc:  # noqa: BLE001 - e.g. malformed --ros-args: say why, no trace
-            print(f"{prog}: cannot start: {exc}", file=sys.stderr, flush=True)
-            return 1
-        node = None
-        executor = None
-        status = 0
-        try:
-            kwargs = {"parameter_overrides": parameter_overrides} if parameter_overrides else {}
-            node = RecorderNode(**kwargs)
-            executor = make_executor()
-            executor.add_node(node)
-            while not stop.signum and not node.done.done():
-                executor.spin_once(timeout_sec=STOP_POLL_S)
-            if stop.signum:
-                node.get_logger().info(
-                    f"{signal.Signals(stop.signum).name} received: closing the bag")
-            if node.done.done():
-                status = int(node.done.result() or 0)
-        except ExternalShutdownException:
-            pass  # someone shut the context down: close what can be closed
-        except (BagError, ValueError) as exc:
-            # bad parameters or an unwritable bag path: a clear message, no traceback
-            print(f"{prog}: {exc}", file=sys.stderr, flush=True)
-            status = 1
-        finally:
-            try:
-                if node is not None:
-                    node.close_bag()
-                    if node.error:
-                        status = 1
-            finally:
-                if executor is not None:
-                    executor.shutdown()
-                if node is not None:
-                    node.destroy_node()
-                rclpy.try_shutdown()
-    return status
+    kwargs = {"parameter_overrides": parameter_overrides} if parameter_overrides else {}
+    return spin_node(functools.partial(RecorderNode, **kwargs), "recorder", args,
+                     lifecycle=_recording(prog))
 
 
-def main(args: list[str] | None = None) -> int:
-    """Console script ``degwec-recorder``; returns (and exits with) 1 on a write error.
+def main(args: list[str] | None = None) -> None:
+    """Console script ``degwec-recorder``; exits with status 1 on a write error.
 
     ``--help`` lists the parameters and exits 0 without recording; an argument that is no
     ROS argument exits 2.
     """
-    check_command_line("degwec-recorder", __doc__, PARAMS, args)
-    return record(args)
+    run_node(RecorderNode, "recorder", args, prog="degwec-recorder", summary=__doc__,
+             params=PARAMS, lifecycle=_recording("degwec-recorder"))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

@@ -19,21 +19,19 @@ recorded CDR bytes as they are, like ``ros2 bag play``:
 Example::
 
     degwec replay runs/run1 --rate 10 --topics /degwec/plant/state /degwec/mpc/plan
-    python -m degwec_bringup.nodes.replay_node --ros-args -p bag_path:=runs/run1 -p rate:=2.0 \
-        -p loop:=true
+    degwec-replay --ros-args -p bag_path:=runs/run1 -p rate:=2.0 -p loop:=true
+    degwec-replay --ros-args --params-file replay.yaml -p bag_path:=runs/run1
 """
 
 from __future__ import annotations
 
+import functools
 import re
 import sys
 import threading
 import time
 from typing import Any, TextIO
 
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -49,49 +47,56 @@ from degwec_bringup.bag.qos import (
 from degwec_bringup.bag.ros_glue import message_class, profile_to_rclpy, select_topics
 from degwec_bringup.bag.schema import SchemaError
 from degwec_ros import topics as interfaces
+from degwec_ros.node_main import Lifecycle, run_node, spin_node
+from degwec_ros.params import ParamSpec, check_change, declare_all
+from degwec_ros.params import values as parameter_values
 
-__all__ = ["BagPlayer", "main"]
+__all__ = ["PARAMS", "BagPlayer", "run_player", "main"]
 
 _NS = 1_000_000_000
+
+#: The player's parameters (all fixed at start-up).
+PARAMS = (
+    ParamSpec("bag_path", "", "bag directory to replay (required)", read_only=True),
+    ParamSpec("rate", 1.0, "playback rate factor (2.0 = twice as fast) [-]", low=1e-3,
+              high=1e6, read_only=True),
+    ParamSpec("loop", False, "start again at the end (each pass lasts the bag's time span)",
+              read_only=True),
+    ParamSpec("topics", Parameter.Type.STRING_ARRAY,
+              "topics to replay (unset: all, subject to topic_regex)", read_only=True),
+    ParamSpec("topic_regex", "", "regular expression of topics to replay", read_only=True),
+    ParamSpec("exclude_regex", "", "regular expression of topics to skip", read_only=True),
+    ParamSpec("start_offset_s", 0.0, "skip this much of the bag's beginning [s of bag time]",
+              low=0.0, high=1e9, read_only=True),
+    ParamSpec("clock_hz", 0.0, "publish /clock from the bag timeline at this wall rate [Hz] "
+              "(0: off; a recorded /clock is then not replayed)", low=0.0, high=10000.0,
+              read_only=True),
+    ParamSpec("qos_overrides_path", "", "YAML file of per-topic QoS overrides (rosbag2's "
+              "--qos-profile-overrides-path format; empty: none)", read_only=True),
+    ParamSpec("qos_depth", 1000, "history depth of volatile publishers (transient_local ones "
+              "keep the last message)", low=1, high=100000, read_only=True),
+    ParamSpec("wait_for_subscribers_s", 0.0, "wait up to this long for a subscriber on every "
+              "topic before starting [s] (0: no wait)", low=0.0, high=1e9, read_only=True),
+    ParamSpec("progress", False, "print progress to stderr", read_only=True),
+    ParamSpec("autostart", True, "start playing when constructed (false: call start())",
+              read_only=True),
+)
 
 
 class BagPlayer(Node):
     """Replay a bag; see the module docstring.
 
-    Parameters (ROS, read-only at run time)
-    ---------------------------------------
-    bag_path : str
-        Bag directory (required).
-    rate : float
-        Playback rate factor (2.0 = twice as fast) [-].
-    loop : bool
-        Start again at the end.
-    topics : str[]
-        Topics to replay (empty: all, subject to ``topic_regex``).
-    topic_regex, exclude_regex : str
-        Regular expressions selecting / removing topics.
-    start_offset_s : float
-        Skip this much of the bag's beginning [s of bag time].
-    clock_hz : float
-        Publish /clock at this wall rate from the bag timeline [Hz]; 0: off.
-    qos_overrides_path : str
-        YAML file of per-topic QoS overrides (rosbag2 format).
-    qos_depth : int
-        History depth of volatile publishers (transient_local ones keep the last message).
-    wait_for_subscribers_s : float
-        Wait up to this long for a subscriber on every topic before starting [s]; 0: no wait.
-    progress : bool
-        Print progress to stderr.
-    autostart : bool
-        Start playing when constructed (else call :meth:`start`).
+    Parameters: :data:`PARAMS` (ROS parameters, all read-only at run time; ``--help`` of
+    ``degwec-replay`` lists them).
     """
 
     def __init__(self, progress_stream: TextIO | None = None, **kwargs: Any) -> None:
         super().__init__("degwec_player", **kwargs)
-        self._declare_parameters()
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        p = {name: self.get_parameter_or(name).value for name in self._PARAMETERS}
-        p["topics"] = list(p["topics"] or [])
+        self._specs = declare_all(self, PARAMS)
+        p = parameter_values(self, self._specs)
+        # (all read-only: rclpy refuses a live change before this check is reached)
+        self.add_on_set_parameters_callback(lambda params: check_change(self._specs, params))
+        p["topics"] = list(p["topics"] or [])  # an unset string array reads as None
         if not p["bag_path"]:
             raise ValueError("parameter bag_path is required (the bag directory to replay)")
         for key in ("topic_regex", "exclude_regex"):
@@ -167,44 +172,6 @@ class BagPlayer(Node):
             f"{self.rate:g}x{' (loop)' if self.loop else ''}")
         if p["autostart"]:
             self.start()
-
-    _PARAMETERS = ("bag_path", "rate", "loop", "topics", "topic_regex", "exclude_regex",
-                   "start_offset_s", "clock_hz", "qos_overrides_path", "qos_depth",
-                   "wait_for_subscribers_s", "progress", "autostart")
-
-    def _declare_parameters(self) -> None:
-        def d(text: str, **extra: Any) -> ParameterDescriptor:
-            return ParameterDescriptor(description=text, read_only=True, **extra)
-
-        positive = [FloatingPointRange(from_value=1e-3, to_value=1e6)]
-        non_negative = [FloatingPointRange(from_value=0.0, to_value=1e9)]
-        self.declare_parameter("bag_path", "", d("bag directory to replay"))
-        self.declare_parameter("rate", 1.0, d("playback rate factor [-]",
-                                              floating_point_range=positive))
-        self.declare_parameter("loop", False, d("start again at the end"))
-        self.declare_parameter("topics", Parameter.Type.STRING_ARRAY,
-                               d("topics to replay (empty: all)"))
-        self.declare_parameter("topic_regex", "", d("regular expression of topics to replay"))
-        self.declare_parameter("exclude_regex", "", d("regular expression of topics to skip"))
-        self.declare_parameter("start_offset_s", 0.0, d("skip this much bag time [s]",
-                                                        floating_point_range=non_negative))
-        self.declare_parameter("clock_hz", 0.0, d(
-            "publish /clock from the bag timeline at this wall rate [Hz] (0: off)",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10000.0)]))
-        self.declare_parameter("qos_overrides_path", "", d("YAML file of QoS overrides"))
-        self.declare_parameter("qos_depth", 1000, d("history depth of volatile publishers"))
-        self.declare_parameter("wait_for_subscribers_s", 0.0, d(
-            "wait up to this long for a subscriber on every topic [s]",
-            floating_point_range=non_negative))
-        self.declare_parameter("progress", False, d("print progress to stderr"))
-        self.declare_parameter("autostart", True, d("start playing when constructed"))
-
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        names = [p.name for p in parameters if p.name in self._PARAMETERS]
-        if names:
-            return SetParametersResult(successful=False,
-                                       reason=f"{names} can only be set at start-up")
-        return SetParametersResult(successful=True)
 
     # -- control ------------------------------------------------------------------------
     def start(self) -> None:
@@ -331,39 +298,47 @@ def _describe_filter(p: dict[str, Any], clock_hz: float) -> str:
     return "the selection (" + ", ".join(parts) + ")" if parts else "the selection"
 
 
-def run_player(args: list[str] | None = None, parameter_overrides=None) -> int:
-    """Play a bag to the end (or Ctrl-C); returns 1 on an error or when no message was
-    replayed (every message of the selected topics lies before the start offset), else 0.
+def _playback(prog: str) -> Lifecycle:
+    """How a playback process runs (:func:`degwec_ros.node_main.spin_node`): until the bag is
+    played (or Ctrl-C); status 1 on a playback error or when no message was replayed;
+    errors said in one line on stderr as ``prog: error: reason``."""
 
-    Shared by the ``--ros-args`` entry point (:func:`main`) and ``degwec replay``.
+    def fatal(text: str) -> None:
+        print(f"{prog}: error: {text}", file=sys.stderr, flush=True)
+
+    def spin(executor, node: BagPlayer) -> int:
+        executor.spin_until_future_complete(node.done)
+        if node.error:
+            return 1
+        if node.done.done() and node.published == 0:
+            fatal("nothing replayed: the selected topics have no message at or after the "
+                  f"start offset {node.start_offset_s:g} s")
+            return 1
+        return 0
+
+    return Lifecycle(spin=spin, errors=(BagError,), fatal=fatal)
+
+
+def run_player(args: list[str] | None = None, parameter_overrides=None,
+               prog: str = "degwec replay") -> int:
+    """Play a bag to the end (or Ctrl-C) in this process; returns 1 on an error or when no
+    message was replayed (every message of the selected topics lies before the start
+    offset), else 0 (``degwec replay``; the ``degwec-replay`` executable is :func:`main`)."""
+    kwargs = {"parameter_overrides": list(parameter_overrides)} if parameter_overrides else {}
+    return spin_node(functools.partial(BagPlayer, **kwargs), "replay", args,
+                     lifecycle=_playback(prog))
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console script ``degwec-replay`` (``--ros-args -p bag_path:=...``); exits with status 1
+    on an error.
+
+    ``--help`` lists the parameters and exits 0 without replaying; an argument that is no
+    ROS argument exits 2.
     """
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = BagPlayer(parameter_overrides=list(parameter_overrides or []))
-        rclpy.spin_until_future_complete(node, node.done)
-        status = 1 if node.error else 0
-        if not node.error and node.done.done() and node.published == 0:
-            print("degwec replay: error: nothing replayed: the selected topics have no message "
-                  f"at or after the start offset {node.start_offset_s:g} s", file=sys.stderr)
-            status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BagError, ValueError, QosError) as exc:
-        print(f"degwec replay: error: {exc}", file=sys.stderr)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
-
-
-def main(args: list[str] | None = None) -> int:
-    """Entry point (``--ros-args -p bag_path:=...``); returns 1 on an error."""
-    return run_player(args)
+    run_node(BagPlayer, "replay", args, prog="degwec-replay", summary=__doc__, params=PARAMS,
+             lifecycle=_playback("degwec-replay"))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
