@@ -26,15 +26,32 @@ def test_readme_starts_with_the_two_commands_and_they_exist():
     assert "bootstrap.sh --test" in ci and "-m pytest" in ci
 
 
-def test_every_node_parameter_is_documented():
-    from degwec_mpc.nodes.mpc_node import PARAMS as MPC
-    from degwec_plant.nodes.plant_node import PARAMS as PLANT
-    from degwec_plant.nodes.wave_node import PARAMS as WAVE
-    from degwec_weight_ctrl.nodes.weight_ctrl_node import PARAMS as WEIGHT
+def _param_tables():
+    """tools/param_tables.py, which writes the README's parameter tables."""
+    import importlib.util
 
-    names = [s.name for s in (*PLANT, *WAVE, *MPC, *WEIGHT)]
+    spec = importlib.util.spec_from_file_location("param_tables",
+                                                  ROOT / "tools" / "param_tables.py")
+    module = sys.modules.setdefault("param_tables", importlib.util.module_from_spec(spec))
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_node_parameter_is_documented():
+    tables = _param_tables()
+    names = [s.name for node in tables.NODES.values() for s in node.params]
     missing = [n for n in names if f"| `{n}` |" not in README]
     assert not missing, f"README lacks parameters {missing}: run tools/param_tables.py"
+
+
+@pytest.mark.parametrize("node", ["plant", "wave", "mpc", "weight_ctrl", "recorder", "replay"])
+def test_the_readme_parameter_table_of_each_node_is_the_generators_output(node):
+    tables = _param_tables()
+    assert node in tables.NODES
+    section = tables.markdown_tables().split(f"#### `{node}`\n")[1].split("\n#### ")[0]
+    assert f"#### `{node}`\n{section.rstrip()}\n" in README, \
+        f"README section 'Node parameters', table of {node}: paste it from " \
+        "tools/param_tables.py"
 
 
 def test_every_cli_command_is_documented():

@@ -1,31 +1,42 @@
-# Parameters of the mpc node (degwec-mpc --ros-args --params-file mpc.yaml).
-# Generated from the node's parameter table; every key is declared by the node.
-# Read-only parameters are fixed at start; the others may be changed at run time
-# (ros2 param set /mpc NAME VALUE); invalid values are refused with a reason.
+# Parameters of the mpc node (degwec-mpc --ros-args --params-file mpc.yaml); every value is the
+# node's default.
+# Written by tools/param_tables.py from the node's parameter table (PARAMS of
+# degwec_mpc.nodes.mpc_node): change the table, then run tools/param_tables.py --write.
+# Live parameters (wait_for_weights, weights_timeout_s, default_w2) may be changed at run time
+# (ros2 param set /mpc NAME VALUE), the others are fixed at start; an invalid value is refused with
+# a reason.
 /**:
   ros__parameters:
-    use_sim_time: true            # the plant drives /clock
+    # the plant drives /clock (bool)
+    use_sim_time: true
+    # namespace prefix of all topics (string, read-only)
     topic_prefix: /degwec
-    # ^ namespace prefix of all topics (read-only)
+    # prediction horizon N * step [s] (double, 0.001 .. 36000, read-only)
     horizon_s: 60.0
-    # ^ prediction horizon N * step [s] (read-only)
+    # OCP step = sampling period [s] (double, 0.001 .. 60, read-only)
     step_s: 0.5
-    # ^ OCP step = sampling period [s] (read-only)
+    # sim time of step 0 [s] (double, read-only)
     t0: 0.0
-    # ^ sim time of step 0 [s] (read-only)
+    # model parameter YAML (empty = packaged parameters) (string, read-only)
     params_file: ''
-    # ^ model parameter YAML (empty = packaged parameters) (read-only)
+    # solve only once the weights stamped t_k arrived (lockstep with the supervisor); false: use
+    # the latest weights (bool, live)
     wait_for_weights: true
-    # ^ solve only once the weights stamped t_k arrived (lockstep with the supervisor); false: use the latest weights
+    # lockstep: wall time to wait for the weights of t_k once state and forecast are there; then
+    # solve with the last weights and stop waiting until the supervisor is heard again [s] (double,
+    # 0.001 .. 3600, live)
     weights_timeout_s: 2.0
-    # ^ lockstep: wall time to wait for the weights of t_k once state and forecast are there; then solve with the last weights and stop waiting until the supervisor is heard again [s]
+    # damage weight used until the first weights message (double, 0 .. 1, live)
     default_w2: 0.4
-    # ^ damage weight used until the first weights message
+    # IPOPT iteration limit per solve (integer, 1 .. 100000, read-only)
     max_iter: 3000
-    # ^ IPOPT iteration limit per solve (read-only)
+    # IPOPT's own CPU-time limit per solve [s] (double, >= 0.001, read-only)
     max_cpu_time_s: 1000000.0
-    # ^ IPOPT's own CPU-time limit per solve [s] (read-only)
+    # after its start, solve only once mpc/plan has this many matched subscribers (the plant, a
+    # recorder; at most 10 s), so that no plan of a (re)started MPC is missing from a recording;
+    # meanwhile the plant applies its safe input (integer, 0 .. 100, read-only)
     min_plan_subscribers: 0
-    # ^ after its start, solve only once mpc/plan has this many matched subscribers (the plant, a recorder; at most 10 s), so that no plan of a (re)started MPC is missing from a recording; meanwhile the plant applies its safe input (read-only)
+    # wall-time limit per solve for any solver [s]; past it the step gets the fallback plan and the
+    # solve finishes in the background; 0 = no limit (keep it below the plant's plan_timeout_s)
+    # (double, 0 .. 3600, read-only)
     solve_time_limit_s: 2.0
-    # ^ wall-time limit per solve for any solver [s]; past it the step gets the fallback plan and the solve finishes in the background; 0 = no limit (keep it below the plant's plan_timeout_s) (read-only)

@@ -5,7 +5,8 @@ range, read-only); :func:`declare_all` declares them with full descriptors so th
 ``ros2 param describe`` shows the ranges, :func:`check_change` refuses a live change of a
 read-only or out-of-range value with a reason (used in the on-set-parameters callback), and
 :func:`command_line_help` renders the same table for ``--help``
-(:mod:`degwec_ros.node_main`).
+(:mod:`degwec_ros.node_main`).  ``tools/param_tables.py`` renders it as the README's tables
+and as the node's shipped parameter file (:meth:`ParamSpec.facts` in each comment).
 """
 
 from __future__ import annotations
@@ -68,6 +69,15 @@ class ParamSpec:
                     step=0.0)]
         desc.additional_constraints = "; ".join(constraints)
         return desc
+
+    def facts(self) -> str:
+        """Type, range, constraints and live/read-only in one line, e.g. ``double,
+        0.001 .. 60, read-only`` (``--help`` and the shipped parameter files show it)."""
+        facts = [_type_name(self.default), _span(self), self.constraints,
+                 "read-only" if self.read_only else "live"]
+        if isinstance(self.default, Parameter.Type):  # no default value
+            facts.insert(1, "unset by default")
+        return ", ".join(f for f in facts if f)
 
     def problem(self, value: Any) -> str:
         """Why ``value`` is not acceptable ("" if it is)."""
@@ -132,7 +142,6 @@ def values(node: Node, table: dict[str, ParamSpec]) -> dict[str, Any]:
     return {name: node.get_parameter_or(name).value for name in table}
 
 
-#: The sea, shared by the wave node (forecast) and the plant node (excitation it feels).
 def format_value(value: Any) -> str:
     """``value`` as written after ``-p name:=`` (YAML that reads back as ``value``)."""
     if isinstance(value, bool):
@@ -187,14 +196,10 @@ def command_line_help(prog: str, summary: str, specs: Iterable[ParamSpec]) -> st
     lines += ["", "parameters (-p NAME:=VALUE or a --params-file; the value shown is the "
               "default; live = may be", "changed at run time, e.g. with ros2 param set):"]
     for spec in specs:
-        facts = [_type_name(spec.default), _span(spec), spec.constraints,
-                 "read-only" if spec.read_only else "live"]
         if isinstance(spec.default, Parameter.Type):  # no default value
-            facts.insert(1, "unset by default")
-            lines.append(f"  {spec.name}  ({', '.join(f for f in facts if f)})")
+            lines.append(f"  {spec.name}  ({spec.facts()})")
         else:
-            lines.append(f"  {spec.name}:={format_value(spec.default)}  "
-                         f"({', '.join(f for f in facts if f)})")
+            lines.append(f"  {spec.name}:={format_value(spec.default)}  ({spec.facts()})")
         lines += textwrap.wrap(spec.description, 99, initial_indent=" " * 6,
                                subsequent_indent=" " * 6)
     lines += ["", "every node also has the ROS parameter use_sim_time:=false (true: follow "

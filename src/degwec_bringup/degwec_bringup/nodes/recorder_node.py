@@ -428,9 +428,9 @@ class StopRequest:
     The handler notes the first signal's number and nothing else.  Python runs it in the
     main thread between two bytecodes, possibly in the middle of a callback or of the bag's
     close, so it takes no lock, raises nothing and makes no middleware call; the spin loop
-    of :func:`record` checks :attr:`signum`.  Further signals change nothing: once the stop
-    has begun, nothing interrupts closing the bag (SIGKILL still does: then ``degwec bag
-    repair`` recovers the bag).
+    of a recording process (:func:`record`, :func:`main`) checks :attr:`signum`.  Further
+    signals change nothing: once the stop has begun, nothing interrupts closing the bag
+    (SIGKILL still does: then ``degwec bag repair`` recovers the bag).
     """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
