@@ -53,7 +53,7 @@ NODES = (
     ("mpc", "degwec_mpc", "degwec-mpc"),
     ("weight_ctrl", "degwec_weight_ctrl", "degwec-weight-ctrl"),
 )
-#: the optional recorder (its parameters are given here, it has no parameter file)
+#: the optional recorder (its parameters are given here; its shipped file is not loaded)
 RECORDER = ("recorder", "degwec_bringup", "degwec-recorder")
 #: the node that publishes /clock and ends the launch when it exits
 CLOCK_SOURCE = "plant"
