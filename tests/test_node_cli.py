@@ -1,4 +1,5 @@
-"""Every node executable answers ``--help`` without starting and refuses unknown arguments.
+"""Every node executable answers ``--help`` without starting and refuses unknown arguments;
+the shared entry-point body (``degwec_ros.node_main``) runs a node's lifecycle in order.
 
 Each case runs the executable as a process in an empty working directory with an invalid
 ``ROS_DOMAIN_ID``: rcl refuses to initialise with it, so a process that tried to start ROS
@@ -109,3 +110,54 @@ def test_ros_arguments_alone_are_not_refused():
     assert non_ros_arguments(argv) == []
     assert non_ros_arguments(["prog", "extra", "--ros-args", "-p", "a:=1", "--", "-h"]) \
         == ["extra", "-h"]
+
+
+class _Custom(Exception):
+    pass
+
+
+def test_spin_node_runs_the_lifecycle_in_order_and_tears_down_after_it():
+    import contextlib
+
+    from rclpy.node import Node
+
+    from degwec_ros.node_main import Lifecycle, spin_node
+
+    events = []
+
+    @contextlib.contextmanager
+    def signals():
+        events.append("signals on")
+        yield
+        events.append("signals off")
+
+    class Probe(Node):
+        def __init__(self):
+            super().__init__("spin_node_probe")
+
+        def destroy_node(self):
+            events.append("destroyed")
+            super().destroy_node()
+
+    def spin(executor, node):
+        events.append("spin")
+        return 3
+
+    def before_teardown(node):
+        # the context is still valid and nothing is destroyed yet
+        events.append(f"teardown ok={node.context.ok()}")
+        return 1
+
+    told = []
+    life = Lifecycle(spin=spin, before_teardown=before_teardown, signals=signals,
+                     errors=(_Custom,), fatal=told.append)
+    assert spin_node(Probe, "probe", ["probe"], lifecycle=life) == 3
+    assert events == ["signals on", "spin", "teardown ok=True", "destroyed", "signals off"]
+    assert told == []
+
+    def failing():
+        raise _Custom("bad thing")
+
+    events.clear()
+    assert spin_node(failing, "probe", ["probe"], lifecycle=life) == 1
+    assert told == ["bad thing"] and events == ["signals on", "signals off"]

@@ -71,7 +71,7 @@ class Lifecycle:
     before_teardown: Callable[[Any], int] | None = None
     """``before_teardown(node)`` runs after the spin (also after an error), while the
     context is still valid and before the executor, the node and the context are torn down;
-    returns an exit status (the larger of it and the spin's counts)."""
+    returns an exit status (the process exits with the larger of it and the spin's)."""
     signals: Callable[[], ContextManager] | None = None
     """A context manager that handles SIGINT/SIGTERM itself for the whole run (installed
     before rclpy starts); rclpy then installs no signal handlers.  None: rclpy's."""
