@@ -22,7 +22,7 @@ from rclpy.parameter import Parameter
 
 from degwec_bringup.cli.main import main as degwec_main
 from degwec_plant.params import ParameterError, load_params
-from degwec_plant.waves import RecordFormatError, WaveRecord
+from degwec_plant.wave_records import RecordFormatError, WaveRecord
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS_YAML = ROOT / "src" / "degwec_plant" / "degwec_plant" / "data" / "degwec_params.yaml"

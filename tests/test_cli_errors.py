@@ -29,7 +29,7 @@ import pytest
 from degwec_bringup.cli.main import BROKEN_PIPE_STATUS
 from degwec_bringup.cli.main import main as degwec_main
 from degwec_bringup.cli.paths import OutputError, check_dir, check_file, replacing, writing_into
-from degwec_plant.waves import RecordFormatError, WaveRecord
+from degwec_plant.wave_records import RecordFormatError, WaveRecord
 
 ROOT = Path(__file__).resolve().parents[1]
 EXCERPT = ROOT / "tests" / "data" / "wave_records_excerpt.csv"

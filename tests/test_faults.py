@@ -635,7 +635,7 @@ def test_yaml_tags_that_would_run_code_are_refused(tmp_path):
 def test_file_size_limits_are_enforced(tmp_path):
     from degwec_plant import params as params_module
     from degwec_plant.params import ParameterError, load_params
-    from degwec_plant.waves import RecordFormatError, WaveRecord
+    from degwec_plant.wave_records import RecordFormatError, WaveRecord
 
     big = tmp_path / "big.yaml"
     big.write_text("#" * (params_module.MAX_PARAM_FILE_BYTES + 1))

@@ -24,7 +24,7 @@ from degwec_mpc.ocp import (
     MpcController,
 )
 from degwec_plant.params import default_params
-from degwec_plant.waves import BretschneiderSea
+from degwec_plant.seas import BretschneiderSea
 
 HORIZON_S = 10.0
 DURATION_S = 20.0

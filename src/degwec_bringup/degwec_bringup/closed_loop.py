@@ -27,10 +27,10 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from degwec_mpc.ocp import MpcConfig, MpcController
+from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
 from degwec_plant.scenario import Scenario, make_forecaster, make_wave_source
-from degwec_plant.waves import check_forecast_window
 from degwec_weight_ctrl.heuristic import WeightController, WeightControllerConfig
 
 __all__ = [

@@ -218,7 +218,7 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
     ``run_dir``: the launch's own directory (its log directory), home of the supervisor's
     state file when nothing is recorded.  Raises :class:`ValueError` (a
     :class:`LaunchArgumentError`, :class:`~degwec_plant.scenario.ScenarioError` or
-    :class:`~degwec_plant.waves.WaveError`) naming the bad value, before anything starts.
+    :class:`~degwec_plant.excitation.WaveError`) naming the bad value, before anything starts.
     """
     from degwec_bringup.cli.simulate import scenario_from_args
 

@@ -13,7 +13,8 @@ PlantSimulator
         Exactly the MPC's discrete model (one RK4-FOH step with FOH excitation), bit for bit,
         to reproduce the paper's nominal-MPC results.
 
-The excitation is any callable ``d(t: ndarray) -> ndarray`` [N m] (see :mod:`.waves`).
+The excitation is any callable ``d(t: ndarray) -> ndarray`` [N m] (see :mod:`.seas` and
+:mod:`.wave_records`).
 """
 
 from __future__ import annotations

@@ -11,9 +11,9 @@ WaveSpec
 Scenario
     Everything a closed-loop run needs, validated; ``to_dict``/``from_dict`` for JSON/YAML.
 make_wave_source(spec, params)
-    The :class:`~degwec_plant.waves.ExcitationSource` of a spec.
+    The :class:`~degwec_plant.excitation.ExcitationSource` of a spec.
 make_forecaster(spec, source)
-    Its :class:`~degwec_plant.waves.Forecaster`.
+    Its :class:`~degwec_plant.forecasters.Forecaster`.
 """
 
 from __future__ import annotations
@@ -22,8 +22,10 @@ import dataclasses
 import math
 from typing import Any, Mapping
 
+from degwec_plant.forecasters import ExcitationForecaster, Forecaster
 from degwec_plant.params import ModelParams
-from degwec_plant.waves import BretschneiderConfig, BretschneiderSea, Forecaster, WaveRecord
+from degwec_plant.seas import BretschneiderConfig, BretschneiderSea
+from degwec_plant.wave_records import WaveRecord
 
 __all__ = ["WaveSpec", "Scenario", "make_wave_source", "make_forecaster", "ScenarioError"]
 
@@ -77,7 +79,7 @@ def make_wave_source(spec: WaveSpec, params: ModelParams):
     return BretschneiderSea(BretschneiderConfig(scale=spec.scale), params, seed=spec.seed)
 
 
-def make_forecaster(spec: WaveSpec, source) -> Forecaster:
+def make_forecaster(spec: WaveSpec, source) -> ExcitationForecaster:
     """Perfect or noisy forecaster of ``source`` as the spec says."""
     return Forecaster(source, relative_error=spec.forecast_error, seed=spec.forecast_seed)
 

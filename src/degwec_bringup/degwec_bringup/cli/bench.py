@@ -65,15 +65,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _excitation(args):
-    from degwec_plant import waves
+    from degwec_plant.seas import BretschneiderSea
+    from degwec_plant.wave_records import WaveRecord
 
     if args.wave_record:
         column = args.wave_column or None
         if column is not None and column.isdigit():
             column = int(column)
-        record = waves.WaveRecord.from_csv(args.wave_record, column)
+        record = WaveRecord.from_csv(args.wave_record, column)
         return record.excitation, f"{args.wave_record}:{args.wave_column or 'first column'}"
-    sea = waves.BretschneiderSea(seed=args.seed)
+    sea = BretschneiderSea(seed=args.seed)
     return sea.excitation, f"synthetic Bretschneider sea, seed {args.seed}"
 
 

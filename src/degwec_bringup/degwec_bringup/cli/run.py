@@ -176,9 +176,9 @@ def run_options_from_args(args: argparse.Namespace):
 def main(args: argparse.Namespace) -> int:
     from degwec_bringup.closed_loop import write_trace_csv
     from degwec_bringup.runner.supervisor import check_run, run_system
+    from degwec_plant.excitation import WaveError
     from degwec_plant.params import ParameterError
     from degwec_plant.scenario import ScenarioError
-    from degwec_plant.waves import WaveError
 
     replace: list[Path] = []
     if args.out:

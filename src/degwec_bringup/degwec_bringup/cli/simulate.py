@@ -162,8 +162,8 @@ class _Progress:
 def main(args: argparse.Namespace) -> int:
     from degwec_bringup.cli.paths import replacing
     from degwec_bringup.closed_loop import run_closed_loop, write_trace_csv
+    from degwec_plant.excitation import WaveError
     from degwec_plant.params import ParameterError
-    from degwec_plant.waves import WaveError
 
     try:
         scenario = scenario_from_args(args)

@@ -36,10 +36,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from degwec_mpc.ocp import MpcConfig, MpcController
+from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.model import storage
 from degwec_plant.params import N_STATE, ModelParams, default_params
 from degwec_plant.scenario import WaveSpec, make_forecaster, make_wave_source
-from degwec_plant.waves import check_forecast_window
 
 __all__ = ["GroundTruth", "solve_ground_truth", "shrinking_horizon_inputs",
            "write_ground_truth", "OCP_CSV_COLUMNS"]

@@ -122,7 +122,7 @@ def add_loop_arguments(parser: argparse.ArgumentParser, duration: float) -> None
 def _record_columns(path: str) -> list[str]:
     """Torque columns of a wave record (read and checked by the record loader, whose errors
     name the file and the line)."""
-    from degwec_plant.waves import WaveRecord
+    from degwec_plant.wave_records import WaveRecord
 
     return list(WaveRecord.from_csv(path).columns)
 

@@ -88,9 +88,9 @@ class RunError(RuntimeError):
 def check_run(scenario: Scenario, options: RunOptions) -> None:
     """Refuse bad options and a scenario the sea cannot serve (ValueError, WaveError), before
     anything is started or removed."""
+    from degwec_plant.forecasters import check_forecast_window
     from degwec_plant.params import default_params
     from degwec_plant.scenario import make_wave_source
-    from degwec_plant.waves import check_forecast_window
 
     factor = options.realtime_factor
     if not (math.isfinite(factor) and factor >= 0):

@@ -19,10 +19,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from degwec_plant.excitation import WaveError
 from degwec_plant.nodes.wave_params import WAVE_PARAMS, wave_spec_from
 from degwec_plant.params import load_params
 from degwec_plant.scenario import make_forecaster, make_wave_source
-from degwec_plant.waves import WaveError
 from degwec_ros import topics as itf
 from degwec_ros.cdr import encode_wrench_stamped
 from degwec_ros.diagnostics import NodeDiagnostics, system_hardware_id

@@ -1,35 +1,22 @@
-"""Known-answer tests of the wave excitation core (degwec_plant.waves): synthesised sea,
-recorded sea and forecasts."""
+"""Known-answer tests of the synthesised sea (degwec_plant.seas): configuration, spectrum,
+harmonic tables, time domain."""
 
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.signal import welch
 
+from degwec_plant.excitation import WaveError
 from degwec_plant.params import default_params
-from degwec_plant.waves import (
-    MAX_RECORD_FILE_BYTES,
+from degwec_plant.seas import (
     BretschneiderConfig,
     BretschneiderSea,
-    ExcitationSource,
-    Forecaster,
-    OutOfRecordError,
-    RecordFormatError,
-    WaveError,
-    WaveRecord,
     bretschneider_spectrum,
-    check_forecast_window,
     excitation_coefficient,
-    forecast_window_ok,
 )
-
-EXCERPT_CSV = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
 
 LONG_DT_S = 0.5
 LONG_DURATION_S = 20000.0
@@ -205,21 +192,6 @@ def test_same_seed_same_wave_different_seed_different_wave():
     assert abs(np.corrcoef(a, c)[0, 1]) < 0.5
 
 
-def test_same_wave_in_another_process():
-    code = ("import numpy as np\n"
-            "from degwec_plant.waves import BretschneiderSea, Forecaster\n"
-            "s = BretschneiderSea(seed=5)\n"
-            "d = s.excitation(np.arange(0.0, 100.0, 0.5))\n"
-            "f = Forecaster(s, relative_error=0.2, seed=9).forecast(33.5, 0.5, 120)\n"
-            "print(repr(float(d.sum())), repr(float(f.sum())))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, timeout=120).stdout.split()
-    sea = BretschneiderSea(seed=5)
-    here_d = float(sea.excitation(np.arange(0.0, 100.0, 0.5)).sum())
-    here_f = float(Forecaster(sea, relative_error=0.2, seed=9).forecast(33.5, 0.5, 120).sum())
-    assert [float(x) for x in out] == [here_d, here_f]
-
-
 def _autocorrelation(d: np.ndarray, lag_samples: int) -> float:
     return float(np.mean(d[:-lag_samples] * d[lag_samples:]) / np.mean(d * d))
 
@@ -275,219 +247,9 @@ def test_long_record_recovers_band_powers(sea, long_record):
     assert np.sum(pxx) * df_hz == pytest.approx(sea.variance_Nm2, rel=0.05)
 
 
-# ---- wave records ------------------------------------------------------------------------
-
-def _write(path: Path, text: str) -> Path:
-    path.write_text(text)
-    return path
-
-
-@pytest.fixture
-def record_csv(tmp_path) -> Path:
-    return _write(tmp_path / "waves.csv",
-                  "time_s,seed_1_Nm,seed_2_Nm\n"
-                  "0,0,10\n"
-                  "0.2,100,20\n"
-                  "0.4,-100,30\n"
-                  "0.6,50,40\n")
-
-
-def test_record_interpolation_exact_at_samples_and_linear_between(record_csv):
-    rec = WaveRecord.from_csv(record_csv, "seed_1_Nm")
-    assert (rec.t_start, rec.t_end, rec.column) == (0.0, 0.6, "seed_1_Nm")
-    assert rec.columns == ("seed_1_Nm", "seed_2_Nm")
-    np.testing.assert_array_equal(rec.excitation([0.0, 0.2, 0.4, 0.6]), [0, 100, -100, 50])
-    np.testing.assert_allclose(rec.excitation([0.1, 0.3, 0.35, 0.5]), [50, 0, -50, -25],
-                               atol=1e-9)
-    assert rec.rms_Nm == pytest.approx(math.sqrt((100**2 + 100**2 + 50**2) / 4))
-    assert isinstance(rec, ExcitationSource)
-
-
-def test_record_column_by_index_and_default(record_csv):
-    np.testing.assert_array_equal(WaveRecord.from_csv(record_csv, 2).torque_Nm, [10, 20, 30, 40])
-    assert WaveRecord.from_csv(record_csv).column == "seed_1_Nm"
-    with pytest.raises(RecordFormatError, match="column 0 .* is the time column"):
-        WaveRecord.from_csv(record_csv, 0)
-    with pytest.raises(RecordFormatError, match="column index 3 does not exist"):
-        WaveRecord.from_csv(record_csv, 3)
-
-
-def test_record_missing_column_lists_available(record_csv):
-    with pytest.raises(RecordFormatError,
-                       match="'seed_4_Nm' not found; available torque columns: seed_1_Nm, "
-                             "seed_2_Nm"):
-        WaveRecord.from_csv(record_csv, "seed_4_Nm")
-
-
-def test_record_without_header_and_with_comments(tmp_path):
-    path = _write(tmp_path / "plain.csv", "# exported torque\n\n0,1\n1,3\n")
-    rec = WaveRecord.from_csv(path)
-    assert rec.column == "column_1"
-    assert float(rec.excitation(0.5)) == 2.0
-
-
-@pytest.mark.parametrize("body, pattern", [
-    ("time_s,d\n0,1\n0.4,2\n0.2,3\n",
-     r"line 4: time goes backwards: time_s = 0.2 s after 0.4 s on line 3: expected strictly"),
-    ("time_s,d\n0,1\n0.2,2\n0.2,3\n", r"line 4: duplicate time: time_s = 0.2 s after 0.2 s"),
-    ("time_s,d\n0,1\n", r"1 data row\(s\): expected at least 2"),
-    ("time_s,d\n", r"0 data row\(s\): expected at least 2"),
-    ("", r"no data"),
-    ("time_s,d\n0,1\n0.2,nan\n", r"line 3, column 'd': value 'nan' is not finite"),
-    ("time_s,d\n0,1\ninf,2\n", r"line 3, column 'time_s': value 'inf' is not finite"),
-    ("time_s,d\n0,1\n0.2,abc\n", r"line 3, column 'd': 'abc' is not a number"),
-    ("time_s,d\n0,1\n0.2,2,3\n", r"line 3: found 3 fields: expected 2"),
-    ("time_s\n0\n1\n", r"line 1: found 1 column: expected a time column"),
-    ("time_s,d,d\n0,1,2\n1,2,3\n", r"column name 'd' appears twice"),
-    ("time_s,d\n0,1\n0.2,2\n0.4,1\n1.4,3\n1.6,2\n",
-     r"line 5: gap in the record: time_s jumps from 0.4 s \(line 4\) to 1.4 s, 1 s where the "
-     r"median step is 0.2 s"),
-    ("time_s,__import__('os')\n0,1\n", r"1 data row"),
-])
-def test_record_format_errors(tmp_path, body, pattern):
-    path = _write(tmp_path / "bad.csv", body)
-    with pytest.raises(RecordFormatError, match=pattern):
-        WaveRecord.from_csv(path)
-
-
-def test_record_refuses_oversized_and_missing_files(record_csv, tmp_path):
-    with pytest.raises(RecordFormatError, match=r"bytes: expected at most 10 bytes"):
-        WaveRecord.from_csv(record_csv, max_bytes=10)
-    assert MAX_RECORD_FILE_BYTES >= 10_000_000
-    with pytest.raises(RecordFormatError, match="does not exist"):
-        WaveRecord.from_csv(tmp_path / "nope.csv")
-
-
-def test_record_from_arrays_is_validated():
-    with pytest.raises(RecordFormatError, match="sample 2: time goes backwards"):
-        WaveRecord([0.0, 1.0, 0.5], [1.0, 2.0, 3.0])
-    with pytest.raises(RecordFormatError, match="expected two 1-D arrays of the same length"):
-        WaveRecord([0.0, 1.0], [1.0])
-
-
-def test_record_evaluation_outside_range_names_time_and_range(record_csv):
-    rec = WaveRecord.from_csv(record_csv, "seed_2_Nm")
-    with pytest.raises(OutOfRecordError,
-                       match=r"requested time 0.7 s lies outside the recorded range "
-                             r"\[0.0, 0.6\] s"):
-        rec.excitation([0.1, 0.7])
-    with pytest.raises(OutOfRecordError, match="requested time -0.1 s"):
-        rec.excitation(-0.1)
-    # Rounding of t0 + k * step at the very end is tolerated.
-    assert float(rec.excitation(0.6 + 1e-12)) == 40.0
-
-
-def test_published_record_format_loads():
-    rec = WaveRecord.from_csv(EXCERPT_CSV, "seed_4_Nm")
-    assert rec.columns == ("seed_1_Nm", "seed_4_Nm", "seed_7_Nm")
-    assert (rec.t_start, rec.t_end, rec.time_s.size) == (0.0, 680.0, 3401)
-    assert 1.0e6 < np.std(rec.torque_Nm) < 2.0e6
-    np.testing.assert_array_equal(WaveRecord.from_csv(EXCERPT_CSV, 2).torque_Nm,
-                                  rec.torque_Nm)
-
-
-# ---- forecast ----------------------------------------------------------------------------
-
-def test_perfect_forecast_equals_source(sea, record_csv):
-    forecast = Forecaster(sea).forecast(100.0, 0.5, 120)
-    np.testing.assert_array_equal(forecast, sea.excitation(100.0 + 0.5 * np.arange(121)))
-    rec = WaveRecord.from_csv(record_csv)
-    np.testing.assert_array_equal(Forecaster(rec).forecast(0.1, 0.1, 5),
-                                  rec.excitation(0.1 + 0.1 * np.arange(6)))
-
-
 def test_excitation_of_a_time_does_not_depend_on_the_other_times(sea):
     t = 33.5 + 0.5 * np.arange(121)
     batch = sea.excitation(t)
     np.testing.assert_array_equal(batch, [float(sea.excitation(x)) for x in t])
     np.testing.assert_array_equal(batch, np.concatenate([sea.excitation(t[:7]),
                                                          sea.excitation(t[7:])]))
-
-
-class _CountingSource:
-    """A source that counts the times it is evaluated at."""
-
-    def __init__(self, source):
-        self.source, self.evaluated = source, 0
-        self.t_end, self.rms_Nm = source.t_end, source.rms_Nm
-
-    def excitation(self, t):
-        self.evaluated += np.size(t)
-        return self.source.excitation(t)
-
-
-@pytest.mark.parametrize("step", [0.5, 0.1])
-@pytest.mark.parametrize("relative_error", [0.0, 0.3])
-def test_receding_forecasts_reuse_values_and_equal_uncached_ones(sea, step, relative_error):
-    counting = _CountingSource(sea)
-    cached = Forecaster(counting, relative_error=relative_error, seed=2)
-    n = 40
-    # A receding horizon, a repeated instant (a resent state) and a jump back and forth.
-    starts = [k * step for k in range(30)] + [29 * step, 3.0, 29 * step, 30 * step]
-    for t0 in starts:
-        fresh = Forecaster(sea, relative_error=relative_error, seed=2).forecast(t0, step, n)
-        np.testing.assert_array_equal(cached.forecast(t0, step, n), fresh)
-    # With step 0.1 some shifted sample times differ from the new window's in the last bit
-    # and are evaluated again; most are reused either way.
-    assert counting.evaluated < 0.35 * len(starts) * (n + 1)
-    if step == 0.5:
-        # first window, one new time per shift, none for the repeat, 3.0..14.0 s for the
-        # jump back (14.5 s on are in the last window), none for the return, one new.
-        assert counting.evaluated == (n + 1) + 29 + 0 + 23 + 0 + 1
-    before = counting.evaluated
-    assert cached.true_excitation(30 * step) == float(sea.excitation(30 * step))
-    assert counting.evaluated == before
-    with pytest.raises(WaveError, match="nan"):
-        cached.true_excitation(math.nan)
-
-
-def test_noisy_forecast_zero_at_present_and_reproducible(sea):
-    truth = sea.excitation(250.0 + 0.5 * np.arange(121))
-    a = Forecaster(sea, relative_error=0.3, seed=4).forecast(250.0, 0.5, 120)
-    b = Forecaster(sea, relative_error=0.3, seed=4).forecast(250.0, 0.5, 120)
-    c = Forecaster(sea, relative_error=0.3, seed=5).forecast(250.0, 0.5, 120)
-    d = Forecaster(sea, relative_error=0.3, seed=4).forecast(250.5, 0.5, 120)
-    np.testing.assert_array_equal(a, b)
-    assert a[0] == truth[0]
-    assert not np.allclose(a, c) and not np.allclose(a[1:], d[:-1])
-
-
-def test_noisy_forecast_error_std_matches_model(sea):
-    relative_error, n = 0.25, 40
-    forecaster = Forecaster(sea, relative_error=relative_error, seed=1)
-    starts = np.arange(600) * 7.3
-    errors = np.array([forecaster.forecast(t0, 0.5, n)
-                       - sea.excitation(t0 + 0.5 * np.arange(n + 1)) for t0 in starts])
-    expected = relative_error * sea.rms_Nm
-    assert forecaster.error_std_end_Nm == pytest.approx(expected)
-    np.testing.assert_allclose(forecaster.error_std(n), expected * np.sqrt(np.arange(n + 1) / n))
-    assert np.all(errors[:, 0] == 0.0)
-    std = errors.std(axis=0)
-    assert std[n] == pytest.approx(expected, rel=0.1)
-    assert std[n // 4] == pytest.approx(expected / 2, rel=0.15)
-    assert np.all(np.diff(std[::10]) > 0)
-
-
-def test_forecaster_validation(sea):
-    with pytest.raises(WaveError, match="relative_error = -0.1"):
-        Forecaster(sea, relative_error=-0.1)
-    with pytest.raises(WaveError, match="expected an ExcitationSource"):
-        Forecaster(object())
-    with pytest.raises(WaveError, match="step_s = 0.0"):
-        Forecaster(sea).forecast(0.0, 0.0, 10)
-    with pytest.raises(WaveError, match="n_intervals = 0"):
-        Forecaster(sea).forecast(0.0, 0.5, 0)
-    with pytest.raises(WaveError, match="t0 = nan: expected a finite time"):
-        Forecaster(sea).forecast(math.nan, 0.5, 10)
-
-
-def test_forecast_window_on_a_short_record(record_csv, sea):
-    rec = WaveRecord.from_csv(record_csv)
-    assert forecast_window_ok(rec, 0.0, 0.2, 3)
-    assert not forecast_window_ok(rec, 0.2, 0.2, 3)
-    assert forecast_window_ok(sea, 1e6, 0.5, 120)
-    with pytest.raises(OutOfRecordError, match=r"latest start with this horizon is 0 s"):
-        Forecaster(rec).forecast(0.2, 0.2, 3)
-    with pytest.raises(OutOfRecordError, match=r"shorter than the 60 s horizon"):
-        check_forecast_window(rec, 0.0, 0.5, 120)
-    assert isinstance(sea, ExcitationSource) and sea.t_end == math.inf
