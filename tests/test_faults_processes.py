@@ -44,7 +44,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from degwec_bringup.bag import BagReader
 from degwec_bringup.runner.monitor import RunMonitor
-from degwec_bringup.runner.supervisor import RunOptions, SystemRun, node_commands
+from degwec_bringup.runner.node_params import RunOptions, node_commands
+from degwec_bringup.runner.supervisor import SystemRun
 from degwec_plant.scenario import Scenario
 from degwec_ros import topics as itf
 from degwec_ros.messages import status_values, step_index

@@ -221,7 +221,7 @@ def test_launch_gives_each_node_the_parameters_of_degwec_run(case, tmp_path):
 
 def test_the_launch_differs_from_degwec_run_only_by_the_monitor_and_the_documented_keys(
         tmp_path):
-    from degwec_bringup.runner.supervisor import node_commands
+    from degwec_bringup.runner.node_params import node_commands
 
     bag = str(tmp_path / "bag")
     plan = launch_plan({"record": "true", "bag_path": bag, "adaptive": "true"},

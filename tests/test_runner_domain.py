@@ -14,7 +14,8 @@ import os
 import pytest
 
 from degwec_bringup.runner import supervisor as runner
-from degwec_bringup.runner.supervisor import RunOptions, inspect_command, node_commands
+from degwec_bringup.runner.node_params import RunOptions, node_commands
+from degwec_bringup.runner.ros_env import inspect_command
 from degwec_plant.scenario import Scenario
 
 SCENARIO = Scenario(duration_s=1.0, horizon_s=5.0, plant="nominal")

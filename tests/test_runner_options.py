@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from degwec_bringup.runner.supervisor import RunOptions, node_commands
+from degwec_bringup.runner.node_params import RunOptions, node_commands
 from degwec_plant.scenario import Scenario
 
 

@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from degwec_bringup.cli import main as cli
-from degwec_bringup.runner.supervisor import RunOptions, check_run
+from degwec_bringup.runner.node_params import RunOptions
+from degwec_bringup.runner.supervisor import check_run
 from degwec_plant.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]

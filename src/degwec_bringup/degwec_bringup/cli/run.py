@@ -175,6 +175,7 @@ def run_options_from_args(args: argparse.Namespace):
 
 def main(args: argparse.Namespace) -> int:
     from degwec_bringup.closed_loop import write_trace_csv
+    from degwec_bringup.runner.summary import print_run_figures
     from degwec_bringup.runner.supervisor import check_run, run_system
     from degwec_plant.excitation import WaveError
     from degwec_plant.params import ParameterError
@@ -218,9 +219,7 @@ def main(args: argparse.Namespace) -> int:
     if args.trace:
         write_trace_csv(args.trace, rows)
     print_summary(summary)
-    for node, figures in summary["nodes"].items():
-        print(f"  {node}: " + ", ".join(f"{k} {v}" for k, v in figures.items()))
-    _print_restarts(summary)
+    print_run_figures(summary)
     if summary["bag"]:
         print(f"recording: {summary['bag']}")
     if summary.get("recorder_error"):
@@ -236,18 +235,3 @@ def main(args: argparse.Namespace) -> int:
         print("degwec run: interrupted; the summary holds what was gathered", file=sys.stderr)
         return 130
     return 0
-
-
-def _print_restarts(summary: dict) -> None:
-    """One line on the restarts and what the outage cost (nothing without a restart)."""
-    events = summary.get("restart_events") or []
-    if not events:
-        return
-    told = []
-    for e in events:
-        back = f"back at step {e['restarted_at_step']}" if e["restarted_at_step"] is not None \
-            else "not restarted before the end"
-        told.append(f"{e['node']} (exit code {e['exit_code']} at step {e['step']}, {back})")
-    what = "deadline misses" if summary["mode"] == "realtime" else "safe-input steps"
-    print(f"restarts: {', '.join(told)}; steps without a plan in time: "
-          f"{summary['outage_steps']} ({what})")

@@ -267,7 +267,8 @@ def _run_closed_loop_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, A
 
     scenario = _scenario_of(case.config)
     if case.config["backend"] == "ros":
-        from degwec_bringup.runner.supervisor import RunOptions, run_system
+        from degwec_bringup.runner.node_params import RunOptions
+        from degwec_bringup.runner.supervisor import run_system
 
         out_dir = Path(runtime["out_dir"])
         bag = out_dir / "bags" / case.key

@@ -2,18 +2,20 @@
 
 ``degwec run`` (:mod:`.runner`) and the launch file (``launch/degwec.launch.py``) both take
 the node parameters from :func:`node_parameters`, so the two ways of starting the system
-cannot drift apart: a scenario option reaches the nodes the same way in both.
+cannot drift apart: a scenario option reaches the nodes the same way in both.  The runner
+passes them on the command line of each node process (:func:`node_commands`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 
 from degwec_plant.scenario import Scenario
 
-__all__ = ["RunOptions", "node_parameters", "solve_time_limit", "STATUS_EVERY",
-           "PEER_TOPICS", "NODE_MODULES", "peer_topic"]
+__all__ = ["RunOptions", "node_parameters", "node_commands", "solve_time_limit",
+           "STATUS_EVERY", "PEER_TOPICS", "NODE_MODULES", "peer_topic"]
 
 #: Status interval [steps] of the wave node and the supervisor in a run (they report at
 #: least at every multiple of it; the runner waits for the last one before it stops).
@@ -171,3 +173,37 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
             # in the domain belongs to someone else.
             params["recorder"]["include_clock"] = False
     return params
+
+
+def _ros_args(params: dict[str, object]) -> list[str]:
+    args = ["--ros-args"]
+    for name, value in params.items():
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, float):
+            text = repr(value)
+        elif isinstance(value, (list, tuple)):
+            text = "[" + ",".join(_quoted(v) if isinstance(v, str) else repr(float(v))
+                                  for v in value) + "]"
+        elif isinstance(value, str):
+            text = _quoted(value)
+        else:
+            text = str(value)
+        args += ["-p", f"{name}:={text}"]
+    return args
+
+
+def _quoted(text: str) -> str:
+    """A string as a YAML value that stays a string ('' and '4' too)."""
+    return "'" + text.replace("'", "''") + "'"
+
+
+def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str]]:
+    """Command line of every node process of a run (parameters: :func:`node_parameters`;
+    with a namespace, the node namespace and ``/clock`` remapped into it)."""
+    remaps = []
+    if options.namespace:
+        ns = options.namespace
+        remaps = ["-r", f"__ns:={ns}", "-r", f"/clock:={ns}/clock"]
+    return {name: [sys.executable, "-m", NODE_MODULES[name]] + _ros_args(params) + remaps
+            for name, params in node_parameters(scenario, options).items()}

@@ -4,7 +4,8 @@ The runner starts ``wave``, ``plant``, ``mpc``, ``weight_ctrl`` (and with a bag 
 as child processes with parameters derived from one :class:`~degwec_plant.scenario.Scenario`,
 spins a :class:`~degwec_bringup.runner.monitor.RunMonitor` in its own process, waits for the
 plant to report that the scenario has ended, stops everything cleanly and returns the summary
-(the same keys as ``degwec simulate`` plus per-node figures).
+(:mod:`.summary`: the same keys as ``degwec simulate`` plus per-node figures).  The node
+parameters and command lines come from :mod:`.node_params`.
 
 Supervision, like a launch file with respawn: a wave node, MPC or supervisor process that
 dies after the start is started again after ``respawn_delay_s`` (at most ``max_restarts``
@@ -36,7 +37,6 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -44,11 +44,10 @@ from pathlib import Path
 from typing import Callable
 
 from degwec_bringup.runner.node_params import (
-    NODE_MODULES,
     PEER_TOPICS,
     STATUS_EVERY,
     RunOptions,
-    node_parameters,
+    node_commands,
     peer_topic,
     solve_time_limit,
 )
@@ -59,11 +58,10 @@ from degwec_bringup.runner.ros_env import (
     domain_id,
     inspect_command,
 )
+from degwec_bringup.runner.summary import RunOutcome, run_summary
 from degwec_plant.scenario import Scenario
 
-__all__ = ["RunOptions", "SystemRun", "run_system", "node_commands", "RunError",
-           "check_run", "domain_id", "discovery_range", "inspect_command",
-           "SUPERVISOR_STATE_FILE"]
+__all__ = ["SystemRun", "run_system", "check_run", "RunError", "SUPERVISOR_STATE_FILE"]
 
 STOP_ORDER = ("plant", "wave", "mpc", "weight_ctrl", "recorder")
 
@@ -118,40 +116,6 @@ def check_run(scenario: Scenario, options: RunOptions) -> None:
     check_forecast_window(source, scenario.t0, scenario.step_s,
                           scenario.n_steps - 1 + int(round(scenario.horizon_s
                                                            / scenario.step_s)))
-
-
-def _ros_args(params: dict[str, object]) -> list[str]:
-    args = ["--ros-args"]
-    for name, value in params.items():
-        if isinstance(value, bool):
-            text = "true" if value else "false"
-        elif isinstance(value, float):
-            text = repr(value)
-        elif isinstance(value, (list, tuple)):
-            text = "[" + ",".join(_quoted(v) if isinstance(v, str) else repr(float(v))
-                                  for v in value) + "]"
-        elif isinstance(value, str):
-            text = _quoted(value)
-        else:
-            text = str(value)
-        args += ["-p", f"{name}:={text}"]
-    return args
-
-
-def _quoted(text: str) -> str:
-    """A string as a YAML value that stays a string ('' and '4' too)."""
-    return "'" + text.replace("'", "''") + "'"
-
-
-def node_commands(scenario: Scenario, options: RunOptions) -> dict[str, list[str]]:
-    """Command line of every node process of a run (parameters: :func:`node_parameters`;
-    with a namespace, the node namespace and ``/clock`` remapped into it)."""
-    remaps = []
-    if options.namespace:
-        ns = options.namespace
-        remaps = ["-r", f"__ns:={ns}", "-r", f"/clock:={ns}/clock"]
-    return {name: [sys.executable, "-m", NODE_MODULES[name]] + _ros_args(params) + remaps
-            for name, params in node_parameters(scenario, options).items()}
 
 
 #: Scheduling niceness of the children.  The loop's critical path is plant -> mpc -> plant
@@ -348,7 +312,7 @@ def run_system(scenario: Scenario, options: RunOptions,
 
 class _Run:
     """The part of :func:`run_system` after the children were started: the monitor, the
-    supervision of the children, the summary."""
+    supervision of the children, then their outcome for the summary."""
 
     def __init__(self, scenario: Scenario, options: RunOptions, system: SystemRun,
                  stop: threading.Event, progress, notify, *, domain: int | None,
@@ -436,7 +400,12 @@ class _Run:
             monitor.destroy_node()
         finally:
             context.try_shutdown()
-        return self._summary(monitor, exit_codes, interrupted, wall_start)
+        return run_summary(scenario, options, monitor, RunOutcome(
+            wall_time_s=time.perf_counter() - wall_start, interrupted=interrupted,
+            error=self.error, recorder_error=self.recorder_error,
+            recorder_note=self.recorder_note, domain_id=self.domain,
+            log_dir=str(system.log_dir), exit_codes=exit_codes, restarts=self.restarts,
+            restart_events=self.events))
 
     # -- the loop ------------------------------------------------------------------------
     def _supervise(self, monitor, executor) -> None:
@@ -536,55 +505,6 @@ class _Run:
                 last, deadline = done, time.monotonic() + FINAL_WAIT_S
             executor.spin_once(timeout_sec=0.05)
 
-    # -- the result ----------------------------------------------------------------------
-    def _summary(self, monitor, exit_codes: dict, interrupted: bool,
-                 wall_start: float) -> dict:
-        from degwec_bringup.closed_loop import summarize
-
-        scenario, options = self.scenario, self.options
-        rows = monitor.rows()
-        figures, by_process = _node_figures(monitor.node_status, monitor.previous_status)
-        plant, mpc = figures.get("plant", {}), figures.get("mpc", {})
-        final = rows[-1] if rows else None
-        realtime = options.realtime_factor > 0
-        outage = plant.get("deadline_misses" if realtime else "safe_input_steps", 0)
-        summary = summarize(
-            scenario,
-            J1=final.J1_MJ if final else float("nan"),
-            J1_with_storage=_final_with_storage(
-                monitor, float(monitor.node_status.get("plant", {}).get("J1_MJ", "nan"))),
-            J2=final.J2 if final else float("nan"),
-            steps=len(rows),
-            # the solves there were (a step without a plan in time has no solve time)
-            solve_ms=[r.solve_ms for r in rows if math.isfinite(r.solve_ms)],
-            failures=int(mpc.get("failures", 0) or 0),
-            fallbacks=int(mpc.get("fallbacks", 0) or 0),
-            index_history=[r.weight_index for r in rows],
-            wall_time_s=time.perf_counter() - wall_start,
-            extra={
-                "mode": "realtime" if realtime else "lockstep",
-                "realtime_factor": options.realtime_factor,
-                "interrupted": interrupted,
-                "error": self.error,
-                "recorder_error": self.recorder_error,
-                "recorder_note": self.recorder_note,
-                "complete": len(rows) == scenario.n_steps and not self.error
-                and not interrupted,
-                "bag": options.bag,
-                "domain_id": self.domain if self.domain is not None else 0,
-                "namespace": options.namespace,
-                "log_dir": str(self.system.log_dir),
-                "exit_codes": exit_codes,
-                "restarts": dict(self.restarts),
-                "restart_events": self.events,
-                "outage_steps": int(outage or 0),
-                "nodes": figures,
-                "node_processes": by_process,
-                "wave": scenario.wave.label,
-            })
-        summary["rows"] = rows
-        return summary
-
 
 def _died_during_startup(system: SystemRun) -> str:
     """The error text for the first child that has exited, or ""."""
@@ -669,69 +589,3 @@ def _final_statuses_in(monitor, n: int) -> bool:
     return all(monitor.status_step.get(node, -1) >= n - n % every
                for node, every in STATUS_EVERY.items())
 
-
-def _final_with_storage(monitor, fallback: float) -> float:
-    """J1 including the storage change at the last completed step [MJ]."""
-    n = monitor.completed_steps()
-    entry = monitor.steps.get(n)
-    if entry is None or entry.costs is None:
-        return fallback
-    return float(entry.costs[1])
-
-
-#: Counters reported in the summary, per node.
-NODE_COUNTERS = {
-    "plant": ("steps", "messages_published", "plans_received", "plans_used", "plans_late",
-              "plans_malformed", "safe_input_steps", "deadline_misses", "state_resends",
-              "costs_resends", "pauses"),
-    "mpc": ("solves", "failures", "fallbacks", "plans_published", "dropped_states",
-            "dropped_forecasts", "dropped_weights", "repeated_states", "stale_weight_solves",
-            "time_limit_hits"),
-    "weight_ctrl": ("index", "evaluations", "changes", "dropped_messages"),
-    "wave": ("forecasts_published", "excitations_published", "states_received",
-             "states_dropped", "out_of_record"),
-}
-
-#: Figures a restarted node carries over itself (the supervisor restores them from its state
-#: file): the last process's value is the run's, not the sum over the processes.
-CARRIED_OVER = {"weight_ctrl": ("index", "evaluations", "changes")}
-
-
-def _node_figures(node_status: dict[str, dict[str, str]],
-                  previous: dict[str, list[dict[str, str]]] | None = None
-                  ) -> tuple[dict[str, dict], dict[str, list[dict]]]:
-    """The counters of every node over the whole run, and those of each process of the
-    nodes that were restarted.
-
-    A node's counters are those its processes reported last, summed over its processes (a
-    new process counts from 0), except :data:`CARRIED_OVER`.
-    """
-    previous = previous or {}
-    totals: dict[str, dict] = {}
-    by_process: dict[str, list[dict]] = {}
-    for node, keys in NODE_COUNTERS.items():
-        processes = [*previous.get(node, []), node_status.get(node, {})]
-        figures = [{k: _number(values[k]) for k in keys if k in values}
-                   for values in processes]
-        total: dict = {}
-        for key in keys:
-            seen = [f[key] for f in figures if key in f]
-            if not seen:
-                continue
-            numbers = all(isinstance(v, (int, float)) for v in seen)
-            total[key] = sum(seen) if numbers and key not in CARRIED_OVER.get(node, ()) \
-                else seen[-1]
-        totals[node] = total
-        if len(processes) > 1:
-            by_process[node] = figures
-    return totals, by_process
-
-
-def _number(text: str):
-    try:
-        return int(text)
-    except ValueError:
-        try:
-            return float(text)
-        except ValueError:
-            return text
