@@ -5,10 +5,10 @@ A record is a time column [s] and one or more torque columns [N m] (for instance
 published wave records, one column per seed).  Reading refuses anything that would give a
 torque no sea produces: an unreadable or binary file, a malformed or non-finite value,
 unsorted or duplicate times, a gap longer than :data:`MAX_GAP_FACTOR` median steps, fewer
-than 2 rows, an unknown column; every message names the file, line and column.  A
-:class:`WaveRecord` is an :class:`~degwec_plant.excitation.ExcitationSource` that covers
-``[t_start, t_end]`` only; outside it raises
-:class:`~degwec_plant.excitation.OutOfRecordError`.
+than 2 rows, an unknown column; every message names the file and, where it applies, the
+line and column.  A :class:`WaveRecord` is an
+:class:`~degwec_plant.excitation.ExcitationSource` that covers ``[t_start, t_end]`` only;
+outside it raises :class:`~degwec_plant.excitation.OutOfRecordError`.
 
 Public API
 ----------
