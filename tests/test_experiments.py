@@ -17,7 +17,8 @@ from degwec_bringup.experiments import sweep
 from degwec_bringup.experiments.ground_truth import shrinking_horizon_inputs, solve_ground_truth
 from degwec_bringup.experiments.horizon_study import analyse, deviation, horizon_cases
 from degwec_bringup.experiments.pareto import PAPER_W2, front_rows, is_monotone, pareto_cases
-from degwec_mpc.ocp import MpcConfig, MpcController
+from degwec_mpc.config import MpcConfig
+from degwec_mpc.controller import MpcController
 from degwec_plant.params import default_params
 from degwec_plant.scenario import Scenario, WaveSpec, make_wave_source
 

@@ -33,8 +33,9 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from degwec_bringup.closed_loop import run_closed_loop
+from degwec_mpc.config import MpcConfig
+from degwec_mpc.controller import BUSY_STATUS, TIME_LIMIT_STATUS, MpcController
 from degwec_mpc.nodes.mpc_node import MpcNode
-from degwec_mpc.ocp import BUSY_STATUS, TIME_LIMIT_STATUS, MpcConfig, MpcController
 from degwec_plant.nodes.plant_node import PlantNode
 from degwec_plant.nodes.wave_node import WaveNode
 from degwec_plant.params import default_params
@@ -344,7 +345,7 @@ class SabotagedController:
 
     def __init__(self, real: MpcController, modes: dict[int, str]) -> None:
         self.real, self.modes = real, modes
-        self.n, self.build_time_s = real.n, real.build_time_s
+        self.n, self.params, self.build_time_s = real.n, real.params, real.build_time_s
         self.inputs: list[tuple] = []
         self.results: list = []
         self.resets = 0

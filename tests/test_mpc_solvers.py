@@ -13,16 +13,11 @@ import numpy as np
 import pytest
 from conftest import GatedSolver
 
-from degwec_mpc import ocp
+from degwec_mpc import codegen, transcription
 from degwec_mpc.bench import BenchScenario, run_configuration
-from degwec_mpc.ocp import (
-    BUSY_STATUS,
-    CODEGEN_COUNTERS,
-    CONFIGURATIONS,
-    TIME_LIMIT_STATUS,
-    MpcConfig,
-    MpcController,
-)
+from degwec_mpc.codegen import CODEGEN_COUNTERS
+from degwec_mpc.config import CONFIGURATIONS, MpcConfig
+from degwec_mpc.controller import BUSY_STATUS, TIME_LIMIT_STATUS, MpcController
 from degwec_plant.params import default_params
 from degwec_plant.waves import BretschneiderSea
 
@@ -138,10 +133,10 @@ def test_compiled_library_is_reused(params, tmp_path, monkeypatch):
 
 def test_cache_dir_follows_environment(tmp_path, monkeypatch):
     monkeypatch.setenv("DEGWEC_CACHE_DIR", str(tmp_path / "c"))
-    assert ocp.cache_dir() == tmp_path / "c"
+    assert codegen.cache_dir() == tmp_path / "c"
     monkeypatch.delenv("DEGWEC_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert ocp.cache_dir() == tmp_path / "xdg" / "degwec"
+    assert codegen.cache_dir() == tmp_path / "xdg" / "degwec"
 
 
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
@@ -228,10 +223,12 @@ def test_structured_derivatives_match_casadi(params):
     for overrides in ({}, {"damage_form": "slack"}, {"cost_form": "integrators"}):
         for solver in ("ipopt", "fatrop"):
             config = MpcConfig(horizon_s=2.0, solver=solver, **overrides)
-            lay = ocp._Layout(config.n_intervals, config, params)
-            mine = {f.name(): f for f in ocp._structured_functions(params, config, lay, solver)}
-            plugin, options = ocp._solver_options(config, lay, warm=False)
-            auto = ca.nlpsol("auto", plugin, ocp._build_nlp(params, config, lay), options)
+            lay = transcription.Layout(config.n_intervals, config, params)
+            mine = {f.name(): f
+                    for f in transcription.structured_functions(params, config, lay, solver)}
+            plugin, options = transcription.solver_options(config, lay, warm=False)
+            auto = ca.nlpsol("auto", plugin, transcription.build_nlp(params, config, lay),
+                             options)
             w = rng.normal(size=lay.nw)
             p = np.r_[params.initial_state, 300.0, 1e6 * rng.normal(size=config.n_intervals + 1),
                       0.6, 0.4]

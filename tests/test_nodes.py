@@ -25,7 +25,7 @@ from trajectory_msgs.msg import JointTrajectory
 from degwec_bringup.closed_loop import run_closed_loop
 from degwec_bringup.runner.monitor import RunMonitor
 from degwec_mpc.nodes.mpc_node import MpcNode
-from degwec_mpc.ocp import SOLVER_SUCCESS
+from degwec_mpc.solution import SOLVER_SUCCESS
 from degwec_plant.nodes.plant_node import PlantNode
 from degwec_plant.nodes.wave_node import WaveNode
 from degwec_plant.scenario import Scenario, WaveSpec

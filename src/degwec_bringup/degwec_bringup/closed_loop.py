@@ -26,7 +26,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from degwec_mpc.ocp import MpcConfig, MpcController
+from degwec_mpc.config import MpcConfig
+from degwec_mpc.controller import MpcController
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
 from degwec_plant.scenario import Scenario, make_forecaster, make_wave_source

@@ -3,16 +3,19 @@
 Public API
 ----------
 BaselineController
-    Same interface as :class:`degwec_mpc.ocp.MpcController` (``solve``, ``reset``, ``predict``,
-    ``n``, ``solves``, ``failures``, ``build_time_s``), built the way the public example builds
-    it: ``casadi.Opti`` with MX variables, the extended 7-state model (cost integrators as
-    states), the RK4-FOH step written inline for every interval, ``u[0]`` and the initial state
-    fixed by equality constraints, IPOPT with MUMPS.  From the second solve on, IPOPT starts
-    from the previous primal and dual solution with ``warm_start_init_point`` and the
-    example's warm-start options.
+    Same interface as :class:`degwec_mpc.controller.MpcController` (``solve``, ``reset``,
+    ``predict``, ``n``, ``solves``, ``failures``, ``build_time_s``), built the way the public
+    example builds it: ``casadi.Opti`` with MX variables, the extended 7-state model (cost
+    integrators as states), the RK4-FOH step written inline for every interval, ``u[0]`` and
+    the initial state fixed by equality constraints, IPOPT with MUMPS.  From the second solve
+    on, IPOPT starts from the previous primal and dual solution with ``warm_start_init_point``
+    and the example's warm-start options.  A failed solve gives the zero plan, as the example
+    does.
+EXAMPLE_WARM_START_OPTIONS
+    Those IPOPT options.
 
 It is kept as the point every configuration of :mod:`degwec_mpc.bench` is compared with (the
-product's default is :class:`~degwec_mpc.ocp.MpcController`).
+product's default is :class:`~degwec_mpc.controller.MpcController`).
 """
 
 from __future__ import annotations
@@ -22,17 +25,23 @@ import time
 import casadi as ca
 import numpy as np
 
-from degwec_mpc.ocp import (
-    EXAMPLE_WARM_START_OPTIONS,
-    SOLVER_SUCCESS,
-    MpcConfig,
-    MpcSolution,
-    check_solve_inputs,
-)
+from degwec_mpc.config import MpcConfig
+from degwec_mpc.solution import SOLVER_SUCCESS, MpcSolution, check_solve_inputs
 from degwec_plant.model import N_EXTENDED, discrete_step_function, rk4_foh_step
 from degwec_plant.params import N_STATE, ModelParams
 
-__all__ = ["BaselineController"]
+__all__ = ["BaselineController", "EXAMPLE_WARM_START_OPTIONS"]
+
+#: IPOPT options of the public example's warm start (used from the second solve on).
+EXAMPLE_WARM_START_OPTIONS = {
+    "warm_start_init_point": "yes",
+    "mu_init": 1e-6,
+    "warm_start_mult_bound_push": 1e-8,
+    "warm_start_slack_bound_push": 1e-8,
+    "warm_start_bound_push": 1e-6,
+    "warm_start_bound_frac": 1e-6,
+    "warm_start_slack_bound_frac": 1e-8,
+}
 
 
 class BaselineController:

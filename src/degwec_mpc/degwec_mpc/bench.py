@@ -16,7 +16,7 @@ format_table(results), format_horizons(rows)
     Plain-text tables.
 
 The baseline (``"baseline"``) is :class:`degwec_mpc.baseline.BaselineController`, every other
-name is a key of :data:`degwec_mpc.ocp.CONFIGURATIONS` (``"default"`` = ``MpcConfig()``).
+name is a key of :data:`degwec_mpc.config.CONFIGURATIONS` (``"default"`` = ``MpcConfig()``).
 Per-step solve time is the wall time of ``controller.solve`` (the whole call, Python included);
 the loops of all configurations advance together, one step each in turn, so that load from
 other processes affects them alike (``interleave=False`` runs them one after the other);
@@ -37,7 +37,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from degwec_mpc.baseline import BaselineController
-from degwec_mpc.ocp import CONFIGURATIONS, MpcConfig, MpcController
+from degwec_mpc.config import CONFIGURATIONS, MpcConfig
+from degwec_mpc.controller import MpcController
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
 

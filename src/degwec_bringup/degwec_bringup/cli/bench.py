@@ -23,7 +23,8 @@ from degwec_mpc.bench import (
     run_benchmark,
     time_system,
 )
-from degwec_mpc.ocp import CONFIGURATIONS, cache_dir
+from degwec_mpc.codegen import cache_dir
+from degwec_mpc.config import CONFIGURATIONS
 from degwec_plant.params import default_params
 
 __all__ = ["add_arguments", "main"]

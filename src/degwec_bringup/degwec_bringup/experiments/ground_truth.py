@@ -3,7 +3,8 @@
 The ground truth is Problem 2 of the paper solved once over the whole window
 ``[t0, t0 + window_s]`` with the true excitation (perfect knowledge of the wave), from a given
 initial state and input.  It is the same transcription as the MPC (one
-:class:`~degwec_mpc.ocp.MpcController` whose horizon is the window), solved from a cold start.
+:class:`~degwec_mpc.controller.MpcController` whose horizon is the window), solved from a cold
+start.
 
 What the receding-horizon MPC can be compared with:
 
@@ -35,7 +36,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from degwec_mpc.ocp import MpcConfig, MpcController
+from degwec_mpc.config import MpcConfig
+from degwec_mpc.controller import MpcController
 from degwec_plant.model import storage
 from degwec_plant.params import N_STATE, ModelParams, default_params
 from degwec_plant.scenario import WaveSpec, make_forecaster, make_wave_source

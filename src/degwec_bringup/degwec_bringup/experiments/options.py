@@ -146,7 +146,7 @@ def waves_from_args(args: argparse.Namespace, default_count: int) -> list[WaveSp
 
 def mpc_options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """``--mpc-option FIELD=VALUE`` as typed MpcConfig fields (validated)."""
-    from degwec_mpc.ocp import MpcConfig
+    from degwec_mpc.config import MpcConfig
 
     fields = {f.name: f for f in dataclasses.fields(MpcConfig)}
     defaults = MpcConfig()

@@ -166,12 +166,12 @@ def _wave_config(wave) -> dict[str, Any]:
 
 
 def effective_mpc_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Every :class:`~degwec_mpc.ocp.MpcConfig` field but horizon and step, defaults filled in.
+    """Every :class:`~degwec_mpc.config.MpcConfig` field but horizon and step, defaults filled in.
 
     The case key hashes these, so a change of a default (e.g. the solver) invalidates the
     stored results instead of silently reusing results of the old configuration.
     """
-    from degwec_mpc.ocp import MpcConfig
+    from degwec_mpc.config import MpcConfig
 
     config = dataclasses.asdict(MpcConfig(**dict(options or {})))
     config.pop("horizon_s")
@@ -188,7 +188,7 @@ def closed_loop_case(scenario, label: str, mpc_options: Mapping[str, Any] | None
                      ros: bool = False) -> Case:
     """A closed-loop case of ``scenario`` (offline, or through the node system with ``ros``).
 
-    ``mpc_options`` are :class:`~degwec_mpc.ocp.MpcConfig` fields other than horizon and
+    ``mpc_options`` are :class:`~degwec_mpc.config.MpcConfig` fields other than horizon and
     step (the ROS node system accepts none).
     """
     options = dict(mpc_options or {})
@@ -263,7 +263,7 @@ def _trace_columns(rows) -> dict[str, list]:
 
 def _run_closed_loop_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, Any]:
     from degwec_bringup.closed_loop import run_closed_loop
-    from degwec_mpc.ocp import MpcConfig
+    from degwec_mpc.config import MpcConfig
 
     scenario = _scenario_of(case.config)
     if case.config["backend"] == "ros":

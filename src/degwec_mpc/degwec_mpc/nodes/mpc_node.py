@@ -3,8 +3,9 @@
 Callbacks only validate and cache; a solve happens when the state, the forecast and (with
 ``wait_for_weights``) the supervisor's weights of the same instant ``t_k`` are all there:
 snapshot -> solve -> publish the plan, the prediction (while it has a subscriber: it only
-informs) *and* a status, also after a failure (then the plan is the fallback: shifted previous
-plan, else u = 0).  Every per-step input is read from the bytes of a raw subscription.
+informs) *and* a status, also after a failure (then the plan is the fallback of
+:mod:`degwec_mpc.fallback`: the last fresh plan shifted by the steps since it, else u = 0).
+Every per-step input is read from the bytes of a raw subscription.
 
 Inputs: ``plant/state`` (JointState, ``[theta, delta, z1, z2, z3, u]``), ``wave/forecast``
 (JointTrajectory, effort = d [N m] at ``t_k + j step``), ``weight_ctrl/weights`` (JointState
@@ -32,7 +33,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from degwec_mpc.ocp import MpcConfig, MpcController, MpcSolution
+from degwec_mpc.config import MpcConfig
+from degwec_mpc.controller import MpcController
+from degwec_mpc.fallback import SHIFTED, fallback_plan
+from degwec_mpc.solution import MpcSolution
 from degwec_plant.params import load_params
 from degwec_ros import topics as itf
 from degwec_ros.diagnostics import NodeDiagnostics, system_hardware_id
@@ -92,7 +96,12 @@ PARAMS = (
 
 
 class MpcNode(Node):
-    """Receding-horizon MOOCP solver node."""
+    """Receding-horizon MOOCP solver node.
+
+    ``controller`` (default: an :class:`~degwec_mpc.controller.MpcController` built from the
+    parameters) needs ``n``, ``params``, ``build_time_s``, ``solve`` and ``predict``;
+    ``reset`` and ``time_limit_hits`` are used when it has them.
+    """
 
     def __init__(self, controller: MpcController | None = None, **kwargs) -> None:
         super().__init__("mpc", **kwargs)
@@ -129,7 +138,8 @@ class MpcNode(Node):
         self._forecasts: dict[int, np.ndarray] = {}
         self._last_solved_k = -1
         self._last_plan: tuple[bytes, bytes, bytes] | None = None
-        self._last_u: np.ndarray | None = None
+        # The last plan of a successful solve and its instant (for a solver that raises).
+        self._fresh: tuple[int, np.ndarray] | None = None
         self.counters = {"solves": 0, "failures": 0, "fallbacks": 0, "dropped_states": 0,
                          "dropped_forecasts": 0, "dropped_weights": 0, "repeated_states": 0,
                          "plans_published": 0, "stale_weight_solves": 0,
@@ -273,7 +283,8 @@ class MpcNode(Node):
         except Exception as exc:  # noqa: BLE001 - a raising solver must not stop the loop
             sol = self._exception_fallback(k, state, forecast, exc)
         self._last_solved_k = k
-        self._last_u = np.asarray(sol.u, dtype=float)
+        if sol.success:
+            self._fresh = (k, np.array(sol.u, dtype=float))
         if stale:
             self.counters["stale_weight_solves"] += 1
         self.counters["solves"] += 1
@@ -301,7 +312,7 @@ class MpcNode(Node):
                 xi = np.full((self._n + 1, len(itf.PREDICTION_JOINT_NAMES)), np.nan)
             prediction = trajectory_bytes(stamp_ns, itf.PREDICTION_JOINT_NAMES, self._step,
                                           xi)
-        level = OK if sol.success else (WARN if sol.fallback == "shifted" else ERROR)
+        level = OK if sol.success else (WARN if sol.fallback == SHIFTED else ERROR)
         message = "solved" if sol.success else f"fallback: {sol.fallback}"
         if stale:
             level = max(level, WARN)
@@ -322,19 +333,14 @@ class MpcNode(Node):
 
     def _exception_fallback(self, k: int, state: np.ndarray, forecast: np.ndarray,
                             exc: Exception) -> MpcSolution:
-        """Fallback plan when the solver raised: shifted previous plan, else u = 0."""
+        """Fallback plan when the solver raised (:func:`degwec_mpc.fallback.fallback_plan`:
+        the last fresh plan shifted by the steps since it, else u = 0)."""
         self.counters["solver_exceptions"] += 1
         self.get_logger().error(f"solver raised at step {k}: {exc!r}",
                                 throttle_duration_sec=5.0)
-        u0 = float(state[5])
-        previous = self._last_u
-        if previous is not None and self._last_solved_k == k - 1 and previous.size > 2:
-            u = np.concatenate([[u0], previous[2:], previous[-1:]])
-            kind = "shifted"
-        else:
-            u = np.zeros(self._n + 1)
-            u[0] = u0
-            kind = "zero"
+        fresh_k, fresh_u = self._fresh if self._fresh is not None else (k, None)
+        u, kind = fallback_plan(fresh_u, k - fresh_k, float(state[5]), self._n,
+                                self._mpc.params.u_max)
         xi = np.full((self._n + 1, len(itf.PREDICTION_JOINT_NAMES)), np.nan)
         try:
             xi = np.asarray(self._mpc.predict(state[:5], u, forecast), dtype=float)
