@@ -415,6 +415,29 @@ def test_failed_solve_publishes_a_counted_fallback_and_the_next_solve_is_cold(
     assert later[0] == "OK" and later[2]["fallback"] == "none"
 
 
+def test_failures_in_a_row_follow_the_last_fresh_plan(ros_context, executor):
+    """The controller fails at k = 4 and 5 and raises at k = 6: every fallback is the plan of
+    k = 3 shifted by the steps since it (one rule, degwec_mpc.fallback), not the zero plan."""
+    prefix = _prefix("solver_in_a_row")
+    scenario = Scenario(duration_s=5.0, horizon_s=HORIZON_S, plant="nominal", w2=0.4)
+    fresh_at = 3
+    controller = SabotagedController(MpcController(default_params(), IPOPT),
+                                     {fresh_at + 1: "absurd", fresh_at + 2: "absurd",
+                                      fresh_at + 3: "raise"})
+    nodes = _system(ros_context, executor, scenario, prefix, controller=controller)
+    _finish(nodes, executor, scenario.n_steps)
+    probe, mpc = nodes["probe"], nodes["mpc"]
+    assert mpc.counters["failures"] == 3 and mpc.counters["solver_exceptions"] == 1
+    # (IPOPT relaxes its bounds slightly: a fallback plan is clipped to [0, u_max])
+    fresh = np.clip(probe.plans[fresh_at], 0.0, default_params().u_max).tolist()
+    for m in (1, 2, 3):
+        level, message, values = probe.solve_status(fresh_at + m)
+        assert (level, message, values["fallback"]) == ("WARN", "fallback: shifted", "shifted")
+        plan = probe.plans[fresh_at + m]
+        assert plan[1:] == pytest.approx(fresh[m + 1:] + [fresh[-1]] * m, abs=1e-6), m
+    assert probe.solve_status(fresh_at + 4)[0] == "OK"
+
+
 @pytest.mark.parametrize("name", ["max_iter", "max_cpu_time_s", "time_limit_s"])
 def test_solver_limits_give_zero_fallback_plans_and_the_loop_goes_on(ros_context, executor,
                                                                       name):
@@ -461,7 +484,7 @@ def test_solver_limits_give_zero_fallback_plans_and_the_loop_goes_on(ros_context
             # at once with the fallback
             assert values["status"] in (TIME_LIMIT_STATUS, BUSY_STATUS)
             assert values["time_limit_hits"] == "1"
-        # A failure after a failure has no previous plan left: the zero plan, an ERROR.
+        # The last fresh plan shifted (a WARN), or the zero plan (an ERROR) when there is none.
         assert (level, values["fallback"]) in (("ERROR", "zero"), ("WARN", "shifted"))
     if name in ("max_iter", "time_limit_s"):
         assert len(failed) == scenario.n_steps

@@ -168,6 +168,26 @@ def test_injected_failure_falls_back_to_shifted_plan_then_solves_cleanly(params)
     assert mpc.failures == 1 and mpc.solves == 3
 
 
+def test_failures_in_a_row_follow_the_last_fresh_plan_until_its_horizon_ends(params):
+    mpc = MpcController(params, MpcConfig(horizon_s=HORIZON_S, retry_cold=False))
+    x0, forecast = _excited_case(mpc.n)
+    first = mpc.solve(x0, 0.0, forecast, (0.6, 0.4))
+    assert first.success
+    n = mpc.n
+    mpc.inject_failures(n + 1)
+    for m in range(1, n + 2):
+        sol = mpc.solve(first.xi[1, :5], 50.0, forecast, (0.6, 0.4))
+        assert not sol.success and sol.u[0] == 50.0
+        if m < n:  # the plan of m periods ago, read from t_k on, its last value held
+            assert sol.fallback == "shifted", m
+            expected = first.u[np.minimum(np.arange(1, n + 1) + m, n)]
+            np.testing.assert_allclose(sol.u[1:], expected, atol=1e-9)
+        else:  # no sample of it lies ahead any more
+            assert sol.fallback == "zero" and np.all(sol.u[1:] == 0.0), m
+    assert mpc.failures == n + 1
+    assert mpc.solve(first.xi[1, :5], 50.0, forecast, (0.6, 0.4)).success
+
+
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
 def test_time_limit_gives_a_fallback_and_the_hung_solve_finishes_in_the_background(
         solver, params):
@@ -187,7 +207,10 @@ def test_time_limit_gives_a_fallback_and_the_hung_solve_finishes_in_the_backgrou
     np.testing.assert_allclose(hung.u[1:-1], first.u[2:])
     assert mpc.solver_busy and mpc.time_limit_hits == 1
     busy = mpc.solve(first.xi[1, :5], first.u[1], forecast, (0.6, 0.4))
-    assert busy.status == BUSY_STATUS and busy.fallback == "zero"
+    # Two periods after the last fresh plan: that plan shifted by two (degwec_mpc.fallback).
+    assert busy.status == BUSY_STATUS and busy.fallback == "shifted"
+    np.testing.assert_allclose(busy.u[1:-2], first.u[3:], atol=1e-9)
+    np.testing.assert_allclose(busy.u[-2:], first.u[-1], atol=1e-9)
     assert mpc._warm.calls + mpc._cold.calls == 1  # never called while busy
     gate.set()
     deadline = time.monotonic() + 60.0
