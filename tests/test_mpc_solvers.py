@@ -13,16 +13,11 @@ import numpy as np
 import pytest
 from conftest import GatedSolver
 
-from degwec_mpc import ocp
+from degwec_mpc import codegen, transcription
 from degwec_mpc.bench import BenchScenario, run_configuration
-from degwec_mpc.ocp import (
-    BUSY_STATUS,
-    CODEGEN_COUNTERS,
-    CONFIGURATIONS,
-    TIME_LIMIT_STATUS,
-    MpcConfig,
-    MpcController,
-)
+from degwec_mpc.codegen import CODEGEN_COUNTERS
+from degwec_mpc.config import CONFIGURATIONS, MpcConfig
+from degwec_mpc.controller import BUSY_STATUS, TIME_LIMIT_STATUS, MpcController
 from degwec_plant.params import default_params
 from degwec_plant.seas import BretschneiderSea
 
@@ -138,10 +133,10 @@ def test_compiled_library_is_reused(params, tmp_path, monkeypatch):
 
 def test_cache_dir_follows_environment(tmp_path, monkeypatch):
     monkeypatch.setenv("DEGWEC_CACHE_DIR", str(tmp_path / "c"))
-    assert ocp.cache_dir() == tmp_path / "c"
+    assert codegen.cache_dir() == tmp_path / "c"
     monkeypatch.delenv("DEGWEC_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert ocp.cache_dir() == tmp_path / "xdg" / "degwec"
+    assert codegen.cache_dir() == tmp_path / "xdg" / "degwec"
 
 
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
@@ -173,6 +168,26 @@ def test_injected_failure_falls_back_to_shifted_plan_then_solves_cleanly(params)
     assert mpc.failures == 1 and mpc.solves == 3
 
 
+def test_failures_in_a_row_follow_the_last_fresh_plan_until_its_horizon_ends(params):
+    mpc = MpcController(params, MpcConfig(horizon_s=HORIZON_S, retry_cold=False))
+    x0, forecast = _excited_case(mpc.n)
+    first = mpc.solve(x0, 0.0, forecast, (0.6, 0.4))
+    assert first.success
+    n = mpc.n
+    mpc.inject_failures(n + 1)
+    for m in range(1, n + 2):
+        sol = mpc.solve(first.xi[1, :5], 50.0, forecast, (0.6, 0.4))
+        assert not sol.success and sol.u[0] == 50.0
+        if m < n:  # the plan of m periods ago, read from t_k on, its last value held
+            assert sol.fallback == "shifted", m
+            expected = first.u[np.minimum(np.arange(1, n + 1) + m, n)]
+            np.testing.assert_allclose(sol.u[1:], expected, atol=1e-9)
+        else:  # no sample of it lies ahead any more
+            assert sol.fallback == "zero" and np.all(sol.u[1:] == 0.0), m
+    assert mpc.failures == n + 1
+    assert mpc.solve(first.xi[1, :5], 50.0, forecast, (0.6, 0.4)).success
+
+
 @pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
 def test_time_limit_gives_a_fallback_and_the_hung_solve_finishes_in_the_background(
         solver, params):
@@ -192,7 +207,10 @@ def test_time_limit_gives_a_fallback_and_the_hung_solve_finishes_in_the_backgrou
     np.testing.assert_allclose(hung.u[1:-1], first.u[2:])
     assert mpc.solver_busy and mpc.time_limit_hits == 1
     busy = mpc.solve(first.xi[1, :5], first.u[1], forecast, (0.6, 0.4))
-    assert busy.status == BUSY_STATUS and busy.fallback == "zero"
+    # Two periods after the last fresh plan: that plan shifted by two (degwec_mpc.fallback).
+    assert busy.status == BUSY_STATUS and busy.fallback == "shifted"
+    np.testing.assert_allclose(busy.u[1:-2], first.u[3:], atol=1e-9)
+    np.testing.assert_allclose(busy.u[-2:], first.u[-1], atol=1e-9)
     assert mpc._warm.calls + mpc._cold.calls == 1  # never called while busy
     gate.set()
     deadline = time.monotonic() + 60.0
@@ -228,10 +246,12 @@ def test_structured_derivatives_match_casadi(params):
     for overrides in ({}, {"damage_form": "slack"}, {"cost_form": "integrators"}):
         for solver in ("ipopt", "fatrop"):
             config = MpcConfig(horizon_s=2.0, solver=solver, **overrides)
-            lay = ocp._Layout(config.n_intervals, config, params)
-            mine = {f.name(): f for f in ocp._structured_functions(params, config, lay, solver)}
-            plugin, options = ocp._solver_options(config, lay, warm=False)
-            auto = ca.nlpsol("auto", plugin, ocp._build_nlp(params, config, lay), options)
+            lay = transcription.Layout(config.n_intervals, config, params)
+            mine = {f.name(): f
+                    for f in transcription.structured_functions(params, config, lay, solver)}
+            plugin, options = transcription.solver_options(config, lay, warm=False)
+            auto = ca.nlpsol("auto", plugin, transcription.build_nlp(params, config, lay),
+                             options)
             w = rng.normal(size=lay.nw)
             p = np.r_[params.initial_state, 300.0, 1e6 * rng.normal(size=config.n_intervals + 1),
                       0.6, 0.4]

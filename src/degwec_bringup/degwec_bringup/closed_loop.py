@@ -26,7 +26,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from degwec_mpc.ocp import MpcConfig, MpcController
+from degwec_mpc.config import MpcConfig
+from degwec_mpc.controller import MpcController
 from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
