@@ -6,21 +6,23 @@ without it: ``.venv/bin/python bench/bench_cdr.py ...``)::
 
     bench/bench_cdr.py [--repeat 200]
 
-For the three JointTrajectory messages of every lockstep step (forecast and plan: 121 points
-x 1 joint; prediction: 121 points x 7 joints) it times, in one process:
+For every fast path of :mod:`degwec_ros.cdr` it times, in one process, what a node would do
+without it (``objects``: build the message from the generated Python classes and serialize
+it with rclpy, or deserialize it with rclpy and parse the message) against what the nodes do
+(``bytes``):
 
-* ``objects``: build the message from the generated Python classes (one JointTrajectoryPoint
-  and one Duration per point) and serialize it with rclpy, as a publisher does;
-* ``bytes``: :func:`degwec_ros.messages.trajectory_bytes` (what the nodes publish);
-* reading: rclpy's deserializer + :func:`parse_trajectory` against
-  :func:`parse_trajectory_bytes` (what the nodes do with a raw subscription: the bytes the
-  nodes publish are read at their known offsets, see :mod:`degwec_ros.cdr`);
-* the same for the state (JointState, 6 named values) and the MPC's status (DiagnosticArray,
-  two dozen key/values): :func:`named_values_bytes` / :func:`parse_state_bytes` and
-  :func:`status_bytes` / :func:`status_values_bytes`.
+* the three JointTrajectory messages of every lockstep step (forecast and plan: 121 points
+  x 1 joint; prediction: 121 points x 7 joints): :func:`trajectory_bytes` /
+  :func:`parse_trajectory_bytes`;
+* the state (JointState, 6 named values): :func:`named_values_bytes` /
+  :func:`parse_state_bytes`;
+* the MPC's status (DiagnosticArray, two dozen key/values): :func:`status_bytes` (it is read
+  through rclpy's deserializer either way);
+* ``/clock``, the excitation (WrenchStamped) and the flap's joint state: built only;
+* ``stamp``: the header stamp of a state, read without the rest (:func:`header_stamp_ns`).
 
-Figures are medians in microseconds per message; compare the ratios, not the absolute
-values (shared machines are noisy).
+Figures are medians in microseconds per message ("-": no such path); compare the ratios,
+not the absolute values (shared machines are noisy).
 """
 
 from __future__ import annotations
@@ -31,24 +33,25 @@ import time
 
 import _env  # noqa: F401 - first: a clear message outside the project's environment
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from degwec_ros import topics as itf
+from degwec_ros.cdr import encode_clock, encode_joint_state, encode_wrench_stamped
 from degwec_ros.messages import (
+    header_stamp_ns,
     named_values_bytes,
     named_values_msg,
-    parse_state,
+    parse_named_values,
     parse_state_bytes,
     parse_trajectory,
     parse_trajectory_bytes,
     stamp_from_seconds,
     status_bytes,
     status_msg,
-    status_values,
-    status_values_bytes,
     trajectory_bytes,
     trajectory_msg,
 )
@@ -84,52 +87,80 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=121, help="points per trajectory")
     args = parser.parse_args()
     step = 0.5
+    stamp_ns = 12_500_000_000
+    stamp = stamp_from_seconds(12.5)
+
+    def timed(fn) -> float:
+        return _median_us(fn, args.repeat)
+
     print(f"{'message':<11} {'build objects':>14} {'build bytes':>12} {'ratio':>7} "
           f"{'read objects':>13} {'read bytes':>11} {'ratio':>7}   [us per message]")
     for name, joints, field, width in CASES:
         samples = np.random.default_rng(1).normal(size=(args.points, width))
-        stamp = stamp_from_seconds(12.5)
-        data = trajectory_bytes(12_500_000_000, joints, step, samples, field)
-
-        def build_objects(joints=joints, samples=samples, field=field, stamp=stamp):
-            serialize_message(trajectory_msg(stamp, joints, step, samples, field))
-
-        def build_bytes(joints=joints, samples=samples, field=field):
-            trajectory_bytes(12_500_000_000, joints, step, samples, field)
-
-        def read_objects(joints=joints, data=data, field=field):
-            parse_trajectory(deserialize_message(data, JointTrajectory), joints, step, 2, field)
-
-        def read_bytes(joints=joints, data=data, field=field):
-            parse_trajectory_bytes(data, joints, step, 2, field)
-
-        b_obj, b_raw = _median_us(build_objects, args.repeat), _median_us(build_bytes, args.repeat)
-        r_obj, r_raw = _median_us(read_objects, args.repeat), _median_us(read_bytes, args.repeat)
-        _row(name, b_obj, b_raw, r_obj, r_raw)
-    stamp = stamp_from_seconds(12.5)
-    state = [0.1, -0.02, 1.0, 2.0, 3.0, 450.0]
-    data = named_values_bytes(12_500_000_000, itf.STATE_JOINT_NAMES, state)
+        data = trajectory_bytes(stamp_ns, joints, step, samples, field)
+        _row(name,
+             timed(lambda j=joints, s=samples, f=field: serialize_message(
+                 trajectory_msg(stamp, j, step, s, f))),
+             timed(lambda j=joints, s=samples, f=field: trajectory_bytes(stamp_ns, j, step, s,
+                                                                         f)),
+             timed(lambda j=joints, d=data, f=field: parse_trajectory(
+                 deserialize_message(d, JointTrajectory), j, step, 2, f)),
+             timed(lambda j=joints, d=data, f=field: parse_trajectory_bytes(d, j, step, 2, f)))
+    names, state = itf.STATE_JOINT_NAMES, [0.1, -0.02, 1.0, 2.0, 3.0, 450.0]
+    data = named_values_bytes(stamp_ns, names, state)
     _row("state",
-         _median_us(lambda: serialize_message(
-             named_values_msg(stamp, itf.STATE_JOINT_NAMES, state)), args.repeat),
-         _median_us(lambda: named_values_bytes(12_500_000_000, itf.STATE_JOINT_NAMES, state),
-                    args.repeat),
-         _median_us(lambda: parse_state(deserialize_message(data, JointState)), args.repeat),
-         _median_us(lambda: parse_state_bytes(data), args.repeat))
-    data = status_bytes(12_500_000_000, "mpc", "degwec_mpc", 0, "solved", MPC_STATUS)
-    _row("mpc status",
-         _median_us(lambda: serialize_message(
-             status_msg(stamp, "mpc", "degwec_mpc", 0, "solved", MPC_STATUS)), args.repeat),
-         _median_us(lambda: status_bytes(12_500_000_000, "mpc", "degwec_mpc", 0, "solved",
-                                         MPC_STATUS), args.repeat),
-         _median_us(lambda: status_values(deserialize_message(data, DiagnosticArray)),
-                    args.repeat),
-         _median_us(lambda: status_values_bytes(data), args.repeat))
+         timed(lambda: serialize_message(named_values_msg(stamp, names, state))),
+         timed(lambda: named_values_bytes(stamp_ns, names, state)),
+         timed(lambda: parse_named_values(deserialize_message(data, JointState), names)),
+         timed(lambda: parse_state_bytes(data)))
+    _row("status",
+         timed(lambda: serialize_message(
+             status_msg(stamp, "mpc", "degwec_mpc", 0, "solved", MPC_STATUS))),
+         timed(lambda: status_bytes(stamp_ns, "mpc", "degwec_mpc", 0, "solved", MPC_STATUS)))
+
+    def clock_msg() -> Clock:
+        msg = Clock()
+        msg.clock = stamp
+        return msg
+
+    def wrench_msg() -> WrenchStamped:
+        msg = WrenchStamped()
+        msg.header.stamp, msg.header.frame_id = stamp, itf.FLAP_JOINT
+        msg.wrench.torque.y = -1.5e6
+        return msg
+
+    def joint_msg() -> JointState:
+        return JointState(header=wrench_msg().header, name=[itf.FLAP_JOINT], position=[0.1],
+                          velocity=[-0.02], effort=[1.5e6])
+
+    _row("clock", timed(lambda: serialize_message(clock_msg())),
+         timed(lambda: encode_clock(stamp_ns)))
+    _row("excitation", timed(lambda: serialize_message(wrench_msg())),
+         timed(lambda: encode_wrench_stamped(stamp_ns, itf.FLAP_JOINT,
+                                             torque=(0.0, -1.5e6, 0.0))))
+    _row("joint_state", timed(lambda: serialize_message(joint_msg())),
+         timed(lambda: encode_joint_state(stamp_ns, [itf.FLAP_JOINT], [0.1], [-0.02],
+                                          [1.5e6])))
+    data = named_values_bytes(stamp_ns, names, state)
+    _row("stamp", None, None,
+         timed(lambda: deserialize_message(data, JointState).header.stamp),
+         timed(lambda: header_stamp_ns(data, JointState)))
 
 
-def _row(name: str, b_obj: float, b_raw: float, r_obj: float, r_raw: float) -> None:
-    print(f"{name:<11} {b_obj:14.0f} {b_raw:12.0f} {b_obj / b_raw:7.1f} "
-          f"{r_obj:13.0f} {r_raw:11.0f} {r_obj / r_raw:7.1f}")
+def _row(name: str, b_obj: float | None, b_raw: float | None, r_obj: float | None = None,
+         r_raw: float | None = None) -> None:
+    print(f"{name:<11} {_pair(b_obj, b_raw, 14, 12)} {_pair(r_obj, r_raw, 13, 11)}")
+
+
+def _pair(obj: float | None, raw: float | None, width_obj: int, width_raw: int) -> str:
+    """``objects bytes ratio`` columns, or dashes where there is no such path."""
+    if obj is None or raw is None:
+        return f"{'-':>{width_obj}} {'-':>{width_raw}} {'-':>7}"
+    return f"{_us(obj):>{width_obj}} {_us(raw):>{width_raw}} {obj / raw:7.1f}"
+
+
+def _us(value: float) -> str:
+    return f"{value:.0f}" if value >= 10 else f"{value:.1f}"
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""The fast JointTrajectory codec agrees with the middleware's own (de)serializer."""
+"""The fast CDR paths write what the middleware writes, read only what they wrote, and the
+``*_bytes`` parsers read every other message through the middleware's deserializer."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from degwec_ros.cdr import TRAJECTORY_FIELDS, CdrError, decode_trajectory, encode_trajectory
+from degwec_ros.cdr import encode_trajectory
 from degwec_ros.messages import (
     MessageError,
     parse_trajectory,
@@ -39,37 +40,32 @@ def test_encode_equals_the_message_the_classes_build(names, field, shape, frame_
 
 
 @pytest.mark.parametrize(("names", "field", "shape"), CASES)
-def test_decode_reads_what_the_middleware_serializes(names, field, shape):
+@pytest.mark.parametrize("frame_id", ["", "x"])
+def test_parse_trajectory_bytes_reads_what_the_middleware_serializes(names, field, shape,
+                                                                     frame_id):
+    # frame id "": the fast reader's layout; "x": another layout, read by the middleware
     samples = np.random.default_rng(7).normal(size=shape)
     msg = trajectory_msg(stamp_from_seconds(3.25), names, 0.5, samples, field)
-    msg.header.frame_id = "x"
-    traj = decode_trajectory(serialize_message(msg))
-    assert traj.stamp_ns == 3_250_000_000 and traj.frame_id == "x"
-    assert traj.joint_names == tuple(names)
-    assert np.array_equal(traj.times_ns, np.arange(shape[0]) * 500_000_000)
-    assert np.array_equal(np.asarray(traj.samples[field]).reshape(shape), samples)
-    for other in TRAJECTORY_FIELDS:
-        if other != field:
-            assert np.asarray(traj.samples[other]).size == 0
+    msg.header.frame_id = frame_id
+    stamp_ns, got = parse_trajectory_bytes(serialize_message(msg), names, 0.5, 0, field)
+    assert stamp_ns == 3_250_000_000
+    assert np.array_equal(got, samples.reshape(shape))
 
 
-def test_decode_points_of_different_layouts():
+def test_points_of_other_layouts_are_refused_with_the_point():
     msg = JointTrajectory()
     msg.joint_names = ["a"]
-    msg.points = [JointTrajectoryPoint(positions=[1.0, 2.0], effort=[3.0]),
-                  JointTrajectoryPoint(velocities=[4.0]),
-                  JointTrajectoryPoint(positions=[5.0], accelerations=[6.0, 7.0, 8.0])]
-    msg.points[2].time_from_start.sec = -2
-    msg.points[2].time_from_start.nanosec = 5
-    traj = decode_trajectory(serialize_message(msg))
-    assert [p.tolist() for p in traj.samples["positions"]] == [[1.0, 2.0], [], [5.0]]
-    assert [p.tolist() for p in traj.samples["velocities"]] == [[], [4.0], []]
-    assert [p.tolist() for p in traj.samples["accelerations"]] == [[], [], [6.0, 7.0, 8.0]]
-    assert [p.tolist() for p in traj.samples["effort"]] == [[3.0], [], []]
-    assert traj.times_ns.tolist() == [0, 0, -2 * 10**9 + 5]
+    msg.points = [JointTrajectoryPoint(positions=[1.0], effort=[3.0]),
+                  JointTrajectoryPoint(velocities=[4.0])]
+    msg.points[1].time_from_start.nanosec = 500_000_000
+    data = serialize_message(msg)
+    with pytest.raises(MessageError, match="point 1 has 0 positions: expected 1"):
+        parse_trajectory_bytes(data, ["a"], 0.5, 2)
+    with pytest.raises(MessageError, match="point 0 has 0 velocities: expected 1"):
+        parse_trajectory_bytes(data, ["a"], 0.5, 2, "velocities")
 
 
-def test_big_endian_encapsulation():
+def test_big_endian_encapsulation_is_read_by_the_middleware():
     data = bytearray(b"\x00\x00\x00\x00")
     data += (7).to_bytes(4, "big", signed=True) + (9).to_bytes(4, "big")  # stamp
     data += (1).to_bytes(4, "big") + b"\x00" + b"\x00" * 3                  # frame_id ""
@@ -77,31 +73,26 @@ def test_big_endian_encapsulation():
     data += (1).to_bytes(4, "big")                                          # one point
     data += (1).to_bytes(4, "big") + b"\x00" * 4                             # positions,
     data += np.array([2.5], ">f8").tobytes()                                # 8-aligned
-    data += b"\x00" * 12 + (1).to_bytes(4, "big") + (0).to_bytes(4, "big")  # rest, time
-    traj = decode_trajectory(bytes(data))
-    assert traj.stamp_ns == 7_000_000_009 and traj.joint_names == ("u",)
-    assert traj.samples["positions"].tolist() == [[2.5]]
-    assert traj.times_ns.tolist() == [1_000_000_000]
+    data += b"\x00" * 12 + (0).to_bytes(4, "big") + (0).to_bytes(4, "big")  # rest, time
+    stamp_ns, samples = parse_trajectory_bytes(bytes(data), ["u"], 1.0, 1)
+    assert stamp_ns == 7_000_000_009 and samples.tolist() == [[2.5]]
 
 
 @pytest.mark.parametrize("cut", [3, 10, 40, 100])
 def test_truncated_bytes_are_refused(cut):
     data = encode_trajectory(0, ["u"], 500_000_000, np.ones((5, 1)))
-    with pytest.raises(CdrError):
-        decode_trajectory(data[:cut])
+    with pytest.raises(MessageError, match="not a serialized JointTrajectory"):
+        parse_trajectory_bytes(data[:cut], ["u"], 0.5, 1)
 
 
-def test_other_encapsulations_are_refused():
-    data = b"\x00\x07\x00\x00" + encode_trajectory(0, ["u"], 1, np.ones((2, 1)))[4:]
-    with pytest.raises(CdrError, match="encapsulation 0007"):
-        decode_trajectory(data)
-
-
-def test_implausible_counts_are_refused():
+def test_unknown_encapsulations_and_implausible_counts_are_refused():
+    data = b"\x00\xff\x00\x00" + encode_trajectory(0, ["u"], 1, np.ones((2, 1)))[4:]
+    with pytest.raises(MessageError, match="not a serialized JointTrajectory"):
+        parse_trajectory_bytes(data, ["u"], 1e-9, 1)
     data = bytearray(encode_trajectory(0, ["u"], 1, np.ones((2, 1))))
     data[20:24] = (2**30).to_bytes(4, "little")  # the joint-name count
-    with pytest.raises(CdrError, match="implausible"):
-        decode_trajectory(bytes(data))
+    with pytest.raises(MessageError, match="not a serialized JointTrajectory"):
+        parse_trajectory_bytes(bytes(data), ["u"], 1e-9, 1)
 
 
 def test_parse_trajectory_bytes_checks_like_the_message_parser():
@@ -150,12 +141,21 @@ def test_joint_state_encoder_writes_what_the_classes_build(names, position, velo
 def test_named_values_bytes_equal_the_message():
     from sensor_msgs.msg import JointState
 
+    from degwec_ros.cdr import encode_joint_state, encode_named_values
     from degwec_ros.messages import named_values_bytes, named_values_msg
 
     values = [0.1, 2, np.float64(3.5)]
-    assert deserialize_message(named_values_bytes(7_250_000_000, ["a", "b", "c"], values),
-                               JointState) == named_values_msg(
+    data = named_values_bytes(7_250_000_000, ["a", "b", "c"], values)
+    assert deserialize_message(data, JointState) == named_values_msg(
         stamp_from_seconds(7.25), ["a", "b", "c"], values)
+    for names, stamp_ns in ((["a", "b", "c"], 7_250_000_000), (["theta"] * 6, -1), ([], 0)):
+        vals = np.arange(len(names)) * 0.5
+        assert encode_named_values(stamp_ns, names, vals) == encode_joint_state(stamp_ns, names,
+                                                                                 vals)
+    with pytest.raises(ValueError, match="2 values: expected 3, one per name"):
+        encode_named_values(0, ["a", "b", "c"], [1.0, 2.0])
+    with pytest.raises(ValueError, match="outside the int32 seconds"):
+        encode_named_values(1 << 62, ["a"], [1.0])
 
 
 def test_status_bytes_equal_the_message():
@@ -180,44 +180,18 @@ def test_status_bytes_equal_the_message():
         encode_diagnostic_array(1 << 62, [])
 
 
-# ---- JointState decoding and the template readers ----------------------------------------
+# ---- JointState reading ------------------------------------------------------------------
 
 STATE_NAMES = ["theta", "delta", "z1", "z2", "z3", "u"]
-
-
-@pytest.mark.parametrize("frame_id", ["", "base"])
-@pytest.mark.parametrize(("names", "position", "velocity", "effort"), [
-    (STATE_NAMES, [0.1, -0.2, 3e2, 4e2, 5e2, 600.0], [], []),
-    (["flap_hinge"], [0.15], [-0.01], [1.5e6]),
-    ([], [], [], []),
-])
-def test_decode_joint_state_reads_what_the_middleware_serializes(names, position, velocity,
-                                                                 effort, frame_id):
-    from sensor_msgs.msg import JointState
-
-    from degwec_ros.cdr import decode_joint_state, encode_joint_state
-
-    msg = JointState(name=names, position=position, velocity=velocity, effort=effort)
-    msg.header.frame_id = frame_id
-    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 500_000_001
-    state = decode_joint_state(serialize_message(msg))
-    assert state.stamp_ns == 12_500_000_001 and state.frame_id == frame_id
-    assert state.names == tuple(names)
-    for got, expected in ((state.position, position), (state.velocity, velocity),
-                          (state.effort, effort)):
-        assert got.tolist() == expected
-    data = encode_joint_state(0, names, position, velocity, effort, frame_id)
-    with pytest.raises(CdrError, match="truncated"):
-        decode_joint_state(data[:len(data) // 2])
 
 
 def test_read_named_values_accepts_exactly_the_encoders_layout():
     from sensor_msgs.msg import JointState
 
-    from degwec_ros.cdr import encode_joint_state, read_named_values
+    from degwec_ros.cdr import encode_joint_state, encode_named_values, read_named_values
 
     values = [0.1, -0.2, 3e2, 4e2, 5e2, 600.0]
-    data = encode_joint_state(7_250_000_000, STATE_NAMES, values)
+    data = encode_named_values(7_250_000_000, STATE_NAMES, values)
     stamp_ns, got = read_named_values(data, STATE_NAMES)
     assert stamp_ns == 7_250_000_000 and got.tolist() == values
     # rclpy's serializer writes the same bytes
@@ -271,11 +245,21 @@ def test_parse_named_values_bytes_reads_every_encoding():
         (encode_joint_state(0, STATE_NAMES[::-1], values), "joint names"),
         (encode_joint_state(0, STATE_NAMES, values[:3]), "3 values: expected 6"),
         (b"\x00\x07junk", "not a serialized JointState"),
+        (encode_joint_state(0, STATE_NAMES, values, frame_id="f")[:40],
+         "not a serialized JointState"),
     ]:
         with pytest.raises(MessageError, match=match):
             parse_named_values_bytes(bad, STATE_NAMES)
     msg = JointState(name=STATE_NAMES, position=values)
     assert parse_state_bytes(serialize_message(msg))[1].tolist() == values
+    # other layouts go to the middleware: a frame id, velocities, a big-endian encapsulation
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 500_000_001
+    msg.header.frame_id, msg.velocity = "base", [1.0] * 6
+    assert parse_state_bytes(serialize_message(msg)) == (12_500_000_001, pytest.approx(values))
+    empty = JointState()
+    empty.header.stamp.sec = 4
+    assert parse_named_values_bytes(serialize_message(empty), []) == (4_000_000_000,
+                                                                       pytest.approx([]))
 
 
 def test_read_trajectory_accepts_exactly_the_encoders_layout():
@@ -319,7 +303,7 @@ def test_clock_wrench_and_header_stamp_bytes():
     from geometry_msgs.msg import WrenchStamped
     from rosgraph_msgs.msg import Clock
 
-    from degwec_ros.cdr import decode_header_stamp, encode_clock, encode_wrench_stamped
+    from degwec_ros.cdr import encode_clock, encode_wrench_stamped, read_header_stamp
     from degwec_ros.messages import header_stamp_ns
 
     clock = deserialize_message(encode_clock(12_500_000_001), Clock)
@@ -331,16 +315,21 @@ def test_clock_wrench_and_header_stamp_bytes():
     assert wrench.wrench.torque.y == -1.5e6 and wrench.wrench.force.x == 0.0
     msg = WrenchStamped()
     msg.header.stamp.sec = 9
-    assert decode_header_stamp(serialize_message(msg)) == 9_000_000_000
+    assert read_header_stamp(serialize_message(msg)) == 9_000_000_000
     assert header_stamp_ns(serialize_message(msg), WrenchStamped) == 9_000_000_000
+    big_endian = b"\x00\x00\x00\x00" + (-2).to_bytes(4, "big", signed=True) + \
+        (5).to_bytes(4, "big")
+    assert read_header_stamp(big_endian) == -2 * 10**9 + 5
+    for other in (b"\x00\x07" + serialize_message(msg)[2:], serialize_message(msg)[:11]):
+        assert read_header_stamp(other) is None
     with pytest.raises(MessageError, match="not a serialized WrenchStamped"):
         header_stamp_ns(b"\x00\x07junk", WrenchStamped)
 
 
-def test_diagnostic_array_decoder_reads_what_the_middleware_serializes():
+def test_status_values_bytes_read_what_the_middleware_serializes():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-    from degwec_ros.cdr import decode_diagnostic_array, encode_diagnostic_array
+    from degwec_ros.cdr import encode_diagnostic_array
     from degwec_ros.messages import status_bytes, status_values, status_values_bytes
 
     msg = DiagnosticArray()
@@ -351,26 +340,17 @@ def test_diagnostic_array_decoder_reads_what_the_middleware_serializes():
                                    values=[KeyValue(key="a", value=""),
                                            KeyValue(key="solve_ms", value="4.25")]),
                   DiagnosticStatus(name="empty")]
-    stamp_ns, frame_id, statuses = decode_diagnostic_array(serialize_message(msg))
-    assert (stamp_ns, frame_id) == (3_000_000_007, "frame")
-    assert [(s.level, s.name, s.message, s.hardware_id) for s in statuses] == [
-        (1, "mpc", "m ü", "hw"), (0, "empty", "", "")]
-    assert statuses[0].values == (("a", ""), ("solve_ms", "4.25"))
     assert status_values_bytes(serialize_message(msg)) == (3_000_000_007,
-                                                          status_values(msg))
+                                                          {"a": "", "solve_ms": "4.25"})
     values = {"step_index": 12, "w2": 0.25, "fallback": "none"}
     data = status_bytes(6_000_000_000, "mpc", "degwec_mpc", 0, "solved", values)
     assert status_values_bytes(data) == (6_000_000_000, {k: str(v) for k, v in values.items()})
     assert status_values_bytes(encode_diagnostic_array(0, [])) == (0, {})
-    for cut in (10, len(data) // 2, len(data) - 3):
-        with pytest.raises(CdrError):
-            decode_diagnostic_array(data[:cut])
-    with pytest.raises(MessageError, match="not a serialized DiagnosticArray"):
-        status_values_bytes(b"\x00\x07junk")
-    bad = bytearray(data)
-    bad[-1] = 0x41  # the last string loses its terminating NUL
-    with pytest.raises(CdrError, match="NUL"):
-        decode_diagnostic_array(bytes(bad))
+    assert status_values(deserialize_message(data, DiagnosticArray)) == status_values_bytes(
+        data)[1]
+    for bad in (data[:10], data[:40], data[:-3], b"\x00\x07junk"):  # (40: inside "solved")
+        with pytest.raises(MessageError, match="not a serialized DiagnosticArray"):
+            status_values_bytes(bad)
 
 
 def test_bench_cdr_script_prints_every_message():
@@ -381,7 +361,11 @@ def test_bench_cdr_script_prints_every_message():
     script = Path(__file__).resolve().parents[1] / "bench" / "bench_cdr.py"
     out = subprocess.run([sys.executable, str(script), "--repeat", "3", "--points", "5"],
                          capture_output=True, text=True, timeout=120, check=True).stdout
-    rows = {line.split()[0]: line.split() for line in out.splitlines()[1:]}
-    assert set(rows) == {"forecast", "plan", "prediction", "state", "mpc"}
-    for fields in rows.values():
-        assert all(float(x) > 0 for x in fields[-6:])
+    rows = {line.split()[0]: line.split()[1:] for line in out.splitlines()[1:]}
+    assert set(rows) == {"forecast", "plan", "prediction", "state", "status", "clock",
+                         "excitation", "joint_state", "stamp"}
+    for name, fields in rows.items():
+        assert len(fields) == 6, name
+        figures = [float(x) for x in fields if x != "-"]
+        assert figures and all(x > 0 for x in figures), name
+    assert rows["forecast"].count("-") == 0 and rows["stamp"][:3] == ["-"] * 3

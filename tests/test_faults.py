@@ -42,12 +42,11 @@ from degwec_plant.scenario import Scenario, WaveSpec
 from degwec_ros import topics as itf
 from degwec_ros.messages import (
     named_values_msg,
-    nanoseconds_from_stamp,
     stamp_from_seconds,
     status_values,
-    step_index,
     trajectory_msg,
 )
+from degwec_ros.timegrid import nanoseconds_from_stamp, step_index
 from degwec_weight_ctrl.nodes.weight_ctrl_node import WeightCtrlNode
 
 pytestmark = pytest.mark.ros

@@ -47,7 +47,8 @@ from degwec_bringup.runner.monitor import RunMonitor
 from degwec_bringup.runner.supervisor import RunOptions, SystemRun, node_commands
 from degwec_plant.scenario import Scenario
 from degwec_ros import topics as itf
-from degwec_ros.messages import status_values, step_index
+from degwec_ros.messages import status_values
+from degwec_ros.timegrid import step_index
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

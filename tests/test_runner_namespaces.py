@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock
 from degwec_bringup.bag import BagReader
 from degwec_bringup.experiments import sweep
 from degwec_plant.scenario import Scenario, WaveSpec
-from degwec_ros.messages import step_index
+from degwec_ros.timegrid import step_index
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

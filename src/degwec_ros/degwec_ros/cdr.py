@@ -1,41 +1,44 @@
-"""Fast CDR encoding and decoding of the project's hot-path messages (no rclpy needed).
+"""Fast CDR encoding and reading of the project's per-step messages (no rclpy needed).
 
-``trajectory_msgs/JointTrajectory`` (forecast, plan, prediction) and ``sensor_msgs/JointState``
-(state, costs, weights) and ``diagnostic_msgs/DiagnosticArray`` (status) both ways;
-``rosgraph_msgs/Clock`` and ``geometry_msgs/WrenchStamped`` are only encoded, and the stamp
-of any message with a header can be read.
+What is here, and the ``bench/bench_cdr.py`` figure that keeps it (median us per message,
+message classes + rclpy's (de)serializer against these bytes; see that script):
 
-Why: a forecast, a plan and a prediction are JointTrajectory messages of N + 1 = 121 points.
-Building or reading them through the generated Python classes creates one
-``JointTrajectoryPoint`` and one ``Duration`` object per point, which costs several
-milliseconds per message, about as much as a solve; a JointState or a status of two dozen
-key/values costs about twice as much to build and serialize through the classes as here
-(45 against 22 us, 160 against 100 us), and reading them costs 65 against 15 us and 145
-against 98 us (``bench/bench_cdr.py``).  The nodes therefore publish the
-serialized bytes built here (``Publisher.publish(bytes)``) and read the bytes of raw
-subscriptions; what travels is the standard message, so ``ros2 topic echo``, rosbag2 and
-every other reader see ordinary messages.
+* :func:`encode_trajectory` and :func:`read_trajectory`: forecast, plan and prediction
+  (``trajectory_msgs/JointTrajectory``, N + 1 = 121 points), built and read every step by
+  the wave, MPC and plant nodes.  The classes make one ``JointTrajectoryPoint`` and one
+  ``Duration`` object per point: building costs 40 to 70 times, reading 80 to 110 times as
+  much as here (about 1 ms against 15 to 25 us).
+* :func:`encode_named_values` and :func:`read_named_values`: the named values of
+  ``sensor_msgs/JointState`` (state, costs, weights; every step); about 4 times cheaper to
+  build and to read than through the classes.
+* :func:`encode_diagnostic_array`: the per-step statuses, about 2 times cheaper to build.
+* :func:`encode_clock` (``rosgraph_msgs/Clock``, 5 times cheaper),
+  :func:`encode_wrench_stamped` (the excitation, 4 times) and :func:`encode_joint_state`
+  (the flap's joint state, 1.5 times; it also builds the named-values layout).
+* :func:`read_header_stamp`: the stamp of a message that starts with a header (the wave
+  node and the supervisor need only that of the state and the costs), 9 times cheaper than
+  deserializing the message.
 
-Two ways of reading:
+Anything else is read by the middleware's deserializer (:mod:`degwec_ros.messages` falls
+back to it): a generic decoder here would cost as much to keep as it saves (reading a
+status through the classes costs 1.6 times a hand-written decoder; a JointState the same).
 
-* the decoders (:func:`decode_trajectory`, :func:`decode_joint_state`,
-  :func:`decode_diagnostic_array`) read any message of the type in a supported
-  encapsulation;
-* the template readers (:func:`read_named_values`, :func:`read_trajectory`) accept only the
-  layout this module's encoders write for the expected joint names (and time step), and read
-  the stamp and the doubles at their known offsets.  Every other byte of the message except
-  alignment padding (whose content a serializer need not zero) is compared with a reference
-  encoding, so bytes they accept always mean what they return; for any other message
-  (another frame id, other names, counts or times, big endian ...) they return None and the
-  caller decodes.  They make a per-step message cost a few microseconds to read.
+The readers accept only the layout this module's encoders write for the expected joint
+names (and time step), and read the stamp and the doubles at their known offsets.  Every
+other byte of the message except alignment padding (whose content a serializer need not
+zero) is compared with a reference encoding, so bytes they accept always mean what they
+return; for any other message (another frame id, other names, counts or times, big
+endian ...) they return None and the caller deserializes.  rclpy's serializer writes the
+same bytes as the encoders here, so messages built from the classes are read fast too.
+What travels is the standard message: ``ros2 topic echo``, rosbag2 and every other reader
+see ordinary messages.
 
 Format: the CDR encapsulation of the DDS wire format (OMG CDR / XCDR version 1, as used by the
-ROS 2 middlewares): a 4-byte header (``00 01 00 00`` little endian, ``00 00 00 00`` big
-endian), then the fields in declaration order, every primitive aligned to its size relative to
-the first byte after the header, strings as a uint32 length (including the terminating NUL)
-and the bytes, sequences as a uint32 count and the elements (an empty sequence has no
-elements and hence no alignment padding).  Other encapsulations (e.g. XCDR version 2) are
-refused with :class:`CdrError`; callers may then fall back to the middleware's deserializer.
+ROS 2 middlewares), little endian: a 4-byte header ``00 01 00 00``, then the fields in
+declaration order, every primitive aligned to its size relative to the first byte after the
+header, strings as a uint32 length (including the terminating NUL) and the bytes, sequences
+as a uint32 count and the elements (an empty sequence has no elements and hence no
+alignment padding).
 """
 
 from __future__ import annotations
@@ -47,41 +50,15 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["CdrError", "Trajectory", "encode_trajectory", "decode_trajectory", "read_trajectory",
-           "TRAJECTORY_FIELDS", "JointStateData", "encode_joint_state", "decode_joint_state",
-           "read_named_values", "Status", "encode_diagnostic_array", "decode_diagnostic_array",
-           "decode_header_stamp", "encode_clock", "encode_wrench_stamped"]
+__all__ = ["TRAJECTORY_FIELDS", "encode_trajectory", "read_trajectory", "encode_named_values",
+           "read_named_values", "encode_joint_state", "Status", "encode_diagnostic_array",
+           "encode_clock", "encode_wrench_stamped", "read_header_stamp"]
 
 #: The float64 sequences of a JointTrajectoryPoint, in declaration order.
 TRAJECTORY_FIELDS = ("positions", "velocities", "accelerations", "effort")
 
 _HEADER_LE = b"\x00\x01\x00\x00"
-_MAX_STRING = 1 << 16
-_MAX_ITEMS = 1 << 24
-
-
-class CdrError(ValueError):
-    """Bytes that are not a message of the expected type in a supported CDR encapsulation."""
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A decoded JointTrajectory.
-
-    ``samples[field]`` is an array of shape (n_points, n_values) if every point has the same
-    number of values in that field, else a list of 1-D arrays (one per point);
-    ``times_ns[j]`` is the ``time_from_start`` of point j in nanoseconds.
-    """
-
-    stamp_ns: int
-    frame_id: str
-    joint_names: tuple[str, ...]
-    times_ns: np.ndarray
-    samples: dict[str, object]
-
-    @property
-    def n_points(self) -> int:
-        return int(self.times_ns.size)
+_NS_PER_S = 1_000_000_000
 
 
 def _string(text: str) -> bytes:
@@ -89,24 +66,86 @@ def _string(text: str) -> bytes:
     return struct.pack("<I", len(raw) + 1) + raw + b"\x00"
 
 
+def _stamp(stamp_ns: int) -> bytes:
+    """A ``builtin_interfaces/Time`` of ``stamp_ns`` [ns]."""
+    sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
+    if not -(1 << 31) <= sec < 1 << 31:
+        raise ValueError(f"stamp {stamp_ns!r} ns: outside the int32 seconds of a Time")
+    return struct.pack("<iI", sec, nanosec)
+
+
+class _Writer:
+    """Sequential CDR (little endian) writer with alignment relative to the payload start."""
+
+    __slots__ = ("out", "pads")
+
+    def __init__(self) -> None:
+        self.out = bytearray(_HEADER_LE)
+        self.pads: list[tuple[int, int]] = []  # (start, end) of every alignment padding
+
+    def _align(self, size: int) -> None:
+        n = -(len(self.out) - 4) % size
+        if n:
+            self.pads.append((len(self.out), len(self.out) + n))
+            self.out += b"\x00" * n
+
+    def string(self, text: str) -> None:
+        self._align(4)
+        self.out += _string(text)
+
+    def stamp(self, stamp_ns: int) -> None:
+        self._align(4)
+        self.out += _stamp(stamp_ns)
+
+    def header(self, stamp_ns: int, frame_id: str) -> None:
+        """A ``std_msgs/Header``."""
+        self.stamp(stamp_ns)
+        self.string(frame_id)
+
+    def strings(self, texts: Sequence[str]) -> None:
+        """A ``string[]`` sequence."""
+        self.count(len(texts))
+        for text in texts:
+            self.string(str(text))
+
+    def count(self, n: int) -> None:
+        self._align(4)
+        self.out += struct.pack("<I", n)
+
+    def doubles(self, values) -> None:
+        arr = np.asarray(values, dtype="<f8").reshape(-1)
+        self.count(arr.size)
+        if arr.size:
+            self._align(8)
+            self.out += arr.tobytes()
+
+    def fixed_doubles(self, values) -> None:
+        """Doubles of a fixed-size field (e.g. a ``Vector3``): aligned, without a count."""
+        self._align(8)
+        self.out += np.asarray(values, dtype="<f8").reshape(-1).tobytes()
+
+    def byte(self, value: int) -> None:
+        self.out.append(value)
+
+
 @functools.lru_cache(maxsize=64)
-def _record(order: str, field_index: int, n_values: int, pad: int) -> np.dtype:
-    """A point whose only non-empty sequence is field ``field_index`` (``n_values`` doubles
-    after ``pad`` bytes of padding), as a structured dtype of byte order ``order``."""
-    u4, names, formats, offsets = order + "u4", [], [], []
+def _record(field_index: int, n_values: int) -> np.dtype:
+    """A point whose only non-empty sequence is field ``field_index`` (``n_values`` doubles,
+    no padding before them), as a structured little-endian dtype."""
+    names, formats, offsets = [], [], []
     end = 0
     for i in range(len(TRAJECTORY_FIELDS)):
         names.append(f"count{i}")
-        formats.append(u4)
+        formats.append("<u4")
         offsets.append(end)
         end += 4
         if i == field_index and n_values:
             names.append("values")
-            formats.append((order + "f8", (n_values,)))
-            offsets.append(end + pad)
-            end += pad + 8 * n_values
+            formats.append(("<f8", (n_values,)))
+            offsets.append(end)
+            end += 8 * n_values
     names += ["sec", "nanosec"]
-    formats += [order + "i4", u4]
+    formats += ["<i4", "<u4"]
     offsets += [end, end + 4]
     return np.dtype({"names": names, "formats": formats, "offsets": offsets,
                      "itemsize": end + 8})
@@ -122,69 +161,17 @@ def _encoded_points(values: np.ndarray, field_index: int, step_ns: int, offset: 
     padding is inserted afterwards.
     """
     n_points, n_values = values.shape
-    points = np.zeros(n_points, dtype=_record("<", field_index, n_values, 0))
+    points = np.zeros(n_points, dtype=_record(field_index, n_values))
     points[f"count{field_index}"] = n_values
     if n_values:
         points["values"] = values
-    sec, nanosec = np.divmod(np.arange(n_points, dtype=np.int64) * step_ns, 1_000_000_000)
+    sec, nanosec = np.divmod(np.arange(n_points, dtype=np.int64) * step_ns, _NS_PER_S)
     points["sec"] = sec
     points["nanosec"] = nanosec
     data = points.tobytes()
     at = 4 * (field_index + 1)  # where the doubles start in an unpadded point
     pad = -(offset + at) % 8 if n_values and n_points else 0
     return data[:at] + b"\x00" * pad + data[at:] if pad else data
-
-
-class _Empty(dict):
-    """(n, 0) read-only empty arrays by n."""
-
-    def __missing__(self, n: int) -> np.ndarray:
-        arr = np.empty((n, 0))
-        arr.setflags(write=False)
-        if len(self) < 64:
-            self[n] = arr
-        return arr
-
-
-_EMPTY = _Empty()
-
-
-def _single_field_points(view: memoryview, reader: _Reader, n_points: int,
-                         counts: list[int]):
-    """Points laid out as :func:`_encoded_points` writes them (one non-empty sequence, the
-    same count in every point), read as structured records; None for any other layout."""
-    nonzero = [i for i, n in enumerate(counts) if n]
-    if len(nonzero) > 1:
-        return None
-    field_index = nonzero[0] if nonzero else 0
-    n_values = counts[field_index]
-    start = reader.pos
-    pad = -(start - 4 + 4 * (field_index + 1)) % 8 if n_values else 0
-    first, rest = _record(reader.order, field_index, n_values, pad), \
-        _record(reader.order, field_index, n_values, 0)
-    end = start + first.itemsize + (n_points - 1) * rest.itemsize
-    if end > reader.end:
-        return None
-    # The first point was read by the caller already; the others are records whose counts
-    # must all be the first point's.
-    records = np.frombuffer(view, dtype=rest, count=n_points - 1,
-                            offset=start + first.itemsize)
-    for i, n in enumerate(counts):
-        if not (records[f"count{i}"] == n).all():
-            return None
-    head = np.frombuffer(view, dtype=first, count=1, offset=start)[0]
-    times = np.empty(n_points, dtype=np.int64)
-    times[0] = int(head["sec"]) * 1_000_000_000 + int(head["nanosec"])
-    np.multiply(records["sec"], 1_000_000_000, out=times[1:], dtype=np.int64)
-    times[1:] += records["nanosec"]
-    samples: dict[str, object] = {f: _EMPTY[n_points] for f in TRAJECTORY_FIELDS}
-    if n_values:
-        values = np.empty((n_points, n_values), dtype=float)
-        values[0] = head["values"]
-        values[1:] = records["values"]
-        samples[TRAJECTORY_FIELDS[field_index]] = values
-    reader.pos = end
-    return times, samples
 
 
 def encode_trajectory(stamp_ns: int, joint_names: Sequence[str], step_ns: int,
@@ -209,37 +196,6 @@ def encode_trajectory(stamp_ns: int, joint_names: Sequence[str], step_ns: int,
     w.out += _encoded_points(values, TRAJECTORY_FIELDS.index(field), int(step_ns),
                              len(w.out) - 4)
     return bytes(w.out)
-
-
-def decode_trajectory(data: bytes) -> Trajectory:
-    """Decode the bytes of a serialized JointTrajectory; raises :class:`CdrError`."""
-    view, reader = _open(data)
-    sec, nanosec = reader.unpack("iI", 4)
-    frame_id = reader.string()
-    n_names = reader.count()
-    names = tuple(reader.string() for _ in range(n_names))
-    n_points = reader.count()
-    samples = _regular_points(view, reader, n_points) if n_points else None
-    if samples is None:
-        samples = _points(reader, n_points)
-    times, samples = samples
-    return Trajectory(stamp_ns=sec * 1_000_000_000 + nanosec, frame_id=frame_id,
-                      joint_names=names, times_ns=times, samples=samples)
-
-
-def _open(data: bytes) -> tuple[memoryview, _Reader]:
-    """A reader positioned after the encapsulation header; CdrError for other encodings."""
-    view = memoryview(data)
-    if len(view) < 4:
-        raise CdrError(f"{len(view)} bytes: too short for a CDR message")
-    header = bytes(view[:4])
-    if header[:2] == b"\x00\x01":
-        order = "<"
-    elif header[:2] == b"\x00\x00":
-        order = ">"
-    else:
-        raise CdrError(f"encapsulation {header[:2].hex()}: expected CDR (0000 or 0001)")
-    return view, _Reader(view, order)
 
 
 class _Layout:
@@ -307,9 +263,11 @@ class _TrajectoryTemplate:
         if not self.layout.matches(data):
             return None
         sec, nanosec = struct.unpack_from("<iI", data, 4)
+        if not all(self.shape):  # no doubles (and maybe no buffer past the counts)
+            return sec * _NS_PER_S + nanosec, np.empty(self.shape)
         values = np.ndarray(self.shape, dtype="<f8", buffer=data, offset=self.values_at,
                             strides=(self.stride, 8))
-        return sec * 1_000_000_000 + nanosec, np.array(values, dtype=float)
+        return sec * _NS_PER_S + nanosec, np.array(values, dtype=float)
 
 
 def _points_geometry(points_at: int, field: str, width: int,
@@ -357,281 +315,6 @@ def read_trajectory(data: bytes, joint_names: Sequence[str], field: str,
     return _trajectory_template(names, field, width, int(step_ns), n_points).read(data)
 
 
-def _points(reader: _Reader, n_points: int) -> tuple[np.ndarray, dict[str, object]]:
-    """Read ``n_points`` points one field at a time (any layout)."""
-    times = np.empty(n_points, dtype=np.int64)
-    lengths = np.empty((n_points, 4), dtype=np.int64)
-    chunks: dict[str, list[np.ndarray]] = {f: [] for f in TRAJECTORY_FIELDS}
-    dtype = np.dtype(reader.order + "f8")
-    for j in range(n_points):
-        for i, field in enumerate(TRAJECTORY_FIELDS):
-            n = reader.count()
-            lengths[j, i] = n
-            chunks[field].append(reader.doubles(n, dtype))
-        t_sec, t_nanosec = reader.unpack("iI", 4)
-        times[j] = t_sec * 1_000_000_000 + t_nanosec
-    samples: dict[str, object] = {}
-    for i, field in enumerate(TRAJECTORY_FIELDS):
-        if n_points and np.all(lengths[:, i] == lengths[0, i]):
-            samples[field] = (np.concatenate(chunks[field]).reshape(n_points, lengths[0, i])
-                              if lengths[0, i] else np.empty((n_points, 0)))
-        else:
-            samples[field] = chunks[field] if n_points else np.empty((0, 0))
-    return times, samples
-
-
-def _regular_points(view: memoryview, reader: _Reader, n_points: int):
-    """Vectorized read of points that all have the counts of the first point, else None.
-
-    The offsets of every count, value block and time are computed for that hypothesis and
-    the counts are then checked against the bytes, so a message with another layout is
-    never misread: it returns None and is read point by point.
-    """
-    start = reader.pos
-    counts = []
-    for _ in TRAJECTORY_FIELDS:
-        n = reader.count()
-        counts.append(n)
-        reader.doubles(n, np.dtype(reader.order + "f8"))
-    reader.pos = start
-    fast = _single_field_points(view, reader, n_points, counts)
-    if fast is not None:
-        return fast
-    # Offsets inside a point depend only on whether it starts 8-aligned (phase 0) or not.
-    templates = {}
-    for phase in (0, 4):
-        pos = 4 + phase  # an absolute offset with that phase
-        count_at, value_at = [], []
-        for n in counts:
-            pos += -pos % 4
-            count_at.append(pos)
-            pos += 4
-            if n:
-                pos += -(pos - 4) % 8
-            value_at.append(pos)
-            pos += 8 * n
-        pos += -pos % 4
-        base = 4 + phase
-        templates[phase] = (np.asarray(count_at) - base, np.asarray(value_at) - base,
-                            pos - base, pos + 8 - base)
-    size = {phase: t[3] for phase, t in templates.items()}
-    p0 = (start - 4) % 8
-    p1 = (p0 + size[p0]) % 8
-    j = np.arange(n_points, dtype=np.int64)
-    if p1 == p0:
-        starts = start + j * size[p0]
-    elif (p1 + size[p1]) % 8 == p1:
-        starts = start + size[p0] + (j - 1) * size[p1]
-        starts[0] = start
-    else:
-        starts = start + (j // 2) * (size[p0] + size[p1]) + (j % 2) * size[p0]
-    pos = int(starts[-1]) + size[int((starts[-1] - 4) % 8)]
-    phases = (starts - 4) % 8
-    if pos > reader.end:
-        return None
-    count_at = np.where(phases[:, None] == 0, templates[0][0], templates[4][0]) + starts[:, None]
-    value_at = np.where(phases[:, None] == 0, templates[0][1], templates[4][1]) + starts[:, None]
-    time_at = np.where(phases == 0, templates[0][2], templates[4][2]) + starts
-    words = np.frombuffer(view, dtype=reader.order + "u4", count=pos // 4)
-    if not np.array_equal(words[count_at // 4], np.broadcast_to(
-            np.asarray(counts, dtype=np.uint32), count_at.shape)):
-        return None
-    time_index = time_at // 4
-    seconds = words[time_index].astype(np.int64)
-    seconds[seconds >= 1 << 31] -= 1 << 32  # int32
-    times = seconds * 1_000_000_000 + words[time_index + 1].astype(np.int64)
-    floats = np.frombuffer(view, dtype=reader.order + "f8", count=(pos - 4) // 8, offset=4)
-    samples: dict[str, object] = {}
-    for i, field in enumerate(TRAJECTORY_FIELDS):
-        if counts[i]:
-            index = ((value_at[:, i] - 4) // 8)[:, None] + np.arange(counts[i])
-            samples[field] = floats[index]
-        else:
-            samples[field] = np.empty((n_points, 0))
-    reader.pos = pos
-    return times, samples
-
-
-_struct = functools.lru_cache(maxsize=None)(struct.Struct)
-
-
-class _Reader:
-    """Sequential reader of CDR primitives with alignment relative to the payload start."""
-
-    __slots__ = ("view", "order", "pos", "end")
-
-    def __init__(self, view: memoryview, order: str) -> None:
-        self.view = view
-        self.order = order
-        self.pos = 4
-        self.end = len(view)
-
-    def _align(self, size: int) -> None:
-        self.pos += -(self.pos - 4) % size
-
-    def _need(self, n: int) -> None:
-        if self.pos + n > self.end:
-            raise CdrError(f"truncated message: {n} bytes needed at offset {self.pos - 4}, "
-                           f"{self.end - self.pos} left")
-
-    def unpack(self, fmt: str, align: int) -> tuple:
-        self._align(align)
-        packer = _struct(self.order + fmt)
-        self._need(packer.size)
-        values = packer.unpack_from(self.view, self.pos)
-        self.pos += packer.size
-        return values
-
-    def count(self) -> int:
-        self.pos += -(self.pos - 4) % 4
-        if self.pos + 4 > self.end:
-            self._need(4)
-        (n,) = _struct(self.order + "I").unpack_from(self.view, self.pos)
-        self.pos += 4
-        if n > _MAX_ITEMS:
-            raise CdrError(f"sequence of {n} elements at offset {self.pos - 8}: implausible")
-        return n
-
-    def string(self) -> str:
-        n = self.count()
-        if n > _MAX_STRING:
-            raise CdrError(f"string of {n} bytes: longer than {_MAX_STRING}")
-        self._need(n)
-        start = self.pos
-        self.pos += n
-        if n == 0:
-            return ""
-        if self.view[start + n - 1] != 0:
-            raise CdrError("string without its terminating NUL")
-        try:
-            return str(self.view[start:start + n - 1], "utf-8")
-        except UnicodeDecodeError as exc:
-            raise CdrError(f"string is not UTF-8: {exc}") from None
-
-    def string_list(self, n: int) -> list[str]:
-        """``n`` consecutive strings (what :meth:`string` reads n times, with less overhead
-        per string: key/value lists are long)."""
-        view, pos, end = self.view, self.pos, self.end
-        unpack = _struct(self.order + "I").unpack_from
-        out = []
-        try:
-            for _ in range(n):
-                pos += -(pos - 4) % 4
-                (size,) = unpack(view, pos)
-                pos += 4
-                if size == 0:
-                    out.append("")
-                    continue
-                if size > _MAX_STRING or pos + size > end:
-                    raise CdrError(f"string of {size} bytes at offset {pos - 8}: beyond the "
-                                   "message or implausible")
-                if view[pos + size - 1] != 0:
-                    raise CdrError("string without its terminating NUL")
-                out.append(str(view[pos:pos + size - 1], "utf-8"))
-                pos += size
-        except struct.error:
-            raise CdrError(f"truncated message: a string length needed at offset {pos - 4}") \
-                from None
-        except UnicodeDecodeError as exc:
-            raise CdrError(f"string is not UTF-8: {exc}") from None
-        self.pos = pos
-        return out
-
-    def doubles(self, n: int, dtype: np.dtype) -> np.ndarray:
-        if n == 0:
-            return np.empty(0)
-        self._align(8)
-        self._need(8 * n)
-        values = np.frombuffer(self.view, dtype=dtype, count=n, offset=self.pos)
-        self.pos += 8 * n
-        return values
-
-
-# --------------------------------------------------------------------------------------------
-# sensor_msgs/JointState and diagnostic_msgs/DiagnosticArray
-# --------------------------------------------------------------------------------------------
-
-class _Writer:
-    """Sequential CDR (little endian) writer with alignment relative to the payload start."""
-
-    __slots__ = ("out", "pads")
-
-    def __init__(self) -> None:
-        self.out = bytearray(_HEADER_LE)
-        self.pads: list[tuple[int, int]] = []  # (start, end) of every alignment padding
-
-    def _align(self, size: int) -> None:
-        n = -(len(self.out) - 4) % size
-        if n:
-            self.pads.append((len(self.out), len(self.out) + n))
-            self.out += b"\x00" * n
-
-    def string(self, text: str) -> None:
-        self._align(4)
-        self.out += _string(text)
-
-    def stamp(self, stamp_ns: int) -> None:
-        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        if not -(1 << 31) <= sec < 1 << 31:
-            raise ValueError(f"stamp {stamp_ns!r} ns: outside the int32 seconds of a Time")
-        self._align(4)
-        self.out += struct.pack("<iI", sec, nanosec)
-
-    def header(self, stamp_ns: int, frame_id: str) -> None:
-        """A ``std_msgs/Header``."""
-        self.stamp(stamp_ns)
-        self.string(frame_id)
-
-    def strings(self, texts: Sequence[str]) -> None:
-        """A ``string[]`` sequence."""
-        self.count(len(texts))
-        for text in texts:
-            self.string(str(text))
-
-    def count(self, n: int) -> None:
-        self._align(4)
-        self.out += struct.pack("<I", n)
-
-    def doubles(self, values) -> None:
-        arr = np.asarray(values, dtype="<f8").reshape(-1)
-        self.count(arr.size)
-        if arr.size:
-            self._align(8)
-            self.out += arr.tobytes()
-
-    def fixed_doubles(self, values) -> None:
-        """Doubles of a fixed-size field (e.g. a ``Vector3``): aligned, without a count."""
-        self._align(8)
-        self.out += np.asarray(values, dtype="<f8").reshape(-1).tobytes()
-
-    def byte(self, value: int) -> None:
-        self.out.append(value)
-
-
-def decode_header_stamp(data: bytes) -> int:
-    """``header.stamp`` [ns] of a serialized message that starts with a ``std_msgs/Header``
-    (or a ``builtin_interfaces/Time``, e.g. ``rosgraph_msgs/Clock``); raises CdrError."""
-    _view, reader = _open(data)
-    sec, nanosec = reader.unpack("iI", 4)
-    return sec * 1_000_000_000 + nanosec
-
-
-def encode_clock(stamp_ns: int) -> bytes:
-    """Serialized ``rosgraph_msgs/Clock`` (CDR little endian)."""
-    w = _Writer()
-    w.stamp(stamp_ns)
-    return bytes(w.out)
-
-
-def encode_wrench_stamped(stamp_ns: int, frame_id: str, force=(0.0, 0.0, 0.0),
-                          torque=(0.0, 0.0, 0.0)) -> bytes:
-    """Serialized ``geometry_msgs/WrenchStamped`` (CDR little endian)."""
-    w = _Writer()
-    w.header(stamp_ns, frame_id)
-    w.fixed_doubles([*force, *torque])
-    return bytes(w.out)
-
-
 def encode_joint_state(stamp_ns: int, names: Sequence[str], position=(), velocity=(),
                        effort=(), frame_id: str = "") -> bytes:
     """Serialized ``sensor_msgs/JointState`` (CDR little endian)."""
@@ -643,65 +326,55 @@ def encode_joint_state(stamp_ns: int, names: Sequence[str], position=(), velocit
     return bytes(w.out)
 
 
-@dataclass(frozen=True)
-class JointStateData:
-    """A decoded ``sensor_msgs/JointState``."""
-
-    stamp_ns: int
-    frame_id: str
-    names: tuple[str, ...]
-    position: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
-
-
-def decode_joint_state(data: bytes) -> JointStateData:
-    """Decode the bytes of a serialized JointState; raises :class:`CdrError`."""
-    _view, reader = _open(data)
-    sec, nanosec = reader.unpack("iI", 4)
-    frame_id = reader.string()
-    names = tuple(reader.string() for _ in range(reader.count()))
-    dtype = np.dtype(reader.order + "f8")
-    position, velocity, effort = (np.array(reader.doubles(reader.count(), dtype), dtype=float)
-                                  for _ in range(3))
-    return JointStateData(sec * 1_000_000_000 + nanosec, frame_id, names, position, velocity,
-                          effort)
-
-
 class _NamedValuesTemplate:
-    """The bytes :func:`encode_joint_state` writes for fixed names and ``position`` only."""
+    """The bytes :func:`encode_joint_state` writes for fixed names and ``position`` only
+    (empty frame id): built once per names, then only the stamp and the doubles change."""
 
-    __slots__ = ("layout", "values_at", "n")
+    __slots__ = ("layout", "values_at", "n", "between", "tail")
 
     def __init__(self, names: tuple[str, ...]) -> None:
         self.n = len(names)
-        w = _Writer()
+        reference = encode_joint_state(0, names, np.zeros(self.n))
+        w = _Writer()  # the same bytes again, to learn the offsets and the padding
         w.header(0, "")
         w.strings(names)
         w.count(self.n)
         if self.n:
             w._align(8)
         self.values_at = len(w.out)
-        w.out += bytes(8 * self.n)
-        w.count(0)
-        w.count(0)
-        self.layout = _Layout(bytes(w.out), [(4, 12), *w.pads,
-                                             (self.values_at, self.values_at + 8 * self.n)])
+        end = self.values_at + 8 * self.n
+        self.between = reference[12:self.values_at]  # frame id, names, count, padding
+        self.tail = reference[end:]  # the empty velocity and effort
+        self.layout = _Layout(reference, [(4, 12), *w.pads, (self.values_at, end)])
 
     def read(self, data: bytes) -> tuple[int, np.ndarray] | None:
         if not self.layout.matches(data):
             return None
         sec, nanosec = struct.unpack_from("<iI", data, 4)
         values = np.frombuffer(data, dtype="<f8", count=self.n, offset=self.values_at)
-        return sec * 1_000_000_000 + nanosec, values.astype(float)
+        return sec * _NS_PER_S + nanosec, values.astype(float)
+
+    def write(self, stamp_ns: int, values: Sequence[float]) -> bytes:
+        doubles = np.asarray(values, dtype="<f8")
+        if doubles.shape != (self.n,):
+            raise ValueError(f"{doubles.size} values: expected {self.n}, one per name")
+        return b"".join((_HEADER_LE, _stamp(stamp_ns), self.between, doubles.tobytes(),
+                         self.tail))
 
 
 _named_values_template = functools.lru_cache(maxsize=32)(_NamedValuesTemplate)
 
 
+def encode_named_values(stamp_ns: int, names: Sequence[str], values: Sequence[float]) -> bytes:
+    """Serialized ``sensor_msgs/JointState`` with ``values`` in ``position`` (velocity and
+    effort empty, empty frame id): :func:`encode_joint_state` of these, from a template
+    cached per names."""
+    return _named_values_template(tuple(names)).write(stamp_ns, values)
+
+
 def read_named_values(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarray] | None:
-    """``(stamp_ns, position)`` if ``data`` are exactly the bytes :func:`encode_joint_state`
-    writes for these names with only ``position`` set (empty frame id), else None.
+    """``(stamp_ns, position)`` if ``data`` are exactly the bytes :func:`encode_named_values`
+    writes for these names, else None.
 
     Everything but the stamp and the doubles is compared with a reference encoding.
     """
@@ -718,22 +391,6 @@ class Status:
     message: str = ""
     hardware_id: str = ""
     values: tuple[tuple[str, str], ...] = ()
-
-
-def decode_diagnostic_array(data: bytes) -> tuple[int, str, list[Status]]:
-    """``(stamp_ns, frame_id, statuses)`` of a serialized ``diagnostic_msgs/DiagnosticArray``;
-    raises :class:`CdrError`."""
-    _view, reader = _open(data)
-    sec, nanosec = reader.unpack("iI", 4)
-    frame_id = reader.string()
-    statuses = []
-    for _ in range(reader.count()):
-        (level,) = reader.unpack("B", 1)
-        name, message, hardware_id = reader.string(), reader.string(), reader.string()
-        flat = reader.string_list(2 * reader.count())
-        values = tuple(zip(flat[::2], flat[1::2], strict=True))
-        statuses.append(Status(level, name, message, hardware_id, values))
-    return sec * 1_000_000_000 + nanosec, frame_id, statuses
 
 
 def encode_diagnostic_array(stamp_ns: int, statuses: Sequence[Status],
@@ -754,3 +411,27 @@ def encode_diagnostic_array(stamp_ns: int, statuses: Sequence[Status],
             w.string(key)
             w.string(value)
     return bytes(w.out)
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """Serialized ``rosgraph_msgs/Clock`` (CDR little endian)."""
+    return _HEADER_LE + _stamp(stamp_ns)
+
+
+def encode_wrench_stamped(stamp_ns: int, frame_id: str, force=(0.0, 0.0, 0.0),
+                          torque=(0.0, 0.0, 0.0)) -> bytes:
+    """Serialized ``geometry_msgs/WrenchStamped`` (CDR little endian)."""
+    w = _Writer()
+    w.header(stamp_ns, frame_id)
+    w.fixed_doubles([*force, *torque])
+    return bytes(w.out)
+
+
+def read_header_stamp(data: bytes) -> int | None:
+    """``header.stamp`` [ns] of a serialized message that starts with a ``std_msgs/Header``
+    (or a ``builtin_interfaces/Time``, e.g. ``rosgraph_msgs/Clock``) in CDR of either byte
+    order; None for fewer than 12 bytes or another encapsulation."""
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        return None
+    sec, nanosec = struct.unpack_from("<iI" if data[1] else ">iI", data, 4)
+    return sec * _NS_PER_S + nanosec

@@ -34,6 +34,7 @@ from rclpy.node import Node
 
 from degwec_ros import topics as itf
 from degwec_ros.messages import STALE, status_bytes
+from degwec_ros.timegrid import nanoseconds_from_seconds, seconds_from_nanoseconds
 
 __all__ = ["NodeDiagnostics", "Report", "system_hardware_id", "NO_HARDWARE"]
 
@@ -82,8 +83,8 @@ class NodeDiagnostics:
         self._report = report
         self._progress = progress
         self._waiting_for = waiting_for
-        self._stale_after_ns = int(1e9 * (itf.STALE_AFTER_S if stale_after_s is None
-                                          else stale_after_s))
+        self._stale_after_ns = nanoseconds_from_seconds(
+            itf.STALE_AFTER_S if stale_after_s is None else stale_after_s)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
         self._last_progress: Hashable = progress() if progress is not None else None
@@ -106,8 +107,8 @@ class NodeDiagnostics:
             self._last_progress, self._since_ns = progress, now
         idle_ns = now - self._since_ns
         if idle_ns >= self._stale_after_ns:
-            return STALE, f"no {self._waiting_for} for {idle_ns * 1e-9:.0f} s; {message}", \
-                values
+            idle_s = seconds_from_nanoseconds(idle_ns)
+            return STALE, f"no {self._waiting_for} for {idle_s:.0f} s; {message}", values
         return level, message, values
 
     def publish(self) -> None:

@@ -5,9 +5,10 @@ Every node converts through these functions, so the layouts documented in
 :class:`MessageError` with a message that says what is wrong; nodes drop such messages with
 a throttled warning.
 
-Time: stamps are exact nanoseconds; a sampling instant is identified by its integer step
-index ``k = round((t - t0) / step)`` so that every node computes ``t_k = t0 + k * step`` with
-the same floating-point operations as the offline loop.
+The ``*_bytes`` functions build and read the serialized messages of the nodes' publishers
+and raw subscriptions: the bytes the project writes go through the fast paths of
+:mod:`degwec_ros.cdr`; any other serialized message is read by the middleware's
+deserializer and checked by the same rules.  Time and step indices: :mod:`degwec_ros.timegrid`.
 """
 
 from __future__ import annotations
@@ -18,41 +19,38 @@ from typing import Sequence
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from degwec_ros.cdr import (
-    CdrError,
     Status,
-    decode_diagnostic_array,
-    decode_header_stamp,
-    decode_joint_state,
-    decode_trajectory,
     encode_diagnostic_array,
-    encode_joint_state,
+    encode_named_values,
     encode_trajectory,
+    read_header_stamp,
     read_named_values,
     read_trajectory,
+)
+from degwec_ros.timegrid import (
+    GRID_TOLERANCE,
+    NS_PER_S,
+    nanoseconds_from_seconds,
+    nanoseconds_from_stamp,
+    seconds_from_nanoseconds,
 )
 from degwec_ros.topics import COST_JOINT_NAMES, STATE_JOINT_NAMES, WEIGHT_JOINT_NAMES
 
 __all__ = [
     "MessageError",
     "stamp_from_seconds",
-    "seconds_from_stamp",
-    "nanoseconds_from_stamp",
-    "step_index",
-    "nanoseconds_from_seconds",
     "named_values_msg",
     "named_values_bytes",
     "parse_named_values",
     "parse_named_values_bytes",
     "header_stamp_ns",
-    "parse_state",
     "parse_state_bytes",
-    "parse_costs",
     "parse_costs_bytes",
-    "parse_weights",
     "parse_weights_bytes",
     "trajectory_msg",
     "parse_trajectory",
@@ -62,7 +60,10 @@ __all__ = [
     "status_bytes",
     "status_values",
     "status_values_bytes",
-    "duration_from_seconds",
+    "OK",
+    "WARN",
+    "ERROR",
+    "STALE",
 ]
 
 
@@ -70,46 +71,16 @@ class MessageError(ValueError):
     """A message that does not have the documented layout or holds invalid values."""
 
 
-def nanoseconds_from_seconds(t: float) -> int:
-    """``t`` seconds as integer nanoseconds (rounded): the one conversion every stamp uses."""
-    return int(round(t * 1e9))
-
-
 def stamp_from_seconds(t: float) -> Time:
     """``builtin_interfaces/Time`` of ``t`` seconds (rounded to the nanosecond)."""
-    ns = nanoseconds_from_seconds(t)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = divmod(nanoseconds_from_seconds(t), NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
 
 
-def duration_from_seconds(t: float) -> Duration:
+def _duration_from_seconds(t: float) -> Duration:
     """``builtin_interfaces/Duration`` of ``t >= 0`` seconds."""
-    ns = nanoseconds_from_seconds(t)
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def nanoseconds_from_stamp(stamp) -> int:
-    """Exact nanoseconds of a Time/Duration message."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def seconds_from_stamp(stamp) -> float:
-    """Seconds of a Time/Duration message (for display; use :func:`step_index` for logic)."""
-    return nanoseconds_from_stamp(stamp) * 1e-9
-
-
-def step_index(stamp, t0: float, step_s: float, tolerance: float = 1e-3) -> int:
-    """Integer sampling index of ``stamp`` (a Time message or integer nanoseconds).
-
-    Raises MessageError if it is off the grid.
-    """
-    t = stamp * 1e-9 if isinstance(stamp, int) else seconds_from_stamp(stamp)
-    k_float = (t - t0) / step_s
-    k = int(round(k_float))
-    if abs(k_float - k) > tolerance or k < 0:
-        raise MessageError(
-            f"stamp {t!r} s is not on the sampling grid t0 + k * step (t0 = {t0!r} s, "
-            f"step = {step_s!r} s)")
-    return k
+    sec, nanosec = divmod(nanoseconds_from_seconds(t), NS_PER_S)
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 def named_values_msg(stamp: Time, names: Sequence[str], values: Sequence[float],
@@ -123,10 +94,10 @@ def named_values_msg(stamp: Time, names: Sequence[str], values: Sequence[float],
     return msg
 
 
-def named_values_bytes(stamp_ns: int, names: Sequence[str], values: Sequence[float],
-                       frame_id: str = "") -> bytes:
-    """The serialized form of :func:`named_values_msg` (for ``Publisher.publish(bytes)``)."""
-    return encode_joint_state(stamp_ns, names, [float(v) for v in values], frame_id=frame_id)
+def named_values_bytes(stamp_ns: int, names: Sequence[str], values: Sequence[float]) -> bytes:
+    """The serialized form of :func:`named_values_msg` with an empty frame id (for
+    ``Publisher.publish(bytes)``)."""
+    return encode_named_values(stamp_ns, names, values)
 
 
 def parse_named_values(msg: JointState, names: Sequence[str]) -> np.ndarray:
@@ -140,32 +111,30 @@ def _checked_named_values(got_names, values: np.ndarray, names: Sequence[str]) -
         raise MessageError(f"joint names {list(got_names)!r}: expected {list(names)!r}")
     if values.shape != (len(names),):
         raise MessageError(f"{values.size} values: expected {len(names)}")
-    if not all_finite(values):
+    if not _all_finite(values):
         raise MessageError(f"non-finite values {values.tolist()!r}")
     return values
 
 
-def _middleware_decode(data: bytes, msg_type, cdr_error: CdrError):
-    """``data`` deserialized by the middleware (for encapsulations :mod:`degwec_ros.cdr`
-    does not read); MessageError naming ``cdr_error`` if the bytes are no ``msg_type``."""
-    from rclpy.serialization import deserialize_message
-
+def _deserialized(data: bytes, msg_type):
+    """``data`` deserialized by the middleware; MessageError if they are no ``msg_type``."""
     try:
         return deserialize_message(data, msg_type)
     except Exception:  # noqa: BLE001 - any failure means: not such a message
-        raise MessageError(f"not a serialized {msg_type.__name__}: {cdr_error}") from None
+        raise MessageError(f"{len(data)} bytes: not a serialized {msg_type.__name__} (the "
+                           "middleware cannot deserialize them)") from None
 
 
 def header_stamp_ns(data: bytes, msg_type) -> int:
     """``header.stamp`` [ns] of the serialized ``msg_type`` message ``data`` (a raw
     subscription's bytes) without decoding the rest; MessageError if it cannot be read."""
-    try:
-        return decode_header_stamp(data)
-    except CdrError as exc:
-        return nanoseconds_from_stamp(_middleware_decode(data, msg_type, exc).header.stamp)
+    stamp_ns = read_header_stamp(data)
+    if stamp_ns is None:
+        return nanoseconds_from_stamp(_deserialized(data, msg_type).header.stamp)
+    return stamp_ns
 
 
-def all_finite(values: np.ndarray) -> bool:
+def _all_finite(values: np.ndarray) -> bool:
     """True if no element is inf or NaN (a finite sum proves it without a boolean array)."""
     return math.isfinite(float(values.sum())) or bool(np.isfinite(values).all())
 
@@ -175,35 +144,15 @@ def parse_named_values_bytes(data: bytes, names: Sequence[str]) -> tuple[int, np
     bytes), checked like :func:`parse_named_values`.
 
     The bytes the project's publishers write are read at their known offsets
-    (:func:`degwec_ros.cdr.read_named_values`); any other JointState is decoded in full,
-    and bytes in an encapsulation :mod:`degwec_ros.cdr` does not read go to the
-    middleware's deserializer.  Bytes that are no JointState raise MessageError.
+    (:func:`degwec_ros.cdr.read_named_values`); any other message goes to the middleware's
+    deserializer.  Bytes that are no JointState raise MessageError.
     """
     fast = read_named_values(data, names)
     if fast is not None:  # names and count are as expected: only finiteness is left
         stamp_ns, values = fast
         return stamp_ns, _checked_named_values(names, values, names)
-    try:
-        state = decode_joint_state(data)
-    except CdrError as exc:
-        msg = _middleware_decode(data, JointState, exc)
-        return nanoseconds_from_stamp(msg.header.stamp), parse_named_values(msg, names)
-    return state.stamp_ns, _checked_named_values(state.names, state.position, names)
-
-
-def parse_state(msg: JointState) -> np.ndarray:
-    """``[theta, delta, z1, z2, z3, u]`` of a ``plant/state`` message."""
-    return parse_named_values(msg, STATE_JOINT_NAMES)
-
-
-def parse_costs(msg: JointState) -> np.ndarray:
-    """``[J1, J1_with_storage, J2, u_applied, u_applied_sum]`` of a ``plant/costs`` message."""
-    return parse_named_values(msg, COST_JOINT_NAMES)
-
-
-def parse_weights(msg: JointState) -> tuple[float, float]:
-    """``(w1, w2)`` of a ``weight_ctrl/weights`` message; both in [0, 1]."""
-    return _checked_weights(parse_named_values(msg, WEIGHT_JOINT_NAMES))
+    msg = _deserialized(data, JointState)
+    return nanoseconds_from_stamp(msg.header.stamp), parse_named_values(msg, names)
 
 
 def _checked_weights(w: np.ndarray) -> tuple[float, float]:
@@ -246,7 +195,7 @@ def trajectory_msg(stamp: Time, joint_names: Sequence[str], step_s: float,
     for k, row in enumerate(samples):
         point = JointTrajectoryPoint()
         setattr(point, field, row.tolist())
-        point.time_from_start = duration_from_seconds(k * step_s)
+        point.time_from_start = _duration_from_seconds(k * step_s)
         points.append(point)
     msg.points = points
     return msg
@@ -254,39 +203,32 @@ def trajectory_msg(stamp: Time, joint_names: Sequence[str], step_s: float,
 
 def parse_trajectory(msg: JointTrajectory, joint_names: Sequence[str], step_s: float,
                      min_points: int, field: str = "positions") -> np.ndarray:
-    """Samples (n_points, n_joints) of a trajectory; checks joints, timing and finiteness."""
-    times_ns = np.array([nanoseconds_from_stamp(p.time_from_start) for p in msg.points],
-                        dtype=np.int64)
-    rows = [getattr(p, field) for p in msg.points]
-    return _checked_samples(msg.joint_names, times_ns, rows, joint_names, step_s, min_points,
-                            field)
+    """Samples (n_points, n_joints) of a trajectory; checks joints, timing and finiteness.
 
-
-def _checked_samples(names: Sequence[str], times_ns: np.ndarray, rows, joint_names,
-                     step_s: float, min_points: int, field: str) -> np.ndarray:
-    """The checks shared by both trajectory parsers; ``rows`` are the values of ``field``
-    per point (a 2-D array or a sequence of sequences)."""
-    if list(names) != list(joint_names):
-        raise MessageError(f"joints {list(names)!r}: expected {list(joint_names)!r}")
-    n_points = len(times_ns)
+    Point j must be at ``j * step_s`` (to within the grid tolerance of
+    :mod:`degwec_ros.timegrid`) and carry one value per joint in ``field``.
+    """
+    if list(msg.joint_names) != list(joint_names):
+        raise MessageError(f"joints {list(msg.joint_names)!r}: expected {list(joint_names)!r}")
+    n_points = len(msg.points)
     if n_points < min_points:
         raise MessageError(f"{n_points} points: expected at least {min_points}")
-    expected = np.arange(n_points, dtype=np.int64) * nanoseconds_from_seconds(step_s)
-    off = np.flatnonzero(np.abs(times_ns - expected) > 1000)
+    step_ns = nanoseconds_from_seconds(step_s)
+    times_ns = np.array([nanoseconds_from_stamp(p.time_from_start) for p in msg.points],
+                        dtype=np.int64)
+    off = np.flatnonzero(np.abs(times_ns - np.arange(n_points, dtype=np.int64) * step_ns)
+                         > GRID_TOLERANCE * step_ns)
     if off.size:
         k = int(off[0])
-        raise MessageError(f"point {k} at {float(times_ns[k]) * 1e-9!r} s: expected "
-                           f"{k * step_s!r} s")
+        raise MessageError(f"point {k} at {seconds_from_nanoseconds(int(times_ns[k]))!r} s: "
+                           f"expected {k * step_s!r} s")
     width = len(joint_names)
-    if isinstance(rows, np.ndarray) and rows.ndim == 2 and rows.shape[1] == width:
-        samples = rows
-    else:
-        lengths = [len(v) for v in rows]
-        bad = next((k for k, n in enumerate(lengths) if n != width), None)
-        if bad is not None:
-            raise MessageError(f"point {bad} has {lengths[bad]} {field}: expected {width}")
-        samples = np.asarray(rows, dtype=float).reshape(n_points, width)
-    if not np.all(np.isfinite(samples)):
+    rows = [getattr(p, field) for p in msg.points]
+    bad = next((k for k, row in enumerate(rows) if len(row) != width), None)
+    if bad is not None:
+        raise MessageError(f"point {bad} has {len(rows[bad])} {field}: expected {width}")
+    samples = np.asarray(rows, dtype=float).reshape(n_points, width)
+    if not _all_finite(samples):
         raise MessageError("non-finite samples")
     return samples
 
@@ -305,26 +247,21 @@ def parse_trajectory_bytes(data: bytes, joint_names: Sequence[str], step_s: floa
                            min_points: int, field: str = "positions") -> tuple[int, np.ndarray]:
     """``(stamp_ns, samples)`` of a serialized trajectory, checked like :func:`parse_trajectory`.
 
-    Bytes in a CDR encapsulation :mod:`degwec_ros.cdr` does not read are handed to the
-    middleware's deserializer instead; bytes that are no JointTrajectory raise MessageError.
+    The bytes :func:`trajectory_bytes` writes are read at their known offsets
+    (:func:`degwec_ros.cdr.read_trajectory`); any other message goes to the middleware's
+    deserializer.  Bytes that are no JointTrajectory raise MessageError.
     """
     fast = read_trajectory(data, joint_names, field, nanoseconds_from_seconds(step_s))
     if fast is not None:  # the project's own encoding: names, counts and times are as expected
         stamp_ns, samples = fast
         if samples.shape[0] < min_points:
             raise MessageError(f"{samples.shape[0]} points: expected at least {min_points}")
-        if not all_finite(samples):
+        if not _all_finite(samples):
             raise MessageError("non-finite samples")
         return stamp_ns, samples
-    try:
-        traj = decode_trajectory(data)
-    except CdrError as exc:
-        msg = _middleware_decode(data, JointTrajectory, exc)
-        return (nanoseconds_from_stamp(msg.header.stamp),
-                parse_trajectory(msg, joint_names, step_s, min_points, field))
-    return traj.stamp_ns, _checked_samples(traj.joint_names, traj.times_ns,
-                                           traj.samples[field], joint_names, step_s,
-                                           min_points, field)
+    msg = _deserialized(data, JointTrajectory)
+    return (nanoseconds_from_stamp(msg.header.stamp),
+            parse_trajectory(msg, joint_names, step_s, min_points, field))
 
 
 def status_msg(stamp: Time, name: str, hardware_id: str, level: int, message: str,
@@ -369,12 +306,8 @@ def status_values(msg: DiagnosticArray) -> dict[str, str]:
 def status_values_bytes(data: bytes) -> tuple[int, dict[str, str]]:
     """``(stamp_ns, key/values of the first status)`` of a serialized DiagnosticArray (a raw
     subscription's bytes); MessageError if the bytes are no DiagnosticArray."""
-    try:
-        stamp_ns, _frame_id, statuses = decode_diagnostic_array(data)
-    except CdrError as exc:
-        msg = _middleware_decode(data, DiagnosticArray, exc)
-        return nanoseconds_from_stamp(msg.header.stamp), status_values(msg)
-    return stamp_ns, dict(statuses[0].values) if statuses else {}
+    msg = _deserialized(data, DiagnosticArray)
+    return nanoseconds_from_stamp(msg.header.stamp), status_values(msg)
 
 
 OK = DiagnosticStatus.OK

@@ -43,9 +43,9 @@ from degwec_ros.messages import (
     parse_state_bytes,
     status_values,
     status_values_bytes,
-    step_index,
 )
 from degwec_ros.polling import PolledGroup, never_called, take_all
+from degwec_ros.timegrid import OffGridError, step_index
 
 __all__ = ["RunMonitor", "MONITOR_QOS", "MONITOR_STATUS_QOS", "STARTUP_STATUS_TOPICS"]
 
@@ -162,7 +162,7 @@ class RunMonitor(Node):
     def _step(self, stamp) -> _Step | None:
         try:
             k = step_index(stamp, self.t0, self.step_s)
-        except MessageError:
+        except OffGridError:
             self.malformed += 1
             return None
         return self.steps.setdefault(k, _Step())
@@ -192,7 +192,7 @@ class RunMonitor(Node):
         self.node_status[node] = values
         try:
             self.status_step[node] = step_index(stamp_ns, self.t0, self.step_s)
-        except MessageError:
+        except OffGridError:
             pass
         if topic_name == itf.TOPIC_PLANT_STATUS:
             if values.get("finished") == "true":

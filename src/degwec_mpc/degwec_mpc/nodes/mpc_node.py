@@ -41,18 +41,22 @@ from degwec_ros.messages import (
     OK,
     WARN,
     MessageError,
-    nanoseconds_from_seconds,
     parse_state_bytes,
     parse_trajectory_bytes,
     parse_weights_bytes,
     stamp_from_seconds,
     status_bytes,
     status_msg,
-    step_index,
     trajectory_bytes,
 )
 from degwec_ros.node_main import run_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
+from degwec_ros.timegrid import (
+    OffGridError,
+    nanoseconds_from_seconds,
+    seconds_from_nanoseconds,
+    step_index,
+)
 
 __all__ = ["MpcNode", "main", "PARAMS"]
 
@@ -140,8 +144,8 @@ class MpcNode(Node):
         self._supervisor_silent = False
         self._min_plan_subscribers = int(get("min_plan_subscribers"))
         self._readers_ok = self._min_plan_subscribers == 0
-        self._readers_deadline_ns = self._steady.now().nanoseconds + int(
-            PLAN_READERS_WAIT_S * 1e9)
+        self._readers_deadline_ns = self._steady.now().nanoseconds + nanoseconds_from_seconds(
+            PLAN_READERS_WAIT_S)
         self.create_timer(0.05, self._on_watchdog, clock=self._steady)
         self._diagnostics = NodeDiagnostics(
             self, "solver", system_hardware_id(prefix), self._status_report,
@@ -167,7 +171,7 @@ class MpcNode(Node):
         try:
             stamp_ns, state = parse_state_bytes(data)
             k = step_index(stamp_ns, self._t0, self._step)
-        except MessageError as exc:
+        except (MessageError, OffGridError) as exc:
             self._drop("dropped_states", "state", exc)
             return
         if k == self._last_solved_k and self._last_plan is not None:
@@ -190,7 +194,7 @@ class MpcNode(Node):
                 field="effort")
             k = step_index(stamp_ns, self._t0, self._step)
             forecast = samples[:, 0]
-        except MessageError as exc:
+        except (MessageError, OffGridError) as exc:
             self._drop("dropped_forecasts", "forecast", exc)
             return
         if k <= self._last_solved_k:
@@ -205,7 +209,7 @@ class MpcNode(Node):
         try:
             stamp_ns, weights = parse_weights_bytes(data)
             k = step_index(stamp_ns, self._t0, self._step)
-        except MessageError as exc:
+        except (MessageError, OffGridError) as exc:
             self._drop("dropped_weights", "weights", exc)
             return
         if k < self._weights_k:
@@ -227,7 +231,7 @@ class MpcNode(Node):
         since = self._weights_wait_since_ns
         if since is None or self._supervisor_silent:
             return
-        waited = (self._steady.now().nanoseconds - since) * 1e-9
+        waited = seconds_from_nanoseconds(self._steady.now().nanoseconds - since)
         if waited <= self.get_parameter("weights_timeout_s").value:
             return
         self._supervisor_silent = True

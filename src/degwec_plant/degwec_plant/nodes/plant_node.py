@@ -54,12 +54,17 @@ from degwec_ros.messages import (
     WARN,
     MessageError,
     named_values_bytes,
-    nanoseconds_from_seconds,
     parse_trajectory_bytes,
     status_bytes,
 )
 from degwec_ros.node_main import run_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
+from degwec_ros.timegrid import (
+    OffGridError,
+    nanoseconds_from_seconds,
+    seconds_from_nanoseconds,
+    step_index,
+)
 
 __all__ = ["PlantNode", "main", "PARAMS"]
 
@@ -329,7 +334,7 @@ class PlantNode(Node):
     def _exit(self) -> None:
         """End spinning (and so the process) once the readers have acknowledged the final
         instant and status, or after :data:`EXIT_LINGER_S`."""
-        deadline = self._steady.now().nanoseconds + int(EXIT_LINGER_S * 1e9)
+        deadline = self._steady.now().nanoseconds + nanoseconds_from_seconds(EXIT_LINGER_S)
         pending = [self._pub_status, self._pub_state, self._pub_costs, self._pub_clock,
                    self._pub_joints]
         poll = Duration(nanoseconds=10_000_000)
@@ -358,7 +363,7 @@ class PlantNode(Node):
             event = "held" if self.get_parameter("hold").value else "waiting"
             return self._status_report(event)
         level, message, values = self._status_report(self._last_event)
-        waited = (self._steady.now().nanoseconds - self._published_at_ns) * 1e-9
+        waited = seconds_from_nanoseconds(self._steady.now().nanoseconds - self._published_at_ns)
         # Lockstep: a plan that is this late is worth a warning before the safe input comes.
         if not self._finished and not self._paused and self._time_mode == "lockstep" \
                 and waited > itf.STALE_AFTER_S:
@@ -383,8 +388,8 @@ class PlantNode(Node):
         values.update({"t_s": self._t(self._k), "finished": self._finished,
                        "paused": self._paused, "step_index": self._k,
                        "J1_MJ": self._sim.J1, "J2": self._sim.J2,
-                       "wall_time_s": (self._steady.now().nanoseconds
-                                       - self._start_wall_ns) * 1e-9,
+                       "wall_time_s": seconds_from_nanoseconds(
+                           self._steady.now().nanoseconds - self._start_wall_ns),
                        "time_mode": self._time_mode, "event": event})
         return level, message, values
 
@@ -445,12 +450,11 @@ class PlantNode(Node):
             self.get_logger().warning(f"dropped malformed plan: {exc}",
                                       throttle_duration_sec=5.0)
             return
-        k_plan = int(round((stamp_ns * 1e-9 - self._t0) / self._step))
-        if abs(stamp_ns - nanoseconds_from_seconds(self._t(k_plan))) > 1000:
+        try:
+            k_plan = step_index(stamp_ns, self._t0, self._step)
+        except OffGridError as exc:
             self.counters["plans_malformed"] += 1
-            self.get_logger().warning(
-                f"dropped plan stamped {stamp_ns * 1e-9!r} s: not on the sampling grid",
-                throttle_duration_sec=5.0)
+            self.get_logger().warning(f"dropped plan: {exc}", throttle_duration_sec=5.0)
             return
         self._latest_plan = (k_plan, samples[:, 0])
         if self._time_mode != "lockstep" or self._finished or not self._started:
@@ -468,7 +472,7 @@ class PlantNode(Node):
         if self._hold:
             self._start_wall_ns = self._steady.now().nanoseconds
             return
-        waited = (self._steady.now().nanoseconds - self._start_wall_ns) * 1e-9
+        waited = seconds_from_nanoseconds(self._steady.now().nanoseconds - self._start_wall_ns)
         if self._peers_ready() or waited > self.get_parameter("start_timeout_s").value:
             if not self._peers_ready():
                 self.get_logger().warning(
@@ -485,13 +489,13 @@ class PlantNode(Node):
         if self._paused or self._finished:
             return
         now = self._steady.now().nanoseconds
-        waited = (now - self._published_at_ns) * 1e-9
+        waited = seconds_from_nanoseconds(now - self._published_at_ns)
         if waited > self.get_parameter("plan_timeout_s").value:
             self.get_logger().warning(
                 f"no plan for t = {self._t(self._k)} s within {waited:.2f} s: applying the "
                 "safe input u = 0", throttle_duration_sec=5.0)
             self._advance(0.0, "safe")
-        elif not self._resent and (now - self._resend_from_ns) * 1e-9 \
+        elif not self._resent and seconds_from_nanoseconds(now - self._resend_from_ns) \
                 > self.get_parameter("resend_after_s").value:
             self._republish_state()
 

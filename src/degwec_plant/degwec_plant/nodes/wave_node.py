@@ -30,13 +30,12 @@ from degwec_ros.messages import (
     OK,
     MessageError,
     header_stamp_ns,
-    nanoseconds_from_seconds,
     status_bytes,
-    step_index,
     trajectory_bytes,
 )
 from degwec_ros.node_main import run_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
+from degwec_ros.timegrid import OffGridError, nanoseconds_from_seconds, step_index
 
 __all__ = ["WaveNode", "main", "PARAMS"]
 
@@ -109,7 +108,8 @@ class WaveNode(Node):
         self._ahead = bool(get("publish_ahead"))
         self._min_readers = int(get("min_forecast_subscribers"))
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._readers_deadline_ns = self._steady.now().nanoseconds + int(READERS_WAIT_S * 1e9)
+        self._readers_deadline_ns = (self._steady.now().nanoseconds
+                                     + nanoseconds_from_seconds(READERS_WAIT_S))
         self._held_k: int | None = None  # an instant held back until the readers match
         if self._min_readers:
             self._readers_timer = self.create_timer(0.02, self._on_readers_tick,
@@ -131,7 +131,7 @@ class WaveNode(Node):
         self.counters["states_received"] += 1
         try:
             k = step_index(header_stamp_ns(data, JointState), self._t0, self._step)
-        except MessageError as exc:
+        except (MessageError, OffGridError) as exc:
             self.counters["states_dropped"] += 1
             self.get_logger().warning(f"ignored state: {exc}", throttle_duration_sec=5.0)
             return

@@ -8,7 +8,8 @@ Topics (absolute names under the read-only parameter ``topic_prefix``, default `
 -------------------------------------------------------------------------------------------
 ``plant/costs`` (sensor_msgs/JointState, ``CONTROL_STREAM``) in
     ``position`` laid out as ``COST_JOINT_NAMES``; ``header.stamp`` = sim time ``t_k`` of the
-    state after ``k`` steps.  The step index is ``k = round((t_k - t_start_s) / step_s)``.
+    state after ``k`` steps: ``t_k = t_start_s + k * step_s``
+    (:func:`degwec_ros.timegrid.step_index`); the rule gets that ``t_k``.
     The damage is ``J2`` and the activity sample is ``u_applied_kV2`` (the input at the end
     of the last period, i.e. the sample the MPC applied at ``t_k``).
 ``weight_ctrl/weights`` (sensor_msgs/JointState, ``LATCHED``) out
@@ -80,6 +81,13 @@ from degwec_ros.messages import (
 )
 from degwec_ros.node_main import run_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
+from degwec_ros.timegrid import (
+    OffGridError,
+    grid_seconds,
+    nanoseconds_from_seconds,
+    seconds_from_nanoseconds,
+    step_index,
+)
 from degwec_ros.topics import (
     CONTROL_STREAM,
     COST_JOINT_NAMES,
@@ -106,8 +114,6 @@ NODE_NAME = "weight_ctrl"
 
 #: Period of throttled warnings about malformed input [s].
 WARN_THROTTLE_S = 5.0
-#: A stamp may be off the step grid by this fraction of a step (rounding of sim time).
-STEP_GRID_TOLERANCE = 0.01
 #: Largest state file restored at start [bytes] (a saved state is a few kB).
 MAX_STATE_FILE_BYTES = 10_000_000
 
@@ -172,17 +178,6 @@ PARAMS = (
 _CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(WeightControllerConfig))
 
 
-def _seconds(stamp_ns: int) -> float:
-    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-    return sec + nanosec * 1e-9
-
-
-def _nanoseconds(time_s: float) -> int:
-    sec = math.floor(time_s)
-    nanosec = min(round((time_s - sec) * 1e9), 999_999_999)
-    return int(sec) * 1_000_000_000 + int(nanosec)
-
-
 class WeightCtrlNode(Node):
     """Supervisor that moves the MPC weight index so the damage meets its budget.
 
@@ -220,17 +215,16 @@ class WeightCtrlNode(Node):
 
         self._dropped = 0
         self._last_problem = ""
-        self._last_stamp_s: float | None = None
         self._last_evaluation: Decision | None = None
         history = self._controller.history
-        start_stamp = _nanoseconds(history[-1].time_s) if history else 0
-        if history:
-            self._last_stamp_s = history[-1].time_s
+        start_stamp = nanoseconds_from_seconds(history[-1].time_s) if history else 0
+        #: Stamp [ns] of the last costs message taken (None before the first).
+        self._last_stamp_ns: int | None = start_stamp if history else None
         self._announced_k = -1
         self._published_index: int | None = None
         self._diagnostics = NodeDiagnostics(
             self, "weight index", system_hardware_id(prefix), self._diagnostic_report,
-            progress=lambda: self._last_stamp_s, waiting_for="plant costs")
+            progress=lambda: self._last_stamp_ns, waiting_for="plant costs")
         # The start value; also the status a reader of weight_ctrl/status (transient local)
         # gets first, so that it knows the status publisher has matched it.
         self._publish(start_stamp, step_index=None, damage=math.nan)
@@ -322,22 +316,16 @@ class WeightCtrlNode(Node):
             f"dropped plant/costs message ({self._dropped} so far): {problem}",
             throttle_duration_sec=WARN_THROTTLE_S)
 
-    def _step_index(self, time_s: float) -> tuple[int | None, str]:
+    def _step_index(self, stamp_ns: int) -> tuple[int | None, str]:
         """Step index of a stamp, or None and the reason why the stamp is unusable."""
-        step_s = self._controller.config.step_s
-        t_start = self.get_parameter("t_start_s").value
-        if not math.isfinite(time_s):
-            return None, f"stamp {time_s!r} is not finite"
-        if self._last_stamp_s is not None and time_s <= self._last_stamp_s:
-            return None, (f"stamp {time_s:.9g} s is not after the last one "
-                          f"{self._last_stamp_s:.9g} s")
-        steps = (time_s - t_start) / step_s
-        k = round(steps)
-        if abs(steps - k) > STEP_GRID_TOLERANCE:
-            return None, (f"stamp {time_s:.9g} s is not on the {step_s:g} s step grid "
-                          f"starting at {t_start:g} s")
-        if k < 0:
-            return None, f"stamp {time_s:.9g} s is before t_start_s {t_start:g} s"
+        if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
+            return None, (f"stamp {seconds_from_nanoseconds(stamp_ns):.9g} s is not after "
+                          f"the last one {seconds_from_nanoseconds(self._last_stamp_ns):.9g} s")
+        try:
+            k = step_index(stamp_ns, self.get_parameter("t_start_s").value,
+                           self._controller.config.step_s)
+        except OffGridError as exc:
+            return None, str(exc)
         last_k = self._controller.last_step_index
         if last_k is not None and k <= last_k:
             return None, f"step {k} is not after the recorded step {last_k}"
@@ -349,22 +337,24 @@ class WeightCtrlNode(Node):
         except MessageError as exc:
             self._drop(str(exc))
             return
-        time_s = _seconds(stamp_ns)
-        k, problem = self._step_index(time_s)
+        k, problem = self._step_index(stamp_ns)
         if k is None:
             self._drop(problem)
             return
+        # t_k as the offline loop computes it (the stamp is that time, rounded to the ns)
+        time_s = grid_seconds(k, self.get_parameter("t_start_s").value,
+                              self._controller.config.step_s)
         try:
             _, costs = parse_costs_bytes(data)
         except MessageError as exc:
             # Answer with the unchanged weights so that a lockstep MPC is not blocked.
             self._drop(f"{exc} (at t = {time_s:.9g} s; weights kept)")
-            self._last_stamp_s = time_s
+            self._last_stamp_ns = stamp_ns
             self._answer(stamp_ns, k, math.nan, status=True)
             return
         damage = float(costs[_DAMAGE])
         decision = self._controller.update(k, time_s, damage, float(costs[_U_APPLIED]))
-        self._last_stamp_s = time_s
+        self._last_stamp_ns = stamp_ns
         if decision.evaluated:
             self._last_evaluation = decision
             self._save_state()
@@ -390,9 +380,9 @@ class WeightCtrlNode(Node):
             self._announced_k = max(self._announced_k, k)
         # (never with fixed_w2: the controller is not adaptive then)
         if not self._controller.may_change_at(k + 1) and self._announced_k < k + 1:
-            t_next = self.get_parameter("t_start_s").value \
-                + (k + 1) * self._controller.config.step_s
-            self._publish_weights(_nanoseconds(t_next))
+            t_next = grid_seconds(k + 1, self.get_parameter("t_start_s").value,
+                                  self._controller.config.step_s)
+            self._publish_weights(nanoseconds_from_seconds(t_next))
             self._announced_k = k + 1
         self._publish_index()
         if status:
