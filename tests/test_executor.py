@@ -6,6 +6,8 @@ that passes on one and fails on the other.
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from conftest import spin_until
 from rcl_interfaces.srv import GetParameters
@@ -57,6 +59,33 @@ def _send_until(ex, pub, received, n: int = 1, timeout_s: float = 10.0) -> bool:
             pub.publish(Int32(data=len(received)))
         return len(received) >= n
     return spin_until(ex, condition, timeout_s)
+
+
+def test_the_node_fixture_runs_on_the_executor_the_environment_names(executor):
+    # CI runs the node tests a second time with DEGWEC_EXECUTOR=rclpy: there they must really
+    # run on rclpy's executor
+    expected = SingleThreadedExecutor if os.environ.get(EXECUTOR_ENV) == "rclpy" \
+        else LeanExecutor
+    assert type(executor) is expected
+
+
+@pytest.mark.parametrize(("value", "expected"), [("rclpy", SingleThreadedExecutor),
+                                                  ("", LeanExecutor), ("lean", LeanExecutor)])
+def test_the_node_entry_point_spins_on_the_executor_the_environment_names(monkeypatch, value,
+                                                                          expected):
+    from degwec_ros.node_main import run_node
+
+    spun = []
+
+    def spin(self) -> None:
+        spun.append(type(self))
+        raise KeyboardInterrupt  # the entry point's way out
+
+    monkeypatch.setattr(SingleThreadedExecutor, "spin", spin)
+    monkeypatch.setattr(LeanExecutor, "spin", spin)
+    monkeypatch.setenv(EXECUTOR_ENV, value)
+    run_node(lambda: Node("executor_probe"), "probe", args=["probe"])
+    assert spun == [expected]
 
 
 def test_make_executor_follows_the_environment(monkeypatch, ros_context):

@@ -31,9 +31,13 @@ use, and keeps its entity lists between waits:
   (rclpy's executor runs no other callback of that group until the coroutine finishes).
 * Exceptions raised by a callback propagate out of :meth:`spin_once`, as with rclpy.
 
-Built on the same ``rcl`` wait-set binding rclpy's own executors use (Jazzy).  Set the
-environment variable ``DEGWEC_EXECUTOR=rclpy`` to run the nodes on rclpy's
-``SingleThreadedExecutor`` instead (:func:`make_executor`).
+Built on the same ``rcl`` wait-set binding rclpy's own executors use (Jazzy); every rclpy
+internal it needs is named in :mod:`degwec_ros._rclpy_private`.  Set the environment
+variable ``DEGWEC_EXECUTOR=rclpy`` to run the nodes on rclpy's ``SingleThreadedExecutor``
+instead (:func:`make_executor`).
+
+Measured with ``bench/bench_executor.py`` (one publish + wake-up + callback on a node shaped
+like the MPC's): about 70 us of CPU per message here against 280 us with rclpy's executor.
 """
 
 from __future__ import annotations
@@ -50,10 +54,11 @@ from rclpy.executors import (
     SingleThreadedExecutor,
     TimeoutObject,
 )
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.subscription import Subscription
 from rclpy.task import Task
 from rclpy.waitable import NumberOfEntities
+
+from degwec_ros import _rclpy_private as private
+from degwec_ros.timegrid import nanoseconds_from_seconds
 
 __all__ = ["EVENT_POLL_S", "EXECUTOR_ENV", "EXECUTORS", "LeanExecutor", "make_executor"]
 
@@ -118,8 +123,7 @@ class _Layout:
         for node in self.nodes:
             for sub in node.subscriptions:
                 if allowed(sub):
-                    message_only = sub._callback_type is Subscription.CallbackType.MessageOnly
-                    self.subscriptions.append((sub, message_only))
+                    self.subscriptions.append((sub, private.is_message_only(sub)))
             self.timers.extend(t for t in node.timers if allowed(t))
             self.clients.extend(c for c in node.clients if allowed(c))
             self.services.extend(s for s in node.services if allowed(s))
@@ -129,7 +133,7 @@ class _Layout:
                     kind = self.events if isinstance(waitable, EventHandler) else self.waitables
                     kind.append(waitable)
         # The executor's own guard condition (wake) and the SIGINT one wake the wait only.
-        self.own_guards = [g for g in (executor._guard, executor._sigint_gc) if g]
+        self.own_guards = private.wake_guards(executor)
         self.handles = ([s.handle for s, _ in self.subscriptions]
                         + [t.handle for t in self.timers] + [c.handle for c in self.clients]
                         + [s.handle for s in self.services]
@@ -181,7 +185,7 @@ class _Layout:
         if wait_set is None:
             count = self.count + self.event_count if with_events else self.count
             with context.handle:
-                wait_set = _rclpy.WaitSet(
+                wait_set = private.WaitSet(
                     count.num_subscriptions, count.num_guard_conditions, count.num_timers,
                     count.num_clients, count.num_services, count.num_events, context.handle)
             self.wait_sets[with_events] = wait_set
@@ -233,30 +237,26 @@ class LeanExecutor(Executor):
         self._spin_once_impl(_timeout_ns(timeout_sec))
 
     def spin_once_until_future_complete(self, future, timeout_sec=None) -> None:
-        future.add_done_callback(lambda _future: self._guard and self._guard.trigger())
+        # (the guard trigger of rclpy's wake, without this class's rebuild of the lists)
+        future.add_done_callback(lambda _future: Executor.wake(self))
         if future.done():
             return
         self._spin_once_impl(_timeout_ns(timeout_sec))
 
     def _run_tasks(self) -> None:
         """Resume pending tasks (coroutines, create_task) once, before the next wait."""
-        with self._tasks_lock:
-            tasks = [entry for entry in self._tasks if not entry[0].done()]
-            self._tasks = tasks
-        for task, _entity, _node in tasks:
+        for task, _entity, _node in private.pending_tasks(self):
             if not task.executing() and not task.done():
                 task()
                 if task.exception() is not None:
-                    with self._tasks_lock:
-                        self._tasks = [e for e in self._tasks if e[0] is not task]
+                    private.remove_task(self, task)
                     raise task.exception()
 
     def _call(self, callback, *args) -> None:
         """Call a callback; a coroutine callback becomes a task (resumed until done)."""
         if inspect.iscoroutinefunction(callback):
             task = Task(callback, args, executor=self)
-            with self._tasks_lock:
-                self._tasks.append((task, None, None))
+            private.add_task(self, task)
             task()
             if task.exception() is not None:
                 raise task.exception()
@@ -264,20 +264,20 @@ class LeanExecutor(Executor):
             callback(*args)
 
     def _spin_once_impl(self, timeout_ns: int) -> None:
-        if self._is_shutdown:
+        if private.is_shut_down(self):
             return
-        if self._tasks:
+        if private.has_tasks(self):
             self._run_tasks()
         with self._layout_lock:
-            if self._is_shutdown:
+            if private.is_shut_down(self):
                 return
-            with self._nodes_lock:
-                layout = self._layout
-                if self._stale or layout is None or layout.nodes != list(self._nodes):
-                    if layout is not None:
-                        layout.release()
-                    self._stale = False
-                    layout = self._layout = _Layout(self, self._nodes)
+            nodes = self.get_nodes()
+            layout = self._layout
+            if self._stale or layout is None or layout.nodes != nodes:
+                if layout is not None:
+                    layout.release()
+                self._stale = False
+                layout = self._layout = _Layout(self, nodes)
             layout.hold()
             self._spinning = True
         try:
@@ -286,7 +286,7 @@ class LeanExecutor(Executor):
             with self._layout_lock:
                 self._spinning = False
                 layout.unhold()
-                if (self._stale or self._is_shutdown) and self._layout is not None:
+                if (self._stale or private.is_shut_down(self)) and self._layout is not None:
                     self._layout.release()
                     self._layout = None
 
@@ -296,7 +296,7 @@ class LeanExecutor(Executor):
         now_ns = time.monotonic_ns()
         events = layout.events if now_ns >= self._events_due_ns else ()
         if events:
-            self._events_due_ns = now_ns + int(EVENT_POLL_S * 1e9)
+            self._events_due_ns = now_ns + nanoseconds_from_seconds(EVENT_POLL_S)
         elif layout.events:
             due = self._events_due_ns - now_ns
             timeout_ns = due if timeout_ns < 0 else min(timeout_ns, due)
@@ -306,7 +306,7 @@ class LeanExecutor(Executor):
             for waitable in waitables:
                 waitable.__enter__()
                 entered.append(waitable)
-            wait_set = layout.wait_set(self._context, bool(events))
+            wait_set = layout.wait_set(self.context, bool(events))
             for sub, _ in layout.subscriptions:
                 wait_set.add_subscription(sub.handle)
             for client in layout.clients:
@@ -321,11 +321,11 @@ class LeanExecutor(Executor):
                 wait_set.add_guard_condition(own.handle)
             for waitable in waitables:
                 waitable.add_to_wait_set(wait_set)
-            with self._context.handle:
+            with self.context.handle:
                 wait_set.wait(timeout_ns)
-            if self._is_shutdown:
+            if private.is_shut_down(self):
                 return
-            if not self._context.ok():
+            if not self.context.ok():
                 raise ExternalShutdownException()
             pointers = layout.pointers
             ready_waitables = [w for w in waitables if w.is_ready(wait_set)]
@@ -344,7 +344,7 @@ class LeanExecutor(Executor):
                 timer.handle.call_timer()
             taken_subs = []
             for sub, message_only in ready_subs:
-                info = sub.handle.take_message(sub.msg_type, sub.raw)
+                info = private.take_message(sub, sub.raw)
                 if info is not None:
                     taken_subs.append((sub, info[:1] if message_only else info))
             taken_clients = [(c, c.handle.take_response(c.srv_type.Response))
@@ -356,8 +356,8 @@ class LeanExecutor(Executor):
                 waitable.__exit__(None, None, None)
             layout.unhold()
         for waitable, data in taken_waitables:
-            for future in waitable._futures:
-                future._set_executor(self)
+            for future in private.waitable_futures(waitable):
+                private.bind_future(future, self)
             self._call(waitable.execute, data)
         for timer in ready_timers:
             self._call(timer.callback)
@@ -373,7 +373,7 @@ class LeanExecutor(Executor):
                 future = client.get_pending_request(header.request_id.sequence_number)
             except KeyError:
                 continue  # the request was cancelled
-            future._set_executor(self)
+            private.bind_future(future, self)
             future.set_result(response)
         for service, (request, header) in taken_services:
             if header is None:

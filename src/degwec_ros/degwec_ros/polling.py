@@ -15,6 +15,8 @@ from typing import Iterator
 from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidHandle
 
+from degwec_ros._rclpy_private import take_message
+
 __all__ = ["PolledGroup", "never_called", "take_all", "DRAIN_LIMIT"]
 
 #: Messages taken from one subscription per poll at most (queue depths are lower).
@@ -44,12 +46,10 @@ def take_all(subscription, raw: bool = False) -> Iterator[tuple]:
     ``raw=True`` gives the serialized bytes.  Stops quietly when the subscription has been
     destroyed (e.g. while the node stops).
     """
-    handle = subscription.handle
-    msg_type = subscription.msg_type
     try:
-        with handle:
+        with subscription.handle:
             for _ in range(DRAIN_LIMIT):
-                taken = handle.take_message(msg_type, raw)
+                taken = take_message(subscription, raw)
                 if taken is None:
                     return
                 yield taken

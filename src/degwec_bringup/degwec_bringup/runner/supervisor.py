@@ -369,7 +369,7 @@ class _Run:
         from rclpy.signals import SignalHandlerOptions
 
         from degwec_bringup.runner.monitor import RunMonitor
-        from degwec_ros.executor import LeanExecutor
+        from degwec_ros.executor import make_executor
 
         scenario, options, system = self.scenario, self.options, self.system
         context = Context()
@@ -400,7 +400,7 @@ class _Run:
                         os.environ.pop(name, None)
                     else:
                         os.environ[name] = value
-            executor = LeanExecutor(context=context)
+            executor = make_executor(context)
             executor.add_node(monitor)
             try:
                 self.error = _wait_for_peers(monitor, executor, system, options, self.stop)
