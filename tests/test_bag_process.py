@@ -52,7 +52,7 @@ class Status:
 @pytest.fixture
 def source(ros_context, executor):
     node = Node("proc_source", context=ros_context)
-    publisher = node.create_publisher(JointState, STATE, interfaces.CONTROL_STREAM)
+    publisher = node.create_publisher(JointState, STATE, interfaces.STREAM)
     status = Status(node)
     executor.add_node(node)
     yield node, publisher, status

@@ -42,7 +42,7 @@ def test_record_read_back_and_independent_decode(ros_context, executor, tmp_path
     source = Node("source", context=ros_context)
     latched = source.create_publisher(Int32, INDEX, interfaces.LATCHED)
     latched.publish(Int32(data=6))  # before the recorder exists: transient_local delivers it
-    state = source.create_publisher(JointState, STATE, interfaces.CONTROL_STREAM)
+    state = source.create_publisher(JointState, STATE, interfaces.STREAM)
     recorder = make_recorder(ros_context, bag, expected_topics=[STATE, INDEX],
                              include_clock=False)
     statuses = []
@@ -101,7 +101,7 @@ def test_late_topic_and_regex_selection(ros_context, executor, tmp_path):
     other = source.create_publisher(Int32, INDEX, interfaces.LATCHED)  # not matched
     assert spin_until(executor, lambda: False, timeout_s=0.3) is False
     assert recorder.recorded_topics == []
-    late = source.create_publisher(JointState, STATE, interfaces.CONTROL_STREAM)
+    late = source.create_publisher(JointState, STATE, interfaces.STREAM)
     assert spin_until(executor, lambda: recorder.recorded_topics == [STATE]
                       and subscribed(source, [late]))
     other.publish(Int32(data=1))
@@ -124,7 +124,7 @@ def test_replay_into_recorder_gives_identical_payloads(ros_context, executor, tm
     original = tmp_path / "original"
     source = Node("source", context=ros_context)
     latched = source.create_publisher(Int32, INDEX, interfaces.LATCHED)
-    state = source.create_publisher(JointState, STATE, interfaces.CONTROL_STREAM)
+    state = source.create_publisher(JointState, STATE, interfaces.STREAM)
     recorder = make_recorder(ros_context, original, expected_topics=[STATE, INDEX],
                              include_clock=False)
     executor.add_node(source)

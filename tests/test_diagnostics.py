@@ -124,7 +124,7 @@ def test_a_node_whose_input_stops_reports_stale_and_recovers(ros_context, execut
     probe = Node("stale_probe", context=ros_context)
     reader = _Reader(probe)
     state = probe.create_publisher(JointState, itf.topic(prefix, itf.TOPIC_STATE),
-                                   itf.CONTROL_STREAM)
+                                   itf.STREAM)
     for node in (wave, probe):
         executor.add_node(node)
 

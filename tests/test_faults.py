@@ -76,14 +76,14 @@ class Probe:
         self.plans: dict[int, list[float]] = {}
         t = lambda name: itf.topic(prefix, name)  # noqa: E731
         node.create_subscription(JointState, t(itf.TOPIC_COSTS), self._on_costs,
-                                 itf.CONTROL_STREAM)
+                                 itf.STREAM)
         node.create_subscription(DiagnosticArray, t(itf.TOPIC_MPC_STATUS), self._on_mpc,
                                  itf.STATUS)
         node.create_subscription(DiagnosticArray, t(itf.TOPIC_PLANT_STATUS),
                                  lambda m: self.plant_status.append(status_values(m)),
                                  itf.STATUS)
         node.create_subscription(JointTrajectory, t(itf.TOPIC_PLAN), self._on_plan,
-                                 itf.CONTROL_STREAM)
+                                 itf.STREAM)
 
     def _on_costs(self, msg: JointState) -> None:
         k = step_index(msg.header.stamp, 0.0, STEP_S)
@@ -168,15 +168,15 @@ class FaultyRelay:
     def __init__(self, node: Node, prefix: str, raw: str, step_s: float, n: int) -> None:
         self.node, self.step_s, self.n = node, step_s, n
         self.to_wave = node.create_publisher(JointState, itf.topic(raw, itf.TOPIC_STATE),
-                                             itf.CONTROL_STREAM)
+                                             itf.STREAM)
         self.forecast = node.create_publisher(
-            JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST), itf.CONTROL_STREAM)
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST), itf.STREAM)
         self.state = node.create_publisher(JointState, itf.topic(prefix, itf.TOPIC_STATE),
-                                           itf.CONTROL_STREAM)
+                                           itf.STREAM)
         node.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
-                                 self._on_state, itf.CONTROL_STREAM)
+                                 self._on_state, itf.STREAM)
         node.create_subscription(JointTrajectory, itf.topic(raw, itf.TOPIC_FORECAST),
-                                 self._on_forecast, itf.CONTROL_STREAM)
+                                 self._on_forecast, itf.STREAM)
         self.seen: dict[int, int] = {}
         self.stored: dict[int, JointTrajectory] = {}
         self.injected_states: set[int] = set()
@@ -542,16 +542,16 @@ def test_plant_clamps_every_plan_to_the_hard_bounds(ros_context, executor):
         min_costs_subscribers=1, plan_timeout_s=0.5, resend_after_s=0.2))
     node = Node("bad_planner", context=ros_context)
     plan_pub = node.create_publisher(JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN),
-                                     itf.CONTROL_STREAM)
+                                     itf.STREAM)
     applied: dict[int, float] = {}
     states: list[int] = []
     node.create_subscription(
         JointState, itf.topic(prefix, itf.TOPIC_COSTS),
         lambda m: applied.__setitem__(step_index(m.header.stamp, 0.0, STEP_S),
-                                      m.position[3]), itf.CONTROL_STREAM)
+                                      m.position[3]), itf.STREAM)
     node.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
                              lambda m: states.append(nanoseconds_from_stamp(m.header.stamp)),
-                             itf.CONTROL_STREAM)
+                             itf.STREAM)
     for n in (plant, node):
         executor.add_node(n)
     u_max = default_params().u_max

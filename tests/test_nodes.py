@@ -201,13 +201,13 @@ class _Injector:
 
     def __init__(self, node, prefix="/degwec"):
         t = lambda name: itf.topic(prefix, name)  # noqa: E731
-        self.state = node.create_publisher(JointState, t(itf.TOPIC_STATE), itf.CONTROL_STREAM)
+        self.state = node.create_publisher(JointState, t(itf.TOPIC_STATE), itf.STREAM)
         self.forecast = node.create_publisher(JointTrajectory, t(itf.TOPIC_FORECAST),
-                                              itf.CONTROL_STREAM)
+                                              itf.STREAM)
         self.weights = node.create_publisher(JointState, t(itf.TOPIC_WEIGHTS), itf.LATCHED)
         self.plans = []
         node.create_subscription(JointTrajectory, t(itf.TOPIC_PLAN), self.plans.append,
-                                 itf.CONTROL_STREAM)
+                                 itf.STREAM)
 
 
 def test_mpc_drops_bad_input_and_solves_the_good(ros_context, executor):
@@ -293,7 +293,7 @@ def test_wave_node_answers_the_first_instant_once_its_forecast_reader_matched(
         min_forecast_subscribers=1))
     source = Node("state_source", context=ros_context)
     state = source.create_publisher(JointState, itf.topic(prefix, itf.TOPIC_STATE),
-                                    itf.CONTROL_STREAM)
+                                    itf.STREAM)
     executor.add_node(wave)
     executor.add_node(source)
     assert spin_until(executor, lambda: state.get_subscription_count() == 1)
@@ -308,7 +308,7 @@ def test_wave_node_answers_the_first_instant_once_its_forecast_reader_matched(
     reader.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST),
                                lambda msg: received.append(msg.header.stamp.sec * 10**9
                                                            + msg.header.stamp.nanosec),
-                               itf.CONTROL_STREAM)
+                               itf.STREAM)
     executor.add_node(reader)
     # Once it has matched, the held instant gets its forecast (and the one ahead).
     assert spin_until(executor, lambda: len(received) == 2)

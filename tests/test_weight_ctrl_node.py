@@ -17,10 +17,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32
 
 from degwec_ros.topics import (
-    CONTROL_STREAM,
     COST_JOINT_NAMES,
     LATCHED,
     STATUS,
+    STREAM,
     TOPIC_COSTS,
     TOPIC_WEIGHT_INDEX,
     TOPIC_WEIGHT_STATUS,
@@ -69,7 +69,7 @@ class Harness:
         self.peer.create_subscription(DiagnosticArray, topic(prefix, TOPIC_WEIGHT_STATUS),
                                       self.status.append, STATUS)
         self.costs = self.peer.create_publisher(JointState, topic(prefix, TOPIC_COSTS),
-                                                CONTROL_STREAM)
+                                                STREAM)
         # the latched start-up value arrives once discovery is done
         assert self.spin(lambda: self.weights and self.indices
                          and self.costs.get_subscription_count() > 0)

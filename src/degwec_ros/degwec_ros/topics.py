@@ -9,15 +9,15 @@ because rclpy's time source subscribes to exactly that name.
 =============================  ===============================  =======================
 topic (relative to prefix)     type                             QoS profile
 =============================  ===============================  =======================
-``wave/excitation``            geometry_msgs/WrenchStamped      ``SENSOR_STREAM``
-``wave/forecast``              trajectory_msgs/JointTrajectory  ``CONTROL_STREAM``
+``wave/excitation``            geometry_msgs/WrenchStamped      ``STREAM``
+``wave/forecast``              trajectory_msgs/JointTrajectory  ``STREAM``
 ``wave/status``                diagnostic_msgs/DiagnosticArray  ``STATUS``
-``plant/joint_states``         sensor_msgs/JointState           ``SENSOR_STREAM``
-``plant/state``                sensor_msgs/JointState           ``CONTROL_STREAM``
-``plant/costs``                sensor_msgs/JointState           ``CONTROL_STREAM``
+``plant/joint_states``         sensor_msgs/JointState           ``STREAM``
+``plant/state``                sensor_msgs/JointState           ``STREAM``
+``plant/costs``                sensor_msgs/JointState           ``STREAM``
 ``plant/status``               diagnostic_msgs/DiagnosticArray  ``STATUS``
-``mpc/plan``                   trajectory_msgs/JointTrajectory  ``CONTROL_STREAM``
-``mpc/prediction``             trajectory_msgs/JointTrajectory  ``SENSOR_STREAM``
+``mpc/plan``                   trajectory_msgs/JointTrajectory  ``STREAM``
+``mpc/prediction``             trajectory_msgs/JointTrajectory  ``STREAM``
 ``mpc/status``                 diagnostic_msgs/DiagnosticArray  ``STATUS``
 ``weight_ctrl/weights``        sensor_msgs/JointState           ``LATCHED``
 ``weight_ctrl/index``          std_msgs/Int32                   ``LATCHED``
@@ -65,8 +65,7 @@ __all__ = [
     "INPUT_JOINT",
     "EXCITATION_JOINT",
     "PREDICTION_JOINT_NAMES",
-    "CONTROL_STREAM",
-    "SENSOR_STREAM",
+    "STREAM",
     "STATUS",
     "LATCHED",
     "CLOCK",
@@ -117,16 +116,15 @@ PREDICTION_JOINT_NAMES = ("theta", "delta", "z1", "z2", "z3", "J1_MJ", "J2")
 
 # Named QoS profiles.  Depths are sized for lockstep operation at up to a few hundred
 # messages per second; nothing here relies on history beyond the latest few samples.
-CONTROL_STREAM = QoSProfile(
+STREAM = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=20,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-"""Messages the control loop depends on (state, forecast, plan): reliable, volatile."""
-
-SENSOR_STREAM = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=20,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-"""Monitoring streams (joint states, excitation, prediction).  Reliable so that a recording
-of a lockstep run is complete; subscribers may ask for best effort."""
+"""Every per-step stream: what the control loop depends on (state, costs, forecast, plan)
+and what only informs (joint states, excitation, prediction).  Reliable, so that a lockstep
+loop loses nothing and a recording of it is complete (a monitoring subscriber may still ask
+for best effort); volatile, because a sample is only worth its instant (a late joiner waits
+for the next one, and a restarted reader gets the pending instant republished by the node
+that serves it)."""
 
 STATUS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=20,
@@ -147,19 +145,22 @@ costs nothing per message: a reliable writer holds up to the same 20 samples any
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""Configuration-like values (weights, weight index): a late joiner gets the current value."""
+"""Configuration-like values (weights, weight index, the recorder's status): transient
+local with depth 1, so that a late joiner gets the current value and only that."""
 
 CLOCK = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-"""``/clock``: rclpy's TimeSource subscribes best effort with depth 1; a reliable publisher
-serves it and also a reliable recorder."""
+"""``/clock``: only the latest time matters, hence depth 1 (rclpy's TimeSource subscribes
+best effort with depth 1); reliable, so that it serves both that reader and a reliable
+recorder."""
 
 DIAGNOSTICS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-"""``/diagnostics``: reliable and volatile, as diagnostic_updater publishes it and as
-diagnostic_aggregator subscribes (system default QoS)."""
+"""``/diagnostics``: the system default QoS (reliable, volatile, keep last 10), as
+diagnostic_updater publishes it and as diagnostic_aggregator subscribes; a report a second
+needs no deeper history than that."""
 
 #: Period of the ``/diagnostics`` reports [s of wall time]: diagnostic_updater's default
 #: period, and the rate at which diagnostic_aggregator republishes.

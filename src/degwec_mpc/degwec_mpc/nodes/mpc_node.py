@@ -115,15 +115,15 @@ class MpcNode(Node):
         self._n = controller.n
         self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
         self._pub_plan = self.create_publisher(
-            JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN), itf.CONTROL_STREAM)
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN), itf.STREAM)
         self._pub_prediction = self.create_publisher(
-            JointTrajectory, itf.topic(prefix, itf.TOPIC_PREDICTION), itf.SENSOR_STREAM)
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_PREDICTION), itf.STREAM)
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_MPC_STATUS), itf.STATUS)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
-                                 self._on_state, itf.CONTROL_STREAM, raw=True)
+                                 self._on_state, itf.STREAM, raw=True)
         self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST),
-                                 self._on_forecast, itf.CONTROL_STREAM, raw=True)
+                                 self._on_forecast, itf.STREAM, raw=True)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_WEIGHTS),
                                  self._on_weights, itf.LATCHED, raw=True)
         w2 = float(get("default_w2"))

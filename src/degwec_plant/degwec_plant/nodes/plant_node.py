@@ -159,15 +159,15 @@ class PlantNode(Node):
 
         self._pub_clock = self.create_publisher(ClockMsg, itf.TOPIC_CLOCK, itf.CLOCK)
         self._pub_state = self.create_publisher(
-            JointState, itf.topic(prefix, itf.TOPIC_STATE), itf.CONTROL_STREAM)
+            JointState, itf.topic(prefix, itf.TOPIC_STATE), itf.STREAM)
         self._pub_costs = self.create_publisher(
-            JointState, itf.topic(prefix, itf.TOPIC_COSTS), itf.CONTROL_STREAM)
+            JointState, itf.topic(prefix, itf.TOPIC_COSTS), itf.STREAM)
         self._pub_joints = self.create_publisher(
-            JointState, itf.topic(prefix, itf.TOPIC_JOINT_STATES), itf.SENSOR_STREAM)
+            JointState, itf.topic(prefix, itf.TOPIC_JOINT_STATES), itf.STREAM)
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_PLANT_STATUS), itf.STATUS)
         self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN),
-                                 self._on_plan, itf.CONTROL_STREAM, raw=True)
+                                 self._on_plan, itf.STREAM, raw=True)
 
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._k = 0

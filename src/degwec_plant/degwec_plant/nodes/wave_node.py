@@ -93,13 +93,13 @@ class WaveNode(Node):
         self._sea = spec.label  # named in wave/status, so that a recording says which sea
         self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
         self._pub_forecast = self.create_publisher(
-            JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST), itf.CONTROL_STREAM)
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST), itf.STREAM)
         self._pub_excitation = self.create_publisher(
-            WrenchStamped, itf.topic(prefix, itf.TOPIC_EXCITATION), itf.SENSOR_STREAM)
+            WrenchStamped, itf.topic(prefix, itf.TOPIC_EXCITATION), itf.STREAM)
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_WAVE_STATUS), itf.STATUS)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
-                                 self._on_state, itf.CONTROL_STREAM, raw=True)
+                                 self._on_state, itf.STREAM, raw=True)
         self.counters = {"forecasts_published": 0, "excitations_published": 0,
                          "states_received": 0, "states_dropped": 0, "out_of_record": 0}
         self._last_k = -1

@@ -6,7 +6,7 @@ The node is thin glue: it converts ``plant/costs`` messages into calls of
 
 Topics (absolute names under the read-only parameter ``topic_prefix``, default ``/degwec``)
 -------------------------------------------------------------------------------------------
-``plant/costs`` (sensor_msgs/JointState, ``CONTROL_STREAM``) in
+``plant/costs`` (sensor_msgs/JointState, ``STREAM``) in
     ``position`` laid out as ``COST_JOINT_NAMES``; ``header.stamp`` = sim time ``t_k`` of the
     state after ``k`` steps: ``t_k = t_start_s + k * step_s``
     (:func:`degwec_ros.timegrid.step_index`); the rule gets that ``t_k``.
@@ -89,11 +89,11 @@ from degwec_ros.timegrid import (
     step_index,
 )
 from degwec_ros.topics import (
-    CONTROL_STREAM,
     COST_JOINT_NAMES,
     DEFAULT_NAMESPACE,
     LATCHED,
     STATUS,
+    STREAM,
     TOPIC_COSTS,
     TOPIC_WEIGHT_INDEX,
     TOPIC_WEIGHT_STATUS,
@@ -211,7 +211,7 @@ class WeightCtrlNode(Node):
         self._pub_status = self.create_publisher(
             DiagnosticArray, topic(prefix, TOPIC_WEIGHT_STATUS), STATUS)
         self._sub_costs = self.create_subscription(
-            JointState, topic(prefix, TOPIC_COSTS), self._on_costs, CONTROL_STREAM, raw=True)
+            JointState, topic(prefix, TOPIC_COSTS), self._on_costs, STREAM, raw=True)
 
         self._dropped = 0
         self._last_problem = ""
