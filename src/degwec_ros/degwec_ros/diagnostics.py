@@ -1,9 +1,10 @@
 """Node health on ``/diagnostics``, where ROS tools look for it (ROS glue).
 
-Every node of the system reports its status once per :data:`~.interfaces.DIAGNOSTICS_PERIOD_S`
-(1 s) of wall time on the global topic ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), as
-a node using diagnostic_updater would, so that diagnostic_aggregator, rqt_robot_monitor and
-``ros2 topic echo /diagnostics`` show it:
+Every node of the system reports its status once per
+:data:`~degwec_ros.topics.DIAGNOSTICS_PERIOD_S` (1 s) of wall time on the global topic
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray), as a node using diagnostic_updater
+would, so that diagnostic_aggregator, rqt_robot_monitor and ``ros2 topic echo /diagnostics``
+show it:
 
 * one status per node, named ``"<node name>: <task>"`` (diagnostic_updater's convention, so
   an aggregator's ``startswith: [plant]`` or ``contains: [': ']`` rule finds it; the per-step
@@ -12,7 +13,7 @@ a node using diagnostic_updater would, so that diagnostic_aggregator, rqt_robot_
   prefix (``degwec`` for ``/degwec``), so that two systems on one domain stay apart; nodes
   that serve no device say ``none`` (diagnostic_updater's advice for those);
 * ``level`` OK / WARN / ERROR as the node's own status says, and STALE when the node's input
-  has not advanced for :data:`~.interfaces.STALE_AFTER_S` (5 s, the aggregator's default
+  has not advanced for :data:`~degwec_ros.topics.STALE_AFTER_S` (5 s, the aggregator's default
   timeout): the figures are then old (the plant has finished or stopped, or is gone);
 * the header stamp is the wall-clock time of the report: the reports are made on a wall
   clock, and the tools judge staleness in wall time, while sim time stands still whenever
