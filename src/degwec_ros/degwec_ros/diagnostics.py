@@ -1,9 +1,10 @@
 """Node health on ``/diagnostics``, where ROS tools look for it (ROS glue).
 
-Every node of the system reports its status once per :data:`~.interfaces.DIAGNOSTICS_PERIOD_S`
-(1 s) of wall time on the global topic ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), as
-a node using diagnostic_updater would, so that diagnostic_aggregator, rqt_robot_monitor and
-``ros2 topic echo /diagnostics`` show it:
+Every node of the system reports its status once per
+:data:`~degwec_ros.topics.DIAGNOSTICS_PERIOD_S` (1 s) of wall time on the global topic
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray), as a node using diagnostic_updater
+would, so that diagnostic_aggregator, rqt_robot_monitor and ``ros2 topic echo /diagnostics``
+show it:
 
 * one status per node, named ``"<node name>: <task>"`` (diagnostic_updater's convention, so
   an aggregator's ``startswith: [plant]`` or ``contains: [': ']`` rule finds it; the per-step
@@ -12,7 +13,7 @@ a node using diagnostic_updater would, so that diagnostic_aggregator, rqt_robot_
   prefix (``degwec`` for ``/degwec``), so that two systems on one domain stay apart; nodes
   that serve no device say ``none`` (diagnostic_updater's advice for those);
 * ``level`` OK / WARN / ERROR as the node's own status says, and STALE when the node's input
-  has not advanced for :data:`~.interfaces.STALE_AFTER_S` (5 s, the aggregator's default
+  has not advanced for :data:`~degwec_ros.topics.STALE_AFTER_S` (5 s, the aggregator's default
   timeout): the figures are then old (the plant has finished or stopped, or is gone);
 * the header stamp is the wall-clock time of the report: the reports are made on a wall
   clock, and the tools judge staleness in wall time, while sim time stands still whenever
@@ -34,6 +35,7 @@ from rclpy.node import Node
 
 from degwec_ros import topics as itf
 from degwec_ros.messages import STALE, status_bytes
+from degwec_ros.timegrid import nanoseconds_from_seconds, seconds_from_nanoseconds
 
 __all__ = ["NodeDiagnostics", "Report", "system_hardware_id", "NO_HARDWARE"]
 
@@ -82,8 +84,8 @@ class NodeDiagnostics:
         self._report = report
         self._progress = progress
         self._waiting_for = waiting_for
-        self._stale_after_ns = int(1e9 * (itf.STALE_AFTER_S if stale_after_s is None
-                                          else stale_after_s))
+        self._stale_after_ns = nanoseconds_from_seconds(
+            itf.STALE_AFTER_S if stale_after_s is None else stale_after_s)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
         self._last_progress: Hashable = progress() if progress is not None else None
@@ -106,8 +108,8 @@ class NodeDiagnostics:
             self._last_progress, self._since_ns = progress, now
         idle_ns = now - self._since_ns
         if idle_ns >= self._stale_after_ns:
-            return STALE, f"no {self._waiting_for} for {idle_ns * 1e-9:.0f} s; {message}", \
-                values
+            idle_s = seconds_from_nanoseconds(idle_ns)
+            return STALE, f"no {self._waiting_for} for {idle_s:.0f} s; {message}", values
         return level, message, values
 
     def publish(self) -> None:

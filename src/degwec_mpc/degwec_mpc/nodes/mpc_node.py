@@ -45,18 +45,22 @@ from degwec_ros.messages import (
     OK,
     WARN,
     MessageError,
-    nanoseconds_from_seconds,
     parse_state_bytes,
     parse_trajectory_bytes,
     parse_weights_bytes,
     stamp_from_seconds,
     status_bytes,
     status_msg,
-    step_index,
     trajectory_bytes,
 )
 from degwec_ros.node_main import run_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
+from degwec_ros.timegrid import (
+    OffGridError,
+    nanoseconds_from_seconds,
+    seconds_from_nanoseconds,
+    step_index,
+)
 
 __all__ = ["MpcNode", "main", "PARAMS"]
 
@@ -120,15 +124,15 @@ class MpcNode(Node):
         self._n = controller.n
         self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
         self._pub_plan = self.create_publisher(
-            JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN), itf.CONTROL_STREAM)
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN), itf.STREAM)
         self._pub_prediction = self.create_publisher(
-            JointTrajectory, itf.topic(prefix, itf.TOPIC_PREDICTION), itf.SENSOR_STREAM)
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_PREDICTION), itf.STREAM)
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_MPC_STATUS), itf.STATUS)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
-                                 self._on_state, itf.CONTROL_STREAM, raw=True)
+                                 self._on_state, itf.STREAM, raw=True)
         self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST),
-                                 self._on_forecast, itf.CONTROL_STREAM, raw=True)
+                                 self._on_forecast, itf.STREAM, raw=True)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_WEIGHTS),
                                  self._on_weights, itf.LATCHED, raw=True)
         w2 = float(get("default_w2"))
@@ -150,8 +154,8 @@ class MpcNode(Node):
         self._supervisor_silent = False
         self._min_plan_subscribers = int(get("min_plan_subscribers"))
         self._readers_ok = self._min_plan_subscribers == 0
-        self._readers_deadline_ns = self._steady.now().nanoseconds + int(
-            PLAN_READERS_WAIT_S * 1e9)
+        self._readers_deadline_ns = self._steady.now().nanoseconds + nanoseconds_from_seconds(
+            PLAN_READERS_WAIT_S)
         self.create_timer(0.05, self._on_watchdog, clock=self._steady)
         self._diagnostics = NodeDiagnostics(
             self, "solver", system_hardware_id(prefix), self._status_report,
@@ -177,7 +181,7 @@ class MpcNode(Node):
         try:
             stamp_ns, state = parse_state_bytes(data)
             k = step_index(stamp_ns, self._t0, self._step)
-        except MessageError as exc:
+        except (MessageError, OffGridError) as exc:
             self._drop("dropped_states", "state", exc)
             return
         if k == self._last_solved_k and self._last_plan is not None:
@@ -200,7 +204,7 @@ class MpcNode(Node):
                 field="effort")
             k = step_index(stamp_ns, self._t0, self._step)
             forecast = samples[:, 0]
-        except MessageError as exc:
+        except (MessageError, OffGridError) as exc:
             self._drop("dropped_forecasts", "forecast", exc)
             return
         if k <= self._last_solved_k:
@@ -215,7 +219,7 @@ class MpcNode(Node):
         try:
             stamp_ns, weights = parse_weights_bytes(data)
             k = step_index(stamp_ns, self._t0, self._step)
-        except MessageError as exc:
+        except (MessageError, OffGridError) as exc:
             self._drop("dropped_weights", "weights", exc)
             return
         if k < self._weights_k:
@@ -237,7 +241,7 @@ class MpcNode(Node):
         since = self._weights_wait_since_ns
         if since is None or self._supervisor_silent:
             return
-        waited = (self._steady.now().nanoseconds - since) * 1e-9
+        waited = seconds_from_nanoseconds(self._steady.now().nanoseconds - since)
         if waited <= self.get_parameter("weights_timeout_s").value:
             return
         self._supervisor_silent = True
