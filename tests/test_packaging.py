@@ -387,3 +387,26 @@ def test_colcon_built_node_starts_and_stops_on_sigint(colcon_install, ros_contex
             proc.kill()
             proc.wait()
         proc.stderr.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("colcon_install", ["copy"], indirect=True, ids=["install"])
+def test_colcon_test_runs_every_packages_pure_core_tests(colcon_install):
+    """``colcon test`` in ros_ws/ runs pytest on each package's test/ folder, and they pass."""
+    colcon = _colcon()
+    base = colcon_install.parent
+    result = subprocess.run(
+        [str(colcon), "--log-base", str(base / "log"), "test", "--build-base",
+         str(base / "build"), "--install-base", str(colcon_install),
+         "--event-handlers", "console_direct-"],
+        cwd=WORKSPACE, capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 0, f"colcon test failed:\n{result.stdout}\n{result.stderr}"
+    for pkg in PACKAGES:
+        report = ET.parse(base / "build" / pkg / "pytest.xml").getroot()
+        suite = report if report.tag == "testsuite" else report.find("testsuite")
+        n_tests = int(suite.get("tests"))
+        on_disk = len(list((SRC / pkg / "test").glob("test_*.py")))
+        assert on_disk > 0, f"{pkg} has no test/ folder of its own"
+        assert n_tests > 0, f"colcon test ran no test of {pkg}"
+        assert int(suite.get("failures")) == 0 and int(suite.get("errors")) == 0, pkg
+        assert int(suite.get("skipped")) == 0, f"{pkg}: skipped tests in a source checkout"

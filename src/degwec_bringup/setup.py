@@ -22,6 +22,8 @@ setup(
         'setuptools', 'numpy', 'pyyaml', 'mcap', 'mcap-ros2-support', 'zstandard', 'lz4',
         'matplotlib',
     ],
+    # `colcon test` runs pytest on test/ (the package's pure-core tests)
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='DEG-WEC MPC maintainers',
     maintainer_email='degwec-maintainers@users.noreply.github.com',

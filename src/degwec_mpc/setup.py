@@ -18,6 +18,8 @@ setup(
     # rclpy and the message packages come from the ROS distribution (or the
     # ros-jazzy-* wheels); only plain Python dependencies are listed here.
     install_requires=['setuptools', 'numpy', 'casadi', 'pyyaml', 'matplotlib'],
+    # `colcon test` runs pytest on test/ (the package's pure-core tests)
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='DEG-WEC MPC maintainers',
     maintainer_email='degwec-maintainers@users.noreply.github.com',

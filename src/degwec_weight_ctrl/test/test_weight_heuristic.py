@@ -241,8 +241,7 @@ def test_reconfigure_keeps_index_and_history():
 
 
 # ---------------------------------------------------------------- parameter file
-CONFIG_FILE = (Path(__file__).resolve().parents[1]
-               / "src" / "degwec_weight_ctrl" / "config" / "weight_ctrl.yaml")
+CONFIG_FILE = Path(__file__).resolve().parents[1] / "config" / "weight_ctrl.yaml"
 
 
 def test_shipped_parameter_file_holds_the_defaults():

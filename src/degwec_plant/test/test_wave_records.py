@@ -12,7 +12,10 @@ import pytest
 from degwec_plant.excitation import ExcitationSource, OutOfRecordError
 from degwec_plant.wave_records import MAX_RECORD_FILE_BYTES, RecordFormatError, WaveRecord
 
-EXCERPT_CSV = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
+#: the published-record excerpt of the repository (``tests/data``; its source is stated there)
+EXCERPT_CSV = Path(__file__).resolve().parents[3] / "tests" / "data" / "wave_records_excerpt.csv"
+needs_excerpt = pytest.mark.skipif(not EXCERPT_CSV.is_file(),
+                                   reason="needs the repository's tests/data (a source checkout)")
 
 
 def _write(path: Path, text: str) -> Path:
@@ -115,6 +118,7 @@ def test_record_evaluation_outside_range_names_time_and_range(record_csv):
     assert float(rec.excitation(0.6 + 1e-12)) == 40.0
 
 
+@needs_excerpt
 def test_published_record_format_loads():
     rec = WaveRecord.from_csv(EXCERPT_CSV, "seed_4_Nm")
     assert rec.columns == ("seed_1_Nm", "seed_4_Nm", "seed_7_Nm")
