@@ -221,6 +221,8 @@ def measure(rate: float, seconds: float, compression: str, workdir: Path,
 
 
 def main(argv=None) -> int:
+    from degwec_bringup.bag import COMPRESSIONS, DEFAULT_COMPRESSION
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rates", default="2000,10000,20000,30000,40000",
                         help="comma-separated total message rates [msg/s]")
@@ -229,7 +231,7 @@ def main(argv=None) -> int:
                         help="duration of the memory soak run [s] (0: skip)")
     parser.add_argument("--soak-rate", type=float, default=2000.0,
                         help="message rate of the soak run [msg/s]")
-    parser.add_argument("--compression", default="none", choices=("none", "zstd", "lz4"))
+    parser.add_argument("--compression", default=DEFAULT_COMPRESSION, choices=COMPRESSIONS)
     parser.add_argument("--publish", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--rate", type=float, default=2000.0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)

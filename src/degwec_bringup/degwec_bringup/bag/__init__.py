@@ -17,7 +17,12 @@ from degwec_bringup.bag.metadata import (
 )
 from degwec_bringup.bag.reader import BagMessage, BagReader, scan_mcap
 from degwec_bringup.bag.repair import RepairReport, repair_bag
-from degwec_bringup.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
+from degwec_bringup.bag.writer import (
+    COMPRESSIONS,
+    DEFAULT_CHUNK_SIZE,
+    DEFAULT_COMPRESSION,
+    BagWriter,
+)
 
 __all__ = [
     "BagError",
@@ -29,6 +34,7 @@ __all__ = [
     "BagWriter",
     "COMPRESSIONS",
     "DEFAULT_CHUNK_SIZE",
+    "DEFAULT_COMPRESSION",
     "FileInfo",
     "RepairReport",
     "TopicInfo",

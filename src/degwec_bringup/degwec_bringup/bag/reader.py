@@ -25,10 +25,11 @@ from mcap.stream_reader import breakup_chunk
 
 from degwec_bringup.bag.errors import BagFormatError
 from degwec_bringup.bag.metadata import BagMetadata, TopicInfo, read_metadata
-from degwec_bringup.bag.writer import MCAP_MAGIC
 
 __all__ = ["BagMessage", "BagReader", "ScanResult", "scan_mcap"]
 
+#: The 8 bytes that open and close every MCAP file.
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEADER = struct.Struct("<BQ")
 _DECODE_ERRORS = (McapError, struct.error, ValueError, EOFError, KeyError, OSError)
 

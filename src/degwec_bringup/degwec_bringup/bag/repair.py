@@ -27,7 +27,7 @@ from degwec_bringup.bag.metadata import (
 )
 from degwec_bringup.bag.qos import QosError, parse_profiles
 from degwec_bringup.bag.reader import scan_mcap
-from degwec_bringup.bag.writer import _McapFile
+from degwec_bringup.bag.writer import DEFAULT_CHUNK_SIZE, _McapFile
 
 __all__ = ["RepairReport", "repair_bag"]
 
@@ -145,27 +145,24 @@ def _repair_file(path: Path, topics: dict[str, TopicInfo],
             tmp.unlink()
         try:
             out = _McapFile(tmp, compression, fsync=True)
-            declared_schemas: set[int] = set()
-            declared_channels: set[int] = set()
-
-            def declare(channel_id: int) -> None:
-                channel = probe.channels[channel_id]
-                if channel.schema_id and channel.schema_id not in declared_schemas:
-                    out.add_schema(probe.schemas[channel.schema_id])
-                    declared_schemas.add(channel.schema_id)
-                out.add_channel(channel)
-                declared_channels.add(channel_id)
-
-            for channel_id in sorted(probe.channels):
-                declare(channel_id)
+            # old channel id -> id in the rewritten file (ids are given in declaration order)
+            channel_ids: dict[int, int] = {}
+            schema_ids: dict[int, int] = {}
+            for channel_id, channel in sorted(probe.channels.items()):
+                schema = probe.schemas.get(channel.schema_id)
+                if schema is not None and schema.id not in schema_ids:
+                    schema_ids[schema.id] = out.add_schema(schema.name, schema.data)
+                channel_ids[channel_id] = out.add_channel(
+                    channel.topic, schema_ids.get(channel.schema_id, 0), channel.metadata)
 
             def copy(message) -> None:
-                if message.channel_id not in declared_channels:
+                new_id = channel_ids.get(message.channel_id)
+                if new_id is None:
                     return  # message of a channel whose declaration was lost
                 count(message)
-                out.add_message(message.channel_id, message.sequence, message.log_time,
+                out.add_message(new_id, message.sequence, message.log_time,
                                 message.publish_time, message.data)
-                if out.chunk_bytes >= 256 * 1024:
+                if out.chunk_bytes >= DEFAULT_CHUNK_SIZE:
                     out.finish_chunk()
 
             scan = scan_mcap(path, on_message=copy)

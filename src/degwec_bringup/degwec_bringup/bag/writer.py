@@ -4,7 +4,10 @@ A bag directory ``<bag>/`` holds ``<bag>_0.mcap`` (``_1.mcap`` ... after a split
 writer is closed, ``metadata.yaml``.  Each MCAP file has the ``ros2`` profile, one ``ros2msg``
 schema per message type (the full dependency text, as rosbag2 writes it), one ``cdr`` channel
 per topic with the ``offered_qos_profiles`` and ``topic_type_hash`` channel metadata, and the
-messages in chunks with message indexes, chunk indexes and statistics in the summary.
+messages in chunks (zstd-compressed by default, as rosbag2's MCAP storage does) with message
+indexes, chunk indexes and statistics in the summary.  The MCAP records are written by the
+``mcap`` package's :class:`mcap.writer.Writer`; this module adds the rosbag2 layer (schemas,
+channel metadata, ``metadata.yaml``, file splitting) and decides when a chunk is written.
 
 Messages are written as they are given: the bytes are never decoded.  Log times must be
 non-decreasing; a message with an earlier log time than its predecessor is stored with the
@@ -12,11 +15,13 @@ predecessor's time (counted in :attr:`BagWriter.time_regressions`), so that each
 log-time order.
 
 Crash safety: a chunk is written to the file (and handed to the operating system) as soon as
-it reaches ``chunk_size`` bytes or is older than ``flush_interval_s``; a process killed
-mid-run leaves a file whose complete chunks ``degwec bag repair`` recovers.  Closing syncs
+it reaches ``chunk_size`` bytes or is older than ``flush_interval_s``; each chunk carries the
+schema and channel records declared since the previous one, so a process killed mid-run leaves
+a file whose complete chunks ``degwec bag repair`` recovers with their topics.  Closing syncs
 each finished file and ``metadata.yaml`` (and the directory entries) to disk.
 
-Public API: :class:`BagWriter`, :data:`COMPRESSIONS`, :data:`DEFAULT_CHUNK_SIZE`.
+Public API: :class:`BagWriter`, :data:`COMPRESSIONS`, :data:`DEFAULT_CHUNK_SIZE`,
+:data:`DEFAULT_COMPRESSION`.
 
 Example
 -------
@@ -27,48 +32,38 @@ Example
 
 from __future__ import annotations
 
+import importlib
 import os
-import struct
-import sys
 import time
-import zlib
-from array import array
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, Iterable
 
-from mcap.data_stream import RecordBuilder
-from mcap.opcode import Opcode
-from mcap.records import (
-    Channel,
-    ChunkIndex,
-    DataEnd,
-    Footer,
-    Header,
-    Metadata,
-    MetadataIndex,
-    Schema,
-    Statistics,
-    SummaryOffset,
-)
+from mcap.exceptions import UnsupportedCompressionError
+from mcap.writer import CompressionType, Writer
 
 from degwec_bringup.bag import schema as schema_lookup
 from degwec_bringup.bag.errors import BagError, BagWriteError
 from degwec_bringup.bag.metadata import BagMetadata, FileInfo, TopicInfo, write_metadata
 from degwec_bringup.bag.qos import QosError, dump_profiles_yaml, parse_profiles
 
-__all__ = ["BagWriter", "COMPRESSIONS", "DEFAULT_CHUNK_SIZE", "MCAP_MAGIC", "library_string"]
+__all__ = ["BagWriter", "COMPRESSIONS", "DEFAULT_CHUNK_SIZE", "DEFAULT_COMPRESSION",
+           "library_string"]
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-#: Chunk size [bytes]: small enough that a killed recorder loses little.
+#: Chunk size [bytes, uncompressed]: small enough that a killed recorder loses little.
 DEFAULT_CHUNK_SIZE = 256 * 1024
-#: Supported chunk compressions.
-COMPRESSIONS = ("none", "zstd", "lz4")
-_MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
-_MESSAGE_FIXED = 2 + 4 + 8 + 8
-_CHUNK_HEADER = struct.Struct("<BQQQQI")  # opcode, length, start, end, size, crc
-_INDEX_HEADER = struct.Struct("<BQHI")  # opcode, length, channel, records length
-_BIG_ENDIAN = sys.byteorder != "little"
+#: Supported chunk compressions and the library's names for them.
+_COMPRESSION_TYPES = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD,
+                      "lz4": CompressionType.LZ4}
+COMPRESSIONS = tuple(_COMPRESSION_TYPES)
+#: Chunk compression of a new bag (rosbag2's MCAP storage compresses chunks with zstd too).
+DEFAULT_COMPRESSION = "zstd"
+#: Per-message bytes of an MCAP message record besides its data (opcode, length, channel id,
+#: sequence, log and publish time) [bytes].
+_MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
+#: Chunk size handed to the library: never reached, this module decides when a chunk ends
+#: (it has to know which messages are in the file, and close chunks by age too).
+_NO_LIBRARY_CHUNKING = 1 << 62
 
 
 def library_string() -> str:
@@ -80,113 +75,96 @@ def library_string() -> str:
     return f"degwec_bringup bag writer (rosbag2 v9 layout); mcap-python {mcap_version}"
 
 
-def _record(record: Any) -> bytes:
-    builder = RecordBuilder()
-    record.write(builder)
-    return builder.end()
+def check_compression(compression: str) -> None:
+    """Refuse an unknown chunk compression, or one whose package is not installed.
 
-
-def _compressor(compression: str):
-    if compression == "none":
-        return None
-    if compression == "zstd":
+    Raises
+    ------
+    BagError
+        With the bad value and the accepted ones, or the missing package.
+    """
+    if compression not in _COMPRESSION_TYPES:
+        raise BagError(f"unknown chunk compression {compression!r}: expected one of "
+                       f"{COMPRESSIONS}")
+    module = {"zstd": "zstandard", "lz4": "lz4.frame"}.get(compression)
+    if module is not None:
         try:
-            import zstandard
+            importlib.import_module(module)
         except ImportError:
-            raise BagError("zstd chunk compression needs the 'zstandard' package") from None
-        return zstandard.ZstdCompressor(level=3).compress
-    if compression == "lz4":
-        try:
-            import lz4.frame
-        except ImportError:
-            raise BagError("lz4 chunk compression needs the 'lz4' package") from None
-        return lz4.frame.compress
-    raise BagError(f"unknown chunk compression {compression!r}: expected one of {COMPRESSIONS}")
+            raise BagError(f"{compression} chunk compression needs the "
+                           f"{module.split('.')[0]!r} package") from None
 
 
 class _McapFile:
-    """One MCAP file being written: data section, then summary and footer on close."""
+    """One MCAP file being written through :class:`mcap.writer.Writer`.
+
+    The object is also the library writer's output stream (``write``/``tell``/``flush``), so
+    that it counts the bytes in the file without asking the operating system.
+    """
 
     def __init__(self, path: Path, compression: str, fsync: bool) -> None:
         self.path = path
-        self._compression = compression
-        self._compress = _compressor(compression)
         self._fsync = fsync
         self._stream = open(path, "xb")  # never overwrite an existing recording
         self._offset = 0
-        self._schemas: list[Schema] = []
-        self._channels: list[Channel] = []
-        # Chunk indexes are kept serialized (about 100-200 bytes per chunk): the only part of
-        # the writer's memory that grows with the recording, needed for the summary.
-        self._chunk_index_records = bytearray()
-        self.chunk_count = 0
-        self._metadata_indexes: list[MetadataIndex] = []
+        try:
+            self._writer = Writer(self, chunk_size=_NO_LIBRARY_CHUNKING,
+                                  compression=_COMPRESSION_TYPES[compression])
+        except UnsupportedCompressionError as exc:
+            self._stream.close()
+            raise BagError(f"{compression} chunk compression: {exc}") from None
         self.channel_counts: dict[int, int] = {}
         self.message_count = 0
         self.persisted_count = 0
         self.start_time = 0
         self.end_time = 0
-        self._reset_chunk()
-        self._write(MCAP_MAGIC + _record(Header(profile="ros2", library=library_string())))
+        #: Uncompressed bytes of the open chunk's messages [bytes].
+        self.chunk_bytes = 0
+        self._chunk_messages = 0
+        self.chunk_opened_at = 0.0
+        self._writer.start(profile="ros2", library=library_string())
 
-    # -- low level -------------------------------------------------------------------------
+    # -- output stream of the library writer --------------------------------------------
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        self._write(data)
+        return len(data)
+
     def _write(self, data: bytes | bytearray | memoryview) -> None:
         self._stream.write(data)
         self._offset += len(data)
 
-    def _hand_to_os(self) -> None:
+    def tell(self) -> int:
+        return self._offset
+
+    def flush(self) -> None:
         self._stream.flush()
-        if self._fsync:
-            os.fsync(self._stream.fileno())
 
-    def _reset_chunk(self) -> None:
-        self._chunk = bytearray()
-        self._chunk_indexes_by_channel: dict[int, array] = {}
-        self._chunk_start = 0
-        self._chunk_end = 0
-        self._chunk_messages = 0
-        self.chunk_opened_at = 0.0
-
+    # -- records ---------------------------------------------------------------------------
     @property
     def bytes_written(self) -> int:
         """Bytes in the file so far plus the open chunk [bytes]."""
-        return self._offset + len(self._chunk)
+        return self._offset + self.chunk_bytes
 
-    @property
-    def chunk_bytes(self) -> int:
-        return len(self._chunk)
+    def add_schema(self, name: str, data: bytes) -> int:
+        """Declare a ``ros2msg`` schema; returns its id (1, 2, ... in declaration order)."""
+        return self._writer.register_schema(name=name, encoding="ros2msg", data=data)
 
-    # -- records ---------------------------------------------------------------------------
-    def add_schema(self, schema: Schema) -> None:
-        # Schemas and channels go to the data section directly (before any chunk that uses
-        # them), so a file cut after any chunk still declares everything its chunks use.
-        self._schemas.append(schema)
-        self._write(_record(schema))
-        self._hand_to_os()
-
-    def add_channel(self, channel: Channel) -> None:
-        self._channels.append(channel)
-        self.channel_counts.setdefault(channel.id, 0)
-        self._write(_record(channel))
-        self._hand_to_os()
+    def add_channel(self, topic: str, schema_id: int, metadata: dict[str, str]) -> int:
+        """Declare a ``cdr`` channel; returns its id (1, 2, ... in declaration order)."""
+        channel_id = self._writer.register_channel(topic=topic, message_encoding="cdr",
+                                                   schema_id=schema_id, metadata=metadata)
+        self.channel_counts[channel_id] = 0
+        return channel_id
 
     def add_message(self, channel_id: int, sequence: int, log_time: int, publish_time: int,
                     data: bytes) -> None:
-        chunk = self._chunk
         if not self._chunk_messages:
-            self._chunk_start = log_time
             self.chunk_opened_at = time.monotonic()
             if not self.message_count:
                 self.start_time = log_time
-        index = self._chunk_indexes_by_channel.get(channel_id)
-        if index is None:
-            index = self._chunk_indexes_by_channel[channel_id] = array("Q")
-        index.append(log_time)
-        index.append(len(chunk))
-        chunk += _MESSAGE_HEADER.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id,
-                                      sequence, log_time, publish_time)
-        chunk += data
-        self._chunk_end = log_time
+        self._writer.add_message(channel_id=channel_id, log_time=log_time, data=data,
+                                 publish_time=publish_time, sequence=sequence)
+        self.chunk_bytes += _MESSAGE_OVERHEAD + len(data)
         self._chunk_messages += 1
         self.message_count += 1
         self.end_time = log_time
@@ -196,90 +174,21 @@ class _McapFile:
         """Write the open chunk and its message indexes, and hand them to the OS."""
         if not self._chunk_messages:
             return
-        raw = bytes(self._chunk)
-        data = self._compress(raw) if self._compress else raw
-        compression = "" if self._compression == "none" else self._compression
-        comp = compression.encode()
-        body_length = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(data)
-        chunk_start_offset = self._offset
-        header = _CHUNK_HEADER.pack(Opcode.CHUNK, body_length, self._chunk_start,
-                                    self._chunk_end, len(raw), zlib.crc32(raw))
-        record = b"".join((header, struct.pack("<I", len(comp)), comp,
-                           struct.pack("<Q", len(data)), data))
-        index_start = chunk_start_offset + len(record)
-        offsets: dict[int, int] = {}
-        parts = []
-        position = index_start
-        for channel_id in sorted(self._chunk_indexes_by_channel):
-            entries = self._chunk_indexes_by_channel[channel_id]
-            if _BIG_ENDIAN:
-                entries.byteswap()
-            payload = entries.tobytes()
-            part = _INDEX_HEADER.pack(Opcode.MESSAGE_INDEX, 2 + 4 + len(payload), channel_id,
-                                      len(payload)) + payload
-            offsets[channel_id] = position
-            position += len(part)
-            parts.append(part)
-        indexes = b"".join(parts)
-        self._write(record + indexes)
+        self._writer.flush()  # ends the chunk, writes it and flushes this stream
+        if self._fsync:
+            os.fsync(self._stream.fileno())
         self.persisted_count += self._chunk_messages
-        self._chunk_index_records += _record(ChunkIndex(
-            message_start_time=self._chunk_start, message_end_time=self._chunk_end,
-            chunk_start_offset=chunk_start_offset, chunk_length=len(record),
-            message_index_offsets=offsets, message_index_length=len(indexes),
-            compression=compression, compressed_size=len(data), uncompressed_size=len(raw)))
-        self.chunk_count += 1
-        self._reset_chunk()
-        self._hand_to_os()
+        self._chunk_messages = 0
+        self.chunk_bytes = 0
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:
-        data = _record(Metadata(name=name, metadata=values))
-        self._metadata_indexes.append(MetadataIndex(offset=self._offset, length=len(data),
-                                                    name=name))
-        self._write(data)
+        self._writer.add_metadata(name, values)
 
     def close(self) -> None:
-        """Finish the data section, write summary, summary offsets, footer and magic."""
-        self.finish_chunk()
-        self._write(_record(DataEnd(data_section_crc=0)))
-        summary_start = self._offset
-        builder = RecordBuilder()
-        offsets: list[SummaryOffset] = []
-
-        def group(opcode: int, records: Iterable[Any]) -> None:
-            start = builder.count
-            for item in records:
-                item.write(builder)
-            if builder.count > start:
-                offsets.append(SummaryOffset(group_opcode=opcode,
-                                             group_start=summary_start + start,
-                                             group_length=builder.count - start))
-
-        group(Opcode.SCHEMA, self._schemas)
-        group(Opcode.CHANNEL, self._channels)
-        group(Opcode.STATISTICS, [Statistics(
-            message_count=self.message_count, schema_count=len(self._schemas),
-            channel_count=len(self._channels), attachment_count=0,
-            metadata_count=len(self._metadata_indexes), chunk_count=self.chunk_count,
-            message_start_time=self.start_time, message_end_time=self.end_time,
-            channel_message_counts=dict(self.channel_counts))])
-        start = builder.count
-        builder.write(bytes(self._chunk_index_records))
-        if builder.count > start:
-            offsets.append(SummaryOffset(group_opcode=Opcode.CHUNK_INDEX,
-                                         group_start=summary_start + start,
-                                         group_length=builder.count - start))
-        group(Opcode.METADATA_INDEX, self._metadata_indexes)
-        summary_offset_start = summary_start + builder.count
-        for offset in offsets:
-            offset.write(builder)
-        summary = builder.end()
-        footer_prefix = struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start,
-                                    summary_offset_start)
-        crc = zlib.crc32(footer_prefix, zlib.crc32(summary))
-        footer = _record(Footer(summary_start=summary_start,
-                                summary_offset_start=summary_offset_start, summary_crc=crc))
-        self._write(summary + footer + MCAP_MAGIC)
+        """Write the last chunk, the summary, the footer and the magic; sync the file."""
+        self._writer.finish()
+        self.persisted_count += self._chunk_messages
+        self._chunk_messages = 0
         # A finished file is synced whatever the per-chunk setting: once its bag is closed,
         # nothing (a crash of the recording process, a power loss) may take it back.
         self._stream.flush()
@@ -316,7 +225,7 @@ class BagWriter:
     chunk_size
         Uncompressed chunk size at which a chunk is written [bytes].
     compression
-        Chunk compression: ``"none"``, ``"zstd"`` or ``"lz4"``.
+        Chunk compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
     flush_interval_s
         A non-empty chunk older than this is written by :meth:`flush_due` and by the next
         :meth:`write` [s]; ``0`` disables the age limit.
@@ -338,13 +247,10 @@ class BagWriter:
     """
 
     def __init__(self, path: str | os.PathLike, *, chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 compression: str = "none", flush_interval_s: float = 1.0,
+                 compression: str = DEFAULT_COMPRESSION, flush_interval_s: float = 1.0,
                  max_file_size: int = 0, max_file_duration_ns: int = 0, fsync: bool = False,
                  custom_data: dict[str, str] | None = None) -> None:
-        if compression not in COMPRESSIONS:
-            raise BagError(f"unknown chunk compression {compression!r}: expected one of "
-                           f"{COMPRESSIONS}")
-        _compressor(compression)  # fail now if the compression library is missing
+        check_compression(compression)
         if chunk_size < 1024:
             raise BagError(f"chunk_size {chunk_size} bytes is too small: expected >= 1024")
         if flush_interval_s < 0 or max_file_size < 0 or max_file_duration_ns < 0:
@@ -402,13 +308,12 @@ class BagWriter:
         relative = f"{self.name}_{len(self._files)}.mcap"
         self._file = _McapFile(self.path / relative, self._compression, self._fsync)
         self._files.append(FileInfo(path=relative))
+        # Declared in the same order as in the first file: the ids stay the same.
         for type_name, (schema_id, data) in self._schemas.items():
-            self._file.add_schema(Schema(id=schema_id, name=type_name, encoding="ros2msg",
-                                         data=data))
+            assert self._file.add_schema(type_name, data) == schema_id
         for topic in self._topics.values():
-            self._file.add_channel(Channel(id=topic.channel_id, topic=topic.info.name,
-                                           message_encoding="cdr", schema_id=topic.schema_id,
-                                           metadata=topic.channel_metadata))
+            assert self._file.add_channel(topic.info.name, topic.schema_id,
+                                          topic.channel_metadata) == topic.channel_id
 
     def _close_file(self) -> None:
         assert self._file is not None
@@ -486,20 +391,15 @@ class BagWriter:
             raise BagError(f"cannot record {topic}: {exc}") from None
         try:
             if msg_type not in self._schemas:
-                schema_id = len(self._schemas) + 1
                 data = (message_definition or "").encode("utf-8")
-                self._schemas[msg_type] = (schema_id, data)
-                self._file.add_schema(Schema(id=schema_id, name=msg_type,
-                                             encoding="ros2msg", data=data))
+                self._schemas[msg_type] = (self._file.add_schema(msg_type, data), data)
             schema_id = self._schemas[msg_type][0]
-            channel_id = len(self._topics) + 1
             metadata = {"offered_qos_profiles": dump_profiles_yaml(profiles),
                         "topic_type_hash": type_description_hash}
+            channel_id = self._file.add_channel(topic, schema_id, metadata)
             entry = _Topic(TopicInfo(name=topic, type=msg_type, offered_qos_profiles=profiles,
                                      type_description_hash=type_description_hash),
                            channel_id, schema_id, metadata)
-            self._file.add_channel(Channel(id=channel_id, topic=topic, message_encoding="cdr",
-                                           schema_id=schema_id, metadata=metadata))
         except OSError as exc:
             raise self._fail(exc, f"declaring topic {topic}") from exc
         self._topics[topic] = entry

@@ -8,6 +8,11 @@ from __future__ import annotations
 
 import argparse
 
+from degwec_bringup.bag.writer import (
+    COMPRESSIONS,
+    DEFAULT_CHUNK_SIZE,
+    DEFAULT_COMPRESSION,
+)
 from degwec_ros import topics as interfaces
 
 __all__ = ["add_arguments", "main"]
@@ -25,9 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-clock", action="store_true", help="do not record /clock")
     parser.add_argument("--expected-topics", nargs="+", default=[], metavar="TOPIC",
                         help="topics whose subscription makes the status report ready")
-    parser.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none",
+    parser.add_argument("--compression", choices=COMPRESSIONS, default=DEFAULT_COMPRESSION,
                         help="MCAP chunk compression (default %(default)s)")
-    parser.add_argument("--chunk-size", type=int, default=256 * 1024,
+    parser.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE,
                         help="chunk size [bytes] (default %(default)s)")
     parser.add_argument("--flush-interval", type=float, default=1.0,
                         help="write a chunk at the latest after this many seconds")

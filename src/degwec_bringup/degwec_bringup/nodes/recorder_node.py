@@ -57,7 +57,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 
-from degwec_bringup.bag import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter
+from degwec_bringup.bag import (
+    COMPRESSIONS,
+    DEFAULT_CHUNK_SIZE,
+    DEFAULT_COMPRESSION,
+    BagError,
+    BagWriter,
+)
 from degwec_bringup.bag.qos import adapt_request_to_offers
 from degwec_bringup.bag.ros_glue import (
     message_class,
@@ -96,7 +102,7 @@ PARAMS = (
               read_only=True),
     ParamSpec("discovery_period_s", 0.25, "graph polling period for late topics [s]",
               low=0.01, high=60.0, read_only=True),
-    ParamSpec("compression", "none", "chunk compression", choices=COMPRESSIONS,
+    ParamSpec("compression", DEFAULT_COMPRESSION, "chunk compression", choices=COMPRESSIONS,
               read_only=True),
     ParamSpec("chunk_size", DEFAULT_CHUNK_SIZE, "chunk size [bytes]", low=1024, high=1 << 30,
               read_only=True),
