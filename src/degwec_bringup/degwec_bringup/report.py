@@ -7,8 +7,10 @@ Notebook API::
     costs = data["/degwec/plant/costs"]
     costs.t, costs.fields["position"][:, 2]      # time [s] and J2 [-]
 
-:func:`load_bag` decodes every message (rclpy's deserializer) and turns each topic into a
-:class:`TopicData` with per-type numeric fields (layouts in :mod:`degwec_ros.topics`).
+:func:`load_bag` decodes every message with the ``ros2msg`` schema stored in the bag
+(mcap-ros2-support's decoder: no rclpy deserializer, no installed message package needed) and
+turns each topic into a :class:`TopicData` with per-type numeric fields (layouts in
+:mod:`degwec_ros.topics`).
 :func:`summarize` condenses a run into a JSON-able dict, :func:`describe_run` says what run it
 was (sea, weights, J_d and t_bd, duration; from the bag's status topics, else from the
 ``summary.json`` of ``degwec run --out`` next to the bag), :func:`overview_figure` /
@@ -33,8 +35,6 @@ from typing import Any, Iterable
 import numpy as np
 
 from degwec_bringup.bag import BagReader
-from degwec_bringup.bag.ros_glue import message_class
-from degwec_bringup.bag.schema import SchemaError
 from degwec_ros import topics as interfaces
 
 __all__ = ["TopicData", "load_bag", "summarize", "describe_run", "run_title",
@@ -180,41 +180,62 @@ def _extract(type_name: str, msgs: list[Any], data: TopicData) -> None:
         data.fields["data"] = np.array([float(m.data) for m in msgs])
 
 
+class _Decoders:
+    """CDR decoders of a bag's schema records (mcap-ros2-support), one per schema text."""
+
+    def __init__(self) -> None:
+        self._by_text: dict[tuple[str, bytes], Any] = {}
+        self._by_record: dict[int, tuple[Any, Any]] = {}  # id(record) -> (record, decoder)
+
+    def get(self, schema: Any) -> Any:
+        """Decoder of ``schema``; ``None`` if there is none or it cannot be parsed."""
+        if schema is None:
+            return None
+        known = self._by_record.get(id(schema))
+        if known is not None and known[0] is schema:
+            return known[1]
+        key = (schema.name, bytes(schema.data))
+        if key not in self._by_text:
+            from mcap_ros2.decoder import DecoderFactory
+
+            try:
+                # a factory per schema: its cache is keyed by schema id, which is per file
+                self._by_text[key] = DecoderFactory().decoder_for("cdr", schema)
+            except Exception:  # noqa: BLE001 - an unparsable schema: times only
+                self._by_text[key] = None
+        self._by_record[id(schema)] = (schema, self._by_text[key])
+        return self._by_text[key]
+
+
 def load_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, TopicData]:
     """Load a bag into one :class:`TopicData` per topic (only ``topics`` if given).
 
     Messages that fail to decode are skipped (counted in ``TopicData.text['_dropped']``
-    length); a topic whose type is not installed gets times only.
+    length); a topic whose schema is missing or cannot be parsed gets times only.
 
     Raises
     ------
     BagError
         If the bag cannot be opened (malformed, truncated: see ``degwec bag repair``).
     """
-    from rclpy.serialization import deserialize_message
-
     with BagReader(path) as reader:
         wanted = None if topics is None else list(topics)
         types = {t.name: t.type for t in reader.topics}
-        classes: dict[str, Any] = {}
+        decoders = _Decoders()
         decoded: dict[str, list[Any]] = {}
         log_times: dict[str, list[int]] = {}
         dropped: dict[str, int] = {}
-        for name, type_name in types.items():
+        for name in types:
             if wanted is not None and name not in wanted:
                 continue
-            try:
-                classes[name] = message_class(type_name)
-            except SchemaError:
-                classes[name] = None
             decoded[name], log_times[name], dropped[name] = [], [], 0
         for message in reader.messages(topics=list(decoded)):
-            cls = classes.get(message.topic)
-            if cls is None:
+            decode = decoders.get(message.schema)
+            if decode is None:
                 log_times[message.topic].append(message.log_time_ns)
                 continue
             try:
-                msg = deserialize_message(message.data, cls)
+                msg = decode(message.data)
             except Exception:  # noqa: BLE001 - a malformed message is dropped, not fatal
                 dropped[message.topic] += 1
                 continue

@@ -36,7 +36,8 @@ _DECODE_ERRORS = (McapError, struct.error, ValueError, EOFError, KeyError, OSErr
 
 @dataclass(frozen=True)
 class BagMessage:
-    """One recorded message: topic, type, CDR bytes and times [ns] on the recording clock."""
+    """One recorded message: topic, type, CDR bytes, times [ns] on the recording clock, and
+    the schema record of its type as stored in the file (``None`` if the file has none)."""
 
     topic: str
     type: str
@@ -44,6 +45,7 @@ class BagMessage:
     log_time_ns: int
     publish_time_ns: int
     sequence: int = 0
+    schema: Schema | None = None
 
 
 class BagReader:
@@ -140,7 +142,8 @@ class BagReader:
                         topic=channel.topic,
                         type=self._types.get(channel.topic, schema.name if schema else ""),
                         data=message.data, log_time_ns=message.log_time,
-                        publish_time_ns=message.publish_time, sequence=message.sequence)
+                        publish_time_ns=message.publish_time, sequence=message.sequence,
+                        schema=schema)
             except _DECODE_ERRORS as exc:
                 raise BagFormatError(f"{file_path}: corrupt data ({type(exc).__name__}: "
                                      f"{exc})") from None

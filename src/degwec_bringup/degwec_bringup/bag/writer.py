@@ -75,7 +75,7 @@ def library_string() -> str:
     return f"degwec_bringup bag writer (rosbag2 v9 layout); mcap-python {mcap_version}"
 
 
-def check_compression(compression: str) -> None:
+def _check_compression(compression: str) -> None:
     """Refuse an unknown chunk compression, or one whose package is not installed.
 
     Raises
@@ -250,7 +250,7 @@ class BagWriter:
                  compression: str = DEFAULT_COMPRESSION, flush_interval_s: float = 1.0,
                  max_file_size: int = 0, max_file_duration_ns: int = 0, fsync: bool = False,
                  custom_data: dict[str, str] | None = None) -> None:
-        check_compression(compression)
+        _check_compression(compression)
         if chunk_size < 1024:
             raise BagError(f"chunk_size {chunk_size} bytes is too small: expected >= 1024")
         if flush_interval_s < 0 or max_file_size < 0 or max_file_duration_ns < 0:
