@@ -265,3 +265,55 @@ def test_repair_recovers_complete_chunks(tmp_path):
     assert read_metadata(bag).topic("/a").message_count == flushed
     # a second repair finds nothing to do
     assert repair_bag(bag).repaired == []
+
+
+def test_chunks_are_zstd_by_default_and_none_on_request(tmp_path):
+    from mcap.reader import make_reader
+
+    for compression, expected in ((None, "zstd"), ("none", ""), ("lz4", "lz4")):
+        bag = tmp_path / f"c_{compression}"
+        kwargs = {} if compression is None else {"compression": compression}
+        first, _ = write_sample(bag, n=300, chunk_size=1024, **kwargs)
+        with open(bag / f"{bag.name}_0.mcap", "rb") as f:
+            chunks = make_reader(f).get_summary().chunk_indexes
+        assert len(chunks) > 1 and {c.compression for c in chunks} == {expected}
+        with BagReader(bag) as reader:
+            data = [m.data for m in reader.messages(topics=["/degwec/weight_ctrl/index"])]
+        assert data == first
+
+
+@pytest.mark.parametrize("compression", ["zstd", "none"])
+def test_repair_recovers_a_file_cut_anywhere(tmp_path, compression):
+    """A killed recorder's file, cut at any byte: repair keeps exactly the complete chunks."""
+    from mcap.reader import make_reader
+
+    source = tmp_path / "source"
+    writer = BagWriter(source, chunk_size=1024, compression=compression, flush_interval_s=0)
+    persisted = [0]  # messages in the file after each chunk written
+    for i in range(400):
+        writer.write("/a", INT32, int32_cdr(i), i)
+        if i % 37 == 0:
+            writer.write("/b", JOINT_STATE, b"\x00\x01\x00\x00" + bytes(28), i)
+        if writer.persisted_message_count != persisted[-1]:
+            persisted.append(writer.persisted_message_count)
+    writer.close()
+    persisted.append(writer.message_count)  # the last chunk, written by close()
+    path = source / "source_0.mcap"
+    with open(path, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    chunk_ends = sorted(c.chunk_start_offset + c.chunk_length for c in chunks)
+    assert len(chunk_ends) == len(persisted) - 1 > 10
+    data = path.read_bytes()
+    cuts = set(range(9, chunk_ends[-1] + 1, max(1, len(data) // 60)))
+    cuts.update(end + d for end in chunk_ends[::3] for d in (-1, 0, 1))  # at chunk ends
+    for cut in sorted(cuts):
+        bag = tmp_path / f"cut_{cut}"
+        bag.mkdir()
+        (bag / f"cut_{cut}_0.mcap").write_bytes(data[:cut])
+        repair_bag(bag)
+        complete = persisted[sum(1 for end in chunk_ends if end <= cut)]
+        with BagReader(bag) as reader:
+            messages = list(reader.messages())
+        assert len(messages) == complete, cut
+        values = [struct.unpack("<i", m.data[4:])[0] for m in messages if m.topic == "/a"]
+        assert values == list(range(len(values)))
