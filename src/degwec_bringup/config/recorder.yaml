@@ -28,7 +28,7 @@
     # graph polling period for late topics [s] (double, 0.01 .. 60, read-only)
     discovery_period_s: 0.25
     # chunk compression (string, one of none, zstd, lz4, read-only)
-    compression: none
+    compression: zstd
     # chunk size [bytes] (integer, 1024 .. 1073741824, read-only)
     chunk_size: 262144
     # write a chunk at the latest this long after its first message [s] (0: size only) (double,
