@@ -236,6 +236,94 @@ def test_imports_are_declared(pkg):
     assert not problems, "\n".join(problems)
 
 
+#: what each package may import of the others: nothing imports from a package above it
+LAYERS = {
+    "degwec_ros": set(),
+    "degwec_plant": {"degwec_ros"},
+    "degwec_mpc": {"degwec_ros", "degwec_plant"},
+    "degwec_weight_ctrl": {"degwec_ros"},
+    "degwec_bringup": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl"},
+}
+#: core modules of degwec_ros (the rest of that package is ROS glue by definition)
+ROS_CORE = {"degwec_ros.timegrid", "degwec_ros.cdr"}
+#: modules outside nodes/ that are ROS glue all the same, each for the reason given
+ROS_SIDE = {
+    "degwec_bringup": (
+        "report.py",             # its topic names come from degwec_ros.topics (rclpy QoS)
+        "bag/ros_glue.py",       # rclpy message types of the recorded topics
+        "runner/",               # degwec run: starts and watches the node processes
+        "cli/",                  # the commands (degwec run, record, replay ...)
+        "launch_args.py",        # the launch file's arguments, checked like degwec run's
+    ),
+}
+
+
+def _imported_at_import_time(path: Path) -> set[str]:
+    """Full names of the absolute imports that importing a module runs (``from a.b import c``
+    gives a.b and a.b.c): its module-level statements, not the bodies of its functions, where
+    an optional backend is imported when it is used (``--ros`` of an experiment)."""
+    names = set()
+    tree = ast.parse(path.read_text(), filename=str(path))
+    pending = list(tree.body)
+    nodes = []
+    while pending:
+        node = pending.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            continue
+        nodes.append(node)
+        pending.extend(ast.iter_child_nodes(node))
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module)
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return names
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_no_package_imports_from_a_package_above_it(pkg):
+    assert set(LAYERS) == set(PACKAGES)
+    problems = []
+    for path in _modules(pkg):
+        for name in sorted(_imported_top_levels(path)):
+            if name in PACKAGES and name != pkg and name not in LAYERS[pkg]:
+                problems.append(f"{path.relative_to(REPO)} imports {name}")
+    assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_the_core_of_each_package_needs_no_rclpy(pkg):
+    """Modules outside ``nodes/`` are the pure core: importing one imports neither rclpy nor
+    any module that does (a node, the ROS side of degwec_ros, a listed ROS-side module)."""
+    base = SRC / pkg / pkg
+    glue = ROS_SIDE.get(pkg, ())
+
+    def is_glue(path: Path) -> bool:
+        rel = path.relative_to(base).as_posix()
+        return rel.startswith("nodes/") or rel.startswith(glue) or (
+            pkg == "degwec_ros" and f"degwec_ros.{path.stem}" not in ROS_CORE
+            and path.name != "__init__.py")
+
+    def needs_rclpy(module: str) -> bool:
+        parts = module.split(".")
+        if parts[0] in {"rclpy", "launch", "launch_ros"} or "nodes" in parts:
+            return True
+        if parts[0] == "degwec_ros" and len(parts) > 1:
+            return ".".join(parts[:2]) not in ROS_CORE
+        if parts[0] in ROS_SIDE and len(parts) > 1:
+            rel = "/".join(parts[1:])
+            return any(rel == g.removesuffix(".py") or rel.startswith(g)
+                       for g in ROS_SIDE[parts[0]])
+        return False
+
+    core = [p for p in _modules(pkg) if not is_glue(p)]
+    assert core, f"{pkg} has no core module"
+    problems = [f"{p.relative_to(REPO)} imports {m}"
+                for p in core for m in sorted(_imported_at_import_time(p)) if needs_rclpy(m)]
+    assert not problems, "\n".join(problems)
+
+
 def test_workspace_links_every_package():
     for pkg in PACKAGES:
         link = WORKSPACE / "src" / pkg
