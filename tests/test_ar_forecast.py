@@ -4,16 +4,24 @@ forecast-skill tracker (degwec_plant.forecast_skill)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from degwec_plant.ar_forecast import ArConfig, ArForecaster, ArForecastError
+from degwec_plant.ar_forecast import (
+    ArConfig,
+    ArForecaster,
+    ArForecastError,
+    _cholesky_solve,
+    _normal_equations,
+)
 from degwec_plant.forecast_skill import SkillError, SkillTracker
-from degwec_plant.waves import BretschneiderSea
+from degwec_plant.waves import BretschneiderSea, OutOfRecordError, WaveRecord
 
 STEP_S = 0.5
 N = 120  # 60 s horizon
+EXCERPT_CSV = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
 
 
 class Sines:
@@ -128,7 +136,7 @@ def test_refit_schedule_is_a_fixed_grid_of_times(sea):
         [500.0, 500.0, 510.0, 0.0, -10.0]
     assert ArForecaster(sea, ArConfig(refit_interval_s=0.1)).refit_time(0.3) <= 0.3
     a, b = forecaster.model(500.0), forecaster.model(509.5)
-    assert a is b and a.t_fit_s == 500.0 and a.n_samples == 301
+    assert a is b and a.t_fit_s == 500.0 and a.n_samples == 601  # 300 s at 0.5 s
     assert forecaster.model(510.0).t_fit_s == 510.0
 
 
@@ -158,18 +166,47 @@ def test_warm_up_forecast_is_the_present_value_then_zero(sea):
 @pytest.mark.parametrize("cfg", [ArConfig(), ArConfig(order=12, fit_interval_s=1.0),
                                  ArConfig(order=24, fit_interval_s=1.0)])
 def test_sum_of_sines_is_predicted_60_s_ahead_almost_exactly(cfg):
+    # Also at a step that is no multiple of the fit interval (leads between grid points).
     source = Sines()
     forecaster = ArForecaster(source, cfg, t_start_s=0.0)
-    for t_k in (400.0, 400.5):
-        forecast = forecaster.forecast(t_k, STEP_S, N)
-        truth = source.excitation(t_k + STEP_S * np.arange(N + 1))
+    for t_k, step_s, n in ((400.0, STEP_S, N), (400.5, STEP_S, N), (401.0, 0.3, 200)):
+        forecast = forecaster.forecast(t_k, step_s, n)
+        truth = source.excitation(t_k + step_s * np.arange(n + 1))
         rms = np.sqrt(np.mean(truth ** 2))
         assert np.max(np.abs(forecast - truth)) < 1e-5 * rms
 
 
+def test_normal_equations_and_cholesky_match_numpy():
+    rng = np.random.default_rng(3)
+    y, p = rng.standard_normal(200), 7
+    rows = np.lib.stride_tricks.sliding_window_view(y[:-1], p)[:, ::-1]
+    gram, rhs = _normal_equations(y, p)
+    np.testing.assert_allclose(gram, rows.T @ rows, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(rhs, rows.T @ y[p:], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(_cholesky_solve(gram, rhs), np.linalg.solve(gram, rhs),
+                               rtol=1e-10)
+    with pytest.raises(ArForecastError, match="expected a positive definite matrix"):
+        _cholesky_solve(np.array([[1.0, 2.0], [2.0, 1.0]]), np.ones(2))
+
+
+def test_record_source_and_non_finite_values():
+    record = WaveRecord.from_csv(EXCERPT_CSV, column="seed_4_Nm")
+    forecaster = ArForecaster(record)
+    assert forecaster.t_start_s == record.t_start
+    forecast = forecaster.forecast(640.0, STEP_S, N)  # the forecast may end after the record
+    assert forecast[0] == record.excitation(640.0) and np.all(np.isfinite(forecast))
+    with pytest.raises(OutOfRecordError):
+        forecaster.forecast(record.t_end + 1.0, STEP_S, N)
+    broken = AfterPresent(Sines(), 150.0, lambda t: np.full(np.shape(t), np.nan))
+    broken.t_k = 100.0  # NaN from 100 s on: the fit at 150 s meets it
+    with pytest.raises(ArForecastError, match=r"AR fit at t = 150\.0 s: the normal equations"):
+        ArForecaster(broken, ArConfig(refit_interval_s=50.0), t_start_s=0.0).forecast(
+            150.0, STEP_S, N)
+
+
 def test_bretschneider_skill_is_near_one_first_and_falls_towards_zero():
-    # Thresholds from the study of the defaults (README of the forecaster: skill about 0.98 in
-    # 0-2 s, 0.7 in 2-5 s, |skill| < 0.1 beyond 15 s on seeds 1..3), with margin.
+    # The study of the defaults gives 0.996, 0.876, 0.187, -0.075, -0.070 for this seed and
+    # these bands (seeds 1 and 3 alike); the thresholds leave a margin.
     edges = (0.0, 2.0, 5.0, 15.0, 30.0, 60.0)
     tracker = SkillTracker(STEP_S, N, band_edges_s=edges, window=10_000)
     sea = BretschneiderSea(seed=2)
@@ -178,10 +215,11 @@ def test_bretschneider_skill_is_near_one_first_and_falls_towards_zero():
         tracker.update(float(t_k), forecaster.forecast(float(t_k), STEP_S, N))
     assert tracker.n_scored == 1200 - N
     skill = tracker.skill()
-    assert skill[0] > 0.95
-    assert skill[1] > 0.5
+    assert skill[0] > 0.98
+    assert skill[1] > 0.75
     assert skill[0] > skill[1] > skill[2]
-    assert np.all(np.abs(skill[2:]) < 0.15)
+    assert skill[2] < 0.4
+    assert np.all(np.abs(skill[3:]) < 0.2)
 
 
 # ---- skill tracker -----------------------------------------------------------------------
@@ -191,7 +229,7 @@ def test_skill_tracker_on_hand_made_forecasts():
     # (N = 3, step 1 s, bands [0, 2) and [2, 3]).
     tracker = SkillTracker(1.0, 3, band_edges_s=(0.0, 2.0, 3.0), window=2)
     assert tracker.labels == ("0-2 s", "2-3 s")
-    truth = [2.0 * (-1) ** k for k in range(10)]
+    truth = [2.0 * (-1) ** k for k in range(12)]
     scored = []
     for k in range(8):
         forecast = np.array(truth[k:k + 4]) + np.array([0.0, 0.0, 1.0, 1.0])
@@ -215,7 +253,7 @@ def test_skill_tracker_pools_only_the_window_and_skips_gaps():
     np.testing.assert_allclose(tracker.skill(), [1.0 - math.sqrt(6.0)])
     for k in (7, 8, 9):
         tracker.update(float(k), np.ones(3))
-    assert tracker.n_scored == 4  # forecasts 5, 6: the window holds only them
+    assert tracker.n_scored == 5  # and forecasts 5, 6, 7: the window holds only 6 and 7
     np.testing.assert_allclose(tracker.skill(), [1.0])
 
 

@@ -32,15 +32,18 @@ twice, gives the same bits):
   ``t_r, t_r - dt_fit, ...`` back to ``max(t_start, t_r - window)``.
 * **Fit.**  The ridge-regularised normal equations
   ``(X^T X + lambda I) a = X^T y``, ``lambda = ridge trace(X^T X) / p``, of the window's
-  regression rows (normalised by the window's RMS), solved with a Cholesky factorisation.
-  Chosen over ``numpy.linalg.lstsq`` (SVD) because it is 10-20 times cheaper (about 60 us
-  against 1.2 ms for 600 rows and p = 24 on one core), and the ridge term, which the
-  forecast needs anyway (below), bounds the condition number by about ``p / ridge``, so
-  squaring it in ``X^T X`` costs no accuracy that matters; the ridge also keeps the
-  factorisation defined on a rank-deficient window (a few pure harmonics).
+  regression rows (normalised by the window's RMS), solved by Cholesky.  Chosen over
+  ``numpy.linalg.lstsq`` (SVD): the ridge term, which the forecast needs anyway (below),
+  bounds the condition number by about ``p / ridge``, so forming ``X^T X`` costs no accuracy
+  that matters, keeps the factorisation defined on a rank-deficient window (a few pure
+  harmonics) and makes the fit 10-20 times cheaper.  ``X^T X`` (from cumulative sums of the
+  lag products) and the factorisation are computed with element-wise numpy, without BLAS or
+  LAPACK: on a loaded machine OpenBLAS's thread pool turned the 0.1 ms products of a refit
+  into stalls of 10-60 ms (measured), and the result now depends on neither the BLAS build
+  nor its thread count.
 * **Prediction.**  At each refit the map from the p samples of an anchor to its i-step
   predictions is built once (the AR recursion iterated on unit vectors); a forecast is then
-  one row-wise product-and-sum of that map with the measured samples, without BLAS (whose
+  one row-wise product-and-sum of that map with the measured samples (no BLAS either: its
   rounding may depend on the memory layout).  Element 0 is the measured ``d(t_k)`` itself.
   The ridge term matters here: plain least squares on this smooth, nearly rank-deficient
   signal gives coefficients of 1e4 or more, and the iterated map then cancels digits.
@@ -115,15 +118,15 @@ def _check_time(name: str, value: Any) -> float:
 class ArConfig:
     """Settings of the AR forecaster (defaults from the study in the project README)."""
 
-    order: int = 24
+    order: int = 48
     """p, number of AR coefficients [-]."""
     window_s: float = 300.0
     """Length of the fit window of past data [s]."""
-    fit_interval_s: float = 1.0
+    fit_interval_s: float = 0.5
     """dt_fit, sampling interval of the AR grid [s]."""
-    refit_interval_s: float = 10.0
+    refit_interval_s: float = 30.0
     """R, the model is refitted at every integer multiple of R [s]."""
-    ridge: float = 1e-8
+    ridge: float = 1e-10
     """Ridge term relative to the mean diagonal of ``X^T X`` [-], > 0."""
 
     def __post_init__(self) -> None:
@@ -179,6 +182,56 @@ def _floor_on_grid(t: float, interval: float) -> int:
     while n * interval > t:
         n -= 1
     return n
+
+
+def _normal_equations(y: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray]:
+    """``X^T X`` and ``X^T t`` of the AR(p) regression rows of ``y``, without BLAS.
+
+    Row n (n = p .. M-1) of X is ``y[n-1], ..., y[n-p]``, its target ``t_n = y[n]``.  Entry
+    (i, i + d) of ``X^T X`` is a sum of the lag-d products ``y[k] y[k-d]`` over a range of k,
+    taken as a difference of their cumulative sums: O(p M) element-wise work.
+    """
+    m = y.size
+    products = np.zeros((p + 1, m))
+    for d in range(p + 1):
+        products[d, d:] = y[d:] * y[:m - d]
+    csum = np.zeros((p + 1, m + 1))
+    np.cumsum(products, axis=1, out=csum[:, 1:])
+    i, j = np.triu_indices(p)
+    # sum over k = p-1-i .. m-2-i of products[j - i, k]
+    upper = csum[j - i, m - 1 - i] - csum[j - i, p - 1 - i]
+    gram = np.empty((p, p))
+    gram[i, j] = upper
+    gram[j, i] = upper
+    lags = np.arange(1, p + 1)
+    rhs = csum[lags, m] - csum[lags, p]  # sum over k = p .. m-1 of y[k] y[k - 1 - i]
+    return gram, rhs
+
+
+def _cholesky_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``a x = b`` for a symmetric positive definite ``a`` by Cholesky, without LAPACK.
+
+    Raises ArForecastError if ``a`` is not positive definite.
+    """
+    n = a.shape[0]
+    rest = np.array(a, dtype=float)
+    low = np.zeros_like(rest)
+    for j in range(n):
+        pivot = rest[j, j]
+        if not pivot > 0.0:
+            raise ArForecastError(f"pivot {j} = {pivot!r}: expected a positive definite matrix")
+        column = rest[j:, j] / math.sqrt(pivot)
+        low[j:, j] = column
+        below = column[1:]
+        rest[j + 1:, j + 1:] -= below[:, None] * below[None, :]
+    x = np.array(b, dtype=float)
+    for k in range(n):  # low z = b
+        x[k] /= low[k, k]
+        x[k + 1:] -= low[k + 1:, k] * x[k]
+    for k in range(n - 1, -1, -1):  # low^T x = z
+        x[k] /= low[k, k]
+        x[:k] -= low[k, :k] * x[k]
+    return x
 
 
 @dataclasses.dataclass(frozen=True)
@@ -341,24 +394,26 @@ class ArForecaster:
             times = t_r - dt * np.arange(n_samples)[::-1]
             while times[0] < self._t_start:
                 times = times[1:]
-            model = ArModel(t_fit_s=t_r, coefficients=self._fit(self._read(times)),
+            model = ArModel(t_fit_s=t_r, coefficients=self._fit(self._read(times), t_r),
                             n_samples=int(times.size))
             self._forget_before(t_r - cfg.window_s - dt)
         self._model = model
         return model
 
-    def _fit(self, y: np.ndarray) -> np.ndarray:
+    def _fit(self, y: np.ndarray, t_r: float) -> np.ndarray:
         """Least-squares AR coefficients (lag 1 first) of the samples ``y`` (oldest first)."""
         p = self._config.order
         scale = float(np.sqrt(np.mean(y * y)))
         if scale == 0.0:
             return np.zeros(p)
-        y = y / scale
-        lagged = np.lib.stride_tricks.sliding_window_view(y[:-1], p)[:, ::-1]
-        gram = lagged.T @ lagged
+        gram, rhs = _normal_equations(y / scale, p)
         gram[np.diag_indices(p)] += self._config.ridge * float(np.trace(gram)) / p
-        factor = np.linalg.cholesky(gram)
-        return np.linalg.solve(factor.T, np.linalg.solve(factor, lagged.T @ y[p:]))
+        try:
+            return _cholesky_solve(gram, rhs)
+        except ArForecastError:
+            raise ArForecastError(
+                f"AR fit at t = {t_r!r} s: the normal equations are not positive definite "
+                "(non-finite source values?): expected finite excitation samples") from None
 
     def _plan(self, model: ArModel, step_s: float, n: int) -> _Plan:
         """How the forecast at lead j follows from the samples (see :class:`_Plan`)."""
@@ -368,15 +423,17 @@ class ArForecaster:
             return cached
         leads, anchor_of, sample_offsets = self._layout(step_s, n)
         p = self._config.order
-        # rows[p - 1 + i] expresses d(s + i dt), i = -(p - 1) .. max lead, in the samples
-        # d(s), d(s - dt), ..., d(s - (p - 1) dt) of an anchor s.
+        # rows[i] expresses the i-step prediction d(s + i dt) in the samples d(s), d(s - dt),
+        # ..., d(s - (p - 1) dt) of an anchor s: rows[i] = e_0^T C^i with C the companion
+        # matrix of the model, so rows[i + 1][m] = rows[i][0] a[m] + rows[i][m + 1].
         n_ahead = int(leads.max())
-        rows = np.zeros((p + n_ahead, p))
-        rows[:p] = np.eye(p)[::-1]
+        rows = np.zeros((n_ahead + 1, p))
+        rows[0, 0] = 1.0
         a = model.coefficients
-        for i in range(p, p + n_ahead):
-            rows[i] = a @ rows[i - 1:i - 1 - p:-1] if i > p else a @ rows[p - 1::-1]
-        weights = rows[p - 1 + leads]
+        for i in range(n_ahead):
+            rows[i + 1, :-1] = rows[i, 1:]
+            rows[i + 1] += rows[i, 0] * a
+        weights = rows[leads]
         weights.setflags(write=False)
         plan = _Plan(weights=weights, anchor_of=anchor_of, sample_offsets=sample_offsets)
         if len(self._plans) >= _PLANS_KEPT:

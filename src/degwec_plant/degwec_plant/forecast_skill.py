@@ -40,6 +40,9 @@ DEFAULT_BAND_EDGES_S = (0.0, 5.0, 15.0, 30.0, 60.0)
 # A time t_k is on the step grid when |t_k / step - round(t_k / step)| is below this.
 _GRID_TOLERANCE = 1e-6
 
+# Step index of an empty slot (no step can have it: steps may be negative).
+_EMPTY = np.iinfo(np.int64).min
+
 
 class SkillError(ValueError):
     """Invalid skill-tracker configuration or input; the message says what was expected."""
@@ -90,9 +93,9 @@ class SkillTracker:
         self._band_of_lead = band
         self._n_bands = edges.size - 1
         self._forecasts = np.zeros((n + 1, n + 1))
-        self._forecast_step = np.full(n + 1, -1, dtype=np.int64)
+        self._forecast_step = np.full(n + 1, _EMPTY, dtype=np.int64)
         self._truths = np.zeros(n + 1)
-        self._truth_step = np.full(n + 1, -1, dtype=np.int64)
+        self._truth_step = np.full(n + 1, _EMPTY, dtype=np.int64)
         self._window = int(window)
         self._sse = np.zeros((self._window, self._n_bands))
         self._sst = np.zeros((self._window, self._n_bands))
