@@ -9,8 +9,8 @@ short-term wave forecasting for WEC control: an autoregressive model
 fitted by least squares to the samples of a sliding window of past data on a decimated grid
 (sampling interval ``dt_fit``), refitted on a fixed schedule, and iterated to predict.  The
 model describes the sea at any phase of the grid, so the value at ``t_k + j step`` is the
-i-step prediction (``i = ceil(j step / dt_fit)``) from the samples at
-``t_k + j step - i dt_fit, ... - dt_fit, ...`` (an anchor in ``(t_k - dt_fit, t_k]``): an exact
+i-step prediction (``i = ceil(j step / dt_fit)``) from the samples at the anchor
+``s = t_k + j step - i dt_fit`` in ``(t_k - dt_fit, t_k]`` and at ``s - dt_fit, ...``: an exact
 AR prediction at every point of the MPC grid, with no interpolation between AR-grid points
 (a cubic interpolation at dt_fit = 1 s would lose 5 % of the signal: a quarter of this sea's
 variance lies above 1 rad/s).
@@ -42,11 +42,20 @@ twice, gives the same bits):
   into stalls of 10-60 ms (measured), and the result now depends on neither the BLAS build
   nor its thread count.
 * **Prediction.**  At each refit the map from the p samples of an anchor to its i-step
-  predictions is built once (the AR recursion iterated on unit vectors); a forecast is then
+  predictions is built once (row i is ``e_0^T C^i``, C the model's companion matrix, each
+  row from the previous one in O(p)); a forecast is then
   one row-wise product-and-sum of that map with the measured samples (no BLAS either: its
   rounding may depend on the memory layout).  Element 0 is the measured ``d(t_k)`` itself.
   The ridge term matters here: plain least squares on this smooth, nearly rank-deficient
-  signal gives coefficients of 1e4 or more, and the iterated map then cancels digits.
+  signal gives coefficients of 1e4 or more, and the iterated map then cancels digits
+  (entries of 1e11: forecasts of 1e7 x RMS at 10 s); with the default ridge its entries
+  stay below about 1e4.
+* **Defaults** (order 48 on a 0.5 s grid, 300 s window, refit every 30 s, ridge 1e-10): from
+  a study of skill per lead band over orders 8-96, windows 120-600 s, fit intervals
+  0.5-1.5 s, ridges 1e-10-1e-6 and refit intervals 2-60 s on the Bretschneider sea (seeds
+  1-3) and the published-record excerpt (``bench/study_ar_forecast.py``).  A coarser grid
+  loses skill at every lead (a quarter of this sea's variance lies above 1 rad/s); the
+  refit interval changes the skill by less than 0.01, so the cheaper 30 s.
 * **Warm-up fallback.**  The model is fitted on the history there is: from
   ``max(t_start, t_r - window)`` to ``t_r``.  While that span is shorter than
   ``3 order dt_fit`` (too few regression rows for a fit), the forecast is the measured
@@ -116,7 +125,7 @@ def _check_time(name: str, value: Any) -> float:
 
 @dataclasses.dataclass(frozen=True)
 class ArConfig:
-    """Settings of the AR forecaster (defaults from the study in the project README)."""
+    """Settings of the AR forecaster (defaults: the study in the module docstring)."""
 
     order: int = 48
     """p, number of AR coefficients [-]."""
