@@ -173,7 +173,7 @@ def test_sum_of_sines_is_predicted_60_s_ahead_almost_exactly(cfg):
         forecast = forecaster.forecast(t_k, step_s, n)
         truth = source.excitation(t_k + step_s * np.arange(n + 1))
         rms = np.sqrt(np.mean(truth ** 2))
-        assert np.max(np.abs(forecast - truth)) < 1e-5 * rms
+        assert np.max(np.abs(forecast - truth)) < 1e-7 * rms
 
 
 def test_normal_equations_and_cholesky_match_numpy():
