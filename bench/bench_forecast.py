@@ -29,7 +29,8 @@ import numpy as np
 
 from degwec_plant.ar_forecast import ArConfig, ArForecaster
 from degwec_plant.forecast_skill import SkillTracker
-from degwec_plant.waves import BretschneiderSea, WaveRecord
+from degwec_plant.seas import BretschneiderSea
+from degwec_plant.wave_records import WaveRecord
 
 
 def main(argv: list[str] | None = None) -> int:

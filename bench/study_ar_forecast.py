@@ -26,7 +26,8 @@ import _env  # noqa: F401 - first: a clear message outside the project's environ
 import numpy as np
 
 from degwec_plant.ar_forecast import ArConfig, ArForecaster
-from degwec_plant.waves import BretschneiderSea, WaveRecord
+from degwec_plant.seas import BretschneiderSea
+from degwec_plant.wave_records import WaveRecord
 
 EXCERPT_CSV = Path(__file__).resolve().parent.parent / "tests" / "data" / \
     "wave_records_excerpt.csv"

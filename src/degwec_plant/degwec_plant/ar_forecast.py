@@ -24,7 +24,7 @@ twice, gives the same bits):
   (one anchor, s = t_k, when the MPC step is a multiple of dt_fit; two for 0.5 s steps and
   dt_fit = 1 s), for the fit at the grid of the refit time below.  Values are cached by
   time; the source's ``excitation`` is a pure function of each time (the
-  :class:`~degwec_plant.waves.ExcitationSource` contract), so the cache changes the cost,
+  :class:`~degwec_plant.excitation.ExcitationSource` contract), so the cache changes the cost,
   never a value.
 * **Refit schedule.**  The model used at t_k is the one fitted at the refit time
   ``t_r = n R``, the largest integer multiple of the refit interval R with ``t_r <= t_k``
@@ -84,7 +84,7 @@ from typing import Any
 
 import numpy as np
 
-from degwec_plant.waves import ExcitationSource, WaveError
+from degwec_plant.excitation import ExcitationSource, WaveError
 
 __all__ = ["ArConfig", "ArForecastError", "ArForecaster", "ArModel", "MIN_FIT_ROWS_PER_ORDER"]
 

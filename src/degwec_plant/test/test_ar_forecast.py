@@ -16,12 +16,15 @@ from degwec_plant.ar_forecast import (
     _cholesky_solve,
     _normal_equations,
 )
+from degwec_plant.excitation import OutOfRecordError
 from degwec_plant.forecast_skill import SkillError, SkillTracker
-from degwec_plant.waves import BretschneiderSea, OutOfRecordError, WaveRecord
+from degwec_plant.seas import BretschneiderSea
+from degwec_plant.wave_records import WaveRecord
 
 STEP_S = 0.5
 N = 120  # 60 s horizon
-EXCERPT_CSV = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
+#: the published-record excerpt of the repository (``tests/data``; its source is stated there)
+EXCERPT_CSV = Path(__file__).resolve().parents[3] / "tests" / "data" / "wave_records_excerpt.csv"
 
 
 class Sines:
