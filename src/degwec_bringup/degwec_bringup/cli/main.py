@@ -40,6 +40,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "pareto": ("degwec_bringup.cli.pareto", "fixed-weight Pareto fronts over a list of weights"),
     "weight-study": ("degwec_bringup.cli.weight_study",
                      "adaptive weight controller vs damage targets and the fixed front"),
+    "forecast-study": ("degwec_bringup.cli.forecast_study",
+                       "closed loops with perfect, noisy and AR forecasts per sea and horizon"),
 }
 
 

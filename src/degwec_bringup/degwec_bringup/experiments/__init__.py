@@ -8,6 +8,7 @@ ground_truth   the long-horizon OCP and the shrinking-horizon check
 horizon_study  MPC horizons against the ground truth (MAE, L2, energy, solve time)
 pareto         fixed-weight fronts
 weight_study   the adaptive weight controller against the fixed-weight front
+forecast_study closed loops with perfect, noisy and AR forecasts (energy, objective, skill)
 plots          the figures
 options        command-line options shared by the ``degwec`` experiment commands
 """

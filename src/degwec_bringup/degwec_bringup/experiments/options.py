@@ -103,14 +103,17 @@ def add_wave_arguments(parser: argparse.ArgumentParser, multiple: bool) -> None:
                    help="factor on the generated torque (default %(default)s)")
 
 
-def add_loop_arguments(parser: argparse.ArgumentParser, duration: float) -> None:
-    """MPC horizon/step, plant, start time, duration."""
+def add_loop_arguments(parser: argparse.ArgumentParser, duration: float,
+                       horizon: bool = True) -> None:
+    """MPC horizon (unless ``horizon`` is false: a command with a list of them)/step, plant,
+    start time, duration."""
     g = parser.add_argument_group("closed loop")
     g.add_argument("--duration", type=float, default=duration, metavar="S",
                    help="simulated time [s] (default %(default)s; shortened to fit a record, "
                         "see the note printed)")
-    g.add_argument("--horizon", type=float, default=60.0, metavar="S",
-                   help="MPC prediction horizon [s] (default %(default)s)")
+    if horizon:
+        g.add_argument("--horizon", type=float, default=60.0, metavar="S",
+                       help="MPC prediction horizon [s] (default %(default)s)")
     g.add_argument("--step", type=float, default=0.5, metavar="S",
                    help="MPC step = sampling period [s] (default %(default)s)")
     g.add_argument("--plant", choices=("nominal", "fine"), default="nominal",

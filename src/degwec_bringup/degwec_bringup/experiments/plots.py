@@ -13,6 +13,10 @@ horizon_comparison_figure(gt, inputs_by_horizon, angles_by_horizon, title="") /
     plot_horizon_comparison(gt, inputs_by_horizon, angles_by_horizon, path, title="")
 pareto_figure(rows, adaptive=None, title=...) / plot_pareto(rows, path, adaptive=None, title=...)
 weight_study_figure(traces, title="") / plot_weight_study(traces, path, title="")
+forecast_study_figure(rows, title="") / plot_forecast_study(rows, path, title="")
+forecast_skill_figure(rows, title="") / plot_forecast_skill(rows, path, title="")
+forecast_damage_figure(traces, targets, title="") /
+    plot_forecast_damage(traces, targets, path, title="")
 """
 
 from __future__ import annotations
@@ -25,7 +29,9 @@ import numpy as np
 __all__ = ["sea_title", "seas_title", "ground_truth_figure", "plot_ground_truth",
            "horizon_study_figure", "plot_horizon_study", "horizon_comparison_figure",
            "plot_horizon_comparison",
-           "pareto_figure", "plot_pareto", "weight_study_figure", "plot_weight_study"]
+           "pareto_figure", "plot_pareto", "weight_study_figure", "plot_weight_study",
+           "forecast_study_figure", "plot_forecast_study", "forecast_skill_figure",
+           "plot_forecast_skill", "forecast_damage_figure", "plot_forecast_damage"]
 
 DPI = 90
 
@@ -259,3 +265,124 @@ def plot_weight_study(traces: Mapping[tuple[str, float], Mapping[str, Sequence[f
                       path: str | Path, title: str = "") -> str:
     """Write :func:`weight_study_figure` to ``path``."""
     return _save(weight_study_figure(traces, title), path)
+
+
+#: Line style per forecast model (the same in every forecast-study figure).
+FORECAST_STYLES = {"perfect": dict(color="k", marker="o", ls="-"),
+                   "noisy": dict(color="tab:orange", marker="s", ls="--"),
+                   "ar": dict(color="tab:blue", marker="^", ls="-")}
+
+
+def _models_of(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    seen = [r["forecast"] for r in rows]
+    return sorted(set(seen), key=seen.index)
+
+
+def forecast_study_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
+    """Energy relative to the perfect forecast and the objective against the horizon, one
+    line per forecast model, a column per sea (rows of
+    :func:`~degwec_bringup.experiments.forecast_study.study_rows`)."""
+    plt = _pyplot()
+    waves = sorted({r["wave"] for r in rows})
+    fig, axes = plt.subplots(2, len(waves), figsize=(4.2 * len(waves) + 0.6, 6.4),
+                             sharex=True, squeeze=False, constrained_layout=True)
+    for j, wave in enumerate(waves):
+        for model in _models_of(rows):
+            items = sorted((r for r in rows if r["wave"] == wave and r["forecast"] == model),
+                           key=lambda r: r["horizon_s"])
+            h = [r["horizon_s"] for r in items]
+            style = FORECAST_STYLES.get(model, {})
+            axes[0, j].plot(h, [r["energy_diff_pct"] for r in items], ms=4, label=model,
+                            **style)
+            axes[1, j].plot(h, [r["objective"] for r in items], ms=4, label=model, **style)
+        axes[0, j].axhline(0.0, color="tab:gray", lw=0.5)
+        axes[0, j].set_title(wave, fontsize=9)
+        axes[1, j].set_xlabel("prediction horizon [s]")
+        axes[0, j].grid(True, alpha=0.3)
+        axes[1, j].grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel("energy against the perfect\nforecast (E/E_perfect - 1) [%]")
+    axes[1, 0].set_ylabel("objective w1 J1 + w2 J2\n(lower is better)")
+    axes[0, 0].legend(fontsize=8, loc="best")
+    _suptitle(fig, title or "closed loops with perfect, noisy and AR forecasts")
+    return fig
+
+
+def plot_forecast_study(rows: Sequence[Mapping[str, Any]], path: str | Path,
+                        title: str = "") -> str:
+    """Write :func:`forecast_study_figure` to ``path``."""
+    return _save(forecast_study_figure(rows, title), path)
+
+
+def forecast_skill_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
+    """Forecast skill ``1 - RMSE/RMS`` per lead band of the forecasts the MPC received, one
+    line per model at the longest horizon, a column per sea."""
+    plt = _pyplot()
+    from degwec_bringup.experiments.forecast_study import band_edges, skill_bands, skill_column
+
+    waves = sorted({r["wave"] for r in rows})
+    bands = skill_bands(rows)
+    longest = max(r["horizon_s"] for r in rows)
+    fig, axes = plt.subplots(1, len(waves), figsize=(4.2 * len(waves) + 0.6, 3.8),
+                             sharey=True, squeeze=False, constrained_layout=True)
+    mids = [0.5 * sum(band_edges(b)) for b in bands]
+    for j, wave in enumerate(waves):
+        ax = axes[0, j]
+        for model in _models_of(rows):
+            row = next((r for r in rows if r["wave"] == wave and r["forecast"] == model
+                        and r["horizon_s"] == longest), None)
+            if row is None:
+                continue
+            ax.plot(mids, [row[skill_column(b)] for b in bands], ms=4, label=model,
+                    **FORECAST_STYLES.get(model, {}))
+        for b in bands:
+            ax.axvline(band_edges(b)[1], color="tab:gray", lw=0.4, ls=":")
+        ax.axhline(0.0, color="tab:gray", lw=0.6)
+        ax.set_title(wave, fontsize=9)
+        ax.set_xlabel("lead time [s] (band centres; dotted: band edges)")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel("skill 1 - RMSE/RMS [-]")
+    axes[0, 0].legend(fontsize=8, loc="best")
+    _suptitle(fig, title or f"forecast skill against lead time, horizon {longest:g} s")
+    return fig
+
+
+def plot_forecast_skill(rows: Sequence[Mapping[str, Any]], path: str | Path,
+                        title: str = "") -> str:
+    """Write :func:`forecast_skill_figure` to ``path``."""
+    return _save(forecast_skill_figure(rows, title), path)
+
+
+def forecast_damage_figure(traces: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
+                           targets: Mapping[str, float], title: str = ""):
+    """Adaptive runs: damage (J_d dashed) and weight index over time, one line per forecast
+    model, a column per sea; ``traces`` by (wave, model), ``targets`` J_d by wave."""
+    plt = _pyplot()
+    from matplotlib.ticker import MaxNLocator
+
+    waves = sorted({w for w, _ in traces})
+    fig, axes = plt.subplots(2, len(waves), figsize=(4.2 * len(waves) + 0.6, 5.6),
+                             sharex=True, squeeze=False, constrained_layout=True)
+    for j, wave in enumerate(waves):
+        for (w, model), tr in traces.items():
+            if w != wave:
+                continue
+            style = {k: v for k, v in FORECAST_STYLES.get(model, {}).items() if k != "marker"}
+            axes[0, j].plot(tr["time_s"], tr["J2"], lw=1.0, label=model, **style)
+            axes[1, j].step(tr["time_s"], tr["weight_index"], where="post", lw=1.0, **style)
+        axes[0, j].axhline(targets[wave], color="red", lw=0.7, ls="--",
+                           label=f"J_d = {targets[wave]:g}")
+        axes[0, j].set_title(wave, fontsize=9)
+        axes[1, j].yaxis.set_major_locator(MaxNLocator(integer=True))
+        axes[1, j].set_xlabel("time [s]")
+    axes[0, 0].set_ylabel("damage J2 [-]")
+    axes[1, 0].set_ylabel("weight index [-]")
+    axes[0, 0].legend(fontsize=8, loc="upper left")
+    _suptitle(fig, title or "adaptive weights with each forecast")
+    return fig
+
+
+def plot_forecast_damage(traces: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
+                         targets: Mapping[str, float], path: str | Path,
+                         title: str = "") -> str:
+    """Write :func:`forecast_damage_figure` to ``path``."""
+    return _save(forecast_damage_figure(traces, targets, title), path)

@@ -1,0 +1,182 @@
+"""``degwec forecast-study``: closed loops with perfect, noisy and AR forecasts.
+
+Tiny runs on the shipped record excerpt (from t0 = 100 s, so the AR forecaster has history to
+fit from the first step), small AR settings, CasADi's virtual machine (no C compilation).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from degwec_bringup.experiments.forecast_study import (
+    FORECAST_MODELS,
+    forecast_cases,
+    skill_bands,
+    study_rows,
+)
+from degwec_bringup.experiments.sweep import EXECUTION_LOG, run_cases
+from degwec_plant.scenario import WaveSpec
+
+RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")
+WAVE = WaveSpec(record=RECORD, column="seed_1_Nm")
+T0 = 100.0
+AR = ["--ar-order", "4", "--ar-window", "20", "--ar-refit-interval", "5"]
+AR_OPTIONS = {"order": 4, "window_s": 20.0, "refit_interval_s": 5.0}
+VM = {"codegen": "none"}
+
+
+def _degwec(argv: list[str]) -> int:
+    from degwec_bringup.cli.main import main
+
+    return main(argv)
+
+
+def _executions(out: Path) -> list[str]:
+    log = out / EXECUTION_LOG
+    return [line.split()[0] for line in log.read_text().splitlines()] if log.exists() else []
+
+
+def _study(out: Path, *extra: str) -> int:
+    return _degwec(["forecast-study", "--wave-record", RECORD, "--wave-columns", "seed_1_Nm",
+                    "--t0", str(T0), "--duration", "8", "--step", "1", "--horizons", "3,5",
+                    "--forecast-error", "0.5", *AR, "--jobs", "1", "--mpc-option",
+                    "codegen=none", "--out", str(out), "--quiet", *extra])
+
+
+def _csv_rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _same(text: str, value) -> bool:
+    if isinstance(value, float):
+        return (math.isnan(value) and text == "nan") or float(text) == value
+    return text == str(value)
+
+
+def test_forecast_study_end_to_end_resumes_and_its_table_is_consistent(tmp_path, capsys):
+    out = tmp_path / "fs"
+    assert _study(out) == 0
+    for name in ("forecast_study.csv", "forecast_study.json", "forecast_study.png",
+                 "forecast_skill.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert not (out / "forecast_damage.png").exists()  # only with --adaptive
+    assert len(_executions(out)) == 3 * 2
+    printed = capsys.readouterr().out
+    assert "most energy with the ar forecast at horizon" in printed
+
+    rows = json.loads((out / "forecast_study.json").read_text())
+    table = _csv_rows(out / "forecast_study.csv")
+    assert len(rows) == len(table) == 6
+    for row, line in zip(rows, table, strict=True):
+        assert set(row) == set(line)
+        assert all(_same(line[c], row[c]) for c in row), (row, line)
+    assert [(r["forecast"], r["horizon_s"]) for r in rows] == [
+        (m, h) for m in FORECAST_MODELS for h in (3.0, 5.0)]
+    bands = skill_bands(rows)
+    assert bands and bands[0].startswith("0-")
+    by = {(r["forecast"], r["horizon_s"]): r for r in rows}
+    for h in (3.0, 5.0):
+        perfect = by[("perfect", h)]
+        assert perfect["energy_rel_perfect"] == 1.0 and perfect["energy_diff_pct"] == 0.0
+        assert perfect["objective_diff_pct"] == 0.0
+        for model in ("noisy", "ar"):
+            other = by[(model, h)]
+            # the forecast reached the MPC: other inputs, other energy
+            assert other["energy_MJ"] != perfect["energy_MJ"], model
+            assert other["energy_rel_perfect"] == other["energy_MJ"] / perfect["energy_MJ"]
+            assert other["objective"] == pytest.approx(0.6 * other["J1_MJ"]
+                                                       + 0.4 * other["J2"], abs=0, rel=1e-15)
+        skills = [perfect[f"skill_{b.replace(' ', '')}"] for b in bands]
+        scored = [s for s in skills if not math.isnan(s)]
+        assert scored and all(s == 1.0 for s in scored)  # the perfect forecast is the truth
+        ar = [by[("ar", h)][f"skill_{b.replace(' ', '')}"] for b in bands]
+        assert all(s < 1.0 for s in ar if not math.isnan(s))
+
+    before = (out / "forecast_study.json").read_text()
+    assert _study(out) == 0  # resumed: nothing new is computed, the same table
+    assert len(_executions(out)) == 6
+    assert (out / "forecast_study.json").read_text() == before
+
+
+def test_adaptive_study_tracks_damage_at_t_bd(tmp_path):
+    out = tmp_path / "adaptive"
+    assert _study(out, "--adaptive", "--target", "0.001", "--target-time", "6",
+                  "--eval-every", "2", "--forecasts", "ar", "--no-plots") == 0
+    rows = json.loads((out / "forecast_study.json").read_text())
+    assert {r["forecast"] for r in rows} == {"perfect", "ar"}  # perfect: the reference
+    results = {}
+    for path in (out / "cases").glob("*.json"):
+        doc = json.loads(path.read_text())
+        results[doc["case"]["label"]] = doc["result"]
+    for r in rows:
+        assert r["J_d"] == 0.001 and r["t_bd_s"] == 6.0
+        label = next(k for k in results if k.startswith(f"{r['forecast']} forecast, horizon "
+                                                        f"{r['horizon_s']:g} s"))
+        trace = results[label]["trace"]
+        at = trace["time_s"].index(T0 + 6.0)
+        assert r["J2_at_t_bd"] == trace["J2"][at]
+        assert r["J2_at_t_bd_over_Jd_pct"] == pytest.approx(
+            100.0 * (r["J2_at_t_bd"] - 0.001) / 0.001, rel=1e-12)
+        assert r["final_index"] == trace["weight_index"][-1]
+    assert _study(tmp_path / "plots", "--adaptive", "--target", "0.001", "--eval-every", "2",
+                  "--horizons", "3", "--forecasts", "perfect") == 0
+    assert (tmp_path / "plots" / "forecast_damage.png").stat().st_size > 0
+
+
+def test_case_keys_depend_only_on_the_settings_of_their_model():
+    def keys(**kw):
+        cases = forecast_cases([WAVE], [3.0], duration_s=4.0, t0=T0, step_s=1.0,
+                               mpc_options=VM, **kw)
+        return {m: c.key for (_, m, _), c in cases.items()}
+
+    base = keys()
+    assert set(base) == set(FORECAST_MODELS)
+    other_ar = keys(ar_options={"order": 8})
+    other_error = keys(forecast_error=0.2)
+    assert other_ar["perfect"] == base["perfect"] and other_ar["noisy"] == base["noisy"]
+    assert other_ar["ar"] != base["ar"]
+    assert other_error["perfect"] == base["perfect"] and other_error["ar"] == base["ar"]
+    assert other_error["noisy"] != base["noisy"]
+    assert set(keys(models=["noisy"])) == {"perfect", "noisy"}
+
+
+def test_rows_of_computed_cases(tmp_path):
+    cases = forecast_cases([WAVE], [3.0], ["perfect", "ar"], duration_s=3.0, t0=T0,
+                           step_s=1.0, w2=0.1, ar_options=AR_OPTIONS, mpc_options=VM)
+    results = run_cases(list(cases.values()), tmp_path, jobs=1)
+    rows = study_rows(cases, results, w2=0.1)
+    assert [r["forecast"] for r in rows] == ["perfect", "ar"]
+    for r in rows:
+        s = results[cases[(r["wave"], r["forecast"], 3.0)].key]["result"]["summary"]
+        assert r["J1_MJ"] == s["J1_MJ"] and r["J2"] == s["J2"]
+        assert r["energy_MJ"] == -s["J1_MJ"]
+        assert r["objective"] == 0.9 * s["J1_MJ"] + 0.1 * s["J2"]
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["--forecast-error", "-0.1"], "--forecast-error -0.1"),
+    (["--horizons", "0,5"], "horizon 0.0"),
+    (["--w2", "1.5"], "w2 = 1.5"),
+    (["--ar-order", "0"], "order"),
+    (["--ar-window", "1"], "window_s = 1.0"),
+    (["--duration", "7.5"], "duration_s = 7.5"),
+])
+def test_bad_options_are_refused_in_one_line(tmp_path, capsys, argv, expected):
+    assert _study(tmp_path / "bad", *argv) == 2
+    err = capsys.readouterr().err
+    assert expected in err and err.count("\n") == 1, err
+    assert not (tmp_path / "bad" / "forecast_study.csv").exists()
+
+
+def test_unknown_forecast_model_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        _degwec(["forecast-study", "--forecasts", "perfect,oracle"])
+    assert exc.value.code == 2
+    assert "'perfect,oracle': expected comma-separated forecast models" in \
+        capsys.readouterr().err
