@@ -87,7 +87,10 @@ def test_forecast_study_end_to_end_resumes_and_its_table_is_consistent(tmp_path,
         assert perfect["objective_diff_pct"] == 0.0
         for model in ("noisy", "ar"):
             other = by[(model, h)]
+            assert perfect["energy_MJ"] > 0
             assert other["energy_rel_perfect"] == other["energy_MJ"] / perfect["energy_MJ"]
+            assert other["energy_diff_pct"] == pytest.approx(
+                100.0 * (other["energy_rel_perfect"] - 1.0), rel=1e-9, abs=1e-9)
             assert other["objective"] == pytest.approx(0.6 * other["J1_MJ"]
                                                        + 0.4 * other["J2"], abs=0, rel=1e-15)
         skills = [perfect[f"skill_{b.replace(' ', '')}"] for b in bands]

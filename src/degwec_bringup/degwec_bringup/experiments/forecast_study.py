@@ -167,8 +167,11 @@ def study_rows(cases: Mapping[tuple[str, str, float], Case],
     """Rows by wave, model (in :data:`FORECAST_MODELS` order) and horizon.
 
     ``objective = (1 - w2) J1 + w2 J2`` with the study's ``w2`` (with ``adaptive`` the same
-    weights as a yardstick: the supervisor changes the MPC's own); the differences are against
-    the perfect model of the same wave and horizon.  The skill per lead band of the summary
+    weights as a yardstick: the supervisor changes the MPC's own).  Against the perfect model
+    of the same wave and horizon: ``energy_rel_perfect = E / E_perfect`` (NaN when the perfect
+    run harvests nothing, E_perfect <= 0: a ratio of consumptions means nothing),
+    ``energy_diff_pct = 100 (E - E_perfect) / |E_perfect|`` and ``objective_diff_pct`` alike
+    (negative: a lower, better objective).  The skill per lead band of the summary
     is in the ``skill_*`` columns (NaN where a band lies beyond the horizon).
     """
     rows: list[dict[str, Any]] = []
@@ -199,9 +202,14 @@ def study_rows(cases: Mapping[tuple[str, str, float], Case],
                  if r["forecast"] == REFERENCE_MODEL}
     for r in rows:
         ref = reference[(r["wave"], r["horizon_s"])]
-        r["energy_rel_perfect"] = (1.0 if r is ref else _ratio(r["energy_MJ"],
-                                                                ref["energy_MJ"]))
-        r["energy_diff_pct"] = 100.0 * (r["energy_rel_perfect"] - 1.0)
+        if r is ref:
+            r["energy_rel_perfect"], r["energy_diff_pct"] = 1.0, 0.0
+        else:
+            # A ratio only of harvests; the difference is signed against |E_perfect|.
+            r["energy_rel_perfect"] = (r["energy_MJ"] / ref["energy_MJ"]
+                                       if ref["energy_MJ"] > 0 else float("nan"))
+            r["energy_diff_pct"] = 100.0 * _ratio(r["energy_MJ"] - ref["energy_MJ"],
+                                                  abs(ref["energy_MJ"]))
         r["objective_diff_pct"] = (0.0 if r is ref else 100.0 * _ratio(
             r["objective"] - ref["objective"], abs(ref["objective"])))
     bands = sorted({b for skill in skills for b in skill}, key=band_edges)

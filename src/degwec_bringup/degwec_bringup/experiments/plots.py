@@ -300,7 +300,7 @@ def forecast_study_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
         axes[1, j].set_xlabel("prediction horizon [s]")
         axes[0, j].grid(True, alpha=0.3)
         axes[1, j].grid(True, alpha=0.3)
-    axes[0, 0].set_ylabel("energy against the perfect\nforecast (E/E_perfect - 1) [%]")
+    axes[0, 0].set_ylabel("energy against the perfect forecast\n(E - E_perfect)/|E_perfect| [%]")
     axes[1, 0].set_ylabel("objective w1 J1 + w2 J2\n(lower is better)")
     axes[0, 0].legend(fontsize=8, loc="best")
     _suptitle(fig, title or "closed loops with perfect, noisy and AR forecasts")
