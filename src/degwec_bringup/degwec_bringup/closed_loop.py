@@ -28,6 +28,7 @@ import numpy as np
 
 from degwec_mpc.config import MpcConfig
 from degwec_mpc.controller import MpcController
+from degwec_plant.forecast_skill import SkillTracker, band_edges_for
 from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
@@ -43,6 +44,7 @@ __all__ = [
     "make_weight_controller",
     "weights_for",
     "write_trace_csv",
+    "skill_summary",
 ]
 
 TRACE_COLUMNS = ("time_s", "u_kV2", "theta_rad", "delta_rad_s", "J1_MJ", "J2",
@@ -146,6 +148,13 @@ def summarize(scenario: Scenario, *, J1: float, J1_with_storage: float, J2: floa
     return out
 
 
+def skill_summary(tracker: SkillTracker) -> dict[str, float | None]:
+    """Skill per lead band for a summary, by band (``{"0-5s": 0.99, ...}``; None before a
+    forecast was scored)."""
+    return {label.replace(" ", ""): (value if np.isfinite(value) else None)
+            for label, value in tracker.summary().items()}
+
+
 def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
                     mpc_config: MpcConfig | None = None,
                     progress: Callable[[int, int], None] | None = None) -> ClosedLoopResult:
@@ -166,16 +175,19 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
     base = mpc_config or MpcConfig()
     config = dataclasses.replace(base, horizon_s=scenario.horizon_s, step_s=scenario.step_s)
     source = make_wave_source(scenario.wave, params)
-    forecaster = make_forecaster(scenario.wave, source)
+    forecaster = make_forecaster(scenario.wave, source, t_start_s=scenario.t0)
     n_steps = scenario.n_steps
-    # Fail before the first solve if a record is too short for the whole run.
-    check_forecast_window(source, scenario.t0, scenario.step_s,
-                          n_steps - 1 + config.n_intervals)
+    # Fail before the first solve if a record is too short for the whole run (the causal
+    # forecast reads nothing beyond the present: the plant's last period is what it needs).
+    ahead = 0 if scenario.wave.forecast == "ar" else config.n_intervals - 1
+    check_forecast_window(source, scenario.t0, scenario.step_s, n_steps + ahead)
     mpc = MpcController(params, config)
     plant = PlantSimulator(params, scenario.step_s, source.excitation, mode=scenario.plant,
                            substeps=scenario.substeps, t0=scenario.t0)
     supervisor = make_weight_controller(scenario)
     fixed = weights_for(scenario)
+    skill = SkillTracker(scenario.step_s, config.n_intervals,
+                         band_edges_s=band_edges_for(scenario.horizon_s))
 
     rows: list[TraceRow] = []
     solve_ms: list[float] = []
@@ -189,6 +201,7 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
         else:
             index, weights = 0, fixed
         forecast = forecaster.forecast(t_k, scenario.step_s, mpc.n)
+        skill.update(k * scenario.step_s, forecast)  # on the step grid whatever t0 is
         sol = mpc.solve(plant.x, plant.u, forecast, weights)
         if sol.fallback:
             fallbacks += 1
@@ -206,7 +219,8 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
         steps=n_steps, solve_ms=solve_ms, failures=mpc.failures, fallbacks=fallbacks,
         index_history=[r.weight_index for r in rows],
         wall_time_s=time.perf_counter() - wall_start,
-        extra={"mpc_build_s": mpc.build_time_s, "wave": scenario.wave.label})
+        extra={"mpc_build_s": mpc.build_time_s, "wave": scenario.wave.label,
+               "forecast_skill": skill_summary(skill)})
     return ClosedLoopResult(scenario=scenario, rows=rows, summary=summary)
 
 

@@ -356,6 +356,11 @@ class ArForecaster:
         out[0] = samples[0, 0]
         return out
 
+    def true_excitation(self, t: float) -> float:
+        """The measured d(t) [N m] (what the wave node reports as the present excitation)."""
+        t = _check_time("t", t)
+        return float(self._read(np.array([t]))[0])
+
     # ---- internals ------------------------------------------------------------------------
     def _check_present(self, t_k: Any) -> float:
         t_k = _check_time("t_k", t_k)

@@ -20,6 +20,8 @@ SkillTracker
     ``summary()``.
 DEFAULT_BAND_EDGES_S
     Lead-time band edges of the wave node's report [s]: 0-5, 5-15, 15-30, 30-60 s.
+band_edges_for(horizon_s)
+    Those edges cut at a horizon (no empty band beyond it).
 SkillError
     Invalid configuration or input; the message names the value and what was expected.
 """
@@ -32,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_BAND_EDGES_S", "SkillError", "SkillTracker"]
+__all__ = ["DEFAULT_BAND_EDGES_S", "SkillError", "SkillTracker", "band_edges_for"]
 
 #: Lead-time band edges [s]: bands 0-5, 5-15, 15-30 and 30-60 s (the last one closed).
 DEFAULT_BAND_EDGES_S = (0.0, 5.0, 15.0, 30.0, 60.0)
@@ -46,6 +48,20 @@ _EMPTY = np.iinfo(np.int64).min
 
 class SkillError(ValueError):
     """Invalid skill-tracker configuration or input; the message says what was expected."""
+
+
+def band_edges_for(horizon_s: float,
+                   edges_s: Any = DEFAULT_BAND_EDGES_S) -> tuple[float, ...]:
+    """``edges_s`` below ``horizon_s``, closed by the horizon: every band holds leads.
+
+    ``band_edges_for(60.0)`` is ``(0, 5, 15, 30, 60)``, ``band_edges_for(10.0)`` is
+    ``(0, 5, 10)``, ``band_edges_for(100.0)`` is ``(0, 5, 15, 30, 60, 100)``.
+    """
+    if isinstance(horizon_s, bool) or not isinstance(horizon_s, numbers.Real) or \
+            not math.isfinite(horizon_s) or horizon_s <= 0:
+        raise SkillError(f"horizon_s = {horizon_s!r}: expected a finite number > 0 [s]")
+    below = [float(e) for e in edges_s if e < horizon_s]
+    return (*below, float(horizon_s))
 
 
 class SkillTracker:

@@ -7,27 +7,42 @@ Public API
 ----------
 WaveSpec
     Where the excitation comes from (generator seed or a recorded CSV column) and how the
-    forecast is made (perfect or noisy).
+    forecast is made (perfect, noisy, or the causal AR forecast).
+FORECASTS
+    The forecast models: ``perfect``, ``noisy``, ``ar``.
 Scenario
     Everything a closed-loop run needs, validated; ``to_dict``/``from_dict`` for JSON/YAML.
 make_wave_source(spec, params)
     The :class:`~degwec_plant.excitation.ExcitationSource` of a spec.
-make_forecaster(spec, source)
-    Its :class:`~degwec_plant.forecasters.Forecaster`.
+make_forecaster(spec, source, t_start_s=None)
+    Its forecaster: :class:`~degwec_plant.forecasters.Forecaster` (perfect, noisy) or
+    :class:`~degwec_plant.ar_forecast.ArForecaster` (ar).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from typing import Any, Mapping
 
+from degwec_plant.ar_forecast import ArConfig, ArForecaster, ArForecastError
 from degwec_plant.forecasters import ExcitationForecaster, Forecaster
 from degwec_plant.params import ModelParams
 from degwec_plant.seas import BretschneiderConfig, BretschneiderSea
 from degwec_plant.wave_records import WaveRecord
 
-__all__ = ["WaveSpec", "Scenario", "make_wave_source", "make_forecaster", "ScenarioError"]
+__all__ = ["WaveSpec", "Scenario", "make_wave_source", "make_forecaster", "ScenarioError",
+           "FORECASTS", "AR_FIELDS"]
+
+#: The forecast models of :attr:`WaveSpec.forecast`.
+FORECASTS = ("perfect", "noisy", "ar")
+
+#: WaveSpec field of each :class:`~degwec_plant.ar_forecast.ArConfig` field.
+AR_FIELDS = {"order": "ar_order", "window_s": "ar_window_s",
+             "fit_interval_s": "ar_fit_interval_s", "refit_interval_s": "ar_refit_interval_s",
+             "ridge": "ar_ridge"}
+_AR_DEFAULTS = ArConfig()
 
 
 class ScenarioError(ValueError):
@@ -47,9 +62,26 @@ class WaveSpec:
     scale: float = 1.0
     """Factor on the generated torque [-]."""
     forecast_error: float = 0.0
-    """Relative forecast error at the end of the horizon (0 = perfect forecast)."""
+    """Relative forecast error at the end of the horizon of the ``noisy`` forecast [-]."""
     forecast_seed: int = 0
     """Seed of the forecast error."""
+    forecast: str = ""
+    """Forecast model: ``perfect`` (the source's own future), ``noisy`` (perfect plus a
+    seeded random walk of ``forecast_error``) or ``ar`` (causal: an AR model of the past,
+    :mod:`degwec_plant.ar_forecast`).  Empty (the default) keeps the meaning of older
+    scenarios: ``noisy`` when ``forecast_error > 0``, else ``perfect``; it is replaced by
+    that name, so a spec's ``forecast`` is never empty.  ``perfect`` or ``ar`` with
+    ``forecast_error > 0`` and ``noisy`` with ``forecast_error = 0`` are refused."""
+    ar_order: int = _AR_DEFAULTS.order
+    """``ar``: number of AR coefficients p [-]."""
+    ar_window_s: float = _AR_DEFAULTS.window_s
+    """``ar``: length of the fit window of past data [s]."""
+    ar_fit_interval_s: float = _AR_DEFAULTS.fit_interval_s
+    """``ar``: sampling interval of the AR grid [s]."""
+    ar_refit_interval_s: float = _AR_DEFAULTS.refit_interval_s
+    """``ar``: the model is refitted at every integer multiple of this time [s]."""
+    ar_ridge: float = _AR_DEFAULTS.ridge
+    """``ar``: ridge term relative to the mean diagonal of the normal equations [-], > 0."""
 
     def __post_init__(self) -> None:
         if self.record and not self.column:
@@ -64,6 +96,47 @@ class WaveSpec:
                 f"forecast_error = {self.forecast_error!r}: expected a finite number >= 0")
         if not (math.isfinite(self.scale) and self.scale >= 0):
             raise ScenarioError(f"scale = {self.scale!r}: expected a finite number >= 0")
+        self._check_forecast()
+
+    def _check_forecast(self) -> None:
+        forecast = self.forecast
+        if forecast == "":
+            forecast = "noisy" if self.forecast_error > 0 else "perfect"
+            object.__setattr__(self, "forecast", forecast)
+        if forecast not in FORECASTS:
+            raise ScenarioError(f"forecast = {forecast!r}: expected one of "
+                                f"{', '.join(FORECASTS)}")
+        if forecast == "noisy" and self.forecast_error == 0:
+            raise ScenarioError("forecast = 'noisy' with forecast_error = 0: expected a "
+                                "relative error > 0 (--forecast-error REL)")
+        if forecast != "noisy" and self.forecast_error > 0:
+            raise ScenarioError(f"forecast_error = {self.forecast_error!r} with forecast = "
+                                f"{forecast!r}: expected 0 (the error is that of the noisy "
+                                "forecast)")
+        if forecast != "ar":
+            for name, field in AR_FIELDS.items():
+                value = getattr(self, field)
+                if value != getattr(_AR_DEFAULTS, name):
+                    raise ScenarioError(f"{field} = {value!r} with forecast = {forecast!r}: "
+                                        "expected the AR options only with forecast 'ar'")
+        try:
+            _ = self.ar_config
+        except ArForecastError as exc:
+            # ArConfig names its own fields: name the spec's instead.
+            pattern = r"\b(" + "|".join(AR_FIELDS) + r")\b"
+            raise ScenarioError(re.sub(pattern, lambda m: AR_FIELDS[m.group(1)],
+                                       str(exc))) from None
+
+    def perfect(self) -> WaveSpec:
+        """The same sea with the perfect forecast (the ground truth's)."""
+        return dataclasses.replace(self, forecast="perfect", forecast_error=0.0,
+                                   **{field: getattr(_AR_DEFAULTS, name)
+                                      for name, field in AR_FIELDS.items()})
+
+    @property
+    def ar_config(self) -> ArConfig:
+        """The AR forecaster's settings (those of the ``ar_*`` fields)."""
+        return ArConfig(**{name: getattr(self, field) for name, field in AR_FIELDS.items()})
 
     @property
     def label(self) -> str:
@@ -79,8 +152,16 @@ def make_wave_source(spec: WaveSpec, params: ModelParams):
     return BretschneiderSea(BretschneiderConfig(scale=spec.scale), params, seed=spec.seed)
 
 
-def make_forecaster(spec: WaveSpec, source) -> ExcitationForecaster:
-    """Perfect or noisy forecaster of ``source`` as the spec says."""
+def make_forecaster(spec: WaveSpec, source,
+                    t_start_s: float | None = None) -> ExcitationForecaster | ArForecaster:
+    """The forecaster of ``source`` that the spec names.
+
+    ``t_start_s``: the first time the device has seen (a scenario's ``t0``), before which
+    the causal ``ar`` forecast reads nothing (default: the source's start, 0 for a generated
+    sea); the perfect and noisy forecasts ignore it.
+    """
+    if spec.forecast == "ar":
+        return ArForecaster(source, spec.ar_config, t_start_s=t_start_s)
     return Forecaster(source, relative_error=spec.forecast_error, seed=spec.forecast_seed)
 
 

@@ -153,7 +153,7 @@ def solve_ground_truth(wave: WaveSpec, t0: float, window_s: float, step_s: float
     x = _initial(params, x0)
     options = {"warm_start": False, **dict(mpc_options or {})}
     config = MpcConfig(horizon_s=float(window_s), step_s=float(step_s), **options)
-    source = make_wave_source(dataclasses.replace(wave, forecast_error=0.0), params)
+    source = make_wave_source(wave.perfect(), params)
     check_forecast_window(source, t0, step_s, n)
     times = float(t0) + float(step_s) * np.arange(n + 1)
     d = np.asarray(source.excitation(times), dtype=float)
@@ -184,7 +184,7 @@ def shrinking_horizon_inputs(wave: WaveSpec, t0: float, window_s: float, step_s:
 
     params = params or default_params()
     n = _n_intervals(window_s, step_s)
-    spec = dataclasses.replace(wave, forecast_error=0.0)
+    spec = wave.perfect()
     source = make_wave_source(spec, params)
     forecaster = make_forecaster(spec, source)
     check_forecast_window(source, t0, step_s, n)

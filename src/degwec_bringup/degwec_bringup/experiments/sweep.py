@@ -161,6 +161,13 @@ def wave_name(wave) -> str:
 
 def _wave_config(wave) -> dict[str, Any]:
     data = dataclasses.asdict(wave)
+    if wave.forecast != "ar":
+        # Implied by forecast_error (and the AR options are then the defaults): without them
+        # a perfect or noisy case keeps the key it had before the AR forecast existed.
+        from degwec_plant.scenario import AR_FIELDS
+
+        for name in ("forecast", *AR_FIELDS.values()):
+            data.pop(name)
     data["record_sha256"] = record_digest(wave.record)
     return data
 
