@@ -13,9 +13,11 @@ from pathlib import Path
 
 import pytest
 
+from degwec_bringup.experiments import sweep
 from degwec_bringup.experiments.forecast_study import (
     FORECAST_MODELS,
     forecast_cases,
+    run_skill,
     skill_bands,
     study_rows,
 )
@@ -149,17 +151,27 @@ def test_case_keys_depend_only_on_the_settings_of_their_model():
     assert set(keys(models=["noisy"])) == {"perfect", "noisy"}
 
 
-def test_rows_of_computed_cases(tmp_path):
-    cases = forecast_cases([WAVE], [3.0], ["perfect", "ar"], duration_s=3.0, t0=T0,
+def test_rows_of_computed_cases_and_the_skill_of_the_forecasts_the_mpc_received(tmp_path):
+    cases = forecast_cases([WAVE], [3.0], ["perfect", "ar"], duration_s=12.0, t0=T0,
                            step_s=1.0, w2=0.1, ar_options=AR_OPTIONS, mpc_options=VM)
     results = run_cases(list(cases.values()), tmp_path, jobs=1)
     rows = study_rows(cases, results, w2=0.1)
     assert [r["forecast"] for r in rows] == ["perfect", "ar"]
     for r in rows:
-        s = results[cases[(r["wave"], r["forecast"], 3.0)].key]["result"]["summary"]
+        case = cases[(r["wave"], r["forecast"], 3.0)]
+        s = results[case.key]["result"]["summary"]
         assert r["J1_MJ"] == s["J1_MJ"] and r["J2"] == s["J2"]
         assert r["energy_MJ"] == -s["J1_MJ"]
         assert r["objective"] == 0.9 * s["J1_MJ"] + 0.1 * s["J2"]
+        # Pooled like the loop's summary (the last N + 1 forecasts), the forecasts made again
+        # score exactly as those the MPC received; the rows pool the whole run.
+        scenario = sweep._scenario_of(case.config)
+        assert run_skill(scenario, window=4) == s["forecast_skill"]
+        assert r["skill_0-3s"] == run_skill(scenario)["0-3s"]
+    assert rows[0]["skill_0-3s"] == 1.0
+    ar = sweep._scenario_of(cases[(rows[1]["wave"], "ar", 3.0)].config)
+    assert 0.0 < rows[1]["skill_0-3s"] < 1.0
+    assert rows[1]["skill_0-3s"] != run_skill(ar, window=4)["0-3s"]
 
 
 @pytest.mark.parametrize(("argv", "expected"), [

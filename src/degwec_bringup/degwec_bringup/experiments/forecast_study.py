@@ -4,19 +4,20 @@ a noisy and the causal AR forecast of the excitation, per sea and horizon.
 Every (sea, forecast model, horizon) is one closed loop with the same plant, weights and
 duration; only the forecast differs.  The perfect forecast is always run: it is the reference
 of the relative energy (``energy_rel_perfect = E_model / E_perfect`` of the same sea and
-horizon, exactly 1 for the perfect model itself).  The skill per lead band
-(``1 - RMSE/RMS`` of the forecasts the MPC received, from the loop's summary) shows where the
-forecast stops carrying information.  With ``adaptive`` the weight supervisor runs instead of
-a fixed ``w2``, and the rows tell how its damage tracking (J2 at t_bd against J_d) fares with
-each forecast.
+horizon, exactly 1 for the perfect model itself; NaN when the perfect run harvests nothing).
+The skill per lead band (``1 - RMSE/RMS`` of the forecasts the MPC received over the whole
+run) shows where the forecast stops carrying information.  With ``adaptive`` the weight
+supervisor runs instead of a fixed ``w2``, and the rows tell how its damage tracking (J2 at
+t_bd against J_d) fares with each forecast.
 
 Public API
 ----------
 DEFAULT_HORIZONS_S, FORECAST_MODELS, REFERENCE_MODEL
 forecast_wave(wave, model, forecast_error, forecast_seed, ar_options) -> WaveSpec
 forecast_cases(waves, horizons, models, *, duration_s, ...) -> {(wave, model, horizon): Case}
-study_rows(cases, results, w2, target=None, target_time_s=None) -> list of row dicts
-skill_bands(rows) -> lead bands present, by lower edge
+study_rows(cases, results, w2, adaptive=False) -> list of row dicts
+skill_bands(rows) -> lead bands present, by their edges
+run_skill(scenario, window=None) -> skill per lead band of the run's forecasts
 ROW_COLUMNS, ADAPTIVE_COLUMNS, skill_column(band), band_edges(band), columns_for(rows, adaptive)
 best_horizon(rows, wave, model) -> the horizon with the most energy
 """
@@ -27,11 +28,12 @@ import dataclasses
 import math
 from typing import Any, Mapping, Sequence
 
-from degwec_bringup.experiments.sweep import Case, closed_loop_case, wave_name
+from degwec_bringup.experiments.sweep import Case, _scenario_of, closed_loop_case, wave_name
 from degwec_plant.scenario import Scenario, WaveSpec
 
 __all__ = ["DEFAULT_HORIZONS_S", "FORECAST_MODELS", "REFERENCE_MODEL", "forecast_wave",
-           "forecast_cases", "study_rows", "skill_bands", "skill_column", "band_edges",
+           "forecast_cases", "study_rows", "skill_bands", "run_skill", "skill_column",
+           "band_edges",
            "ROW_COLUMNS", "ADAPTIVE_COLUMNS", "columns_for", "best_horizon"]
 
 DEFAULT_HORIZONS_S: tuple[float, ...] = (10.0, 20.0, 30.0, 45.0, 60.0)
@@ -56,22 +58,20 @@ def forecast_wave(wave: WaveSpec, model: str, forecast_error: float = 0.1,
     defaults, so that e.g. the perfect case's key does not depend on the AR options."""
     if model not in FORECAST_MODELS:
         raise ValueError(f"forecast model {model!r}: expected one of {list(FORECAST_MODELS)}")
-    base = dataclasses.replace(wave, forecast=model, forecast_error=0.0, forecast_seed=0,
-                               **_ar_fields({}))
-    if model == "noisy":
-        return dataclasses.replace(base, forecast_error=float(forecast_error),
-                                   forecast_seed=int(forecast_seed))
-    if model == "ar":
-        return dataclasses.replace(base, **_ar_fields(ar_options or {}))
-    return base
+    noisy = model == "noisy"
+    return dataclasses.replace(
+        wave, forecast=model, forecast_error=float(forecast_error) if noisy else 0.0,
+        forecast_seed=int(forecast_seed) if noisy else 0,
+        **_ar_fields((ar_options or {}) if model == "ar" else {}))
 
 
 def _ar_fields(options: Mapping[str, Any]) -> dict[str, Any]:
     """ArConfig fields (``order``, ``window_s`` ...) as WaveSpec fields, defaults filled in."""
     from degwec_plant.ar_forecast import ArConfig
+    from degwec_plant.scenario import AR_FIELDS
 
     config = ArConfig(**dict(options))
-    return {f"ar_{f.name}": getattr(config, f.name) for f in dataclasses.fields(ArConfig)}
+    return {field: getattr(config, name) for name, field in AR_FIELDS.items()}
 
 
 def forecast_cases(waves: Sequence[WaveSpec], horizons: Sequence[float],
@@ -127,21 +127,45 @@ def _models(models: Sequence[str]) -> list[str]:
 
 
 def band_edges(band: str) -> tuple[float, float]:
-    """``"5-15 s"`` -> ``(5.0, 15.0)``."""
-    lo, _, hi = band.removesuffix(" s").partition("-")
+    """``"5-15s"`` (or ``"5-15 s"``) -> ``(5.0, 15.0)``."""
+    lo, _, hi = band.removesuffix("s").strip().partition("-")
     return float(lo), float(hi)
 
 
 def skill_column(band: str) -> str:
-    """Table column of a lead band: ``"5-15 s"`` -> ``"skill_5-15s"``."""
+    """Table column of a lead band: ``"5-15s"`` -> ``"skill_5-15s"``."""
     return "skill_" + band.replace(" ", "")
 
 
 def skill_bands(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    """The lead bands of the rows' ``skill_*`` columns, by lower edge."""
-    bands = {c.removeprefix("skill_").removesuffix("s") + " s" for r in rows for c in r
-             if c.startswith("skill_")}
+    """The lead bands (``"5-15s"``) of the rows' ``skill_*`` columns, by their edges."""
+    bands = {c.removeprefix("skill_") for r in rows for c in r if c.startswith("skill_")}
     return sorted(bands, key=band_edges)
+
+
+def run_skill(scenario: Scenario, window: int | None = None) -> dict[str, float]:
+    """Skill per lead band (``{"0-5s": 0.93, ...}``, NaN where nothing was scored) of the
+    forecasts the MPC of ``scenario`` receives, pooled over the whole run.
+
+    The closed loop's summary reports the skill of the last horizon's forecasts (what the wave
+    node shows); a study wants the run's.  A forecast depends only on the forecaster's
+    settings and the time (not on the control), so the forecasts are made again here, exactly
+    as in the loop; ``window`` (forecasts pooled) = N + 1 gives the summary's figure.
+    """
+    from degwec_plant.forecast_skill import SkillTracker, band_edges_for
+    from degwec_plant.params import default_params
+    from degwec_plant.scenario import make_forecaster, make_wave_source
+
+    n = int(round(scenario.horizon_s / scenario.step_s))
+    source = make_wave_source(scenario.wave, default_params())
+    forecaster = make_forecaster(scenario.wave, source, t_start_s=scenario.t0)
+    tracker = SkillTracker(scenario.step_s, n, band_edges_s=band_edges_for(scenario.horizon_s),
+                           window=window or scenario.n_steps)
+    for k in range(scenario.n_steps):
+        tracker.update(k * scenario.step_s,
+                       forecaster.forecast(scenario.t0 + k * scenario.step_s,
+                                           scenario.step_s, n))
+    return {label.replace(" ", ""): float(v) for label, v in tracker.summary().items()}
 
 
 def columns_for(rows: Sequence[Mapping[str, Any]], adaptive: bool) -> list[str]:
@@ -171,8 +195,9 @@ def study_rows(cases: Mapping[tuple[str, str, float], Case],
     of the same wave and horizon: ``energy_rel_perfect = E / E_perfect`` (NaN when the perfect
     run harvests nothing, E_perfect <= 0: a ratio of consumptions means nothing),
     ``energy_diff_pct = 100 (E - E_perfect) / |E_perfect|`` and ``objective_diff_pct`` alike
-    (negative: a lower, better objective).  The skill per lead band of the summary
-    is in the ``skill_*`` columns (NaN where a band lies beyond the horizon).
+    (negative: a lower, better objective).  The ``skill_*`` columns hold the skill per lead
+    band of :func:`run_skill` (NaN where a band is not one of the row's horizon: the bands
+    end at the horizon, e.g. 0-5 and 5-10 s for 10 s).
     """
     rows: list[dict[str, Any]] = []
     skills: list[dict[str, float]] = []
@@ -188,7 +213,7 @@ def study_rows(cases: Mapping[tuple[str, str, float], Case],
             "objective": (1.0 - w2) * s["J1_MJ"] + w2 * s["J2"],
             "solve_ms_median": s["solve_ms"]["median"], "fallbacks": s.get("fallbacks", 0),
             "duration_s": s["duration_s"]}
-        skills.append({str(b): float(v) for b, v in (s.get("forecast_skill") or {}).items()})
+        skills.append(run_skill(_scenario_of(case.config)))
         if adaptive:
             scen = case.config["scenario"]
             target, t_bd = scen["damage_target"], scen["target_time_s"]
