@@ -198,6 +198,13 @@ EQUIVALENT = {
         ["--adaptive", "--index", "3", "--realtime", "10", "--solve-time-limit", "1.5",
          "--topic-prefix", "/wec1", "--horizon", "30", "--step", "0.25", "--duration", "50",
          "--t0", "12.5", "--substeps", "4", "--wave-scale", "0.5"]),
+    "causal AR forecast": (
+        {"forecast": "ar", "ar_order": "24", "ar_window": "120", "ar_fit_interval": "1",
+         "ar_refit_interval": "10", "ar_ridge": "1e-08", "wave_record": RECORD,
+         "wave_column": "seed_1_Nm", "duration": "200"},
+        ["--forecast", "ar", "--ar-order", "24", "--ar-window", "120", "--ar-fit-interval",
+         "1", "--ar-refit-interval", "10", "--ar-ridge", "1e-8", "--wave-record", RECORD,
+         "--wave-column", "seed_1_Nm", "--duration", "200"]),
     "fixed index, record column by number": (
         {"index": "4", "plan_timeout": "3", "wave_record": RECORD, "wave_column": "1",
          "duration": "60"},

@@ -74,9 +74,16 @@ SCENARIO_ARGUMENTS = (
     _scenario("wave_column", "str", "column of wave_record, e.g. seed_4_Nm"),
     _scenario("seed", "int", "seed of the generated sea"),
     _scenario("wave_scale", "float", "factor on the generated torque"),
-    _scenario("forecast_error", "float", "relative forecast error at the horizon end "
-              "(0 = perfect)"),
-    _scenario("forecast_seed", "int", "seed of the forecast error"),
+    _scenario("forecast", "str", "forecast model: perfect, noisy or ar (causal); empty: "
+              "noisy if forecast_error > 0, else perfect"),
+    _scenario("forecast_error", "float", "noisy: relative forecast error at the horizon end"),
+    _scenario("forecast_seed", "int", "noisy: seed of the forecast error"),
+    _scenario("ar_order", "int", "ar: number of AR coefficients"),
+    _scenario("ar_window", "float", "ar: fit window of past data [s]"),
+    _scenario("ar_fit_interval", "float", "ar: sampling interval of the AR model [s]"),
+    _scenario("ar_refit_interval", "float", "ar: refit the model at every multiple of this "
+              "time [s]"),
+    _scenario("ar_ridge", "float", "ar: ridge term of the fit, relative"),
     _scenario("horizon", "float", "prediction horizon [s]"),
     _scenario("step", "float", "MPC step = sampling period [s]"),
     _scenario("plant", "choice", "plant integrator (nominal = the MPC's model)",

@@ -27,13 +27,30 @@
     wave_scale: 1.0
     # start time on the wave's time axis [s] (sim time of step 0) (double, read-only)
     t0: 0.0
-    # relative forecast error at the horizon end (0 = perfect) (double, 0 .. 10, read-only)
+    # forecast model: perfect, noisy (perfect plus a random walk of forecast_error) or ar (causal:
+    # an AR model of the past, ar_*); empty: noisy if forecast_error > 0, else perfect (string,
+    # perfect, noisy, ar or empty, read-only)
+    forecast: ''
+    # noisy: relative forecast error at the horizon end (double, 0 .. 10, read-only)
     forecast_error: 0.0
-    # seed of the forecast error (integer, >= 0, read-only)
+    # noisy: seed of the forecast error (integer, >= 0, read-only)
     forecast_seed: 0
+    # ar: number of AR coefficients (integer, 1 .. 10000, read-only)
+    ar_order: 48
+    # ar: fit window of past data [s] (at least 3 x ar_order x ar_fit_interval_s) (double, >=
+    # 0.001, read-only)
+    ar_window_s: 300.0
+    # ar: sampling interval of the AR model [s] (double, >= 0.001, read-only)
+    ar_fit_interval_s: 0.5
+    # ar: the model is refitted at every multiple of this time [s] (double, >= 0.001, read-only)
+    ar_refit_interval_s: 30.0
+    # ar: ridge term of the fit, relative to the mean diagonal of the normal equations (double,
+    # 1e-300 .. 1, read-only)
+    ar_ridge: 1.0e-10
     # on the state of t_k also publish the forecast of t_(k+1), so that it is waiting at the MPC
     # when the plant gets there (saves a message hop per step in lockstep); the content is the same
-    # either way (bool, read-only)
+    # either way.  Not with forecast ar: a causal forecast of t_(k+1) needs d(t_(k+1)), so the
+    # state of t_k is answered with the forecast of t_k only (bool, read-only)
     publish_ahead: true
     # publish wave/status every this many instants (integer, >= 1, live)
     status_every: 20

@@ -15,7 +15,7 @@ __all__ = ["add_arguments", "main"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from degwec_bringup.experiments.options import add_wave_arguments, parse_floats
 
-    add_wave_arguments(parser, multiple=False)
+    add_wave_arguments(parser, multiple=False, forecast=False)
     g = parser.add_argument_group("optimal control problem")
     g.add_argument("--t0", type=float, default=0.0, metavar="S",
                    help="start of the window on the wave's time axis [s] (default %(default)s)")

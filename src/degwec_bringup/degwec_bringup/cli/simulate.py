@@ -11,10 +11,45 @@ import argparse
 import json
 import sys
 
-from degwec_plant.scenario import Scenario, ScenarioError, WaveSpec
+from degwec_plant.scenario import FORECASTS, Scenario, ScenarioError, WaveSpec
 
 __all__ = ["add_arguments", "main", "add_scenario_arguments", "scenario_from_args",
-           "print_summary", "write_summary", "check_output_arguments"]
+           "print_summary", "write_summary", "check_output_arguments",
+           "add_forecast_arguments", "forecast_from_args"]
+
+
+def add_forecast_arguments(group) -> None:
+    """The forecast model and its options (scenario commands and the experiment commands)."""
+    d = WaveSpec(forecast="ar")
+    group.add_argument("--forecast", choices=FORECASTS, default="",
+                       help="forecast model: perfect (the sea's own future), noisy (perfect "
+                            "plus a random walk, --forecast-error), ar (causal: an AR model "
+                            "of the past only); default: noisy with --forecast-error > 0, "
+                            "else perfect")
+    group.add_argument("--forecast-error", type=float, default=0.0, metavar="REL",
+                       help="noisy: relative forecast error at the horizon end (default 0)")
+    group.add_argument("--forecast-seed", type=int, default=0,
+                       help="noisy: seed of the forecast error")
+    group.add_argument("--ar-order", type=int, default=d.ar_order, metavar="P",
+                       help="ar: number of AR coefficients (default %(default)s)")
+    group.add_argument("--ar-window", type=float, default=d.ar_window_s, metavar="S",
+                       help="ar: fit window of past data [s] (default %(default)s)")
+    group.add_argument("--ar-fit-interval", type=float, default=d.ar_fit_interval_s,
+                       metavar="S", help="ar: sampling interval of the AR model [s] "
+                                         "(default %(default)s)")
+    group.add_argument("--ar-refit-interval", type=float, default=d.ar_refit_interval_s,
+                       metavar="S", help="ar: refit the model at every multiple of this "
+                                         "time [s] (default %(default)s)")
+    group.add_argument("--ar-ridge", type=float, default=d.ar_ridge, metavar="REL",
+                       help="ar: ridge term of the fit, relative (default %(default)s)")
+
+
+def forecast_from_args(args: argparse.Namespace) -> dict:
+    """The WaveSpec forecast fields of :func:`add_forecast_arguments`' options."""
+    return {"forecast": args.forecast, "forecast_error": args.forecast_error,
+            "forecast_seed": args.forecast_seed, "ar_order": args.ar_order,
+            "ar_window_s": args.ar_window, "ar_fit_interval_s": args.ar_fit_interval,
+            "ar_refit_interval_s": args.ar_refit_interval, "ar_ridge": args.ar_ridge}
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,9 +65,7 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
                       help="seed of the generated sea (default %(default)s)")
     wave.add_argument("--wave-scale", type=float, default=d.wave.scale,
                       help="factor on the generated torque (default %(default)s)")
-    wave.add_argument("--forecast-error", type=float, default=0.0, metavar="REL",
-                      help="relative forecast error at the horizon end (default 0 = perfect)")
-    wave.add_argument("--forecast-seed", type=int, default=0, help="seed of the forecast error")
+    add_forecast_arguments(parser.add_argument_group("forecast"))
     mpc = parser.add_argument_group("MPC and plant")
     mpc.add_argument("--horizon", type=float, default=d.horizon_s, metavar="S",
                      help="prediction horizon [s] (default %(default)s)")
@@ -70,8 +103,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         index = 6
     return Scenario(
         wave=WaveSpec(record=args.wave_record, column=args.wave_column, seed=args.seed,
-                      scale=args.wave_scale, forecast_error=args.forecast_error,
-                      forecast_seed=args.forecast_seed),
+                      scale=args.wave_scale, **forecast_from_args(args)),
         duration_s=args.duration, horizon_s=args.horizon, step_s=args.step, plant=args.plant,
         substeps=args.substeps, t0=args.t0, w2=args.w2, index=index, adaptive=args.adaptive,
         damage_target=args.damage_target, target_time_s=args.target_time,
@@ -128,6 +160,12 @@ def print_summary(summary: dict, stream=None) -> None:
           f"max {ms['max']:.1f} ms; failures {s['solver_failures']}, fallbacks "
           f"{s['fallbacks']}; final index {s['final_index']} ({s['index_changes']} changes); "
           f"wall time {s['wall_time_s']:.1f} s", file=stream)
+    skill = s.get("forecast_skill")
+    if skill:
+        bands = ", ".join(f"{band} {'n/a' if value is None else f'{value:.3f}'}"
+                          for band, value in skill.items())
+        print(f"forecast {s['scenario']['wave']['forecast']}: skill by lead {bands}",
+              file=stream)
 
 
 class _Progress:

@@ -84,8 +84,10 @@ def add_sweep_arguments(parser: argparse.ArgumentParser, default_out: str) -> No
     g.add_argument("--quiet", action="store_true", help="no progress output")
 
 
-def add_wave_arguments(parser: argparse.ArgumentParser, multiple: bool) -> None:
-    """The sea: a record (one or several columns) or the generator (one or several seeds)."""
+def add_wave_arguments(parser: argparse.ArgumentParser, multiple: bool,
+                       forecast: bool = True) -> None:
+    """The sea: a record (one or several columns) or the generator (one or several seeds);
+    with ``forecast`` also the forecast model of the closed loops (``--forecast`` ...)."""
     g = parser.add_argument_group("wave")
     g.add_argument("--wave-record", metavar="FILE", default="",
                    help="CSV of recorded excitation (time column + torque columns); "
@@ -101,6 +103,10 @@ def add_wave_arguments(parser: argparse.ArgumentParser, multiple: bool) -> None:
         g.add_argument("--seed", type=int, default=1, help="seed of the generated sea")
     g.add_argument("--wave-scale", type=float, default=1.0, metavar="FACTOR",
                    help="factor on the generated torque (default %(default)s)")
+    if forecast:
+        from degwec_bringup.cli.simulate import add_forecast_arguments
+
+        add_forecast_arguments(parser.add_argument_group("forecast"))
 
 
 def add_loop_arguments(parser: argparse.ArgumentParser, duration: float) -> None:
@@ -130,6 +136,11 @@ def _record_columns(path: str) -> list[str]:
 def waves_from_args(args: argparse.Namespace, default_count: int) -> list[WaveSpec]:
     """The wave specs the options name (record columns or generator seeds)."""
     scale = args.wave_scale
+    forecast = {}
+    if hasattr(args, "forecast"):
+        from degwec_bringup.cli.simulate import forecast_from_args
+
+        forecast = forecast_from_args(args)
     if args.wave_record:
         if not Path(args.wave_record).is_file():
             raise ValueError(f"--wave-record {args.wave_record!r}: no such file")
@@ -138,10 +149,11 @@ def waves_from_args(args: argparse.Namespace, default_count: int) -> list[WaveSp
                 _record_columns(args.wave_record)[:default_count]
         else:
             columns = [args.wave_column or _record_columns(args.wave_record)[0]]
-        return [WaveSpec(record=args.wave_record, column=c, scale=scale) for c in columns]
+        return [WaveSpec(record=args.wave_record, column=c, scale=scale, **forecast)
+                for c in columns]
     seeds = args.seeds if hasattr(args, "seeds") else [args.seed]
     seeds = seeds or list(range(1, default_count + 1))
-    return [WaveSpec(seed=s, scale=scale) for s in seeds]
+    return [WaveSpec(seed=s, scale=scale, **forecast) for s in seeds]
 
 
 def mpc_options_from_args(args: argparse.Namespace) -> dict[str, Any]:

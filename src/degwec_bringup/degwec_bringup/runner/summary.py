@@ -16,6 +16,8 @@ run_summary(scenario, options, monitor, outcome) -> dict
     The summary dictionary (with ``rows``, the trace).
 node_figures(node_status, previous) -> (totals, by_process)
     The counters of every node, summed over its processes.
+wave_skill(values) -> dict
+    The forecast skill per lead band of the wave node's status (``forecast_skill``).
 print_run_figures(summary, stream=None)
     The per-node figures and the restarts, as ``degwec run`` prints them after the summary.
 """
@@ -30,7 +32,7 @@ from degwec_bringup.runner.node_params import RunOptions
 from degwec_plant.scenario import Scenario
 
 __all__ = ["RunOutcome", "run_summary", "node_figures", "print_run_figures",
-           "NODE_COUNTERS", "CARRIED_OVER"]
+           "NODE_COUNTERS", "CARRIED_OVER", "wave_skill"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,9 +106,22 @@ def run_summary(scenario: Scenario, options: RunOptions, monitor,
             "nodes": figures,
             "node_processes": by_process,
             "wave": scenario.wave.label,
+            "forecast_skill": wave_skill(monitor.node_status.get("wave", {})),
         })
     summary["rows"] = rows
     return summary
+
+
+def wave_skill(values: dict[str, str]) -> dict[str, float | None]:
+    """The forecast skill per lead band in the wave node's last status (``skill_0-5s`` ...),
+    as :func:`~degwec_bringup.closed_loop.skill_summary` gives it (None: not scored yet)."""
+    out: dict[str, float | None] = {}
+    for key, text in values.items():
+        if key.startswith("skill_"):
+            value = _number(text)
+            out[key.removeprefix("skill_")] = float(value) \
+                if isinstance(value, (int, float)) and math.isfinite(value) else None
+    return out
 
 
 def _final_with_storage(monitor, fallback: float) -> float:
@@ -128,7 +143,7 @@ NODE_COUNTERS = {
             "time_limit_hits"),
     "weight_ctrl": ("index", "evaluations", "changes", "dropped_messages"),
     "wave": ("forecasts_published", "excitations_published", "states_received",
-             "states_dropped", "out_of_record"),
+             "states_dropped", "out_of_record", "forecasts_scored"),
 }
 
 #: Figures a restarted node carries over itself (the supervisor restores them from its state

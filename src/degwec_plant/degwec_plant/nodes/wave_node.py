@@ -12,6 +12,8 @@ forecast aligned with the state in lockstep and in real time alike.
 
 from __future__ import annotations
 
+import math
+
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
@@ -20,9 +22,16 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from degwec_plant.excitation import WaveError
+from degwec_plant.forecast_skill import SkillTracker, band_edges_for
 from degwec_plant.nodes.wave_params import WAVE_PARAMS, wave_spec_from
 from degwec_plant.params import load_params
-from degwec_plant.scenario import make_forecaster, make_wave_source
+from degwec_plant.scenario import (
+    AR_FIELDS,
+    FORECASTS,
+    WaveSpec,
+    make_forecaster,
+    make_wave_source,
+)
 from degwec_ros import topics as itf
 from degwec_ros.cdr import encode_wrench_stamped
 from degwec_ros.diagnostics import NodeDiagnostics, system_hardware_id
@@ -37,7 +46,12 @@ from degwec_ros.node_main import run_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
 from degwec_ros.timegrid import OffGridError, nanoseconds_from_seconds, step_index
 
-__all__ = ["WaveNode", "main", "PARAMS"]
+__all__ = ["WaveNode", "main", "PARAMS", "skill_values"]
+
+_AR = WaveSpec(forecast="ar")  # the AR defaults
+
+#: Status value of a skill that no scored forecast has given yet.
+NOT_SCORED = "n/a"
 
 PARAMS = (
     ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
@@ -49,13 +63,29 @@ PARAMS = (
     ParamSpec("params_file", "", "model parameter YAML (for Gamma_F; empty = packaged)",
               read_only=True),
     *WAVE_PARAMS,
-    ParamSpec("forecast_error", 0.0, "relative forecast error at the horizon end "
-              "(0 = perfect)", low=0.0, high=10.0, read_only=True),
-    ParamSpec("forecast_seed", 0, "seed of the forecast error", low=0, read_only=True),
+    ParamSpec("forecast", "", "forecast model: perfect, noisy (perfect plus a random walk "
+              "of forecast_error) or ar (causal: an AR model of the past, ar_*); empty: "
+              "noisy if forecast_error > 0, else perfect",
+              constraints=f"{', '.join(FORECASTS)} or empty", read_only=True),
+    ParamSpec("forecast_error", 0.0, "noisy: relative forecast error at the horizon end",
+              low=0.0, high=10.0, read_only=True),
+    ParamSpec("forecast_seed", 0, "noisy: seed of the forecast error", low=0,
+              read_only=True),
+    ParamSpec("ar_order", _AR.ar_order, "ar: number of AR coefficients", low=1, high=10000,
+              read_only=True),
+    ParamSpec("ar_window_s", _AR.ar_window_s, "ar: fit window of past data [s] (at least "
+              "3 x ar_order x ar_fit_interval_s)", low=1e-3, read_only=True),
+    ParamSpec("ar_fit_interval_s", _AR.ar_fit_interval_s, "ar: sampling interval of the AR "
+              "model [s]", low=1e-3, read_only=True),
+    ParamSpec("ar_refit_interval_s", _AR.ar_refit_interval_s, "ar: the model is refitted at "
+              "every multiple of this time [s]", low=1e-3, read_only=True),
+    ParamSpec("ar_ridge", _AR.ar_ridge, "ar: ridge term of the fit, relative to the mean "
+              "diagonal of the normal equations", low=1e-300, high=1.0, read_only=True),
     ParamSpec("publish_ahead", True, "on the state of t_k also publish the forecast of "
               "t_(k+1), so that it is waiting at the MPC when the plant gets there (saves a "
-              "message hop per step in lockstep); the content is the same either way",
-              read_only=True),
+              "message hop per step in lockstep); the content is the same either way.  Not "
+              "with forecast ar: a causal forecast of t_(k+1) needs d(t_(k+1)), so the state "
+              "of t_k is answered with the forecast of t_k only", read_only=True),
     ParamSpec("status_every", 20, "publish wave/status every this many instants", low=1),
     ParamSpec("min_forecast_subscribers", 0, "answer instants only once wave/forecast has "
               "this many matched subscribers (the MPC, a recorder; at most 10 s after the "
@@ -87,9 +117,17 @@ class WaveNode(Node):
         self._n = int(round(n))
         self._t0 = float(get("t0"))
         params = load_params(get("params_file") or None)
-        spec = wave_spec_from(self, get("forecast_error"), get("forecast_seed"))
+        spec = wave_spec_from(self, forecast=get("forecast"),
+                              forecast_error=get("forecast_error"),
+                              forecast_seed=get("forecast_seed"),
+                              **{field: get(field) for field in AR_FIELDS.values()})
         self._source = make_wave_source(spec, params)
-        self._forecaster = make_forecaster(spec, self._source)
+        self._forecaster = make_forecaster(spec, self._source, t_start_s=self._t0)
+        self._forecast_model = spec.forecast
+        # The forecasts published, scored once their truth is known (wave/status).
+        self._skill = SkillTracker(self._step, self._n,
+                                   band_edges_s=band_edges_for(self._n * self._step))
+        self._skill_k = -1  # last instant fed to the tracker
         self._sea = spec.label  # named in wave/status, so that a recording says which sea
         self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
         self._pub_forecast = self.create_publisher(
@@ -105,7 +143,8 @@ class WaveNode(Node):
         self._last_k = -1
         self._sent: set[int] = set()
         self._readers = 0
-        self._ahead = bool(get("publish_ahead"))
+        # A causal forecast cannot be sent one instant early (it needs d(t_(k+1))).
+        self._ahead = bool(get("publish_ahead")) and spec.forecast != "ar"
         self._min_readers = int(get("min_forecast_subscribers"))
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._readers_deadline_ns = (self._steady.now().nanoseconds
@@ -123,8 +162,10 @@ class WaveNode(Node):
         # A reader that matches later (a restarted MPC) gets the current forecasts at once,
         # not only with the next state.
         self.create_timer(NEW_READERS_PERIOD_S, self._on_new_readers_tick, clock=self._steady)
+        model = spec.forecast + (f" (error {spec.forecast_error:g})"
+                                 if spec.forecast == "noisy" else "")
         self.get_logger().info(f"wave ready: {spec.label}, horizon {horizon} s, forecast "
-                               f"error {spec.forecast_error}")
+                               f"{model}{', published ahead' if self._ahead else ''}")
 
     def _on_state(self, data: bytes) -> None:
         # Only the instant matters here: the stamp is read without decoding the state.
@@ -198,7 +239,8 @@ class WaveNode(Node):
         self._last_k = k
 
     def _status_report(self):
-        values = {**self.counters, "sea": self._sea}
+        values = {**self.counters, "sea": self._sea, "forecast": self._forecast_model,
+                  "forecasts_scored": self._skill.n_scored, **skill_values(self._skill)}
         if not self.counters["states_received"]:
             return OK, "waiting for the first plant state", values
         return OK, "running", values
@@ -225,9 +267,19 @@ class WaveNode(Node):
             nanoseconds_from_seconds(t_k), [itf.EXCITATION_JOINT], self._step, forecast,
             field="effort"))
         self.counters["forecasts_published"] += 1
+        if k > self._skill_k:  # each instant once, in order (a resend is the same forecast)
+            self._skill.update(k * self._step, forecast)
+            self._skill_k = k
         self._sent.add(k)
         self._sent.difference_update([j for j in self._sent if j < k - 4])
         return True
+
+
+def skill_values(tracker: SkillTracker) -> dict[str, str]:
+    """Status values of the skill per lead band: ``skill_0-5s`` ... (``n/a`` until scored)."""
+    return {f"skill_{label.replace(' ', '')}": (f"{value:.6g}" if math.isfinite(value)
+                                                 else NOT_SCORED)
+            for label, value in tracker.summary().items()}
 
 
 def main(args=None) -> None:

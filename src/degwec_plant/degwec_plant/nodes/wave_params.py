@@ -18,11 +18,12 @@ WAVE_PARAMS = (
 )
 
 
-def wave_spec_from(node: Node, forecast_error: float = 0.0, forecast_seed: int = 0):
-    """The :class:`~degwec_plant.scenario.WaveSpec` described by the wave parameters."""
+def wave_spec_from(node: Node, **forecast):
+    """The :class:`~degwec_plant.scenario.WaveSpec` described by the wave parameters, with
+    the forecast fields ``forecast`` (of the wave node; the plant node gives none)."""
     from degwec_plant.scenario import WaveSpec
 
     get = node.get_parameter
     return WaveSpec(record=get("wave_record").value, column=get("wave_column").value,
                     seed=int(get("wave_seed").value), scale=float(get("wave_scale").value),
-                    forecast_error=float(forecast_error), forecast_seed=int(forecast_seed))
+                    **forecast)
