@@ -54,6 +54,13 @@ BAD_OPTIONS = [
     (["--wave-record", str(EXCERPT)], "without a column"),
     (["--wave-record", str(EXCERPT), "--wave-column", "seed_99_Nm"], "seed_99_Nm"),
     (["--adaptive", "--index", "99"], "index"),
+    (["--forecast", "noisy"], "forecast = 'noisy' with forecast_error = 0"),
+    (["--forecast", "ar", "--forecast-error", "0.1"],
+     "forecast_error = 0.1 with forecast = 'ar': expected 0"),
+    (["--ar-order", "16"], "ar_order = 16 with forecast = 'perfect'"),
+    (["--forecast", "ar", "--ar-window", "10"],
+     "ar_window_s = 10.0: expected >= 3 x ar_order x ar_fit_interval_s = 72 s"),
+    (["--forecast", "ar", "--ar-ridge", "0"], "ar_ridge = 0.0: expected a finite number > 0"),
 ]
 
 
@@ -227,6 +234,9 @@ def test_unknown_key_in_a_nodes_params_file_is_refused(tmp_path, node):
     ("plant", {"params_file": "/nonexistent/model.yaml"}, "does not exist"),
     ("wave", {"horizon_s": 10.3, "step_s": 0.5}, "horizon_s"),
     ("wave", {"wave_record": "/nonexistent.csv", "wave_column": "x"}, "does not exist"),
+    ("wave", {"forecast": "oracle"}, "forecast = 'oracle': expected one of perfect, noisy, ar"),
+    ("wave", {"forecast": "ar", "ar_window_s": 10.0}, "ar_window_s = 10.0"),
+    ("wave", {"ar_order": 16}, "ar_order = 16 with forecast = 'perfect'"),
     ("mpc", {"weights_timeout_s": 0.0}, "weights_timeout_s"),
     ("mpc", {"default_w2": 2.0}, "default_w2"),
     ("weight_ctrl", {"initial_index": 40}, "initial_index"),

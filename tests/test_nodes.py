@@ -26,9 +26,11 @@ from degwec_bringup.closed_loop import run_closed_loop
 from degwec_bringup.runner.monitor import RunMonitor
 from degwec_mpc.nodes.mpc_node import MpcNode
 from degwec_mpc.solution import SOLVER_SUCCESS
+from degwec_plant.forecast_skill import SkillTracker
 from degwec_plant.nodes.plant_node import PlantNode
-from degwec_plant.nodes.wave_node import WaveNode
-from degwec_plant.scenario import Scenario, WaveSpec
+from degwec_plant.nodes.wave_node import WaveNode, skill_values
+from degwec_plant.params import default_params
+from degwec_plant.scenario import Scenario, WaveSpec, make_forecaster, make_wave_source
 from degwec_ros import topics as itf
 from degwec_ros.messages import named_values_msg, stamp_from_seconds, trajectory_msg
 from degwec_weight_ctrl.nodes.weight_ctrl_node import WeightCtrlNode
@@ -53,7 +55,8 @@ def _prefix() -> str:
     return f"/tn_{os.getpid()}_{next(_SYSTEMS)}"
 
 
-def _system(context, executor, scenario: Scenario, namespace: str = "", **plant_extra):
+def _system(context, executor, scenario: Scenario, namespace: str = "", wave_extra=None,
+            **plant_extra):
     """The four nodes plus a monitor, configured for ``scenario``, added to ``executor``.
 
     ``namespace``: a node namespace of their own (node names such as ``/plant`` may still be
@@ -67,7 +70,8 @@ def _system(context, executor, scenario: Scenario, namespace: str = "", **plant_
         min_state_subscribers=3, min_costs_subscribers=2, min_clock_subscribers=3,
         min_status_subscribers=1, **sea, **plant_extra))
     wave = WaveNode(context=context, **ns, parameter_overrides=_params(
-        horizon_s=scenario.horizon_s, step_s=scenario.step_s, use_sim_time=True, **sea))
+        horizon_s=scenario.horizon_s, step_s=scenario.step_s, use_sim_time=True, **sea,
+        **(wave_extra or {})))
     mpc = MpcNode(context=context, **ns, parameter_overrides=_params(
         horizon_s=scenario.horizon_s, step_s=scenario.step_s, use_sim_time=True,
         topic_prefix=PREFIX))
@@ -102,6 +106,48 @@ def test_closed_loop_through_the_nodes_equals_the_offline_loop(ros_context, exec
     assert rows[-1].J1_MJ == offline.summary["J1_MJ"]
     assert rows[-1].J2 == offline.summary["J2"]
     assert all(r.w2 == 0.4 and r.solver_status in SOLVER_SUCCESS for r in rows)
+
+
+def test_ar_forecast_loop_through_the_nodes_equals_the_offline_loop_and_reports_skill(
+        ros_context, executor):
+    # Order 8 is fitted from the refit at 20 s on (12 s of history needed): the forecasts of
+    # the last 20 s come from the model, and those from 10 s on are scored.
+    wave = WaveSpec(record=str(EXCERPT), column="seed_4_Nm", forecast="ar", ar_order=8,
+                    ar_refit_interval_s=10.0)
+    scenario = Scenario(duration_s=40.0, horizon_s=HORIZON_S, plant="nominal", wave=wave)
+    nodes = _system(ros_context, executor, scenario, wave_extra={
+        "forecast": "ar", "ar_order": 8, "ar_refit_interval_s": 10.0, "status_every": 7})
+    rows = _run(nodes, executor)
+    offline = run_closed_loop(scenario)
+    np.testing.assert_array_equal([r.u_kV2 for r in rows], offline.applied_inputs)
+    assert rows[-1].J1_MJ == offline.summary["J1_MJ"]
+    monitor = nodes["monitor"]
+    last = scenario.n_steps - scenario.n_steps % 7  # the last instant with a status
+    assert spin_until(executor, lambda: monitor.status_step.get("wave") == last, 10.0)
+    status = monitor.node_status["wave"]
+    # The skill of the forecasts published up to that instant, as the offline loop scores
+    # the forecasts it gives the MPC.
+    forecaster = make_forecaster(wave, make_wave_source(wave, default_params()), t_start_s=0.0)
+    tracker = SkillTracker(STEP_S, 20, band_edges_s=(0.0, 5.0, 10.0))
+    for k in range(last + 1):
+        tracker.update(k * STEP_S, forecaster.forecast(k * STEP_S, STEP_S, 20))
+    assert status["forecast"] == "ar"
+    assert status["forecasts_scored"] == str(tracker.n_scored) == str(last + 1 - 20)
+    assert {key: status[key] for key in status if key.startswith("skill_")} == \
+        skill_values(tracker)
+    # a fitted model's skill (the warm-up forecast [d(t_k), 0, ...] scores about 0.05)
+    assert 0.2 < float(status["skill_0-5s"]) < 1.0
+    # no publish-ahead: one forecast per instant (the first one perhaps twice, on a resend)
+    assert nodes["wave"].counters["forecasts_published"] in (scenario.n_steps + 1,
+                                                            scenario.n_steps + 2)
+
+
+def test_skill_status_says_n_a_until_a_forecast_is_scored():
+    tracker = SkillTracker(STEP_S, 4, band_edges_s=(0.0, 1.0, 2.0))
+    assert skill_values(tracker) == {"skill_0-1s": "n/a", "skill_1-2s": "n/a"}
+    for k in range(5):
+        tracker.update(k * STEP_S, np.full(5, float(k + 1)))
+    assert skill_values(tracker)["skill_0-1s"] != "n/a"
 
 
 def test_adaptive_weights_reach_the_mpc_and_match_the_offline_index_history(

@@ -66,6 +66,40 @@ def test_degwec_run_as_processes_matches_simulate_and_leaves_no_process(tmp_path
     assert _processes_with(tag) == []
 
 
+def test_degwec_run_with_the_causal_forecast_matches_simulate(tmp_path):
+    # 240 s: the default AR model is fitted from 90 s on (72 s of history needed, refits
+    # every 30 s), so most of the run is controlled on the model's forecasts.
+    tag = f"/e2e_ar_{os.getpid()}"
+    common = ["--wave-record", str(EXCERPT), "--wave-column", "seed_4_Nm", "--plant",
+              "nominal", "--horizon", "10", "--duration", "240", "--forecast", "ar", "--quiet"]
+    run_summary = tmp_path / "run.json"
+    proc = subprocess.run(
+        _degwec("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
+                "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
+        capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    sim_summary = tmp_path / "sim.json"
+    proc_sim = subprocess.run(
+        _degwec("simulate", *common, "--summary", str(sim_summary), "--trace",
+                str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=600)
+    assert proc_sim.returncode == 0, proc_sim.stderr
+    run, sim = json.loads(run_summary.read_text()), json.loads(sim_summary.read_text())
+    assert run["complete"] and run["mpc_steps"] == 480
+    assert run["scenario"]["wave"]["forecast"] == "ar"
+    for key in ("J1_MJ", "J1_with_storage_MJ", "J2"):
+        assert run[key] == sim[key], key
+    run_u = [line.split(",")[1] for line in (tmp_path / "run.csv").read_text().splitlines()]
+    sim_u = [line.split(",")[1] for line in (tmp_path / "sim.csv").read_text().splitlines()]
+    assert run_u == sim_u
+    # The wave node's last status (instant 460 of 480) scored nearly the same forecasts as
+    # the offline loop's summary (all of them).
+    assert list(run["forecast_skill"]) == list(sim["forecast_skill"]) == ["0-5s", "5-10s"]
+    for band, value in sim["forecast_skill"].items():
+        assert run["forecast_skill"][band] == pytest.approx(value, abs=0.05), band
+    assert run["nodes"]["wave"]["forecasts_scored"] > 400
+    assert _processes_with(tag) == []
+
+
 def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):
     tag = f"/e2e_int_{os.getpid()}"
     summary = tmp_path / "summary.json"

@@ -161,10 +161,11 @@ def print_summary(summary: dict, stream=None) -> None:
           f"{s['fallbacks']}; final index {s['final_index']} ({s['index_changes']} changes); "
           f"wall time {s['wall_time_s']:.1f} s", file=stream)
     skill = s.get("forecast_skill")
-    if skill:
+    forecast = s.get("scenario", {}).get("wave", {}).get("forecast", "perfect")
+    if skill and forecast != "perfect":  # (the perfect forecast's is 1)
         bands = ", ".join(f"{band} {'n/a' if value is None else f'{value:.3f}'}"
                           for band, value in skill.items())
-        print(f"forecast {s['scenario']['wave']['forecast']}: skill by lead {bands}",
+        print(f"forecast {forecast}: skill by lead {bands}",
               file=stream)
 
 
