@@ -172,6 +172,11 @@ def test_rows_of_computed_cases_and_the_skill_of_the_forecasts_the_mpc_received(
     ar = sweep._scenario_of(cases[(rows[1]["wave"], "ar", 3.0)].config)
     assert 0.0 < rows[1]["skill_0-3s"] < 1.0
     assert rows[1]["skill_0-3s"] != run_skill(ar, window=4)["0-3s"]
+    # 12 forecasts, those of k = 0..8 scored (N = 3); from 5 s on: k = 5..8, the last N + 1
+    # scored, which the summary pools
+    assert run_skill(ar, skill_from_s=5.0) == s["forecast_skill"]
+    later = study_rows(cases, results, w2=0.1, skill_from_s=5.0)
+    assert later[1]["skill_0-3s"] == s["forecast_skill"]["0-3s"]
 
 
 @pytest.mark.parametrize(("argv", "expected"), [
@@ -181,6 +186,7 @@ def test_rows_of_computed_cases_and_the_skill_of_the_forecasts_the_mpc_received(
     (["--ar-order", "0"], "order"),
     (["--ar-window", "1"], "window_s = 1.0"),
     (["--duration", "7.5"], "duration_s = 7.5"),
+    (["--skill-from", "8"], "--skill-from 8.0"),
 ])
 def test_bad_options_are_refused_in_one_line(tmp_path, capsys, argv, expected):
     assert _study(tmp_path / "bad", *argv) == 2

@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     from degwec_plant.ar_forecast import ArConfig
 
-    add_wave_arguments(parser, multiple=True)
+    add_wave_arguments(parser, multiple=True, forecast=False)  # the models are a list here
     parser.add_argument("--count", type=int, default=2, metavar="N",
                         help="number of seas when no columns/seeds are given (default 2)")
     g = parser.add_argument_group("forecasts")
@@ -63,6 +63,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    metavar="S", help="AR refit interval [s] (default %(default)s)")
     g.add_argument("--ar-ridge", type=float, default=d.ridge, metavar="R",
                    help="AR ridge term, relative (default %(default)s)")
+    g.add_argument("--skill-from", type=float, default=0.0, metavar="S",
+                   help="score the forecasts made from t0 + S on (default 0: the whole run; "
+                        "e.g. 120 leaves out the AR model's warm-up, 72 s of history with "
+                        "the defaults)")
     w = parser.add_argument_group("weights")
     w.add_argument("--w2", type=float, default=0.4,
                    help="fixed damage weight, w1 = 1 - w2, and the weights of the objective "
@@ -115,6 +119,9 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError(f"--forecast-error {args.forecast_error!r}: expected a finite "
                              "relative error >= 0")
         waves = waves_from_args(args, args.count)
+        if not (math.isfinite(args.skill_from) and 0 <= args.skill_from < args.duration):
+            raise ValueError(f"--skill-from {args.skill_from!r}: expected a time in "
+                             f"[0, --duration = {args.duration:g}) s")
         check_dir(args.out, "--out")
         duration, note = fit_duration(waves, args.t0, args.duration, max(args.horizons),
                                       args.step)
@@ -132,7 +139,8 @@ def main(args: argparse.Namespace) -> int:
         results = run_sweep(list(cases.values()), args)
     except (ValueError, OSError, SweepError) as exc:
         return error("forecast-study", exc)
-    rows = study_rows(cases, results, args.w2, adaptive=args.adaptive)
+    rows = study_rows(cases, results, args.w2, adaptive=args.adaptive,
+                      skill_from_s=args.skill_from)
     columns = columns_for(rows, args.adaptive)
     weights = (f"adaptive (J_d = {args.target:g}, t_bd = {target_time:g} s, evaluation every "
                f"{args.eval_every:g} s, initial index {args.initial_index})" if args.adaptive
@@ -151,9 +159,10 @@ def main(args: argparse.Namespace) -> int:
                     f"noisy error {args.forecast_error:g}")
             plot_forecast_study(rows, out / "forecast_study.png",
                                 title=f"perfect, noisy and AR forecasts: {what}")
+            since = f" from t0 + {args.skill_from:g} s" if args.skill_from else ""
             plot_forecast_skill(rows, out / "forecast_skill.png",
-                                title=f"skill of the forecasts the MPC received, horizon "
-                                      f"{max(args.horizons):g} s: {what}")
+                                title=f"skill of the forecasts the MPC received{since}, "
+                                      f"horizon {max(args.horizons):g} s: {what}")
             if args.adaptive:
                 longest = max(args.horizons)
                 traces = {(w, m): results[c.key]["result"]["trace"]

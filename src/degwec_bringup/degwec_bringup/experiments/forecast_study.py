@@ -15,9 +15,10 @@ Public API
 DEFAULT_HORIZONS_S, FORECAST_MODELS, REFERENCE_MODEL
 forecast_wave(wave, model, forecast_error, forecast_seed, ar_options) -> WaveSpec
 forecast_cases(waves, horizons, models, *, duration_s, ...) -> {(wave, model, horizon): Case}
-study_rows(cases, results, w2, adaptive=False) -> list of row dicts
+study_rows(cases, results, w2, adaptive=False, skill_from_s=0.0) -> list of row dicts
 skill_bands(rows) -> lead bands present, by their edges
-run_skill(scenario, window=None) -> skill per lead band of the run's forecasts
+run_skill(scenario, window=None, skill_from_s=0.0) -> skill per lead band of the run's
+    forecasts
 ROW_COLUMNS, ADAPTIVE_COLUMNS, skill_column(band), band_edges(band), columns_for(rows, adaptive)
 best_horizon(rows, wave, model) -> the horizon with the most energy
 """
@@ -143,9 +144,12 @@ def skill_bands(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return sorted(bands, key=band_edges)
 
 
-def run_skill(scenario: Scenario, window: int | None = None) -> dict[str, float]:
+def run_skill(scenario: Scenario, window: int | None = None,
+              skill_from_s: float = 0.0) -> dict[str, float]:
     """Skill per lead band (``{"0-5s": 0.93, ...}``, NaN where nothing was scored) of the
-    forecasts the MPC of ``scenario`` receives, pooled over the whole run.
+    forecasts the MPC of ``scenario`` receives from ``t0 + skill_from_s`` on, pooled over the
+    rest of the run (``skill_from_s`` e.g. beyond the AR model's warm-up, whose forecasts
+    know only the present).
 
     The closed loop's summary reports the skill of the last horizon's forecasts (what the wave
     node shows); a study wants the run's.  A forecast depends only on the forecaster's
@@ -161,7 +165,8 @@ def run_skill(scenario: Scenario, window: int | None = None) -> dict[str, float]
     forecaster = make_forecaster(scenario.wave, source, t_start_s=scenario.t0)
     tracker = SkillTracker(scenario.step_s, n, band_edges_s=band_edges_for(scenario.horizon_s),
                            window=window or scenario.n_steps)
-    for k in range(scenario.n_steps):
+    first = int(math.ceil(skill_from_s / scenario.step_s - 1e-9))
+    for k in range(max(0, first), scenario.n_steps):
         tracker.update(k * scenario.step_s,
                        forecaster.forecast(scenario.t0 + k * scenario.step_s,
                                            scenario.step_s, n))
@@ -187,7 +192,7 @@ def _value_at(times: Sequence[float], values: Sequence[float], t: float) -> floa
 
 def study_rows(cases: Mapping[tuple[str, str, float], Case],
                results: Mapping[str, Mapping[str, Any]], w2: float,
-               adaptive: bool = False) -> list[dict[str, Any]]:
+               adaptive: bool = False, skill_from_s: float = 0.0) -> list[dict[str, Any]]:
     """Rows by wave, model (in :data:`FORECAST_MODELS` order) and horizon.
 
     ``objective = (1 - w2) J1 + w2 J2`` with the study's ``w2`` (with ``adaptive`` the same
@@ -196,8 +201,8 @@ def study_rows(cases: Mapping[tuple[str, str, float], Case],
     run harvests nothing, E_perfect <= 0: a ratio of consumptions means nothing),
     ``energy_diff_pct = 100 (E - E_perfect) / |E_perfect|`` and ``objective_diff_pct`` alike
     (negative: a lower, better objective).  The ``skill_*`` columns hold the skill per lead
-    band of :func:`run_skill` (NaN where a band is not one of the row's horizon: the bands
-    end at the horizon, e.g. 0-5 and 5-10 s for 10 s).
+    band of :func:`run_skill` from ``skill_from_s`` on (NaN where a band is not one of the
+    row's horizon: the bands end at the horizon, e.g. 0-5 and 5-10 s for 10 s).
     """
     rows: list[dict[str, Any]] = []
     skills: list[dict[str, float]] = []
@@ -213,7 +218,7 @@ def study_rows(cases: Mapping[tuple[str, str, float], Case],
             "objective": (1.0 - w2) * s["J1_MJ"] + w2 * s["J2"],
             "solve_ms_median": s["solve_ms"]["median"], "fallbacks": s.get("fallbacks", 0),
             "duration_s": s["duration_s"]}
-        skills.append(run_skill(_scenario_of(case.config)))
+        skills.append(run_skill(_scenario_of(case.config), skill_from_s=skill_from_s))
         if adaptive:
             scen = case.config["scenario"]
             target, t_bd = scen["damage_target"], scen["target_time_s"]
