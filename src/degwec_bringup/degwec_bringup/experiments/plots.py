@@ -320,16 +320,19 @@ def forecast_skill_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
     from degwec_bringup.experiments.forecast_study import band_edges, skill_bands, skill_column
 
     waves = sorted({r["wave"] for r in rows})
-    bands = skill_bands(rows)
     longest = max(r["horizon_s"] for r in rows)
+    shown = [r for r in rows if r["horizon_s"] == longest]
+    # the bands of the longest horizon (the others end at shorter horizons)
+    bands = [b for b in skill_bands(shown)
+             if any(np.isfinite(r[skill_column(b)]) for r in shown)]
     fig, axes = plt.subplots(1, len(waves), figsize=(4.2 * len(waves) + 0.6, 3.8),
                              sharey=True, squeeze=False, constrained_layout=True)
     mids = [0.5 * sum(band_edges(b)) for b in bands]
     for j, wave in enumerate(waves):
         ax = axes[0, j]
         for model in _models_of(rows):
-            row = next((r for r in rows if r["wave"] == wave and r["forecast"] == model
-                        and r["horizon_s"] == longest), None)
+            row = next((r for r in shown if r["wave"] == wave and r["forecast"] == model),
+                       None)
             if row is None:
                 continue
             ax.plot(mids, [row[skill_column(b)] for b in bands], ms=4, label=model,
