@@ -157,7 +157,8 @@ def skill_summary(tracker: SkillTracker) -> dict[str, float | None]:
 
 def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
                     mpc_config: MpcConfig | None = None,
-                    progress: Callable[[int, int], None] | None = None) -> ClosedLoopResult:
+                    progress: Callable[[int, int], None] | None = None,
+                    forecaster=None) -> ClosedLoopResult:
     """Simulate ``scenario`` offline and return its trace and summary.
 
     Parameters
@@ -169,13 +170,21 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
         Solver configuration; horizon and step are taken from the scenario.
     progress : callable, optional
         Called as ``progress(steps_done, steps_total)`` after every step.
+    forecaster : callable, optional
+        ``forecaster(source, scenario)`` -> the forecaster to use instead of the scenario's
+        (offline studies of forecasts no node offers, e.g. ``bench/study_forecast_reach.py``);
+        it gets the scenario's excitation source and must have the forecast interface of
+        :class:`degwec_plant.forecasters.ExcitationForecaster`.
     """
     wall_start = time.perf_counter()
     params = params or default_params()
     base = mpc_config or MpcConfig()
     config = dataclasses.replace(base, horizon_s=scenario.horizon_s, step_s=scenario.step_s)
     source = make_wave_source(scenario.wave, params)
-    forecaster = make_forecaster(scenario.wave, source, t_start_s=scenario.t0)
+    if forecaster is None:
+        forecaster = make_forecaster(scenario.wave, source, t_start_s=scenario.t0)
+    else:
+        forecaster = forecaster(source, scenario)
     n_steps = scenario.n_steps
     # Fail before the first solve if a record is too short for the whole run (the causal
     # forecast reads nothing beyond the present: the plant's last period is what it needs).
