@@ -161,3 +161,13 @@ def test_spin_node_runs_the_lifecycle_in_order_and_tears_down_after_it():
     events.clear()
     assert spin_node(failing, "probe", ["probe"], lifecycle=life) == 1
     assert told == ["bad thing"] and events == ["signals on", "signals off"]
+
+
+@pytest.mark.parametrize("value", [1e-10, 0.5, 3.0, 1e22, -2.5e-7, float("inf"), float("-inf"),
+                                   7, True, "text", "1e-10", ["a", "b"], [0.25, 1e-12]])
+def test_a_formatted_value_reads_back_as_the_same_value_in_yaml(value):
+    """``-p name:=VALUE`` and ``--help`` write values that YAML 1.1 (PyYAML, the ros2 tools)
+    reads back unchanged: ``1e-10`` would be a string there, ``1.0e-10`` is the float."""
+    from degwec_ros.params import format_value
+
+    assert yaml.safe_load(format_value(value)) == value
