@@ -16,6 +16,7 @@ from degwec_bringup.report import (
     describe_run,
     load_bag,
     overview_figure,
+    run_title,
     summarize,
     write_report,
 )
@@ -86,7 +87,7 @@ def u_of(k):
     return 600.0 if k % 4 == 0 else 100.0
 
 
-def write_run(bag, adaptive=True, sea="bretschneider seed 3"):
+def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None):
     """60 s of a fake run at 0.5 s steps.  Adaptive: the weight index changes once at 30 s,
     J_d = 0.05, t_bd = 50 s; else fixed weights w2 = 0.4 (index 0).  At SAFE_STEP the
     applied input differs from the planned one."""
@@ -104,7 +105,9 @@ def write_run(bag, adaptive=True, sea="bretschneider seed 3"):
                     T["std_msgs/msg/Int32"](data=(6 if k == 0 else 5) if adaptive else 0), t)
             if k % 20 == 0:
                 put(interfaces.TOPIC_WAVE_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
-                    diagnostic(t, "wave", {"forecasts_published": str(k), "sea": sea}), t)
+                    diagnostic(t, "wave", {"forecasts_published": str(k), "sea": sea,
+                                           **({"forecast": forecast} if forecast else {})}),
+                    t)
                 index = (6 if k < 60 else 5) if adaptive else 0
                 put(interfaces.TOPIC_WEIGHT_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
                     diagnostic(t, "weight_ctrl: weight index", {
@@ -305,3 +308,18 @@ def test_default_output_directory_is_next_to_the_bag(synthetic_bag, tmp_path, mo
     assert (tmp_path / "synthetic_report" / "summary.json").is_file()
     # the bag directory holds only rosbag2's files
     assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "synthetic_0.mcap"]
+
+
+def test_the_title_names_a_causal_forecast_read_from_the_wave_status(tmp_path):
+    plt = pytest.importorskip("matplotlib.pyplot")
+    data = load_bag(write_run(tmp_path / "ar", adaptive=False, forecast="ar"))
+    info = describe_run(data)
+    assert info["forecast"] == "ar"
+    fig = overview_figure(data, info=info)
+    try:
+        assert "Bretschneider sea, seed 3, causal AR forecast" in fig._suptitle.get_text()
+    finally:
+        plt.close(fig)
+    perfect = describe_run(load_bag(write_run(tmp_path / "perfect", adaptive=False,
+                                              forecast="perfect")))
+    assert "AR" not in run_title(perfect)

@@ -396,10 +396,11 @@ def _changes(values: np.ndarray) -> bool:
 
 def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT_NAMESPACE,
                  bag: str | Path | None = None) -> dict[str, Any]:
-    """What run a recording holds: sea, weights, duration, step and horizon.
+    """What run a recording holds: sea, forecast, weights, duration, step and horizon.
 
-    Read from the bag's own topics (``wave/status`` names the sea, ``weight_ctrl/status``
-    the supervisor's mode, J_d and t_bd, ``mpc/status`` the weights, ``plant/costs`` the
+    Read from the bag's own topics (``wave/status`` names the sea and the forecast model,
+    ``weight_ctrl/status`` the supervisor's mode, J_d and t_bd, ``mpc/status`` the weights,
+    ``plant/costs`` the
     time axis, ``mpc/plan`` the horizon); what they lack is taken from the ``summary.json``
     that ``degwec run --out DIR`` writes next to ``DIR/bag``.  Keys that neither tells are
     left out.  ``weights`` is ``fixed`` (with ``w2``), ``index`` (a fixed weight index, with
@@ -416,6 +417,9 @@ def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT
     seas = [v for v in (wave.text.get("sea", []) if wave is not None else []) if v]
     if seas:
         info["sea"] = seas[-1]
+    models = [v for v in (wave.text.get("forecast", []) if wave is not None else []) if v]
+    if models:
+        info["forecast"] = models[-1]
     series = _series(data, namespace)
     clock = series.get("J2") or series.get("theta_rad")
     if clock is not None and clock[0].size > 1:
@@ -469,6 +473,7 @@ def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT
                  "step_s": scenario.get("step_s"), "horizon_s": scenario.get("horizon_s"),
                  "plant": scenario.get("plant"),
                  "wave_scale": wave_spec.get("scale"),
+                 "forecast": wave_spec.get("forecast"),
                  "forecast_error": wave_spec.get("forecast_error")}
         if scenario.get("adaptive"):
             known.update(weights="adaptive", initial_index=scenario.get("index"),
@@ -510,7 +515,9 @@ def _sea_text(info: dict[str, Any]) -> str:
     scale = info.get("wave_scale")
     if scale is not None and scale != 1.0:
         text += f" x{scale:g}"
-    if info.get("forecast_error"):
+    if info.get("forecast") == "ar":
+        text += ", causal AR forecast"
+    elif info.get("forecast_error"):
         text += f", forecast error {info['forecast_error']:g}"
     return text
 
