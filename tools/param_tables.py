@@ -2,7 +2,7 @@
 """The README's node-parameter tables and the shipped parameter files, from the nodes' own
 parameter tables (``PARAMS``, :class:`degwec_ros.params.ParamSpec` rows).
 
-    .venv/bin/python tools/param_tables.py > /tmp/tables.md   # the README's tables
+    .venv/bin/python tools/param_tables.py > tables.md        # the README's tables
     .venv/bin/python tools/param_tables.py --write            # write the parameter files
     .venv/bin/python tools/param_tables.py --check            # exit 1 if one is out of date
 
