@@ -116,19 +116,6 @@ def markdown_tables() -> str:
 
 
 # -- the shipped parameter files --------------------------------------------------------------
-def _yaml_value(value) -> str:
-    """``value`` as YAML that reads back as ``value`` (in PyYAML and in rcl's parser)."""
-    from degwec_ros.params import format_value
-
-    if isinstance(value, float):
-        text = repr(value)
-        # YAML 1.1 reads 1e-05 as a string: a float needs its point
-        return text.replace("e", ".0e") if "e" in text and "." not in text else text
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_yaml_value(v) for v in value) + "]"
-    return format_value(value)
-
-
 def _comment(text: str, indent: int) -> list[str]:
     """``text`` as comment lines of at most WIDTH characters (a range ``a .. b`` unbroken)."""
     prefix = " " * indent + "# "
@@ -140,6 +127,8 @@ def _comment(text: str, indent: int) -> list[str]:
 def parameter_file(name: str) -> str:
     """The text of node ``name``'s shipped parameter file."""
     from rclpy.parameter import Parameter
+
+    from degwec_ros.params import format_value  # YAML that reads back as the value
 
     node = NODES[name]
     specs = node.params
@@ -158,13 +147,13 @@ def parameter_file(name: str) -> str:
     lines = [line for text in header for line in _comment(text, 0)]
     lines += ["/**:", "  ros__parameters:"]
     lines += _comment(f"{node.sim_time_note} (bool)", 4)
-    lines.append(f"    use_sim_time: {_yaml_value(node.use_sim_time)}")
+    lines.append(f"    use_sim_time: {format_value(node.use_sim_time)}")
     for spec in specs:
         lines += _comment(f"{spec.description} ({spec.facts()})", 4)
         if isinstance(spec.default, Parameter.Type):  # no value to write: a commented key
             lines.append(f"    # {spec.name}: []")
         else:
-            lines.append(f"    {spec.name}: {_yaml_value(spec.default)}")
+            lines.append(f"    {spec.name}: {format_value(spec.default)}")
     return "\n".join(lines) + "\n"
 
 

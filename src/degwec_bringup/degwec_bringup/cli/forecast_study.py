@@ -29,6 +29,7 @@ def _models(text: str) -> list[str]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from degwec_bringup.cli.simulate import add_forecast_arguments
     from degwec_bringup.experiments.forecast_study import DEFAULT_HORIZONS_S, FORECAST_MODELS
     from degwec_bringup.experiments.options import (
         add_loop_arguments,
@@ -36,7 +37,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         add_wave_arguments,
         parse_floats,
     )
-    from degwec_plant.ar_forecast import ArConfig
 
     add_wave_arguments(parser, multiple=True, forecast=False)  # the models are a list here
     parser.add_argument("--count", type=int, default=2, metavar="N",
@@ -47,22 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--forecasts", type=_models, default=list(FORECAST_MODELS),
                    metavar="M1,M2,...", help="forecast models out of perfect, noisy, ar "
                    "(default: all three; perfect always runs, the reference)")
-    g.add_argument("--forecast-error", type=float, default=0.1, metavar="E",
-                   help="relative error of the noisy forecast at the end of the horizon "
-                        "(default %(default)s)")
-    g.add_argument("--forecast-seed", type=int, default=0, metavar="S",
-                   help="seed of the noisy forecast's error (default %(default)s)")
-    d = ArConfig()
-    g.add_argument("--ar-order", type=int, default=d.order, metavar="P",
-                   help="AR order (default %(default)s)")
-    g.add_argument("--ar-window", type=float, default=d.window_s, metavar="S",
-                   help="AR fit window of past data [s] (default %(default)s)")
-    g.add_argument("--ar-fit-interval", type=float, default=d.fit_interval_s, metavar="S",
-                   help="AR sampling interval [s] (default %(default)s)")
-    g.add_argument("--ar-refit-interval", type=float, default=d.refit_interval_s,
-                   metavar="S", help="AR refit interval [s] (default %(default)s)")
-    g.add_argument("--ar-ridge", type=float, default=d.ridge, metavar="R",
-                   help="AR ridge term, relative (default %(default)s)")
+    add_forecast_arguments(g, model=False, forecast_error=0.1)
     g.add_argument("--skill-from", type=float, default=0.0, metavar="S",
                    help="score the forecasts made from t0 + S on (default 0: the whole run; "
                         "e.g. 120 leaves out the AR model's warm-up, 72 s of history with "

@@ -18,16 +18,22 @@ __all__ = ["add_arguments", "main", "add_scenario_arguments", "scenario_from_arg
            "add_forecast_arguments", "forecast_from_args"]
 
 
-def add_forecast_arguments(group) -> None:
-    """The forecast model and its options (scenario commands and the experiment commands)."""
+def add_forecast_arguments(group, model: bool = True, forecast_error: float = 0.0) -> None:
+    """The forecast model and its options (scenario commands and the experiment commands).
+
+    ``model=False``: only the options of the models, for a command that runs several
+    (``forecast-study``); ``forecast_error`` is the default of ``--forecast-error``.
+    """
     d = WaveSpec(forecast="ar")
-    group.add_argument("--forecast", choices=FORECASTS, default="",
-                       help="forecast model: perfect (the sea's own future), noisy (perfect "
-                            "plus a random walk, --forecast-error), ar (causal: an AR model "
-                            "of the past only); default: noisy with --forecast-error > 0, "
-                            "else perfect")
-    group.add_argument("--forecast-error", type=float, default=0.0, metavar="REL",
-                       help="noisy: relative forecast error at the horizon end (default 0)")
+    if model:
+        group.add_argument("--forecast", choices=FORECASTS, default="",
+                           help="forecast model: perfect (the sea's own future), noisy "
+                                "(perfect plus a random walk, --forecast-error), ar (causal: "
+                                "an AR model of the past only); default: noisy with "
+                                "--forecast-error > 0, else perfect")
+    group.add_argument("--forecast-error", type=float, default=forecast_error, metavar="REL",
+                       help="noisy: relative forecast error at the horizon end "
+                            "(default %(default)s)")
     group.add_argument("--forecast-seed", type=int, default=0,
                        help="noisy: seed of the forecast error")
     group.add_argument("--ar-order", type=int, default=d.ar_order, metavar="P",
