@@ -15,6 +15,7 @@ from degwec_bringup.experiments.plots import (
     plot_ground_truth,
     sea_title,
     seas_title,
+    weight_front_figure,
     weight_study_figure,
 )
 from degwec_plant.scenario import WaveSpec
@@ -145,10 +146,11 @@ def test_pareto_figure_marks_the_weights_and_colours_each_target_like_its_run():
 
 def test_weight_study_figure():
     t = 0.5 * np.arange(1, 601)
-    traces = {(wave, jd): {"time_s": t, "J2": jd * t / 330.0,
-                           "weight_index": 6 + (t > 100) + (t > 200 + 100 * jd),
-                           "J1_MJ": -0.01 * t}
-              for wave in ("seed_1", "seed_2") for jd in (0.3, 0.5)}
+    traces = {(wave, sup, jd): {"time_s": t, "J2": jd * t / 330.0,
+                                "weight_index": 6 + (t > 100) + (t > 200 + 100 * jd),
+                                "J1_MJ": -0.01 * t}
+              for wave in ("seed_1", "seed_2") for sup in ("heuristic", "budget")
+              for jd in (0.3, 0.5)}
     title = ("adaptive weights: wave record wave_records.csv, 300 s\n"
              "t_bd = 300 s, evaluation every 25 s, initial index 6")
     fig = weight_study_figure(traces, title=title)
@@ -159,8 +161,49 @@ def test_weight_study_figure():
         dashed = sorted(line.get_ydata()[0] for line in top.get_lines()
                         if line.get_linestyle() == "--")
         assert dashed == [0.3, 0.5]
+        # one line per (supervisor, J_d): colour by J_d, style by supervisor
+        runs = [line for line in top.get_lines() if line.get_label().startswith(("heur", "bud"))]
+        assert len(runs) == 4
+        assert {line.get_linestyle() for line in runs} == {"-", "-."}
+        assert len({line.get_color() for line in runs}) == 2
         index_axis = fig.axes[2]
         assert index_axis.get_ylabel() == "weight index [-]"
         assert all(float(v).is_integer() for v in index_axis.get_yticks())
+    finally:
+        plt.close(fig)
+
+
+def test_weight_study_figure_shows_the_sea_state_and_the_budget_line():
+    t = 0.5 * np.arange(1, 601)
+    traces = {(wave, "budget", 0.3): {"time_s": t, "J2": 0.3 * t / 300.0,
+                                      "weight_index": 6 + (t > 100), "J1_MJ": -0.01 * t}
+              for wave in ("storm, seed 3", "seed_1")}
+    states = {"storm, seed 3": {"time_s": t, "Hs_m": 0.2 + 0.001 * t, "Tp_s": 10 + 0 * t},
+              "seed_1": None}   # a record: no known sea state
+    fig = weight_study_figure(traces, title="changing seas", sea_states=states,
+                              budget_lines={0.3: (0.0, 300.0)})
+    try:
+        assert _fits(fig)
+        sea = fig.axes[0]   # first column is "seed_1" (sorted): the record's note
+        assert sea.get_title() == "seed_1" and "not known" in sea.texts[0].get_text()
+        storm = [ax for ax in fig.axes if ax.get_title() == "storm, seed 3"][0]
+        np.testing.assert_allclose(storm.get_lines()[0].get_ydata(), 0.2 + 0.001 * t)
+        damage = [ax for ax in fig.axes if ax.get_ylabel() == "damage J2 [-]"][0]
+        dotted = [line for line in damage.get_lines() if line.get_linestyle() == ":"]
+        assert [list(line.get_xydata()[-1]) for line in dotted] == [[300.0, 0.3]]
+    finally:
+        plt.close(fig)
+
+
+def test_weight_front_figure_has_a_panel_per_sea():
+    front = [{"wave": w, "w2": w2, "J2": 0.6 - w2, "energy_MJ": 10.0 - w2}
+             for w in ("a", "b") for w2 in (0.1, 0.3, 0.5)]
+    adaptive = [{"wave": w, "supervisor": s, "J_d": 0.3, "J2_tbd": 0.29, "energy_MJ": 9.8}
+                for w in ("a", "b") for s in ("heuristic", "budget")]
+    fig = weight_front_figure(front, adaptive, title="front")
+    try:
+        assert [ax.get_title() for ax in fig.axes] == ["a", "b"] and _fits(fig)
+        markers = {line.get_marker() for line in fig.axes[0].get_lines()}
+        assert {"*", "P", "o"} <= markers
     finally:
         plt.close(fig)

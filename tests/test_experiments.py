@@ -6,6 +6,7 @@ virtual machine (no C compilation) unless the test is about the default configur
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
@@ -255,10 +256,48 @@ def test_weight_study_end_to_end(tmp_path, capsys):
                  "weight_front.csv", "weight_vs_front.png"):
         assert (out / name).stat().st_size > 0, name
     rows = json.loads((out / "weight_study.json").read_text())
-    assert {(r["wave"], r["J_d"]) for r in rows} == {
-        (w, j) for w in ("seed_1", "seed_4") for j in (0.001, 0.01)}
-    assert len(_executions(out)) == 4 + 2
+    assert {(r["wave"], r["supervisor"], r["J_d"]) for r in rows} == {
+        (w, s, j) for w in ("seed_1", "seed_4") for s in ("heuristic", "budget")
+        for j in (0.001, 0.01)}
+    assert len(_executions(out)) == 8 + 2
+    summary = json.loads((out / "weight_summary.json").read_text())
+    assert [r["supervisor"] for r in summary] == ["heuristic", "budget"]
+    assert all(r["runs"] == 4 for r in summary)
     assert "t_bd = 20 s" in capsys.readouterr().out
+
+
+def test_weight_study_with_changing_seas(tmp_path, capsys):
+    """Stationary and scheduled generated seas, one supervisor, a front for every sea."""
+    schedule = tmp_path / "storm.csv"
+    schedule.write_text("t_s,Hs_m,Tp_s\n0,0.2,10\n10,0.5,12\n20,0.3,11\n")
+    out = tmp_path / "ws"
+    rc = _degwec(["weight-study", "--seeds", "2", "--sea-schedules", str(schedule),
+                  "--schedule-seed", "5", "--supervisors", "budget", "--duration", "20",
+                  "--horizon", "5", "--step", "1", "--eval-every", "5", "--targets", "0.001",
+                  "--front-waves", "all", "--front-w2", "0.2,0.8", "--jobs", "1",
+                  "--mpc-option", "codegen=none", "--out", str(out), "--quiet"])
+    assert rc == 0, capsys.readouterr().err
+    rows = json.loads((out / "weight_study.json").read_text())
+    assert [(r["wave"], r["supervisor"]) for r in rows] == [
+        ("seed 2", "budget"), ("storm, seed 5", "budget")]
+    front = (out / "weight_front.csv").read_text()
+    assert front.count("storm, seed 5") == 2 and front.count("seed 2,") == 2
+    assert len(_executions(out)) == 2 + 4
+    for row in rows:  # every sea had a front, so every row names its best admissible weight
+        assert row["in_band"] in ("yes", "no")
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["--supervisors", "greedy"], "heuristic, budget"),
+    (["--front-waves", "some"], "'all'"),
+    (["--count", "0"], "no sea"),
+    (["--sea-schedules", "{tmp}/missing.yaml"], "missing.yaml"),
+])
+def test_weight_study_refuses_bad_options(tmp_path, capsys, argv, expected):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    with contextlib.suppress(SystemExit):
+        assert _degwec(["weight-study", *argv, "--out", str(tmp_path / "o")]) == 2
+    assert expected in capsys.readouterr().err
 
 
 def test_ocp_command_writes_csv_json_png(tmp_path, capsys):

@@ -12,7 +12,9 @@ horizon_study_figure(rows, title="") / plot_horizon_study(rows, path, title="")
 horizon_comparison_figure(gt, inputs_by_horizon, angles_by_horizon, title="") /
     plot_horizon_comparison(gt, inputs_by_horizon, angles_by_horizon, path, title="")
 pareto_figure(rows, adaptive=None, title=...) / plot_pareto(rows, path, adaptive=None, title=...)
-weight_study_figure(traces, title="") / plot_weight_study(traces, path, title="")
+weight_study_figure(traces, title="", sea_states=None, budget_lines=None) /
+    plot_weight_study(traces, path, title="", sea_states=None, budget_lines=None)
+weight_front_figure(front, adaptive, title="") / plot_weight_front(front, adaptive, path, title="")
 forecast_study_figure(rows, title="") / plot_forecast_study(rows, path, title="")
 forecast_skill_figure(rows, title="") / plot_forecast_skill(rows, path, title="")
 forecast_damage_figure(traces, targets, title="") /
@@ -30,6 +32,7 @@ __all__ = ["sea_title", "seas_title", "ground_truth_figure", "plot_ground_truth"
            "horizon_study_figure", "plot_horizon_study", "horizon_comparison_figure",
            "plot_horizon_comparison",
            "pareto_figure", "plot_pareto", "weight_study_figure", "plot_weight_study",
+           "weight_front_figure", "plot_weight_front",
            "forecast_study_figure", "plot_forecast_study", "forecast_skill_figure",
            "plot_forecast_skill", "forecast_damage_figure", "plot_forecast_damage"]
 
@@ -229,42 +232,142 @@ def plot_pareto(rows: Sequence[Mapping[str, Any]], path: str | Path,
     return _save(pareto_figure(rows, adaptive, title), path)
 
 
-def weight_study_figure(traces: Mapping[tuple[str, float], Mapping[str, Sequence[float]]],
-                        title: str = ""):
-    """Paper's three-row figure: damage (with each J_d dashed), weight index and energy over
-    time, a column per sea."""
+#: Line style of each weight supervisor in the weight-study figures.
+SUPERVISOR_STYLES = {"heuristic": dict(ls="-", marker="*"),
+                     "budget": dict(ls="-.", marker="P")}
+
+
+def _supervisor_style(name: str) -> dict[str, str]:
+    return SUPERVISOR_STYLES.get(name, dict(ls=":", marker="X"))
+
+
+def _sea_state_axes(ax, state: Mapping[str, Sequence[float]] | None) -> None:
+    """Hs on ``ax`` and Tp on a twin axis (or a note that a record has no known sea state)."""
+    if state is None:
+        ax.text(0.5, 0.5, "recorded sea:\nsea state not known", ha="center", va="center",
+                transform=ax.transAxes, fontsize=8, color="tab:gray")
+        ax.set_yticks([])
+        return
+    ax.plot(state["time_s"], state["Hs_m"], color="k", lw=1.2, label="Hs")
+    hs = np.asarray(state["Hs_m"], dtype=float)
+    ax.set_ylim(0.0, 1.15 * float(hs.max()))
+    twin = ax.twinx()
+    twin.plot(state["time_s"], state["Tp_s"], color="tab:purple", lw=1.0, ls="--", label="Tp")
+    tp = np.asarray(state["Tp_s"], dtype=float)
+    twin.set_ylim(0.0, 1.15 * float(tp.max()))
+    twin.tick_params(axis="y", colors="tab:purple", labelsize=8)
+    handles = ax.get_lines() + twin.get_lines()
+    ax.legend(handles, [h.get_label() for h in handles], fontsize=7, loc="lower right")
+
+
+def weight_study_figure(traces: Mapping[tuple[str, str, float], Mapping[str, Sequence[float]]],
+                        title: str = "",
+                        sea_states: Mapping[str, Mapping[str, Sequence[float]] | None]
+                        | None = None,
+                        budget_lines: Mapping[float, tuple[float, float]] | None = None):
+    """The paper's Fig. 4 with the sea on top: sea state (Hs, and Tp dashed on the right axis;
+    with ``sea_states`` by wave), damage (each J_d dashed, the budget line dotted when
+    ``budget_lines`` gives ``{J_d: (t_start, t_bd)}``), weight index and energy over time, a
+    column per sea.  ``traces`` by (wave, supervisor, J_d): colour per J_d, line style per
+    supervisor."""
     plt = _pyplot()
     from matplotlib.ticker import MaxNLocator
 
-    waves = sorted({w for w, _ in traces})
-    fig, axes = plt.subplots(3, len(waves), figsize=(4.2 * len(waves), 7.4), sharex=True,
-                             squeeze=False, constrained_layout=True)
+    waves = sorted({key[0] for key in traces})
+    targets = sorted({key[2] for key in traces})
+    colours = {jd: f"C{i}" for i, jd in enumerate(targets)}
+    top = 1 if sea_states is not None else 0
+    fig, axes = plt.subplots(3 + top, len(waves), figsize=(4.2 * len(waves) + 0.6,
+                                                            7.4 + 1.8 * top),
+                             sharex=True, squeeze=False, constrained_layout=True)
     for j, wave in enumerate(waves):
-        for (w, target), tr in sorted(traces.items()):
+        if top:
+            _sea_state_axes(axes[0, j], sea_states.get(wave))
+        for (w, supervisor, target), tr in sorted(traces.items()):
             if w != wave:
                 continue
             t = np.asarray(tr["time_s"])
-            line, = axes[0, j].plot(t, tr["J2"], lw=1.0,
-                                    label=f"J2 with J_d = {target:g} (dashed)")
-            axes[0, j].axhline(target, color=line.get_color(), lw=0.6, ls="--")
-            axes[1, j].step(t, tr["weight_index"], where="post", lw=1.0, color=line.get_color())
-            axes[2, j].plot(t, -np.asarray(tr["J1_MJ"]), lw=1.0, color=line.get_color())
+            style = dict(color=colours[target], ls=_supervisor_style(supervisor)["ls"])
+            axes[top, j].plot(t, tr["J2"], lw=1.0, label=f"{supervisor}, J_d = {target:g}",
+                              **style)
+            axes[top + 1, j].step(t, tr["weight_index"], where="post", lw=1.0, **style)
+            axes[top + 2, j].plot(t, -np.asarray(tr["J1_MJ"]), lw=1.0, **style)
+        for target in targets:
+            axes[top, j].axhline(target, color=colours[target], lw=0.6, ls="--")
+            if budget_lines and target in budget_lines:
+                t_start, t_bd = budget_lines[target]
+                axes[top, j].plot([t_start, t_bd], [0.0, target], color=colours[target],
+                                  lw=0.6, ls=":")
         axes[0, j].set_title(wave, fontsize=9)
-        axes[0, j].legend(fontsize=8, loc="upper left")
-        axes[1, j].yaxis.set_major_locator(MaxNLocator(integer=True))
-        axes[2, j].set_xlabel("time [s]")
-    axes[0, 0].set_ylabel("damage J2 [-]")
-    axes[1, 0].set_ylabel("weight index [-]")
-    axes[2, 0].set_ylabel("energy -J1 [MJ]")
+        axes[top + 1, j].yaxis.set_major_locator(MaxNLocator(integer=True))
+        axes[-1, j].set_xlabel("time [s]")
+    if top:
+        axes[0, 0].set_ylabel("sea state: Hs [m]\n(Tp [s] dashed, right)")
+    axes[top, 0].set_ylabel("damage J2 [-]")
+    axes[top + 1, 0].set_ylabel("weight index [-]")
+    axes[top + 2, 0].set_ylabel("energy -J1 [MJ]")
+    note = "J_d dashed" + (", budget line dotted" if budget_lines else "")
+    axes[top, 0].legend(fontsize=7, loc="upper left", title=note, title_fontsize=7)
     if title:
         _suptitle(fig, title)
     return fig
 
 
-def plot_weight_study(traces: Mapping[tuple[str, float], Mapping[str, Sequence[float]]],
-                      path: str | Path, title: str = "") -> str:
+def plot_weight_study(traces: Mapping[tuple[str, str, float], Mapping[str, Sequence[float]]],
+                      path: str | Path, title: str = "",
+                      sea_states: Mapping[str, Mapping[str, Sequence[float]] | None]
+                      | None = None,
+                      budget_lines: Mapping[float, tuple[float, float]] | None = None) -> str:
     """Write :func:`weight_study_figure` to ``path``."""
-    return _save(weight_study_figure(traces, title), path)
+    return _save(weight_study_figure(traces, title, sea_states, budget_lines), path)
+
+
+def weight_front_figure(front: Sequence[Mapping[str, Any]],
+                        adaptive: Sequence[Mapping[str, Any]], title: str = ""):
+    """The paper's Fig. 5 for every sea: the fixed-weight front (J1 against J2) of each sea in
+    its own panel, with the adaptive runs of that sea on it (marker per supervisor, colour per
+    J_d, J_d as a dashed line of the same colour).  ``front``: rows of
+    :func:`~degwec_bringup.experiments.pareto.front_rows`; ``adaptive``: rows of
+    :func:`~degwec_bringup.experiments.weight_study.adaptive_rows`."""
+    plt = _pyplot()
+    waves = sorted({r["wave"] for r in front})
+    targets = sorted({a["J_d"] for a in adaptive})
+    colours = {jd: f"C{i + 1}" for i, jd in enumerate(targets)}
+    fig, axes = plt.subplots(1, len(waves), figsize=(4.4 * len(waves) + 0.6, 4.8),
+                             squeeze=False, constrained_layout=True)
+    for j, wave in enumerate(waves):
+        ax = axes[0, j]
+        items = sorted((r for r in front if r["wave"] == wave), key=lambda r: r["w2"])
+        ax.plot([-r["energy_MJ"] for r in items], [r["J2"] for r in items], "o-", ms=3.5,
+                color="C0", label="fixed weights")
+        mine = [a for a in adaptive if a["wave"] == wave]
+        for a in mine:
+            marker = _supervisor_style(a["supervisor"])["marker"]
+            ax.plot(-a["energy_MJ"], a["J2_tbd"], marker, ms=11, color=colours[a["J_d"]],
+                    mec="k", mew=0.5, label=f"{a['supervisor']}, J_d = {a['J_d']:g}")
+        for jd in targets:
+            ax.axhline(jd, color=colours[jd], lw=0.8, ls="--")
+        if mine:  # zoom on the budgets: the extreme weights lie far outside
+            high = 2.0 * max(targets)
+            shown = ([-r["energy_MJ"] for r in items if r["J2"] <= high]
+                     + [-a["energy_MJ"] for a in mine])
+            pad = 0.05 * (max(shown) - min(shown) or 1.0)
+            ax.set_ylim(-0.02 * high, high)
+            ax.set_xlim(min(shown) - pad, max(shown) + pad)
+        ax.set_title(wave, fontsize=9)
+        ax.set_xlabel("J1 [MJ] (negative = harvested)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    axes[0, 0].set_ylabel("damage J2 [-] (adaptive: at t_bd)")
+    _suptitle(fig, title or "adaptive weights against the fixed-weight front")
+    return fig
+
+
+def plot_weight_front(front: Sequence[Mapping[str, Any]],
+                      adaptive: Sequence[Mapping[str, Any]], path: str | Path,
+                      title: str = "") -> str:
+    """Write :func:`weight_front_figure` to ``path``."""
+    return _save(weight_front_figure(front, adaptive, title), path)
 
 
 #: Line style per forecast model (the same in every forecast-study figure).

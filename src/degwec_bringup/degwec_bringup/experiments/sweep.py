@@ -156,7 +156,10 @@ def wave_name(wave) -> str:
     """Short name of a sea for tables and legends: the record column or the generator seed."""
     if wave.record:
         return wave.column.removesuffix("_Nm")
-    return f"seed {wave.seed}" + (f" x{wave.scale:g}" if wave.scale != 1.0 else "")
+    name = f"seed {wave.seed}" + (f" x{wave.scale:g}" if wave.scale != 1.0 else "")
+    if getattr(wave, "sea_schedule", ""):
+        return f"{Path(wave.sea_schedule).stem}, {name}"
+    return name
 
 
 def _wave_config(wave) -> dict[str, Any]:
