@@ -15,6 +15,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config/seas', sorted(glob('config/seas/*.yaml')
+                                                     + glob('config/seas/*.csv'))),
     ],
     # rclpy and the message packages come from the ROS distribution (or the
     # ros-jazzy-* wheels); only plain Python dependencies are listed here.

@@ -74,6 +74,8 @@ SCENARIO_ARGUMENTS = (
     _scenario("wave_column", "str", "column of wave_record, e.g. seed_4_Nm"),
     _scenario("seed", "int", "seed of the generated sea"),
     _scenario("wave_scale", "float", "factor on the generated torque"),
+    _scenario("sea_schedule", "str", "YAML or CSV of sea states (t_s, Hs_m, Tp_s) the "
+              "generated sea follows; empty: the stationary sea"),
     _scenario("forecast", "str", "forecast model: perfect, noisy or ar (causal); empty: "
               "noisy if forecast_error > 0, else perfect"),
     _scenario("forecast_error", "float", "noisy: relative forecast error at the horizon end"),

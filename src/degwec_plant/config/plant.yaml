@@ -33,6 +33,9 @@
     wave_seed: 1
     # factor on the generated torque [-] (double, >= 0, read-only)
     wave_scale: 1.0
+    # YAML or CSV of sea states (t_s, Hs_m, Tp_s) the generated sea follows; empty = stationary sea
+    # (string, read-only)
+    sea_schedule: ''
     # start time on the wave's time axis [s] (sim time of step 0) (double, read-only)
     t0: 0.0
     # lockstep (wait for each plan) or realtime (string, one of lockstep, realtime, read-only)

@@ -6,7 +6,8 @@ same :class:`Scenario`, so both build the same sea, plant and controller from th
 Public API
 ----------
 WaveSpec
-    Where the excitation comes from (generator seed or a recorded CSV column) and how the
+    Where the excitation comes from (generator seed, optionally with a schedule of sea
+    states, or a recorded CSV column) and how the
     forecast is made (perfect, noisy, or the causal AR forecast).
 FORECASTS
     The forecast models: ``perfect``, ``noisy``, ``ar``.
@@ -24,12 +25,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from pathlib import Path
 from typing import Any, Mapping
 
 from degwec_plant.ar_forecast import ArConfig, ArForecaster, ArForecastError
 from degwec_plant.forecasters import ExcitationForecaster, Forecaster
 from degwec_plant.params import ModelParams
-from degwec_plant.seas import BretschneiderConfig, BretschneiderSea
+from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule
+from degwec_plant.seas import BretschneiderConfig, BretschneiderSea, ScheduledBretschneiderSea
 from degwec_plant.wave_records import WaveRecord
 
 __all__ = ["WaveSpec", "Scenario", "make_wave_source", "make_forecaster", "ScenarioError",
@@ -82,6 +85,9 @@ class WaveSpec:
     """``ar``: the model is refitted at every integer multiple of this time [s]."""
     ar_ridge: float = _AR_DEFAULTS.ridge
     """``ar``: ridge term relative to the mean diagonal of the normal equations [-], > 0."""
+    sea_schedule: str = ""
+    """YAML or CSV file of sea states (t_s, Hs_m, Tp_s) that the generated sea follows
+    (:mod:`degwec_plant.sea_schedule`); empty: the stationary sea.  Not with a record."""
 
     def __post_init__(self) -> None:
         if self.record and not self.column:
@@ -97,6 +103,15 @@ class WaveSpec:
         if not (math.isfinite(self.scale) and self.scale >= 0):
             raise ScenarioError(f"scale = {self.scale!r}: expected a finite number >= 0")
         self._check_forecast()
+        if self.sea_schedule:
+            if self.record:
+                raise ScenarioError(f"sea schedule {self.sea_schedule!r} with wave record "
+                                    f"{self.record!r}: expected a schedule only with the "
+                                    "generated sea (no --wave-record)")
+            try:
+                load_sea_schedule(self.sea_schedule)
+            except SeaScheduleError as exc:
+                raise ScenarioError(str(exc)) from None
 
     def _check_forecast(self) -> None:
         forecast = self.forecast
@@ -141,14 +156,22 @@ class WaveSpec:
     @property
     def label(self) -> str:
         """Short human-readable name of the sea."""
-        return f"{self.record}:{self.column}" if self.record else f"bretschneider seed {self.seed}"
+        if self.record:
+            return f"{self.record}:{self.column}"
+        if self.sea_schedule:
+            return f"bretschneider seed {self.seed}, schedule {Path(self.sea_schedule).name}"
+        return f"bretschneider seed {self.seed}"
 
 
 def make_wave_source(spec: WaveSpec, params: ModelParams):
-    """The excitation source a spec describes (record or generator)."""
+    """The excitation source a spec describes (record, generator or scheduled generator)."""
     if spec.record:
         column: str | int = int(spec.column) if spec.column.isdigit() else spec.column
         return WaveRecord.from_csv(spec.record, column)
+    if spec.sea_schedule:
+        return ScheduledBretschneiderSea(load_sea_schedule(spec.sea_schedule),
+                                         BretschneiderConfig(scale=spec.scale), params,
+                                         seed=spec.seed)
     return BretschneiderSea(BretschneiderConfig(scale=spec.scale), params, seed=spec.seed)
 
 

@@ -21,6 +21,9 @@ BretschneiderConfig
     Frozen, validated spectral and phase-drift settings (paper defaults).
 BretschneiderSea
     Seeded synthetic sea: ``excitation(t)``, spectra, harmonic tables.
+ScheduledBretschneiderSea
+    The same seeded sea whose spectrum follows a :class:`~degwec_plant.sea_schedule.SeaSchedule`
+    (Hs and Tp changing over time): ``excitation(t)``, ``sea_state(t)``.
 bretschneider_spectrum, excitation_coefficient
     The spectrum S_B(w) and the interpolated coefficient Gamma_F(w).
 GAMMA_MODELS
@@ -73,6 +76,7 @@ __all__ = [
     "GAMMA_MODELS",
     "BretschneiderConfig",
     "BretschneiderSea",
+    "ScheduledBretschneiderSea",
     "bretschneider_spectrum",
     "excitation_coefficient",
 ]
@@ -348,6 +352,15 @@ class BretschneiderSea:
         """Long-run RMS (= standard deviation, d has zero mean) of d [N m]."""
         return math.sqrt(self.variance_Nm2)
 
+    def sea_state(self, t: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(Hs, Tp)`` [m, s] of the spectrum at times ``t`` [s]: constant for this sea
+        (:func:`degwec_plant.sea_schedule.sea_state_of` of the configuration's A_B, B_B)."""
+        from degwec_plant.sea_schedule import sea_state_of
+
+        arr = as_times(t)
+        hs, tp = sea_state_of(self._config.A_B, self._config.B_B)
+        return np.full(arr.shape, hs), np.full(arr.shape, tp)
+
     # ---- spectra --------------------------------------------------------------------------
     def spectrum(self, omega_rad_s: Any) -> np.ndarray:
         """Wave-elevation spectrum S_B(w) [m^2 s / rad] at angular frequencies w [rad/s]."""
@@ -413,3 +426,131 @@ class BretschneiderSea:
     def __repr__(self) -> str:
         return f"BretschneiderSea(config={self._config!r}, seed={self._seed})"
 
+
+
+class ScheduledBretschneiderSea(BretschneiderSea):
+    """The seeded Bretschneider sea with a spectrum that follows a schedule of sea states.
+
+    Frequencies, initial phases and phase drift are those of :class:`BretschneiderSea` with the
+    same configuration and seed; the amplitudes follow the schedule's state (Hs(t), Tp(t)):
+    ``A_i(t) = sqrt(2 S_B(w_i; A_B(t), B_B(t)) dw_A)`` with ``(A_B, B_B)`` of
+    :func:`degwec_plant.sea_schedule.spectrum_parameters`, so::
+
+        d(t) = scale * sum_i Gamma_F(w_i) A_i(t) sin(w_i t + phi_i(t))
+
+    The schedule is continuous in time, so d is too (no step where the state changes).  The
+    configuration's ``A_B`` and ``B_B`` are not used.  The long-run statistics of the base
+    class (``amplitudes``, ``torque_amplitudes``, ``variance_Nm2``, ``rms_Nm``, ``spectrum``,
+    the dominant frequency) are averages over the schedule's span (first to last point): the
+    amplitudes the RMS over time, the spectrum the mean over time.
+
+    Parameters
+    ----------
+    schedule : SeaSchedule
+        The sea states; its peak periods must lie in the range the configuration's harmonics
+        represent (:func:`degwec_plant.sea_schedule.peak_period_range`).
+    config, params, seed
+        As for :class:`BretschneiderSea`.
+    """
+
+    # Samples per schedule segment of the averages over the schedule's span.
+    _MEAN_SAMPLES = 64
+
+    def __init__(self, schedule, config: BretschneiderConfig | None = None,
+                 params: ModelParams | None = None, seed: int = 0) -> None:
+        from degwec_plant.sea_schedule import SeaSchedule, peak_period_range
+
+        if not isinstance(schedule, SeaSchedule):
+            raise WaveError(f"schedule = {schedule!r}: expected a SeaSchedule")
+        super().__init__(config, params, seed)
+        tp_range = peak_period_range(self._config)
+        if tuple(schedule.tp_range_s) != tp_range:
+            schedule = SeaSchedule(schedule.points, schedule.description, schedule.source,
+                                   tp_range_s=tp_range)
+        self._schedule = schedule
+        cfg = self._config
+        omegas = self._omegas
+        self._w_pow5 = readonly(omegas ** -5)
+        self._w_pow4 = readonly(omegas ** -4)
+        self._amp_factor = readonly(cfg.scale * self._gammas)
+        # Averages over the schedule's span (the properties of the base class read them).
+        t = self._mean_times()
+        amps = self._amplitudes_flat(t)
+        weights = self._mean_weights(t)
+        self._amplitudes = readonly(np.sqrt(weights @ amps ** 2))
+        self._torque_amplitudes = readonly(cfg.scale * self._gammas * self._amplitudes)
+        self._mean_state = (t, weights)
+
+    @property
+    def schedule(self):
+        """The :class:`~degwec_plant.sea_schedule.SeaSchedule` of this sea."""
+        return self._schedule
+
+    def sea_state(self, t: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(Hs, Tp)`` [m, s] of the sea at times ``t`` [s] (the schedule's state)."""
+        return self._schedule.state(t)
+
+    def amplitudes_at(self, t: Any) -> np.ndarray:
+        """Wave amplitudes ``A_i(t)`` [m]; shape ``np.shape(t) + (n_f,)``."""
+        arr = as_times(t)
+        return self._amplitudes_flat(arr.reshape(-1)).reshape(arr.shape + (self._omegas.size,))
+
+    def spectrum(self, omega_rad_s: Any) -> np.ndarray:
+        """Time-mean wave-elevation spectrum over the schedule's span [m^2 s / rad]."""
+        t, weights = self._mean_state
+        A_B, B_B = self._schedule.spectrum_parameters(t)
+        w = np.asarray(omega_rad_s, dtype=float)
+        out = np.zeros(w.shape)
+        for a, b, weight in zip(A_B, B_B, weights, strict=True):
+            out += weight * bretschneider_spectrum(w, float(a), float(b))
+        return out
+
+    def excitation(self, t: Any) -> np.ndarray:
+        """Excitation torque d(t) [N m] at times ``t`` [s] (any shape, vectorised).
+
+        Every value is computed from its own time only (element-wise products and row-wise
+        sums, as in :meth:`BretschneiderSea.excitation`).
+        """
+        arr = as_times(t)
+        flat = arr.reshape(-1)
+        out = np.empty(flat.size)
+        for lo, hi in self._blocks(flat.size):
+            tb = flat[lo:hi]
+            arg = tb[:, None] * self._omegas[None, :] + self._phases_flat(tb)
+            torque = self._amp_factor * self._amplitudes_flat(tb)
+            out[lo:hi] = (np.sin(arg) * torque).sum(axis=1)
+        return out.reshape(arr.shape)
+
+    def _amplitudes_flat(self, tb: np.ndarray) -> np.ndarray:
+        A_B, B_B = self._schedule.spectrum_parameters(tb)
+        S = A_B[:, None] * self._w_pow5[None, :] * np.exp(-B_B[:, None] * self._w_pow4[None, :])
+        return np.sqrt(2.0 * S * self._config.amplitude_increment_rad_s)
+
+    def _mean_times(self) -> np.ndarray:
+        times = self._schedule.times_s
+        if times.size == 1:
+            return times.copy()
+        pieces = [np.linspace(a, b, self._MEAN_SAMPLES + 1)[:-1]
+                  for a, b in zip(times[:-1], times[1:], strict=True)]
+        return np.concatenate(pieces + [times[-1:]])
+
+    def _mean_weights(self, t: np.ndarray) -> np.ndarray:
+        """Trapezoid weights of the samples ``t`` (summing to 1)."""
+        if t.size == 1:
+            return np.ones(1)
+        dt = np.diff(t)
+        weights = np.zeros(t.size)
+        weights[:-1] += dt / 2
+        weights[1:] += dt / 2
+        return weights / weights.sum()
+
+    def _blocks(self, n: int):
+        # The amplitudes add one (time x harmonic) array of each kind; halve the block.
+        per_sample = self._omegas.size * (3 + self._config.phase_drift_terms)
+        block = max(1, _EVAL_BLOCK_ELEMENTS // per_sample)
+        for lo in range(0, n, block):
+            yield lo, min(n, lo + block)
+
+    def __repr__(self) -> str:
+        return (f"ScheduledBretschneiderSea(schedule={self._schedule.source or 'points'!r}, "
+                f"config={self._config!r}, seed={self._seed})")

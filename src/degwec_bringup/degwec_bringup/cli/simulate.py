@@ -71,6 +71,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
                       help="seed of the generated sea (default %(default)s)")
     wave.add_argument("--wave-scale", type=float, default=d.wave.scale,
                       help="factor on the generated torque (default %(default)s)")
+    wave.add_argument("--sea-schedule", metavar="FILE", default="",
+                      help="YAML or CSV of sea states (t_s, Hs_m, Tp_s) the generated sea "
+                           "follows; default: the stationary sea")
     add_forecast_arguments(parser.add_argument_group("forecast"))
     mpc = parser.add_argument_group("MPC and plant")
     mpc.add_argument("--horizon", type=float, default=d.horizon_s, metavar="S",
@@ -109,7 +112,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         index = 6
     return Scenario(
         wave=WaveSpec(record=args.wave_record, column=args.wave_column, seed=args.seed,
-                      scale=args.wave_scale, **forecast_from_args(args)),
+                      scale=args.wave_scale, sea_schedule=args.sea_schedule,
+                      **forecast_from_args(args)),
         duration_s=args.duration, horizon_s=args.horizon, step_s=args.step, plant=args.plant,
         substeps=args.substeps, t0=args.t0, w2=args.w2, index=index, adaptive=args.adaptive,
         damage_target=args.damage_target, target_time_s=args.target_time,

@@ -103,6 +103,9 @@ def add_wave_arguments(parser: argparse.ArgumentParser, multiple: bool,
         g.add_argument("--seed", type=int, default=1, help="seed of the generated sea")
     g.add_argument("--wave-scale", type=float, default=1.0, metavar="FACTOR",
                    help="factor on the generated torque (default %(default)s)")
+    g.add_argument("--sea-schedule", metavar="FILE", default="",
+                   help="YAML or CSV of sea states (t_s, Hs_m, Tp_s) the generated sea "
+                        "follows; default: the stationary sea")
     if forecast:
         from degwec_bringup.cli.simulate import add_forecast_arguments
 
@@ -152,11 +155,13 @@ def waves_from_args(args: argparse.Namespace, default_count: int) -> list[WaveSp
                 _record_columns(args.wave_record)[:default_count]
         else:
             columns = [args.wave_column or _record_columns(args.wave_record)[0]]
-        return [WaveSpec(record=args.wave_record, column=c, scale=scale, **forecast)
+        return [WaveSpec(record=args.wave_record, column=c, scale=scale,
+                         sea_schedule=args.sea_schedule, **forecast)
                 for c in columns]
     seeds = args.seeds if hasattr(args, "seeds") else [args.seed]
     seeds = seeds or list(range(1, default_count + 1))
-    return [WaveSpec(seed=s, scale=scale, **forecast) for s in seeds]
+    return [WaveSpec(seed=s, scale=scale, sea_schedule=args.sea_schedule, **forecast)
+            for s in seeds]
 
 
 def mpc_options_from_args(args: argparse.Namespace) -> dict[str, Any]:

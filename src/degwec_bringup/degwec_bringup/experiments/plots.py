@@ -70,7 +70,9 @@ def sea_title(wave) -> str:
     if wave.record:
         return f"wave record {Path(wave.record).name}, {wave.column}"
     scale = f" x{wave.scale:g}" if wave.scale != 1.0 else ""
-    return f"Bretschneider sea, seed {wave.seed}{scale}"
+    schedule = (f", schedule {Path(wave.sea_schedule).name}"
+                if getattr(wave, "sea_schedule", "") else "")
+    return f"Bretschneider sea, seed {wave.seed}{scale}{schedule}"
 
 
 def seas_title(waves: Sequence) -> str:

@@ -156,7 +156,8 @@ def wave_name(wave) -> str:
     """Short name of a sea for tables and legends: the record column or the generator seed."""
     if wave.record:
         return wave.column.removesuffix("_Nm")
-    return f"seed {wave.seed}" + (f" x{wave.scale:g}" if wave.scale != 1.0 else "")
+    name = f"seed {wave.seed}" + (f" x{wave.scale:g}" if wave.scale != 1.0 else "")
+    return name + (f" {Path(wave.sea_schedule).stem}" if wave.sea_schedule else "")
 
 
 def _wave_config(wave) -> dict[str, Any]:
@@ -169,6 +170,10 @@ def _wave_config(wave) -> dict[str, Any]:
         for name in ("forecast", *AR_FIELDS.values()):
             data.pop(name)
     data["record_sha256"] = record_digest(wave.record)
+    if wave.sea_schedule:
+        data["sea_schedule_sha256"] = record_digest(wave.sea_schedule)
+    else:
+        data.pop("sea_schedule")  # a stationary case keeps the key it had before schedules
     return data
 
 
@@ -225,23 +230,30 @@ def ocp_case(wave, t0: float, window_s: float, step_s: float, weights, label: st
 # execution (runs in the worker)
 # ------------------------------------------------------------------------------------------
 def _check_record(wave: Mapping[str, Any]) -> None:
-    """The wave record this process reads is the one the case key was made from.
+    """The wave record (and sea schedule) this process reads is the one the case key was
+    made from.
 
     On a cluster the workers open the record by its path: a missing file or one with other
     contents (another copy, a relative path resolved in another directory) is refused here
     instead of silently giving results under the wrong key.
     """
+    if wave.get("sea_schedule"):
+        _check_file("sea schedule", wave["sea_schedule"], wave.get("sea_schedule_sha256", ""))
     path, expected = wave.get("record", ""), wave.get("record_sha256", "")
     if not path:
         return
+    _check_file("wave record", path, expected)
+
+
+def _check_file(kind: str, path: str, expected: str) -> None:
     host = socket.gethostname()
     try:
         found = record_digest(path)
     except OSError as exc:
-        raise SweepError(f"wave record {path!r} cannot be read on {host} ({exc.strerror}): "
+        raise SweepError(f"{kind} {path!r} cannot be read on {host} ({exc.strerror}): "
                          "every worker needs the file at the same path") from None
     if found != expected:
-        raise SweepError(f"wave record {path!r} on {host} has other contents (sha256 "
+        raise SweepError(f"{kind} {path!r} on {host} has other contents (sha256 "
                          f"{found}...) than the one the case was made from ({expected}...): "
                          "every worker needs the same file at the same path")
 
@@ -252,6 +264,7 @@ def _scenario_of(config: Mapping[str, Any]):
     scen = json.loads(json.dumps(config["scenario"]))
     _check_record(scen["wave"])
     scen["wave"].pop("record_sha256", None)
+    scen["wave"].pop("sea_schedule_sha256", None)
     return Scenario.from_dict(scen)
 
 
@@ -261,6 +274,7 @@ def _wave_spec_of(data: Mapping[str, Any]):
     _check_record(data)
     data = dict(data)
     data.pop("record_sha256", None)
+    data.pop("sea_schedule_sha256", None)
     return WaveSpec(**data)
 
 

@@ -117,7 +117,8 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
     wave = scenario.wave
     prefix = options.topic_prefix
     sea = {"wave_record": wave.record, "wave_column": wave.column, "wave_seed": wave.seed,
-           "wave_scale": float(wave.scale), "t0": float(scenario.t0)}
+           "wave_scale": float(wave.scale), "sea_schedule": wave.sea_schedule,
+           "t0": float(scenario.t0)}
     recording = 1 if options.bag else 0
     monitor = 1 if monitored else 0
     params: dict[str, dict[str, object]] = {

@@ -129,6 +129,9 @@ class WaveNode(Node):
                                    band_edges_s=band_edges_for(self._n * self._step))
         self._skill_k = -1  # last instant fed to the tracker
         self._sea = spec.label  # named in wave/status, so that a recording says which sea
+        # The generated sea's state (Hs, Tp) at the last instant answered, in wave/status.
+        self._sea_state = getattr(self._source, "sea_state", None)
+        self._status_t = self._t0
         self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
         self._pub_forecast = self.create_publisher(
             JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST), itf.STREAM)
@@ -235,12 +238,16 @@ class WaveNode(Node):
                 torque=(0.0, self._forecaster.true_excitation(t_k), 0.0)))
             self.counters["excitations_published"] += 1
         if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
+            self._status_t = t_k
             self._publish_status(stamp_ns)
         self._last_k = k
 
     def _status_report(self):
         values = {**self.counters, "sea": self._sea, "forecast": self._forecast_model,
                   "forecasts_scored": self._skill.n_scored, **skill_values(self._skill)}
+        if self._sea_state is not None:
+            hs, tp = self._sea_state(self._status_t)
+            values.update(Hs_m=f"{float(hs):.6g}", Tp_s=f"{float(tp):.6g}")
         if not self.counters["states_received"]:
             return OK, "waiting for the first plant state", values
         return OK, "running", values

@@ -13,6 +13,8 @@ WAVE_PARAMS = (
     ParamSpec("wave_seed", 1, "seed of the generated sea", low=0, read_only=True),
     ParamSpec("wave_scale", 1.0, "factor on the generated torque [-]", low=0.0,
               read_only=True),
+    ParamSpec("sea_schedule", "", "YAML or CSV of sea states (t_s, Hs_m, Tp_s) the generated "
+              "sea follows; empty = stationary sea", read_only=True),
     ParamSpec("t0", 0.0, "start time on the wave's time axis [s] (sim time of step 0)",
               read_only=True),
 )
@@ -26,4 +28,4 @@ def wave_spec_from(node: Node, **forecast):
     get = node.get_parameter
     return WaveSpec(record=get("wave_record").value, column=get("wave_column").value,
                     seed=int(get("wave_seed").value), scale=float(get("wave_scale").value),
-                    **forecast)
+                    sea_schedule=get("sea_schedule").value, **forecast)
