@@ -100,6 +100,40 @@ def test_degwec_run_with_the_causal_forecast_matches_simulate(tmp_path):
     assert _processes_with(tag) == []
 
 
+def test_degwec_run_on_a_scheduled_sea_matches_simulate(tmp_path):
+    # 120 s on the generated sea whose state changes from 20 s to 100 s (Hs 0.3 -> 0.5 m,
+    # Tp 10 -> 13 s): plant and wave node each build the scheduled sea from the file.
+    tag = f"/e2e_sea_{os.getpid()}"
+    schedule = tmp_path / "sea.csv"
+    schedule.write_text("t_s,Hs_m,Tp_s\n20,0.3,10\n100,0.5,13\n")
+    common = ["--sea-schedule", str(schedule), "--seed", "3", "--plant", "nominal",
+              "--horizon", "10", "--duration", "120", "--quiet"]
+    run_summary = tmp_path / "run.json"
+    proc = subprocess.run(
+        _degwec("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
+                "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
+        capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    sim_summary = tmp_path / "sim.json"
+    proc_sim = subprocess.run(
+        _degwec("simulate", *common, "--summary", str(sim_summary), "--trace",
+                str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=600)
+    assert proc_sim.returncode == 0, proc_sim.stderr
+    run, sim = json.loads(run_summary.read_text()), json.loads(sim_summary.read_text())
+    assert run["complete"] and run["mpc_steps"] == 240
+    assert run["scenario"]["wave"]["sea_schedule"] == str(schedule)
+    for key in ("J1_MJ", "J1_with_storage_MJ", "J2"):
+        assert run[key] == sim[key], key
+    # The whole trace but the wall time of the solves: state, costs, input, weights, solver.
+    traces = []
+    for name in ("run.csv", "sim.csv"):
+        rows = [line.split(",") for line in (tmp_path / name).read_text().splitlines()]
+        timing = rows[0].index("solve_ms")
+        traces.append([row[:timing] + row[timing + 1:] for row in rows])
+    assert len(traces[0]) == 241 and traces[0] == traces[1]
+    assert _processes_with(tag) == []
+
+
 def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):
     tag = f"/e2e_int_{os.getpid()}"
     summary = tmp_path / "summary.json"
