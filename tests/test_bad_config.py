@@ -27,6 +27,8 @@ from degwec_plant.wave_records import RecordFormatError, WaveRecord
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS_YAML = ROOT / "src" / "degwec_plant" / "degwec_plant" / "data" / "degwec_params.yaml"
 EXCERPT = ROOT / "tests" / "data" / "wave_records_excerpt.csv"
+SEAS = ROOT / "tests" / "data" / "seas"
+SHIPPED_SEAS = ROOT / "src" / "degwec_plant" / "config" / "seas"
 
 
 # ------------------------------------------------------------------------------------------
@@ -61,6 +63,12 @@ BAD_OPTIONS = [
     (["--forecast", "ar", "--ar-window", "10"],
      "ar_window_s = 10.0: expected >= 3 x ar_order x ar_fit_interval_s = 72 s"),
     (["--forecast", "ar", "--ar-ridge", "0"], "ar_ridge = 0.0: expected a finite number > 0"),
+    (["--sea-schedule", "/nonexistent/sea.yaml"],
+     "sea schedule /nonexistent/sea.yaml: no such file or directory"),
+    (["--sea-schedule", str(SHIPPED_SEAS / "storm_3000s.yaml"), "--wave-record",
+      str(EXCERPT), "--wave-column", "seed_4_Nm"],
+     "expected a schedule only with the generated sea"),
+    (["--sea-schedule", str(SEAS / "bad_tp.csv")], "bad_tp.csv, point 2: Tp_s = 4.0"),
 ]
 
 
@@ -237,6 +245,8 @@ def test_unknown_key_in_a_nodes_params_file_is_refused(tmp_path, node):
     ("wave", {"forecast": "oracle"}, "forecast = 'oracle': expected one of perfect, noisy, ar"),
     ("wave", {"forecast": "ar", "ar_window_s": 10.0}, "ar_window_s = 10.0"),
     ("wave", {"ar_order": 16}, "ar_order = 16 with forecast = 'perfect'"),
+    ("wave", {"sea_schedule": "/nonexistent/sea.csv"}, "sea schedule /nonexistent/sea.csv"),
+    ("plant", {"sea_schedule": "/nonexistent/sea.csv"}, "sea schedule /nonexistent/sea.csv"),
     ("mpc", {"weights_timeout_s": 0.0}, "weights_timeout_s"),
     ("mpc", {"default_w2": 2.0}, "default_w2"),
     ("weight_ctrl", {"initial_index": 40}, "initial_index"),

@@ -142,6 +142,26 @@ def test_pareto_front_is_monotone(tmp_path):
 # ------------------------------------------------------------------------------------------
 # sweep machinery
 # ------------------------------------------------------------------------------------------
+def test_a_sea_schedule_is_keyed_by_its_contents_and_a_stationary_case_keeps_its_key(
+        tmp_path):
+    stationary = sweep.closed_loop_case(Scenario(wave=WaveSpec(seed=2)), "x")
+    assert "sea_schedule" not in stationary.config["scenario"]["wave"]
+    assert "sea_schedule_sha256" not in stationary.config["scenario"]["wave"]
+    path = tmp_path / "sea.csv"
+    path.write_text("t_s,Hs_m,Tp_s\n0,0.3,10\n100,0.4,12\n")
+    scheduled = Scenario(wave=WaveSpec(seed=2, sea_schedule=str(path)))
+    case = sweep.closed_loop_case(scheduled, "x")
+    assert case.key != stationary.key and case.config["scenario"]["wave"]["sea_schedule_sha256"]
+    assert sweep._scenario_of(case.config) == scheduled
+    assert sweep._scenario_of(stationary.config) == Scenario(wave=WaveSpec(seed=2))
+    ocp = sweep.ocp_case(scheduled.wave, 0.0, 20.0, 0.5, (0.6, 0.4), "x")
+    assert sweep._wave_spec_of(ocp.config["wave"]) == scheduled.wave
+    path.write_text("t_s,Hs_m,Tp_s\n0,0.3,10\n100,0.5,12\n")  # other contents, same path
+    assert sweep.closed_loop_case(scheduled, "x").key != case.key
+    with pytest.raises(sweep.SweepError, match=r"sea schedule .*sea.csv.* has other contents"):
+        sweep._scenario_of(case.config)
+
+
 def test_case_key_depends_on_the_whole_configuration():
     a, b, _ = _tiny_cases()
     assert a.key != b.key
