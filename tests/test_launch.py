@@ -37,6 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / "src"
 LAUNCH_FILE = SRC / "degwec_bringup" / "launch" / "degwec.launch.py"
 RECORD = str(REPO / "tests" / "data" / "wave_records_excerpt.csv")
+SEA_SCHEDULE = str(REPO / "src" / "degwec_plant" / "config" / "seas" / "storm_3000s.yaml")
 
 #: node name -> (package, executable); the recorder is optional (record:=true)
 EXPECTED_NODES = {
@@ -205,6 +206,9 @@ EQUIVALENT = {
         ["--forecast", "ar", "--ar-order", "24", "--ar-window", "120", "--ar-fit-interval",
          "1", "--ar-refit-interval", "10", "--ar-ridge", "1e-8", "--wave-record", RECORD,
          "--wave-column", "seed_1_Nm", "--duration", "200"]),
+    "scheduled sea": (
+        {"sea_schedule": SEA_SCHEDULE, "seed": "4", "duration": "120"},
+        ["--sea-schedule", SEA_SCHEDULE, "--seed", "4", "--duration", "120"]),
     "fixed index, record column by number": (
         {"index": "4", "plan_timeout": "3", "wave_record": RECORD, "wave_column": "1",
          "duration": "60"},
@@ -301,6 +305,7 @@ def test_supervisor_state_file_is_per_run_and_never_a_stale_one(tmp_path, monkey
     ({"wave_record": RECORD, "wave_column": "seed_4_Nm", "duration": "700"},
      r"not covered by the source's time range"),
     ({"wave_record": "missing.csv", "wave_column": "x"}, r"missing.csv"),
+    ({"sea_schedule": "missing_sea.yaml"}, r"sea schedule missing_sea.yaml: no such file"),
     ({"duraton": "10"}, r"unknown launch argument\(s\) \['duraton'\]"),
 ])
 def test_bad_argument_values_are_refused_naming_them(values, message, tmp_path):
