@@ -87,10 +87,11 @@ def u_of(k):
     return 600.0 if k % 4 == 0 else 100.0
 
 
-def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None):
+def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None, sea_state=None):
     """60 s of a fake run at 0.5 s steps.  Adaptive: the weight index changes once at 30 s,
     J_d = 0.05, t_bd = 50 s; else fixed weights w2 = 0.4 (index 0).  At SAFE_STEP the
-    applied input differs from the planned one."""
+    applied input differs from the planned one.  ``sea_state(t) -> (Hs, Tp)``: the wave
+    status carries them."""
     with BagWriter(bag) as writer:
         def put(name, type_name, msg, t):
             data = bytes(STORE.serialize_cdr(msg, type_name))
@@ -106,7 +107,10 @@ def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None):
             if k % 20 == 0:
                 put(interfaces.TOPIC_WAVE_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
                     diagnostic(t, "wave", {"forecasts_published": str(k), "sea": sea,
-                                           **({"forecast": forecast} if forecast else {})}),
+                                           **({"forecast": forecast} if forecast else {}),
+                                           **({"Hs_m": f"{sea_state(t)[0]:g}",
+                                               "Tp_s": f"{sea_state(t)[1]:g}"}
+                                              if sea_state else {})}),
                     t)
                 index = (6 if k < 60 else 5) if adaptive else 0
                 put(interfaces.TOPIC_WEIGHT_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
@@ -323,3 +327,46 @@ def test_the_title_names_a_causal_forecast_read_from_the_wave_status(tmp_path):
     perfect = describe_run(load_bag(write_run(tmp_path / "perfect", adaptive=False,
                                               forecast="perfect")))
     assert "AR" not in run_title(perfect)
+
+
+def test_the_sea_state_panel_follows_the_wave_status_or_the_schedule(tmp_path):
+    plt = pytest.importorskip("matplotlib.pyplot")
+    rising = write_run(tmp_path / "rising", sea="bretschneider seed 3, schedule up.csv",
+                       sea_state=lambda t: (0.3 + 0.004 * t, 10.0 + 0.05 * t))
+    info = describe_run(load_bag(rising))
+    fig = overview_figure(load_bag(rising), info=info)
+    try:
+        assert "Bretschneider sea, seed 3, schedule up.csv" in fig._suptitle.get_text()
+        hs_line, = _by_gid(_axis(fig, "sea state"), "sea_hs")
+        np.testing.assert_allclose(hs_line.get_xdata(), [0, 10, 20, 30, 40, 50])
+        np.testing.assert_allclose(hs_line.get_ydata(), 0.3 + 0.004 * hs_line.get_xdata())
+        tp_line, = [line for ax in fig.axes for line in ax.get_lines()
+                    if line.get_gid() == "sea_tp"]
+        np.testing.assert_allclose(tp_line.get_ydata(), 10.0 + 0.05 * tp_line.get_xdata())
+    finally:
+        plt.close(fig)
+    # a stationary sea (constant state in the status): no panel
+    steady = write_run(tmp_path / "steady", sea_state=lambda t: (0.3485, 11.66))
+    fig = overview_figure(load_bag(steady))
+    try:
+        assert not [ax for ax in fig.axes if ax.get_ylabel().startswith("sea state")]
+    finally:
+        plt.close(fig)
+    # a bag without the state: from the schedule the run's summary names
+    run = tmp_path / "run"
+    run.mkdir()
+    bag = write_run(run / "bag", sea="")
+    schedule = tmp_path / "sea.csv"
+    schedule.write_text("t_s,Hs_m,Tp_s\n10,0.3,10\n40,0.5,13\n")
+    (run / "summary.json").write_text(json.dumps({"bag": str(bag), "scenario": {
+        "wave": {"record": "", "column": "", "seed": 7, "sea_schedule": str(schedule)}}}))
+    info = describe_run(load_bag(bag), bag=bag)
+    assert info["sea"] == "bretschneider seed 7, schedule sea.csv"
+    fig = overview_figure(load_bag(bag), info=info)
+    try:
+        hs_line, = _by_gid(_axis(fig, "sea state"), "sea_hs")
+        t, hs = hs_line.get_xdata(), hs_line.get_ydata()
+        np.testing.assert_allclose(hs, np.interp(t, [10, 40], [0.3, 0.5]))
+        assert t[0] == 0.0 and t[-1] == pytest.approx(59.5)
+    finally:
+        plt.close(fig)

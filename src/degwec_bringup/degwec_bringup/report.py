@@ -295,6 +295,11 @@ def _series(data: dict[str, TopicData], namespace: str) -> dict[str, tuple[np.nd
     weights = get(interfaces.TOPIC_WEIGHTS)
     if weights is not None and weights.fields["position"].shape[1] >= 2:
         out["w2"] = (weights.t, weights.fields["position"][:, 1])
+    wave = get(interfaces.TOPIC_WAVE_STATUS)
+    if wave is not None:  # the generated sea's state at each status (NaN: a record)
+        for key in ("Hs_m", "Tp_s"):
+            if key in wave.fields and np.any(np.isfinite(wave.fields[key])):
+                out[key] = (wave.t, wave.fields[key])
     status = get(interfaces.TOPIC_MPC_STATUS)
     if status is not None:
         for key in ("solve_ms", "iterations"):
@@ -469,6 +474,7 @@ def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT
         scenario = stored["scenario"]
         wave_spec = scenario.get("wave") or {}
         known = {"sea": _sea_label(wave_spec),
+                 "sea_schedule": wave_spec.get("sea_schedule") or None,
                  "duration_s": scenario.get("duration_s"),
                  "step_s": scenario.get("step_s"), "horizon_s": scenario.get("horizon_s"),
                  "plant": scenario.get("plant"),
@@ -498,8 +504,35 @@ def _sea_label(wave: dict[str, Any]) -> str | None:
     if wave.get("record"):
         return f"{wave['record']}:{wave.get('column', '')}"
     if "seed" in wave:
-        return f"bretschneider seed {wave['seed']}"
+        schedule = wave.get("sea_schedule") or ""
+        return f"bretschneider seed {wave['seed']}" + (
+            f", schedule {Path(schedule).name}" if schedule else "")
     return None
+
+
+def _sea_state_series(series: dict[str, tuple[np.ndarray, np.ndarray]],
+                      info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray,
+                                                     np.ndarray] | None:
+    """(t, Hs, Tp) of the sea over the run: from ``wave/status`` in the bag, else from the
+    schedule file the run's summary names (if it can be read); None without either."""
+    if "Hs_m" in series and "Tp_s" in series:
+        t, hs = series["Hs_m"]
+        t_tp, tp = series["Tp_s"]
+        if t.size == t_tp.size:
+            return t, hs, tp
+    schedule_path = info.get("sea_schedule")
+    clock = series.get("J2") or series.get("theta_rad")
+    if not schedule_path or clock is None or not clock[0].size:
+        return None
+    from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule
+
+    try:
+        schedule = load_sea_schedule(schedule_path)
+    except SeaScheduleError:
+        return None
+    t = np.linspace(float(clock[0][0]), float(clock[0][-1]), 500)
+    hs, tp = schedule.state(t)
+    return t, hs, tp
 
 
 def _sea_text(info: dict[str, Any]) -> str:
@@ -603,7 +636,9 @@ def overview_figure(data: dict[str, TopicData],
     """The overview as a matplotlib figure (None if the bag holds nothing to plot).
 
     One panel per present quantity: flap angle; input u (applied by the plant, and what the
-    plans asked for at each instant, drawn on top); excitation; J1; J2 (with the damage
+    plans asked for at each instant, drawn on top); excitation; J1; the sea state Hs and Tp
+    (a scheduled sea: from ``wave/status``, else from the schedule the run's summary names);
+    J2 (with the damage
     target J_d, and t_bd, when the weights are adaptive); the weight index (only when it
     changes); MPC solve time.  ``info`` is :func:`describe_run` (computed if None).
     """
@@ -619,11 +654,16 @@ def overview_figure(data: dict[str, TopicData],
         u_applied = "u_plan_kV2"  # each plan's first sample is the input applied then
     index_key = next((k for k in ("weight_index", "w2")
                       if k in series and _changes(series[k][1])), None)
+    sea_state = _sea_state_series(series, info)
+    if sea_state is not None and not (info.get("sea_schedule") or _changes(sea_state[1])
+                                      or _changes(sea_state[2])):
+        sea_state = None  # a stationary sea: nothing to show
     panels = [name for name, present in (
         ("theta", "theta_rad" in series),
         ("u", u_applied is not None or "u_planned_kV2" in series),
         ("d", "excitation_Nm" in series),
         ("J1", "J1_MJ" in series or "J1_with_storage_MJ" in series),
+        ("sea", sea_state is not None),
         ("J2", "J2" in series),
         ("index", index_key is not None),
         ("solve", "solve_ms" in series)) if present]
@@ -664,6 +704,18 @@ def overview_figure(data: dict[str, TopicData],
                 if key in series:
                     line(key, label, lw=0.9)
             ax.set_ylabel("J1 [MJ]\n(< 0: harvested)", fontsize=8)
+        elif panel == "sea":
+            t, hs, tp = sea_state
+            ax.plot(t - offset, hs, lw=1.0, color="tab:blue", label="Hs", gid="sea_hs")
+            ax.set_ylabel("sea state\nHs [m]", fontsize=8)
+            ax.set_ylim(0.0, 1.3 * float(np.nanmax(hs)))
+            right = ax.twinx()
+            right.plot(t - offset, tp, lw=1.0, color="tab:green", ls="--", label="Tp",
+                       gid="sea_tp")
+            right.set_ylabel("Tp [s]", fontsize=8)
+            right.set_ylim(0.0, 1.3 * float(np.nanmax(tp)))
+            ax.legend(handles=ax.get_lines() + right.get_lines(), fontsize=7,
+                      loc="upper left", ncol=2, framealpha=0.9)
         elif panel == "J2":
             line("J2", "J2", lw=1.0)
             target = info.get("damage_target") if info.get("weights") == "adaptive" else None
@@ -691,7 +743,7 @@ def overview_figure(data: dict[str, TopicData],
             line("solve_ms", "solve", lw=0.9)
             ax.set_ylabel("MPC solve\ntime [ms]", fontsize=8)
         ax.grid(True, alpha=0.3)
-        if len(ax.get_lines()) > 1:
+        if len(ax.get_lines()) > 1 and panel != "sea":
             # One legend row in headroom above the data, so that it hides none of it.
             low, high = ax.get_ylim()
             ax.set_ylim(low, high + 0.3 * (high - low))
