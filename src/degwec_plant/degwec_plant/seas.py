@@ -522,7 +522,11 @@ class ScheduledBretschneiderSea(BretschneiderSea):
         return out.reshape(arr.shape)
 
     def _amplitudes_flat(self, tb: np.ndarray) -> np.ndarray:
-        A_B, B_B = self._schedule.spectrum_parameters(tb)
+        # spectrum_parameters of the schedule's state, inline (times already checked)
+        sched = self._schedule
+        hs = np.interp(tb, sched.times_s, sched._hs)
+        B_B = 1.25 * (2.0 * math.pi / np.interp(tb, sched.times_s, sched._tp)) ** 4
+        A_B = hs ** 2 * B_B / 4.0
         S = A_B[:, None] * self._w_pow5[None, :] * np.exp(-B_B[:, None] * self._w_pow4[None, :])
         return np.sqrt(2.0 * S * self._config.amplitude_increment_rad_s)
 
