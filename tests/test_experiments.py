@@ -299,6 +299,29 @@ def test_commands_refuse_bad_input(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
     assert _degwec(["pareto", "--mpc-option", "colour=red", "--out", str(tmp_path)]) == 2
     assert "colour" in capsys.readouterr().err
+    for command in ("pareto", "weight-study", "forecast-study", "horizon-study", "ocp"):
+        assert _degwec([command, "--sea-schedule", str(tmp_path / "sea.yaml"),
+                        "--out", str(tmp_path / command)]) == 2
+        err = capsys.readouterr().err
+        assert f"sea schedule {tmp_path / 'sea.yaml'}: no such file" in err, err
+        assert not (tmp_path / command).exists()
+
+
+def test_the_sea_schedule_option_reaches_every_sea_of_a_sweep():
+    import argparse
+
+    from degwec_bringup.experiments.options import add_wave_arguments, waves_from_args
+
+    schedule = str(Path(__file__).resolve().parents[1] / "src" / "degwec_plant" / "config"
+                   / "seas" / "rising_3000s.yaml")
+    parser = argparse.ArgumentParser()
+    add_wave_arguments(parser, multiple=True)
+    waves = waves_from_args(parser.parse_args(["--seeds", "1,2,3", "--sea-schedule",
+                                               schedule]), 3)
+    assert [w.seed for w in waves] == [1, 2, 3]
+    assert all(w.sea_schedule == schedule for w in waves)
+    assert sweep.wave_name(waves[0]) == "seed 1 rising_3000s"
+    assert waves_from_args(parser.parse_args(["--seeds", "4"]), 3)[0].sea_schedule == ""
 
 
 def test_duration_is_fitted_to_the_record():
