@@ -142,6 +142,30 @@ def test_ar_forecast_loop_through_the_nodes_equals_the_offline_loop_and_reports_
                                                             scenario.n_steps + 2)
 
 
+def test_scheduled_sea_through_the_nodes_equals_the_offline_loop_and_reports_its_state(
+        ros_context, executor, tmp_path):
+    schedule = tmp_path / "sea.csv"
+    schedule.write_text("t_s,Hs_m,Tp_s\n5,0.3,10\n25,0.5,13\n")
+    wave = WaveSpec(seed=2, sea_schedule=str(schedule))
+    # 20 s, the last status at instant 36 (18 s): on the ramp of the schedule
+    scenario = Scenario(duration_s=20.0, horizon_s=HORIZON_S, plant="nominal", wave=wave)
+    nodes = _system(ros_context, executor, scenario, sea_schedule=str(schedule),
+                    wave_extra={"sea_schedule": str(schedule), "status_every": 9})
+    rows = _run(nodes, executor)
+    offline = run_closed_loop(scenario)
+    np.testing.assert_array_equal([r.u_kV2 for r in rows], offline.applied_inputs)
+    assert rows[-1].J2 == offline.summary["J2"]
+    monitor = nodes["monitor"]
+    last = scenario.n_steps - scenario.n_steps % 9
+    assert spin_until(executor, lambda: monitor.status_step.get("wave") == last, 10.0)
+    status = monitor.node_status["wave"]
+    assert 0.3 < float(status["Hs_m"]) < 0.5
+    hs, tp = make_wave_source(wave, default_params()).sea_state(last * STEP_S)
+    assert (float(status["Hs_m"]), float(status["Tp_s"])) == pytest.approx((hs, tp),
+                                                                          rel=1e-5)
+    assert status["sea"] == "bretschneider seed 2, schedule sea.csv"
+
+
 def test_skill_status_says_n_a_until_a_forecast_is_scored():
     tracker = SkillTracker(STEP_S, 4, band_edges_s=(0.0, 1.0, 2.0))
     assert skill_values(tracker) == {"skill_0-1s": "n/a", "skill_1-2s": "n/a"}
