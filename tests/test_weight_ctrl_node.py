@@ -27,7 +27,8 @@ from degwec_ros.topics import (
     TOPIC_WEIGHTS,
     topic,
 )
-from degwec_weight_ctrl.heuristic import WeightControllerConfig, WeightSet
+from degwec_weight_ctrl.budget import SupervisorConfig
+from degwec_weight_ctrl.heuristic import WeightSet
 from degwec_weight_ctrl.nodes.weight_ctrl_node import PARAMS, WeightCtrlNode
 
 TIMEOUT_S = 10.0
@@ -307,7 +308,7 @@ def test_shipped_params_file_loads_with_ros_args(ros_context):
     node = WeightCtrlNode(context=ros_context,
                           cli_args=["--ros-args", "--params-file", str(config_file)])
     try:
-        assert node._controller.config == WeightControllerConfig()
+        assert node._controller.config == SupervisorConfig()
         assert node.get_parameter("use_sim_time").value is True
         assert node.get_parameter("topic_prefix").value == "/degwec"
     finally:

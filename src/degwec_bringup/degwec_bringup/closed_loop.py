@@ -33,7 +33,8 @@ from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
 from degwec_plant.scenario import Scenario, make_forecaster, make_wave_source
-from degwec_weight_ctrl.heuristic import WeightController, WeightControllerConfig
+from degwec_weight_ctrl.budget import SupervisorConfig, make_supervisor
+from degwec_weight_ctrl.heuristic import WeightController
 
 __all__ = [
     "run_closed_loop",
@@ -98,7 +99,9 @@ def make_weight_controller(scenario: Scenario) -> WeightController | None:
     """The supervisor of ``scenario``: adaptive, fixed index, or None (fixed ``w2``)."""
     if scenario.index == 0:
         return None
-    return WeightController(WeightControllerConfig(
+    return make_supervisor(SupervisorConfig(
+        supervisor=scenario.supervisor,
+        t_start_s=scenario.t0,
         n_weights=scenario.n_weights,
         initial_index=scenario.index,
         eval_interval_steps=scenario.eval_interval_steps,

@@ -95,6 +95,9 @@ SCENARIO_ARGUMENTS = (
               "(0 = use w2)"),
     _scenario("adaptive", "bool", "adapt the weight index (the paper's supervisor; initial "
               "index 6 unless index is given)"),
+    _scenario("supervisor", "choice", "rule of adaptive: heuristic (the paper's) or budget "
+              "(spends the remaining budget over the remaining time)",
+              choices=("heuristic", "budget")),
     _scenario("damage_target", "float", "damage budget J_d of the supervisor"),
     _scenario("target_time", "float", "time t_bd at which J_d may be reached [s]"),
     _scenario("eval_every", "float", "evaluation interval of the supervisor [s]"),
@@ -205,7 +208,8 @@ class LaunchPlan:
     def describe(self) -> str:
         """One line on what runs, for the launch's log."""
         s, factor = self.scenario, self.options.realtime_factor
-        weights = (f"adaptive weights from index {s.index}" if s.adaptive
+        weights = (f"adaptive weights from index {s.index} ({s.supervisor} supervisor)"
+                   if s.adaptive
                    else f"fixed index {s.index}" if s.index else f"fixed w2 = {s.w2:g}")
         text = (f"{s.duration_s:g} s of {s.wave.label}, {weights}, "
                 f"{f'real time x{factor:g}' if factor > 0 else 'lockstep'}, "

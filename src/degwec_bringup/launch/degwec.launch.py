@@ -4,6 +4,7 @@
     ros2 launch degwec_bringup degwec.launch.py duration:=300 wave_record:=records.csv \\
         wave_column:=seed_4_Nm plant:=nominal w2:=0.4 record:=true bag_path:=runs/wec1
     ros2 launch degwec_bringup degwec.launch.py adaptive:=true damage_target:=0.2 realtime:=10
+    ros2 launch degwec_bringup degwec.launch.py adaptive:=true supervisor:=budget
     ros2 launch degwec_bringup degwec.launch.py --show-args      # every argument
 
 Starts ``wave`` and ``plant`` (degwec_plant), ``mpc`` (degwec_mpc), ``weight_ctrl``

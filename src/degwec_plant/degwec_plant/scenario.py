@@ -37,6 +37,8 @@ __all__ = ["WaveSpec", "Scenario", "make_wave_source", "make_forecaster", "Scena
 
 #: The forecast models of :attr:`WaveSpec.forecast`.
 FORECASTS = ("perfect", "noisy", "ar")
+#: The adaptive supervisor's rules (those of degwec_weight_ctrl.budget.SUPERVISORS).
+SUPERVISORS = ("heuristic", "budget")
 
 #: WaveSpec field of each :class:`~degwec_plant.ar_forecast.ArConfig` field.
 AR_FIELDS = {"order": "ar_order", "window_s": "ar_window_s",
@@ -196,6 +198,9 @@ class Scenario:
     """Evaluation interval of the supervisor [s] (N_p = eval_every_s / step_s)."""
     n_weights: int = 15
     """Number of weight pairs of the supervisor."""
+    supervisor: str = "heuristic"
+    """Rule of the adaptive supervisor: ``heuristic`` (the paper's) or ``budget`` (spends the
+    remaining budget over the remaining time); only used when ``adaptive``."""
 
     def __post_init__(self) -> None:
         for name in ("duration_s", "horizon_s", "step_s", "target_time_s", "eval_every_s",
@@ -218,6 +223,9 @@ class Scenario:
             if abs(n - round(n)) > 1e-9:
                 raise ScenarioError(f"{name} = {total!r}: expected a multiple of step_s "
                                     f"({self.step_s!r})")
+        if self.supervisor not in SUPERVISORS:
+            raise ScenarioError(f"supervisor = {self.supervisor!r}: expected one of "
+                                f"{', '.join(SUPERVISORS)}")
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ScenarioError(f"substeps = {self.substeps!r}: expected an integer >= 1")
 

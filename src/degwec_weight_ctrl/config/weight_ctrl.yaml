@@ -6,9 +6,10 @@
 # degwec_weight_ctrl.nodes.weight_ctrl_node): change the table, then run tools/param_tables.py
 # --write.
 # Live parameters (eval_interval_steps, damage_target, target_time_s, c_d, activity_threshold_kV2,
-# increase_every_evaluations, adaptive, status_every_steps) may be changed at run time (ros2 param
-# set /weight_ctrl NAME VALUE), the others are fixed at start; an invalid value is refused with a
-# reason.
+# increase_every_evaluations, adaptive, budget_aim, budget_gain, budget_max_step,
+# budget_window_steps, budget_sensitivity, status_every_steps) may be changed at run time (ros2
+# param set /weight_ctrl NAME VALUE), the others are fixed at start; an invalid value is refused
+# with a reason.
 /**:
   ros__parameters:
     # the plant drives /clock (bool)
@@ -50,6 +51,22 @@
     adaptive: true
     # sim time of step k = 0 [s] (double, -1e+12 .. 1e+12, read-only)
     t_start_s: 0.0
+    # rule: heuristic (the paper's) or budget (spends the remaining budget over the remaining time;
+    # the budget_* settings) (string, one of heuristic, budget, read-only)
+    supervisor: heuristic
+    # budget rule: steer to budget_aim * damage_target at target_time_s [-] (double, 0 .. 1.5, > 0,
+    # live)
+    budget_aim: 0.97
+    # budget rule: index steps per unit of ln(allowed rate / measured rate) (double, 0 .. 100, > 0,
+    # live)
+    budget_gain: 1.5
+    # budget rule: largest index move per evaluation (integer, 1 .. 1000, live)
+    budget_max_step: 2
+    # budget rule: MPC steps over which the damage rate is measured (integer, 1 .. 1000000, live)
+    budget_window_steps: 200
+    # budget rule: d ln(damage rate) / d index, converts the window's damage to the current index
+    # (0 = no conversion) (double, 0 .. 10, live)
+    budget_sensitivity: 0.45
     # in [0, 1]: publish the fixed weights (1 - fixed_w2, fixed_w2) with index 0 instead of the
     # indexed set (the 'degwec run --w2' case; the index is then not adapted); < 0: use the weight
     # index (double, -1 .. 1, read-only)

@@ -583,14 +583,16 @@ def replay(config: WeightControllerConfig,
     return [ctrl.update(*s) for s in samples]
 
 
-def load_config(path: str | os.PathLike[str],
-                node_name: str = "weight_ctrl") -> WeightControllerConfig:
+def load_config(path: str | os.PathLike[str], node_name: str = "weight_ctrl",
+                config_type: type[WeightControllerConfig] = WeightControllerConfig,
+                ) -> WeightControllerConfig:
     """Settings from a ROS 2 parameter YAML file, as the node would read them.
 
     The ``ros__parameters`` of the wildcard entry (``/**``) are merged with those of an entry
     for ``node_name`` (with or without a leading ``/``); keys that are not settings of the
     heuristic (``topic_prefix``, ``use_sim_time``, ...) are ignored, missing ones keep their
-    defaults.
+    defaults.  ``config_type`` (a subclass with more settings, e.g. the supervisor
+    configuration of :mod:`.budget`) is the class built, with its fields.
 
     Raises
     ------
@@ -610,8 +612,8 @@ def load_config(path: str | os.PathLike[str],
         if not isinstance(params, Mapping):
             raise ValueError(f"{path}: entry {key!r} has no ros__parameters mapping")
         merged.update(params)
-    names = {f.name for f in dataclasses.fields(WeightControllerConfig)}
+    names = {f.name for f in dataclasses.fields(config_type)}
     try:
-        return WeightControllerConfig(**{k: v for k, v in merged.items() if k in names})
+        return config_type(**{k: v for k, v in merged.items() if k in names})
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from exc

@@ -37,6 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         add_wave_arguments,
         parse_floats,
     )
+    from degwec_plant.scenario import SUPERVISORS
 
     add_wave_arguments(parser, multiple=True, forecast=False)  # the models are a list here
     parser.add_argument("--count", type=int, default=2, metavar="N",
@@ -58,6 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "column (default %(default)s)")
     w.add_argument("--adaptive", action="store_true",
                    help="run the adaptive weight supervisor instead of the fixed --w2")
+    w.add_argument("--supervisor", choices=SUPERVISORS, default="heuristic",
+                   help="rule of --adaptive: heuristic (the paper's) or budget "
+                        "(default %(default)s)")
     w.add_argument("--target", type=float, default=0.3, metavar="J_D",
                    help="damage target J_d of --adaptive (default %(default)s)")
     w.add_argument("--target-time", type=float, default=0.0, metavar="T_BD",
@@ -118,7 +122,8 @@ def main(args: argparse.Namespace) -> int:
             step_s=args.step, plant=args.plant, w2=args.w2, adaptive=args.adaptive,
             damage_target=args.target, target_time_s=target_time,
             eval_every_s=args.eval_every, initial_index=args.initial_index,
-            forecast_error=args.forecast_error, forecast_seed=args.forecast_seed,
+            supervisor=args.supervisor, forecast_error=args.forecast_error,
+            forecast_seed=args.forecast_seed,
             ar_options=_ar_options(args), mpc_options=mpc_options_from_args(args),
             ros=args.ros)
         results = run_sweep(list(cases.values()), args)

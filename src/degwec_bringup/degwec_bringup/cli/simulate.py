@@ -11,7 +11,7 @@ import argparse
 import json
 import sys
 
-from degwec_plant.scenario import FORECASTS, Scenario, ScenarioError, WaveSpec
+from degwec_plant.scenario import FORECASTS, SUPERVISORS, Scenario, ScenarioError, WaveSpec
 
 __all__ = ["add_arguments", "main", "add_scenario_arguments", "scenario_from_args",
            "print_summary", "write_summary", "check_output_arguments",
@@ -92,6 +92,10 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
                          help="weight index 1..n_w: fixed, or initial with --adaptive")
     weights.add_argument("--adaptive", action="store_true",
                          help="adapt the weight index (paper's heuristic); default index 6")
+    weights.add_argument("--supervisor", choices=SUPERVISORS, default=d.supervisor,
+                         help="rule of --adaptive: heuristic (the paper's) or budget (spends "
+                              "the remaining budget over the remaining time; default "
+                              "%(default)s)")
     weights.add_argument("--damage-target", type=float, default=d.damage_target,
                          metavar="J_D", help="damage budget J_d (default %(default)s)")
     weights.add_argument("--target-time", type=float, default=d.target_time_s, metavar="T_BD",
@@ -113,7 +117,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         duration_s=args.duration, horizon_s=args.horizon, step_s=args.step, plant=args.plant,
         substeps=args.substeps, t0=args.t0, w2=args.w2, index=index, adaptive=args.adaptive,
         damage_target=args.damage_target, target_time_s=args.target_time,
-        eval_every_s=args.eval_every, n_weights=args.n_weights)
+        eval_every_s=args.eval_every, n_weights=args.n_weights, supervisor=args.supervisor)
 
 
 def add_output_arguments(parser: argparse.ArgumentParser) -> None:

@@ -22,6 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         parse_floats,
     )
     from degwec_bringup.experiments.pareto import PAPER_W2
+    from degwec_plant.scenario import SUPERVISORS
 
     add_wave_arguments(parser, multiple=True)
     parser.add_argument("--count", type=int, default=3, metavar="N",
@@ -35,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="evaluation interval [s] (default %(default)s)")
     g.add_argument("--initial-index", type=int, default=6, metavar="I",
                    help="initial weight index 1..15 (default %(default)s)")
+    g.add_argument("--supervisor", choices=SUPERVISORS, default="heuristic",
+                   help="rule of the adaptive runs: heuristic (the paper's) or budget "
+                        "(default %(default)s)")
     g.add_argument("--front-waves", type=int, default=1, metavar="N",
                    help="compute the fixed-weight front for the first N seas (default 1; "
                         "0 = none)")
@@ -83,7 +87,7 @@ def main(args: argparse.Namespace) -> int:
             waves, args.targets, duration_s=duration, target_time_s=target_time, t0=args.t0,
             horizon_s=args.horizon, step_s=args.step, plant=args.plant,
             eval_every_s=args.eval_every, initial_index=args.initial_index,
-            mpc_options=options, ros=args.ros)
+            supervisor=args.supervisor, mpc_options=options, ros=args.ros)
         fixed = pareto_cases(waves[:max(0, args.front_waves)], args.front_w2,
                              duration_s=duration, t0=args.t0, horizon_s=args.horizon,
                              step_s=args.step, plant=args.plant, mpc_options=options,

@@ -80,14 +80,16 @@ def forecast_cases(waves: Sequence[WaveSpec], horizons: Sequence[float],
                    t0: float = 0.0, step_s: float = 0.5, plant: str = "nominal",
                    w2: float = 0.4, adaptive: bool = False, damage_target: float = 0.3,
                    target_time_s: float | None = None, eval_every_s: float = 25.0,
-                   initial_index: int = 6, forecast_error: float = 0.1,
+                   initial_index: int = 6, supervisor: str = "heuristic",
+                   forecast_error: float = 0.1,
                    forecast_seed: int = 0, ar_options: Mapping[str, Any] | None = None,
                    mpc_options: Mapping[str, Any] | None = None,
                    ros: bool = False) -> dict[tuple[str, str, float], Case]:
     """One closed-loop case per (wave, model, horizon); the perfect model is always included.
 
     ``adaptive`` runs the weight supervisor (J_d ``damage_target``, t_bd ``target_time_s``,
-    default the run's end) from ``initial_index`` instead of the fixed ``w2``.
+    default the run's end) from ``initial_index`` with the rule ``supervisor`` instead of the
+    fixed ``w2``.
     """
     models = _models(models)
     if not horizons:
@@ -102,7 +104,7 @@ def forecast_cases(waves: Sequence[WaveSpec], horizons: Sequence[float],
         weights = {"index": int(initial_index), "adaptive": True,
                    "damage_target": float(damage_target),
                    "target_time_s": float(target_time_s or duration_s),
-                   "eval_every_s": float(eval_every_s)}
+                   "eval_every_s": float(eval_every_s), "supervisor": supervisor}
     cases = {}
     for wave in waves:
         for model in models:

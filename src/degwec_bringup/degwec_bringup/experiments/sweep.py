@@ -204,6 +204,8 @@ def closed_loop_case(scenario, label: str, mpc_options: Mapping[str, Any] | None
                          "system: expected none with --ros")
     scen = scenario.to_dict()
     scen["wave"] = _wave_config(scenario.wave)
+    if scen.get("supervisor") == "heuristic":
+        scen.pop("supervisor")  # the default: heuristic and fixed cases keep their keys
     return Case("closed_loop", label, {
         "scenario": scen, "mpc": effective_mpc_options(options),
         "backend": "ros" if ros else "offline",

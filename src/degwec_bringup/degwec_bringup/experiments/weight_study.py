@@ -31,9 +31,10 @@ def adaptive_cases(waves: Sequence[WaveSpec], targets: Sequence[float], *,
                    duration_s: float, target_time_s: float, t0: float = 0.0,
                    horizon_s: float = 60.0, step_s: float = 0.5, plant: str = "nominal",
                    eval_every_s: float = 25.0, initial_index: int = 6, n_weights: int = 15,
+                   supervisor: str = "heuristic",
                    mpc_options: Mapping[str, Any] | None = None,
                    ros: bool = False) -> dict[tuple[str, float], Case]:
-    """One adaptive closed-loop case per (wave, J_d)."""
+    """One adaptive closed-loop case per (wave, J_d), supervised by the rule ``supervisor``."""
     cases = {}
     for wave in waves:
         for target in targets:
@@ -41,9 +42,11 @@ def adaptive_cases(waves: Sequence[WaveSpec], targets: Sequence[float], *,
                 wave=wave, duration_s=duration_s, horizon_s=horizon_s, step_s=step_s,
                 plant=plant, t0=t0, index=initial_index, adaptive=True,
                 damage_target=float(target), target_time_s=target_time_s,
-                eval_every_s=eval_every_s, n_weights=n_weights)
+                eval_every_s=eval_every_s, n_weights=n_weights, supervisor=supervisor)
+            rule = "" if supervisor == "heuristic" else f" {supervisor}"
             cases[(wave_name(wave), float(target))] = closed_loop_case(
-                scenario, label=f"adaptive J_d={target:g} {wave_name(wave)} {duration_s:g} s",
+                scenario,
+                label=f"adaptive{rule} J_d={target:g} {wave_name(wave)} {duration_s:g} s",
                 mpc_options=mpc_options, ros=ros)
     return cases
 

@@ -164,6 +164,7 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
             "eval_interval_steps": scenario.eval_interval_steps, "step_s": scenario.step_s,
             "damage_target": float(scenario.damage_target),
             "target_time_s": float(scenario.target_time_s), "t_start_s": float(scenario.t0),
+            "supervisor": scenario.supervisor,
             "fixed_w2": float(scenario.w2) if scenario.index == 0 else -1.0,
             "status_every_steps": STATUS_EVERY["weight_ctrl"], "use_sim_time": True,
             **({"state_file": options.supervisor_state_file}

@@ -1,5 +1,6 @@
 """``weight_ctrl`` node: the supervisor that moves the MPC's weight index so that the damage
-reaches its budget at the target time (the rule: :mod:`.heuristic`).
+reaches its budget at the target time (the rule, parameter ``supervisor``: the paper's
+:mod:`.heuristic` or the :mod:`.budget` law).
 
 The node is thin glue: it converts ``plant/costs`` messages into calls of
 :meth:`~degwec_weight_ctrl.heuristic.WeightController.update` and publishes the result.
@@ -44,11 +45,11 @@ weights really published.
 
 Parameters
 ----------
-See :data:`PARAMS` (names, defaults, descriptions, ranges); the settings of the heuristic carry
-the field names of :class:`~degwec_weight_ctrl.heuristic.WeightControllerConfig`.  Changes at
-run time are validated as a whole configuration and refused with the reason; the weight set,
-the initial index, the step, the time origin, the topic prefix and the state file are
-read-only.
+See :data:`PARAMS` (names, defaults, descriptions, ranges); the settings of the rules carry
+the field names of :class:`~degwec_weight_ctrl.budget.SupervisorConfig`.  Changes at
+run time are validated as a whole configuration and refused with the reason; the rule, the
+weight set, the initial index, the step, the time origin, the topic prefix and the state file
+are read-only.
 
 With ``state_file`` set, the node restores the controller (index and recent damage history)
 from that JSON file at start if it exists, and rewrites it atomically after every evaluation,
@@ -101,12 +102,14 @@ from degwec_ros.topics import (
     WEIGHT_JOINT_NAMES,
     topic,
 )
-from degwec_weight_ctrl.heuristic import (
-    ControllerState,
-    Decision,
-    WeightController,
-    WeightControllerConfig,
+from degwec_weight_ctrl.budget import (
+    SUPERVISORS,
+    SupervisorConfig,
+    make_supervisor,
+    state_from_dict,
+    supervisor_from_state,
 )
+from degwec_weight_ctrl.heuristic import Decision, WeightController
 
 __all__ = ["NODE_NAME", "PARAMS", "WeightCtrlNode", "main"]
 
@@ -119,10 +122,10 @@ MAX_STATE_FILE_BYTES = 10_000_000
 
 _DAMAGE = COST_JOINT_NAMES.index("J2")
 _U_APPLIED = COST_JOINT_NAMES.index("u_applied_kV2")
-_DEFAULTS = WeightControllerConfig()
+_DEFAULTS = SupervisorConfig()
 
 
-#: The node's parameters.  Names that are fields of WeightControllerConfig feed it.
+#: The node's parameters.  Names that are fields of SupervisorConfig feed it.
 PARAMS = (
     ParamSpec("topic_prefix", DEFAULT_NAMESPACE, "namespace prefix of all DEG-WEC topics",
               read_only=True),
@@ -163,6 +166,23 @@ PARAMS = (
               "no effect while fixed_w2 is set"),
     ParamSpec("t_start_s", 0.0, "sim time of step k = 0 [s]", low=-1e12, high=1e12,
               read_only=True),
+    ParamSpec("supervisor", _DEFAULTS.supervisor,
+              "rule: heuristic (the paper's) or budget (spends the remaining budget over the "
+              "remaining time; the budget_* settings)", read_only=True, choices=SUPERVISORS),
+    ParamSpec("budget_aim", _DEFAULTS.budget_aim,
+              "budget rule: steer to budget_aim * damage_target at target_time_s [-]",
+              low=0.0, high=1.5, constraints="> 0"),
+    ParamSpec("budget_gain", _DEFAULTS.budget_gain,
+              "budget rule: index steps per unit of ln(allowed rate / measured rate)",
+              low=0.0, high=100.0, constraints="> 0"),
+    ParamSpec("budget_max_step", _DEFAULTS.budget_max_step,
+              "budget rule: largest index move per evaluation", low=1, high=1000),
+    ParamSpec("budget_window_steps", _DEFAULTS.budget_window_steps,
+              "budget rule: MPC steps over which the damage rate is measured", low=1,
+              high=1_000_000),
+    ParamSpec("budget_sensitivity", _DEFAULTS.budget_sensitivity,
+              "budget rule: d ln(damage rate) / d index, converts the window's damage to the "
+              "current index (0 = no conversion)", low=0.0, high=10.0),
     ParamSpec("fixed_w2", -1.0,
               "in [0, 1]: publish the fixed weights (1 - fixed_w2, fixed_w2) with index 0 "
               "instead of the indexed set (the 'degwec run --w2' case; the index is then not "
@@ -175,7 +195,7 @@ PARAMS = (
               "after every evaluation; empty: no persistence", read_only=True),
 )
 
-_CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(WeightControllerConfig))
+_CONFIG_FIELDS = frozenset(f.name for f in dataclasses.fields(SupervisorConfig))
 
 
 class WeightCtrlNode(Node):
@@ -233,18 +253,18 @@ class WeightCtrlNode(Node):
             what = f"fixed weights w1={w1:.4g}, w2={w2:.4g} (fixed_w2; index 0, not adapted)"
         else:
             what = (f"weight index {index} (w1={w1:.4g}, w2={w2:.4g}), "
-                    f"{'adaptive' if config.adaptive else 'fixed'}")
+                    f"{f'adaptive ({config.supervisor})' if config.adaptive else 'fixed'}")
         self.get_logger().info(f"{what}; listening on {self._sub_costs.topic_name}")
 
     # ------------------------------------------------------------------ parameters
-    def _config_from_parameters(self, changes: dict[str, Any]) -> WeightControllerConfig:
+    def _config_from_parameters(self, changes: dict[str, Any]) -> SupervisorConfig:
         values = {name: self.get_parameter(name).value for name in _CONFIG_FIELDS}
         values.update(changes)
         if self._fixed_w2 is not None:
             # Fixed weights: the index is not used, so the rule never runs (predictions are
             # still reported, as with adaptive false).
             values["adaptive"] = False
-        return WeightControllerConfig(**values)
+        return SupervisorConfig(**values)
 
     def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         checked = check_change(self._specs, parameters)
@@ -276,10 +296,10 @@ class WeightCtrlNode(Node):
         path = self.get_parameter("state_file").value
         return Path(path) if path else None
 
-    def _restore_or_create(self, config: WeightControllerConfig) -> WeightController:
+    def _restore_or_create(self, config: SupervisorConfig) -> WeightController:
         path = self._state_path
         if path is None or not path.exists():
-            return WeightController(config)
+            return make_supervisor(config)
         try:
             size = path.stat().st_size
             if size > MAX_STATE_FILE_BYTES:
@@ -287,8 +307,8 @@ class WeightCtrlNode(Node):
             data = json.loads(path.read_text())
             if not isinstance(data, dict):
                 raise ValueError(f"a JSON {type(data).__name__}: expected an object")
-            state = ControllerState.from_dict(data)
-            controller = WeightController.from_state(config, state)
+            state = state_from_dict(data)
+            controller = supervisor_from_state(config, state)
         except (OSError, ValueError) as exc:
             raise ValueError(f"cannot restore weight controller state from {path}: {exc}") from exc
         self.get_logger().info(
@@ -450,6 +470,7 @@ class WeightCtrlNode(Node):
             "dropped_messages": str(self._dropped),
             "last_drop_reason": self._last_problem,
             "adaptive": str(cfg.adaptive).lower(),
+            "supervisor": cfg.supervisor,
             "damage_target": f"{cfg.damage_target:.6g}",
             "target_time_s": f"{cfg.target_time_s:.6g}",
         }

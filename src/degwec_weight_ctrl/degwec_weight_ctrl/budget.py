@@ -1,0 +1,357 @@
+"""Budget supervisor: spend the remaining damage budget over the remaining time.
+
+A second rule for the ``weight_ctrl`` supervisor, next to the paper's heuristic
+(:mod:`.heuristic`), selected with ``supervisor = "budget"``.  Pure core (no rclpy import).
+It moves the same discrete weight index over the same weight set (so index histories, plots
+and the fixed-weight front stay comparable) and evaluates at the same steps (``k > 0``,
+``k % N_p == 0``), so the node announces the weights one step ahead exactly as with the
+heuristic.
+
+The law
+-------
+At an evaluation at ``t_k`` with accumulated damage ``J2``, aim ``a`` (``budget_aim``), gain
+``K`` (``budget_gain``), clip ``s`` (``budget_max_step``), window ``W`` steps
+(``budget_window_steps``) and sensitivity ``g`` (``budget_sensitivity``):
+
+1. after the target time (``t_k >= t_bd``): hold;
+2. budget spent (``J2 >= a J_d``): index 1 (the most damage weight);
+3. applied input over the last ``N_p`` samples below the activity threshold (a calm sea, or
+   the MPC not acting): hold, as the heuristic does;
+4. else the damage rate the remaining budget allows, ``r* = (a J_d - J2) / (t_bd - t_k)``, is
+   compared with the measured rate at the current index,
+
+       r = sum_j dJ2_j / sum_j dt_j exp(g (i_j - i))      over the periods of the last W steps,
+
+   where ``i_j`` is the index that was in force over period ``j`` and ``i`` the current one
+   (``g = d ln(rate) / d index``: the window's damage is converted to the current index, so
+   that a change made inside the window is not answered again by the next evaluation), and the
+   index moves by ``round(K ln(r* / r))`` (halves away from zero) clipped to ``+-s`` and to
+   ``1..n_w``; no damage at all in the window (``r = 0``) moves it up by ``s``.
+
+Why: on a stationary sea a constant weight (a constant Lagrange multiplier of the damage
+budget) is optimal when the future is known, so the rule should settle on one index and stay
+there, and only move when the sea's damage rate is really different from what the budget
+allows.  ``r*`` re-plans the whole remaining budget at every evaluation (an overspend or an
+underspend so far is spread over the time that is left, which makes the law integrate its
+error), the window longer than ``N_p`` smooths wave groups, the conversion by ``g`` removes the
+lag that such a window would add, and rounding gives a dead band of ``+-0.5 / K`` in
+``ln(r* / r)``.  With ``K = 1 / g`` one evaluation would correct a rate error fully; a smaller
+``K`` averages the noise of the measured rate.  The aim ``a < 1`` keeps the end in the middle
+of the accepted band ``[0.9, 1.03] J_d``.
+
+The settings are those of :class:`~.heuristic.WeightControllerConfig` plus ``supervisor``,
+``t_start_s`` and the ``budget_*`` gains: :class:`SupervisorConfig` (the heuristic ignores the
+additions, so one configuration serves both rules and the node).
+
+Public API
+----------
+SUPERVISORS
+    The rule names, ``("heuristic", "budget")``.
+SupervisorConfig
+    WeightControllerConfig + ``supervisor``, ``t_start_s`` and the budget law's gains.
+BudgetController
+    The budget rule (same interface as :class:`~.heuristic.WeightController`).
+BudgetState
+    ControllerState + the index in force at each recorded sample.
+make_supervisor(config), supervisor_from_state(config, state), state_from_dict(data)
+    The rule of ``config.supervisor``, fresh or restored.
+load_config(path, node_name="weight_ctrl")
+    Read a SupervisorConfig from a ROS parameter YAML file.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import itertools
+import math
+import os
+from collections.abc import Mapping
+from typing import Any
+
+from degwec_weight_ctrl.heuristic import (
+    ACTION_DECREASE,
+    ACTION_HOLD,
+    ACTION_INCREASE,
+    ACTION_NONE,
+    ControllerState,
+    DamageSample,
+    Decision,
+    WeightController,
+    WeightControllerConfig,
+    _is_int,
+    _is_real,
+)
+from degwec_weight_ctrl.heuristic import load_config as _load_config
+
+__all__ = [
+    "SUPERVISORS",
+    "BudgetController",
+    "BudgetState",
+    "SupervisorConfig",
+    "load_config",
+    "make_supervisor",
+    "state_from_dict",
+    "supervisor_from_state",
+]
+
+#: The supervisor rules: the paper's heuristic and the budget law of this module.
+SUPERVISORS = ("heuristic", "budget")
+
+
+@dataclasses.dataclass(frozen=True)
+class SupervisorConfig(WeightControllerConfig):
+    """Settings of either supervisor rule (validated on construction).
+
+    The fields of :class:`~.heuristic.WeightControllerConfig` keep their meaning; the
+    additions below are used by the budget rule only.
+    """
+
+    supervisor: str = "heuristic"
+    """Rule: ``heuristic`` (the paper's) or ``budget`` (:class:`BudgetController`)."""
+    t_start_s: float = 0.0
+    """Time of step ``k = 0`` [s] (start of the budget line reported in the reasons)."""
+    budget_aim: float = 0.97
+    """``a``: the budget rule steers to ``a * J_d`` at ``t_bd`` [-]."""
+    budget_gain: float = 1.5
+    """``K``: index steps per unit of ``ln(r* / r)``."""
+    budget_max_step: int = 2
+    """``s``: largest index move per evaluation."""
+    budget_window_steps: int = 200
+    """``W``: MPC steps over which the damage rate is measured (may exceed ``N_p``)."""
+    budget_sensitivity: float = 0.45
+    """``g = d ln(damage rate) / d index`` used to convert the window's damage to the
+    current index; 0 = no conversion."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.supervisor not in SUPERVISORS:
+            raise ValueError(f"supervisor must be one of {', '.join(SUPERVISORS)}, "
+                             f"got {self.supervisor!r}")
+        if not _is_real(self.t_start_s):
+            raise ValueError(f"t_start_s must be a finite number [s], got {self.t_start_s!r}")
+        if not _is_real(self.budget_aim) or not 0.0 < self.budget_aim <= 1.5:
+            raise ValueError(f"budget_aim must be a number in (0, 1.5], got {self.budget_aim!r}")
+        if not _is_real(self.budget_gain) or not 0.0 < self.budget_gain <= 100.0:
+            raise ValueError(
+                f"budget_gain must be a number in (0, 100], got {self.budget_gain!r}")
+        if not _is_int(self.budget_max_step) or self.budget_max_step < 1:
+            raise ValueError(
+                f"budget_max_step must be an integer >= 1, got {self.budget_max_step!r}")
+        if not _is_int(self.budget_window_steps) or self.budget_window_steps < 1:
+            raise ValueError("budget_window_steps must be an integer >= 1, "
+                             f"got {self.budget_window_steps!r}")
+        if not _is_real(self.budget_sensitivity) or not 0.0 <= self.budget_sensitivity <= 10.0:
+            raise ValueError("budget_sensitivity must be a number in [0, 10], "
+                             f"got {self.budget_sensitivity!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class BudgetState(ControllerState):
+    """Restorable state of a :class:`BudgetController`: the heuristic's state plus the index
+    in force over the period that ended at each sample (same order as ``samples``)."""
+
+    indices: tuple[int, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON/YAML-friendly mapping (inverse of :func:`state_from_dict`)."""
+        return {**super().to_dict(), "indices": [int(i) for i in self.indices]}
+
+
+def state_from_dict(data: Mapping[str, Any]) -> ControllerState:
+    """Parse a saved state of either rule (``indices`` present: a :class:`BudgetState`).
+
+    Raises
+    ------
+    ValueError
+        Naming a malformed entry.
+    """
+    base = ControllerState.from_dict(data)
+    if "indices" not in data:
+        return base
+    try:
+        indices = tuple(int(i) for i in data["indices"])
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"malformed weight controller state indices "
+                         f"{data['indices']!r}: {exc}") from exc
+    if len(indices) != len(base.samples):
+        raise ValueError(f"weight controller state has {len(indices)} indices for "
+                         f"{len(base.samples)} samples: expected one per sample")
+    return BudgetState(index=base.index, samples=base.samples, evaluations=base.evaluations,
+                       changes=base.changes, indices=indices)
+
+
+def _round_half_away(x: float) -> int:
+    return int(math.copysign(math.floor(abs(x) + 0.5), x))
+
+
+class BudgetController(WeightController):
+    """The budget rule (module docstring) with the interface of
+    :class:`~.heuristic.WeightController`: ``update``, ``may_change_at``, ``snapshot``,
+    ``from_state``, ``reconfigure``, ``weight_set``, ``index`` ...
+
+    Examples
+    --------
+    >>> cfg = SupervisorConfig(supervisor="budget", eval_interval_steps=2, step_s=1.0,
+    ...                        damage_target=1.0, target_time_s=100.0, budget_window_steps=2)
+    >>> ctrl = BudgetController(cfg)
+    >>> [ctrl.update(k, float(k), 0.05 * k, 100.0).index for k in range(5)]
+    [6, 6, 4, 4, 2]
+    """
+
+    def __init__(self, config: SupervisorConfig | None = None) -> None:
+        config = config if config is not None else SupervisorConfig(supervisor="budget")
+        if not isinstance(config, SupervisorConfig):
+            raise ValueError(  # noqa: TRY004 (one exception type for every bad setting)
+                f"BudgetController needs a SupervisorConfig, got {type(config).__name__}")
+        super().__init__(config)
+        self._samples = collections.deque(maxlen=self._history_length(config))
+        self._indices: collections.deque[int] = collections.deque(
+            maxlen=self._history_length(config))
+
+    @staticmethod
+    def _history_length(config: SupervisorConfig) -> int:
+        return max(config.eval_interval_steps, config.budget_window_steps) + 1
+
+    def snapshot(self) -> BudgetState:
+        """State from which :meth:`from_state` continues exactly where this one stands."""
+        return BudgetState(index=self._index, samples=tuple(self._samples),
+                           evaluations=self._evaluations, changes=self._changes,
+                           indices=tuple(self._indices))
+
+    @classmethod
+    def from_state(cls, config: SupervisorConfig, state: ControllerState) -> BudgetController:
+        """A controller that takes over from a recorded ``state``; a plain ControllerState
+        (no indices) counts its samples as taken at the recorded index.
+
+        Raises
+        ------
+        ValueError
+            As :meth:`~.heuristic.WeightController.from_state`, or if the indices do not
+            match the samples.
+        """
+        ctrl = cls(config)
+        ctrl._index = ctrl._weight_set.check_index(state.index)
+        steps = [s.step_index for s in state.samples]
+        if any(b <= a for a, b in itertools.pairwise(steps)):
+            raise ValueError(f"recorded samples must have increasing step indices, got {steps}")
+        indices = getattr(state, "indices", ()) or (ctrl._index,) * len(state.samples)
+        if len(indices) != len(state.samples):
+            raise ValueError(f"{len(indices)} recorded indices for {len(state.samples)} "
+                             "samples: expected one per sample")
+        for i in indices:
+            ctrl._weight_set.check_index(i)
+        ctrl._samples.extend(state.samples)
+        ctrl._indices.extend(indices)
+        ctrl._evaluations = int(state.evaluations)
+        ctrl._changes = int(state.changes)
+        return ctrl
+
+    def reconfigure(self, config: SupervisorConfig) -> None:
+        """Switch to new settings at run time, keeping index (clipped) and history."""
+        if not isinstance(config, SupervisorConfig):
+            raise ValueError(  # noqa: TRY004
+                f"BudgetController needs a SupervisorConfig, got {type(config).__name__}")
+        super().reconfigure(config)
+        n = self._history_length(config)
+        self._samples = collections.deque(self._samples, maxlen=n)
+        self._indices = collections.deque(
+            (min(i, config.n_weights) for i in self._indices), maxlen=n)
+
+    def _decide(self, now: DamageSample) -> Decision:
+        # The index in force over the period that ended at t_k: the one before this decision.
+        self._indices.append(self._index)
+        cfg: SupervisorConfig = self._config  # type: ignore[assignment]
+        n_p = cfg.eval_interval_steps
+        k = now.step_index
+        i = self._index
+
+        def result(index: int, action: str, reason: str, evaluated: bool = False,
+                   **numbers: float) -> Decision:
+            w1, w2 = self._weight_set.pair(index)
+            return Decision(step_index=k, time_s=now.time_s, index=index, previous_index=i,
+                            w1=w1, w2=w2, evaluated=evaluated, action=action, reason=reason,
+                            **numbers)
+
+        if k == 0 or k % n_p != 0:
+            return result(i, ACTION_NONE, f"no evaluation at step {k} (every {n_p} steps)")
+        pairs = [(s, j) for s, j in zip(self._samples, self._indices, strict=True)
+                 if k - cfg.budget_window_steps <= s.step_index <= k]
+        if len(pairs) < 2:
+            return result(i, ACTION_NONE, f"skip: no damage history within the last "
+                                          f"{cfg.budget_window_steps} steps")
+        damage_sum = 0.0
+        weighted_s = 0.0
+        for (before, _), (after, index_in_force) in itertools.pairwise(pairs):
+            damage_sum += after.damage - before.damage
+            weighted_s += ((after.step_index - before.step_index) * cfg.step_s
+                           * math.exp(cfg.budget_sensitivity * (index_in_force - i)))
+        rate = damage_sum / weighted_s
+        remaining_s = max(cfg.target_time_s - now.time_s, 0.0)
+        predicted = now.damage + rate * remaining_s
+        activity = sum(s.u_applied_kV2 for s in self._samples if k - n_p < s.step_index <= k)
+        self._evaluations += 1
+        numbers = {"predicted_damage": predicted, "damage_rate_per_s": rate,
+                   "activity_kV2": activity}
+        aim = cfg.budget_aim * cfg.damage_target
+
+        def hold(reason: str) -> Decision:
+            return result(i, ACTION_HOLD, reason, True, **numbers)
+
+        def move(index: int, reason: str) -> Decision:
+            index = min(max(index, 1), cfg.n_weights)
+            if index == i:
+                return hold(f"hold: {reason}, index already {i}")
+            action = ACTION_DECREASE if index < i else ACTION_INCREASE
+            return result(index, action, f"{action}: {reason}", True, **numbers)
+
+        if not cfg.adaptive:
+            return hold(f"hold: adaptation off (predicted {predicted:.4g}, aim {aim:.4g})")
+        if remaining_s <= 0.0:
+            return hold(f"hold: target time {cfg.target_time_s:g} s reached")
+        if now.damage >= aim:
+            return move(1, f"budget spent (J2 {now.damage:.4g} >= aim {aim:.4g})")
+        if activity < cfg.activity_threshold_kV2:
+            return hold(f"hold: activity {activity:.4g} kV^2 < threshold "
+                        f"{cfg.activity_threshold_kV2:.4g} kV^2")
+        allowed = (aim - now.damage) / remaining_s
+        span_s = cfg.target_time_s - cfg.t_start_s  # > 0 here: t_start_s <= t_k < t_bd
+        line = aim * (now.time_s - cfg.t_start_s) / span_s if span_s > 0.0 else aim
+        where = f"J2 {now.damage:.4g} vs line {line:.4g}"
+        if rate <= 0.0:
+            return move(i + cfg.budget_max_step,
+                        f"no damage in the window, allowed rate {allowed:.4g}/s ({where})")
+        steps = _round_half_away(cfg.budget_gain * math.log(allowed / rate))
+        steps = min(max(steps, -cfg.budget_max_step), cfg.budget_max_step)
+        reason = f"rate {rate:.4g}/s vs allowed {allowed:.4g}/s ({where})"
+        if steps == 0:
+            return hold(f"hold: {reason}")
+        return move(i + steps, reason)
+
+
+def make_supervisor(config: WeightControllerConfig) -> WeightController:
+    """The rule of ``config.supervisor`` (a plain WeightControllerConfig: the heuristic)."""
+    if getattr(config, "supervisor", "heuristic") == "budget":
+        return BudgetController(config)  # type: ignore[arg-type]
+    return WeightController(config)
+
+
+def supervisor_from_state(config: WeightControllerConfig,
+                          state: ControllerState) -> WeightController:
+    """The rule of ``config.supervisor``, taking over from ``state``."""
+    if getattr(config, "supervisor", "heuristic") == "budget":
+        return BudgetController.from_state(config, state)  # type: ignore[arg-type]
+    return WeightController.from_state(config, state)
+
+
+def load_config(path: str | os.PathLike[str],
+                node_name: str = "weight_ctrl") -> SupervisorConfig:
+    """Settings of either rule from a ROS 2 parameter YAML file, as the node reads them
+    (:func:`~.heuristic.load_config` with the fields of :class:`SupervisorConfig`).
+
+    Raises
+    ------
+    ValueError
+        If the file is not a ROS parameter file or a setting is invalid.
+    """
+    return _load_config(path, node_name, config_type=SupervisorConfig)  # type: ignore[return-value]
