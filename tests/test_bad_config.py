@@ -82,6 +82,15 @@ def test_wrong_option_types_are_refused_by_the_parser(capsys):
     assert "--duration" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("command", ["simulate", "run", "weight-study", "forecast-study"])
+def test_an_unknown_supervisor_is_refused_naming_it(command, capsys):
+    with pytest.raises(SystemExit) as exc:
+        degwec_main([command, "--supervisor", "pid"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--supervisor: invalid choice: 'pid'" in err and "heuristic" in err, err
+
+
 @pytest.mark.parametrize("rows, expected", [
     (_good_rows(10) + ["5.0,nan"] + _good_rows(0), "line 12, column 'd_Nm'"),
     (_good_rows(10) + ["5.0,inf"], "not finite"),

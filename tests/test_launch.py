@@ -191,6 +191,9 @@ EQUIVALENT = {
         ["--adaptive", "--damage-target", "0.2", "--target-time", "1200", "--eval-every",
          "10", "--n-weights", "9", "--seed", "7", "--forecast-error", "0.1",
          "--forecast-seed", "3"]),
+    "budget supervisor": (
+        {"adaptive": "true", "supervisor": "budget", "damage_target": "0.3"},
+        ["--adaptive", "--supervisor", "budget", "--damage-target", "0.3"]),
     "adaptive from an index, real time": (
         {"adaptive": "True", "index": "3", "realtime": "10", "solve_time_limit": "1.5",
          "topic_prefix": "/wec1", "horizon": "30", "step": "0.25", "duration": "50",

@@ -100,6 +100,45 @@ def test_degwec_run_with_the_causal_forecast_matches_simulate(tmp_path):
     assert _processes_with(tag) == []
 
 
+def test_degwec_run_with_the_budget_supervisor_matches_simulate(tmp_path):
+    # A tiny budget on seed 4 with an evaluation every 2 s: the budget rule raises the index
+    # twice (6 -> 8 -> 10) while the damage lags and lowers it (10 -> 8) when it comes.
+    tag = f"/e2e_budget_{os.getpid()}"
+    common = ["--wave-record", str(EXCERPT), "--wave-column", "seed_4_Nm", "--plant",
+              "nominal", "--horizon", "10", "--duration", "80", "--adaptive", "--supervisor",
+              "budget", "--damage-target", "6e-6", "--target-time", "70", "--eval-every", "2",
+              "--quiet"]
+    run_summary = tmp_path / "run.json"
+    proc = subprocess.run(
+        _degwec("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
+                "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
+        capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    sim_summary = tmp_path / "sim.json"
+    proc_sim = subprocess.run(
+        _degwec("simulate", *common, "--summary", str(sim_summary), "--trace",
+                str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=600)
+    assert proc_sim.returncode == 0, proc_sim.stderr
+    run, sim = json.loads(run_summary.read_text()), json.loads(sim_summary.read_text())
+    assert run["complete"] and run["mpc_steps"] == 160
+    assert run["scenario"]["supervisor"] == sim["scenario"]["supervisor"] == "budget"
+    for key in ("J1_MJ", "J1_with_storage_MJ", "J2", "final_index", "index_changes"):
+        assert run[key] == sim[key], key
+    assert sim["index_changes"] >= 3, "the scenario should move the index both ways"
+
+    def columns(name):
+        rows = [line.split(",") for line in (tmp_path / name).read_text().splitlines()]
+        header = rows[0]
+        return {c: [r[header.index(c)] for r in rows[1:]] for c in ("u_kV2", "weight_index")}
+
+    run_trace, sim_trace = columns("run.csv"), columns("sim.csv")
+    assert run_trace["u_kV2"] == sim_trace["u_kV2"]
+    assert run_trace["weight_index"] == sim_trace["weight_index"]
+    assert {"6", "8", "10"} <= set(sim_trace["weight_index"])
+    assert run["nodes"]["weight_ctrl"]["changes"] == sim["index_changes"]
+    assert _processes_with(tag) == []
+
+
 def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):
     tag = f"/e2e_int_{os.getpid()}"
     summary = tmp_path / "summary.json"

@@ -285,6 +285,51 @@ def test_invalid_startup_configuration_is_refused(ros_context):
                        parameter_overrides=[Parameter("initial_index", value=20)])
 
 
+def test_budget_supervisor_runs_names_itself_and_refuses_bad_gains(harness, ros_context):
+    h = harness(supervisor="budget", budget_window_steps=4, budget_gain=1.0, budget_aim=1.0,
+                budget_sensitivity=0.0)
+    assert h.status_values()["supervisor"] == "budget"
+    # rate 0.02 per s against (1 - 0.08) / 96 allowed at k = 4: round(ln 0.479) = -1
+    for k in range(5):
+        h.send(float(k), 0.02 * k)
+    assert h.indices[-1] == 5
+    values = h.status_values()
+    assert values["supervisor"] == "budget" and values["last_decision"].startswith(
+        "decrease: rate 0.02/s vs allowed 0.009583/s")
+    client = AsyncParameterClient(h.peer, h.node.get_fully_qualified_name())
+    assert h.spin(client.services_are_ready)
+    result = _future_result(h, client.set_parameters(
+        [Parameter("budget_gain", value=0.0)])).results[0]
+    assert not result.successful and "budget_gain" in result.reason
+    result = _future_result(h, client.set_parameters(
+        [Parameter("supervisor", value="heuristic")])).results[0]
+    assert not result.successful and "read-only" in result.reason.lower().replace("_", "-")
+    result = _future_result(h, client.set_parameters(
+        [Parameter("budget_max_step", value=1)])).results[0]
+    assert result.successful and h.node._controller.config.budget_max_step == 1
+    with pytest.raises(ValueError, match="supervisor"):
+        WeightCtrlNode(context=ros_context,
+                       parameter_overrides=[Parameter("supervisor", value="pid")])
+
+
+def test_budget_supervisor_restarts_from_its_state_file(harness, tmp_path):
+    state_file = tmp_path / "weight_state.json"
+    gains = {"supervisor": "budget", "budget_window_steps": 8, "budget_gain": 1.0,
+             "budget_aim": 1.0, "budget_sensitivity": 0.5, "state_file": str(state_file)}
+    first = harness(**gains)
+    for k in range(5):
+        first.send(float(k), 0.02 * k)
+    assert first.indices[-1] == 5
+    first.close()
+    second = harness(**gains)
+    assert second.indices[-1] == 5
+    for k in range(5, 9):
+        second.send(float(k), 0.02 * k)
+    # the window's first 4 periods ran at index 6: converted by exp(0.5) to index 5
+    rate = 0.16 / (4 * math.exp(0.5) + 4)
+    assert float(second.status_values()["damage_rate_per_s"]) == pytest.approx(rate, rel=1e-5)
+
+
 def test_restart_takes_over_from_state_file(harness, tmp_path):
     state_file = tmp_path / "weight_state.json"
     first = harness(state_file=str(state_file))
