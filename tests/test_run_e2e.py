@@ -100,38 +100,64 @@ def test_degwec_run_with_the_causal_forecast_matches_simulate(tmp_path):
     assert _processes_with(tag) == []
 
 
-def test_degwec_run_on_a_scheduled_sea_matches_simulate(tmp_path):
-    # 120 s on the generated sea whose state changes from 20 s to 100 s (Hs 0.3 -> 0.5 m,
-    # Tp 10 -> 13 s): plant and wave node each build the scheduled sea from the file.
-    tag = f"/e2e_sea_{os.getpid()}"
-    schedule = tmp_path / "sea.csv"
-    schedule.write_text("t_s,Hs_m,Tp_s\n20,0.3,10\n100,0.5,13\n")
-    common = ["--sea-schedule", str(schedule), "--seed", "3", "--plant", "nominal",
-              "--horizon", "10", "--duration", "120", "--quiet"]
-    run_summary = tmp_path / "run.json"
+def _run_and_simulate(tmp_path, tag: str, common: list[str]) -> tuple[dict, dict, list, list]:
+    """``degwec run`` (processes, lockstep) and ``degwec simulate`` with the same options:
+    both summaries and both traces without the solve times (the only wall-clock column)."""
+    run_summary, sim_summary = tmp_path / "run.json", tmp_path / "sim.json"
     proc = subprocess.run(
         _degwec("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
                 "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
         capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr + proc.stdout
-    sim_summary = tmp_path / "sim.json"
     proc_sim = subprocess.run(
         _degwec("simulate", *common, "--summary", str(sim_summary), "--trace",
                 str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=600)
     assert proc_sim.returncode == 0, proc_sim.stderr
-    run, sim = json.loads(run_summary.read_text()), json.loads(sim_summary.read_text())
-    assert run["complete"] and run["mpc_steps"] == 240
-    assert run["scenario"]["wave"]["sea_schedule"] == str(schedule)
-    for key in ("J1_MJ", "J1_with_storage_MJ", "J2"):
-        assert run[key] == sim[key], key
-    # The whole trace but the wall time of the solves: state, costs, input, weights, solver.
     traces = []
     for name in ("run.csv", "sim.csv"):
         rows = [line.split(",") for line in (tmp_path / name).read_text().splitlines()]
         timing = rows[0].index("solve_ms")
         traces.append([row[:timing] + row[timing + 1:] for row in rows])
-    assert len(traces[0]) == 241 and traces[0] == traces[1]
     assert _processes_with(tag) == []
+    return (json.loads(run_summary.read_text()), json.loads(sim_summary.read_text()),
+            traces[0], traces[1])
+
+
+def test_degwec_run_on_a_scheduled_sea_matches_simulate(tmp_path):
+    # 120 s on the generated sea whose state changes from 20 s to 100 s (Hs 0.3 -> 0.5 m,
+    # Tp 10 -> 13 s): plant and wave node each build the scheduled sea from the file.
+    schedule = tmp_path / "sea.csv"
+    schedule.write_text("t_s,Hs_m,Tp_s\n20,0.3,10\n100,0.5,13\n")
+    run, sim, run_trace, sim_trace = _run_and_simulate(
+        tmp_path, f"/e2e_sea_{os.getpid()}",
+        ["--sea-schedule", str(schedule), "--seed", "3", "--plant", "nominal", "--horizon", "10",
+         "--duration", "120", "--quiet"])
+    assert run["complete"] and run["mpc_steps"] == 240
+    assert run["scenario"]["wave"]["sea_schedule"] == str(schedule)
+    for key in ("J1_MJ", "J1_with_storage_MJ", "J2"):
+        assert run[key] == sim[key], key
+    # The whole trace: state, costs, input, weights, solver.
+    assert len(run_trace) == 241 and run_trace == sim_trace
+
+
+def test_degwec_run_with_the_budget_supervisor_matches_simulate(tmp_path):
+    # A tiny budget on seed 4 with an evaluation every 2 s: the budget rule raises the index
+    # twice (6 -> 8 -> 10) while the damage lags and lowers it (10 -> 8) when it comes.
+    run, sim, run_trace, sim_trace = _run_and_simulate(
+        tmp_path, f"/e2e_budget_{os.getpid()}",
+        ["--wave-record", str(EXCERPT), "--wave-column", "seed_4_Nm", "--plant", "nominal",
+         "--horizon", "10", "--duration", "80", "--adaptive", "--supervisor", "budget",
+         "--damage-target", "6e-6", "--target-time", "70", "--eval-every", "2", "--quiet"])
+    assert run["complete"] and run["mpc_steps"] == 160
+    assert run["scenario"]["supervisor"] == sim["scenario"]["supervisor"] == "budget"
+    for key in ("J1_MJ", "J1_with_storage_MJ", "J2", "final_index", "index_changes"):
+        assert run[key] == sim[key], key
+    assert sim["index_changes"] >= 3, "the scenario should move the index both ways"
+    # The whole trace, the index history included.
+    assert len(run_trace) == 161 and run_trace == sim_trace
+    index = sim_trace[0].index("weight_index")
+    assert {"6", "8", "10"} <= {row[index] for row in sim_trace[1:]}
+    assert run["nodes"]["weight_ctrl"]["changes"] == sim["index_changes"]
 
 
 def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):
