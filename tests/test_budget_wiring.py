@@ -12,7 +12,7 @@ from degwec_bringup.runner.node_params import RunOptions, node_parameters
 from degwec_plant import scenario as scenario_module
 from degwec_plant.scenario import Scenario, ScenarioError, WaveSpec
 from degwec_weight_ctrl import budget
-from degwec_weight_ctrl.budget import BudgetController
+from degwec_weight_ctrl.budget import BudgetController, SupervisorConfig
 from degwec_weight_ctrl.heuristic import WeightController
 
 
@@ -45,8 +45,12 @@ def test_heuristic_cases_keep_their_keys_and_budget_cases_get_their_own():
         Scenario(adaptive=True, index=6, duration_s=100.0, supervisor="budget"), "b")
     assert budget_case.config["scenario"]["supervisor"] == "budget"
     assert budget_case.key != case.key
+    # the rule's gains are package defaults, not scenario fields: they are in the key
+    settings = budget_case.config["supervisor_settings"]
+    assert settings["budget_gain"] == SupervisorConfig().budget_gain
+    assert "supervisor_settings" not in case.config
     cases = adaptive_cases([WaveSpec(seed=2)], [0.3], duration_s=100.0, target_time_s=100.0,
-                           supervisor="budget")
+                           supervisors=["budget"])
     (only,) = cases.values()
     assert only.config["scenario"]["supervisor"] == "budget" and "budget" in only.label
 

@@ -211,10 +211,22 @@ def closed_loop_case(scenario, label: str, mpc_options: Mapping[str, Any] | None
     scen["wave"] = _wave_config(scenario.wave)
     if scen.get("supervisor") == "heuristic":
         scen.pop("supervisor")  # the default: heuristic and fixed cases keep their keys
-    return Case("closed_loop", label, {
-        "scenario": scen, "mpc": effective_mpc_options(options),
-        "backend": "ros" if ros else "offline",
-        "params": params_digest()})
+    config = {"scenario": scen, "mpc": effective_mpc_options(options),
+              "backend": "ros" if ros else "offline", "params": params_digest()}
+    if scenario.adaptive and scenario.supervisor != "heuristic":
+        # The rule's gains are package defaults, not scenario fields: a change of them must
+        # not reuse results computed with the old ones.
+        config["supervisor_settings"] = supervisor_settings()
+    return Case("closed_loop", label, config)
+
+
+def supervisor_settings() -> dict[str, Any]:
+    """The budget rule's default gains (``budget_*`` of
+    :class:`~degwec_weight_ctrl.budget.SupervisorConfig`), part of a budget case's key."""
+    from degwec_weight_ctrl.budget import SupervisorConfig
+
+    return {k: v for k, v in dataclasses.asdict(SupervisorConfig()).items()
+            if k.startswith("budget_")}
 
 
 def ocp_case(wave, t0: float, window_s: float, step_s: float, weights, label: str,

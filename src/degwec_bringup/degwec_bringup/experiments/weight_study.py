@@ -89,7 +89,8 @@ def _ratio_in_band(ratio: float) -> bool:
 def adaptive_rows(cases: Mapping[tuple[str, str, float], Case],
                   results: Mapping[str, Mapping[str, Any]],
                   front: Sequence[Mapping[str, Any]] | None = None) -> list[dict[str, Any]]:
-    """Table rows (see :data:`TABLE_COLUMNS`); the ``best_fixed_*`` columns need ``front``.
+    """Table rows (see :data:`TABLE_COLUMNS`) in the order of ``cases``; the ``best_fixed_*``
+    columns need ``front``.
 
     ``J2_tbd`` is the damage at the case's target time t_bd (the run's end by default);
     ``in_band`` says whether it lies in :data:`BAND` times J_d.  ``best_fixed`` is the fixed
@@ -98,7 +99,7 @@ def adaptive_rows(cases: Mapping[tuple[str, str, float], Case],
     energies at the end of the run.
     """
     rows = []
-    for (label, supervisor, target), case in sorted(cases.items()):
+    for (label, supervisor, target), case in cases.items():
         res = results[case.key]["result"]
         s = res["summary"]
         trace = res["trace"]
