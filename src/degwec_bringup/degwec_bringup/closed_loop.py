@@ -95,8 +95,12 @@ class ClosedLoopResult:
         return np.array([r.weight_index for r in self.rows], dtype=int)
 
 
-def make_weight_controller(scenario: Scenario) -> WeightController | None:
-    """The supervisor of ``scenario``: adaptive, fixed index, or None (fixed ``w2``)."""
+def make_weight_controller(scenario: Scenario, **settings) -> WeightController | None:
+    """The supervisor of ``scenario``: adaptive, fixed index, or None (fixed ``w2``).
+
+    ``settings``: further :class:`~degwec_weight_ctrl.budget.SupervisorConfig` fields (e.g.
+    the budget rule's ``budget_window_steps``), validated like every setting.
+    """
     if scenario.index == 0:
         return None
     return make_supervisor(SupervisorConfig(
@@ -109,6 +113,7 @@ def make_weight_controller(scenario: Scenario) -> WeightController | None:
         damage_target=scenario.damage_target,
         target_time_s=scenario.target_time_s,
         adaptive=scenario.adaptive,
+        **settings,
     ))
 
 
@@ -161,7 +166,7 @@ def skill_summary(tracker: SkillTracker) -> dict[str, float | None]:
 def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
                     mpc_config: MpcConfig | None = None,
                     progress: Callable[[int, int], None] | None = None,
-                    forecaster=None) -> ClosedLoopResult:
+                    forecaster=None, supervisor=None) -> ClosedLoopResult:
     """Simulate ``scenario`` offline and return its trace and summary.
 
     Parameters
@@ -178,6 +183,11 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
         (offline studies of forecasts no node offers, e.g. ``bench/study_forecast_reach.py``);
         it gets the scenario's excitation source and must have the forecast interface of
         :class:`degwec_plant.forecasters.ExcitationForecaster`.
+    supervisor : callable, optional
+        ``supervisor(scenario)`` -> the weight supervisor to use instead of the scenario's
+        (offline studies of settings that are not scenario fields, e.g. the budget rule's
+        gains in ``bench/study_budget.py``); it must have the interface of
+        :class:`degwec_weight_ctrl.heuristic.WeightController`.
     """
     wall_start = time.perf_counter()
     params = params or default_params()
@@ -196,7 +206,7 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
     mpc = MpcController(params, config)
     plant = PlantSimulator(params, scenario.step_s, source.excitation, mode=scenario.plant,
                            substeps=scenario.substeps, t0=scenario.t0)
-    supervisor = make_weight_controller(scenario)
+    supervisor = make_weight_controller(scenario) if supervisor is None else supervisor(scenario)
     fixed = weights_for(scenario)
     skill = SkillTracker(scenario.step_s, config.n_intervals,
                          band_edges_s=band_edges_for(scenario.horizon_s))
