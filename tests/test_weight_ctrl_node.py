@@ -287,7 +287,8 @@ def test_invalid_startup_configuration_is_refused(ros_context):
 
 def test_budget_supervisor_runs_names_itself_and_refuses_bad_gains(harness, ros_context):
     h = harness(supervisor="budget", budget_window_steps=4, budget_gain=1.0, budget_aim=1.0,
-                budget_sensitivity=0.0)
+                budget_sensitivity=0.0, budget_min_remaining_s=0.0)
+    assert h.spin(lambda: h.status)   # the start-up status (transient local)
     assert h.status_values()["supervisor"] == "budget"
     # rate 0.02 per s against (1 - 0.08) / 96 allowed at k = 4: round(ln 0.479) = -1
     for k in range(5):
@@ -315,7 +316,8 @@ def test_budget_supervisor_runs_names_itself_and_refuses_bad_gains(harness, ros_
 def test_budget_supervisor_restarts_from_its_state_file(harness, tmp_path):
     state_file = tmp_path / "weight_state.json"
     gains = {"supervisor": "budget", "budget_window_steps": 8, "budget_gain": 1.0,
-             "budget_aim": 1.0, "budget_sensitivity": 0.5, "state_file": str(state_file)}
+             "budget_aim": 1.0, "budget_sensitivity": 0.5, "budget_min_remaining_s": 0.0,
+             "state_file": str(state_file)}
     first = harness(**gains)
     for k in range(5):
         first.send(float(k), 0.02 * k)

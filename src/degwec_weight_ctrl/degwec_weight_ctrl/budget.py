@@ -17,7 +17,8 @@ At an evaluation at ``t_k`` with accumulated damage ``J2``, aim ``a`` (``budget_
 2. budget spent (``J2 >= a J_d``): index 1 (the most damage weight);
 3. applied input over the last ``N_p`` samples below the activity threshold (a calm sea, or
    the MPC not acting): hold, as the heuristic does;
-4. else the damage rate the remaining budget allows, ``r* = (a J_d - J2) / (t_bd - t_k)``, is
+4. else the damage rate the remaining budget allows,
+   ``r* = (a J_d - J2) / max(t_bd - t_k, T_min)`` (``T_min``: ``budget_min_remaining_s``), is
    compared with the measured rate at the current index,
 
        r = sum_j dJ2_j / sum_j dt_j exp(g (i_j - i))      over the periods of the last W steps,
@@ -136,6 +137,9 @@ class SupervisorConfig(WeightControllerConfig):
     budget_sensitivity: float = 0.45
     """``g = d ln(damage rate) / d index`` used to convert the window's damage to the
     current index; 0 = no conversion."""
+    budget_min_remaining_s: float = 300.0
+    """The allowed rate spreads the remaining budget over at least this time [s], so that an
+    underspent budget is not rushed in the last minutes; 0 = the true remaining time."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -158,6 +162,9 @@ class SupervisorConfig(WeightControllerConfig):
         if not _is_real(self.budget_sensitivity) or not 0.0 <= self.budget_sensitivity <= 10.0:
             raise ValueError("budget_sensitivity must be a number in [0, 10], "
                              f"got {self.budget_sensitivity!r}")
+        if not _is_real(self.budget_min_remaining_s) or self.budget_min_remaining_s < 0.0:
+            raise ValueError("budget_min_remaining_s must be a finite number >= 0 [s], "
+                             f"got {self.budget_min_remaining_s!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -272,6 +279,17 @@ class BudgetController(WeightController):
         self._indices = collections.deque(
             (min(i, config.n_weights) for i in self._indices), maxlen=n)
 
+    def _converted_rate(self, pairs) -> float:
+        """Damage over the periods of ``pairs`` per second at the current index."""
+        cfg: SupervisorConfig = self._config  # type: ignore[assignment]
+        damage_sum = 0.0
+        weighted_s = 0.0
+        for (before, _), (after, index_in_force) in itertools.pairwise(pairs):
+            damage_sum += after.damage - before.damage
+            weighted_s += ((after.step_index - before.step_index) * cfg.step_s
+                           * math.exp(cfg.budget_sensitivity * (index_in_force - self._index)))
+        return damage_sum / weighted_s
+
     def _decide(self, now: DamageSample) -> Decision:
         # The index in force over the period that ended at t_k: the one before this decision.
         self._indices.append(self._index)
@@ -294,13 +312,7 @@ class BudgetController(WeightController):
         if len(pairs) < 2:
             return result(i, ACTION_NONE, f"skip: no damage history within the last "
                                           f"{cfg.budget_window_steps} steps")
-        damage_sum = 0.0
-        weighted_s = 0.0
-        for (before, _), (after, index_in_force) in itertools.pairwise(pairs):
-            damage_sum += after.damage - before.damage
-            weighted_s += ((after.step_index - before.step_index) * cfg.step_s
-                           * math.exp(cfg.budget_sensitivity * (index_in_force - i)))
-        rate = damage_sum / weighted_s
+        rate = self._converted_rate(pairs)
         remaining_s = max(cfg.target_time_s - now.time_s, 0.0)
         predicted = now.damage + rate * remaining_s
         activity = sum(s.u_applied_kV2 for s in self._samples if k - n_p < s.step_index <= k)
@@ -328,7 +340,7 @@ class BudgetController(WeightController):
         if activity < cfg.activity_threshold_kV2:
             return hold(f"hold: activity {activity:.4g} kV^2 < threshold "
                         f"{cfg.activity_threshold_kV2:.4g} kV^2")
-        allowed = (aim - now.damage) / remaining_s
+        allowed = (aim - now.damage) / max(remaining_s, cfg.budget_min_remaining_s)
         span_s = cfg.target_time_s - cfg.t_start_s  # > 0 here: t_start_s <= t_k < t_bd
         line = aim * (now.time_s - cfg.t_start_s) / span_s if span_s > 0.0 else aim
         where = f"J2 {now.damage:.4g} vs line {line:.4g}"

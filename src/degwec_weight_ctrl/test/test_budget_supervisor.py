@@ -35,7 +35,8 @@ CONFIG_FILE = Path(__file__).resolve().parents[1] / "config" / "weight_ctrl.yaml
 SMALL = SupervisorConfig(supervisor="budget", eval_interval_steps=4, step_s=1.0,
                          damage_target=1.0, target_time_s=100.0, budget_aim=1.0,
                          budget_gain=1.0, budget_max_step=3, budget_window_steps=4,
-                         budget_sensitivity=0.0, activity_threshold_kV2=50.0)
+                         budget_sensitivity=0.0, budget_min_remaining_s=0.0,
+                         activity_threshold_kV2=50.0)
 
 
 def history_with_ratio(ratio: float, n_steps: int = 4, u: float = 100.0):
@@ -178,6 +179,16 @@ def test_sensitivity_converts_the_window_to_the_current_index():
         assert decisions[8].damage_rate_per_s == pytest.approx(expected)
 
 
+def test_near_the_end_the_budget_is_spread_over_the_minimum_remaining_time():
+    # at t = 96 with 0.04 of 1.0 spent at 0.01/s: 0.96 over 4 s allows 0.24/s (up by the
+    # clip); spread over at least 192 s it allows 0.005/s (down: round(ln 0.5) = -1)
+    samples = [(k, float(k), 0.01 * (k - 92), 100.0) for k in range(92, 97)]
+    _, d = last(SMALL, samples)
+    assert d.index == 9 and "allowed 0.24/s" in d.reason
+    _, d = last(dataclasses.replace(SMALL, budget_min_remaining_s=192.0), samples)
+    assert d.index == 5 and "allowed 0.005/s" in d.reason
+
+
 def test_reason_names_the_rates_and_the_budget_line():
     samples, _ = history_with_ratio(math.exp(2.0))
     _, d = last(dataclasses.replace(SMALL, t_start_s=-4.0), samples)
@@ -284,7 +295,8 @@ def test_heuristic_through_the_supervisor_config_is_unchanged():
     ("budget_max_step", 0), ("budget_max_step", 1.5), ("budget_max_step", True),
     ("budget_window_steps", 0), ("budget_window_steps", 2.0),
     ("budget_sensitivity", -0.1), ("budget_sensitivity", 11.0),
-    ("budget_sensitivity", math.inf),
+    ("budget_sensitivity", math.inf), ("budget_min_remaining_s", -1.0),
+    ("budget_min_remaining_s", math.nan),
 ])
 def test_every_setting_is_validated_by_name(field, value):
     with pytest.raises(ValueError, match=field) as info:

@@ -183,6 +183,10 @@ PARAMS = (
     ParamSpec("budget_sensitivity", _DEFAULTS.budget_sensitivity,
               "budget rule: d ln(damage rate) / d index, converts the window's damage to the "
               "current index (0 = no conversion)", low=0.0, high=10.0),
+    ParamSpec("budget_min_remaining_s", _DEFAULTS.budget_min_remaining_s,
+              "budget rule: spread the remaining budget over at least this time, so that an "
+              "underspent budget is not rushed at the end (0 = the true remaining time) [s]",
+              low=0.0, high=1e12),
     ParamSpec("fixed_w2", -1.0,
               "in [0, 1]: publish the fixed weights (1 - fixed_w2, fixed_w2) with index 0 "
               "instead of the indexed set (the 'degwec run --w2' case; the index is then not "
