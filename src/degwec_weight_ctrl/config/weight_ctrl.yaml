@@ -63,7 +63,7 @@
     # budget rule: largest index move per evaluation (integer, 1 .. 1000, live)
     budget_max_step: 2
     # budget rule: MPC steps over which the damage rate is measured (integer, 1 .. 1000000, live)
-    budget_window_steps: 6000
+    budget_window_steps: 2000
     # budget rule: d ln(damage rate) / d index, converts the window's damage to the current index
     # (0 = no conversion) (double, 0 .. 10, live)
     budget_sensitivity: 0.45

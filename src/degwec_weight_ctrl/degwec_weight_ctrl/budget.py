@@ -35,7 +35,7 @@ there, and only move when the sea's damage rate is really different from what th
 allows.  ``r*`` re-plans the whole remaining budget at every evaluation (an overspend or an
 underspend so far is spread over the time that is left, which makes the law integrate its
 error).  The damage comes in bursts (wave groups, and more of them at a high index), so a
-rate over one interval says little: the default window is the whole run (6000 steps), and
+rate over one interval says little: the default window is 1000 s (2000 steps), and
 the conversion by ``g`` makes such a long window usable (without it the window would answer
 an index change for as long as the old index is in it).  Rounding gives a dead band of
 ``+-0.5 / K`` in ``ln(r* / r)``.  With ``K = 1 / g`` (about 2.2) one evaluation would correct
@@ -43,15 +43,20 @@ a rate error fully; ``K = 1.5`` corrects about two thirds, which averages the no
 estimate.  The aim ``a = 0.97`` keeps the end in the middle of the accepted band
 ``[0.9, 1.03] J_d``.
 
-Gains (defaults): ``a = 0.97``, ``K = 1.5``, ``s = 2``, ``W = 6000`` steps, ``g = 0.45``.
+Gains (defaults): ``a = 0.97``, ``K = 1.5``, ``s = 2``, ``W = 2000`` steps, ``g = 0.45``,
+``T_min = 300`` s.
 ``g`` is measured: fixed-index runs on the generated sea of seed 1 (3000 s, nominal plant)
 give J2 = 0.134 at index 8 and 0.456 at index 11, ``ln(0.456 / 0.134) / 3 = 0.41``; the
 fixed-weight front of the published record of seed 1 gives 0.43-0.57 per index step.  The
 window, the clip and the gain were tuned on the generated seas of seeds 1 and 2 only (J_d
 0.3 and 0.5, t_bd = 3000 s, evaluation every 25 s, initial index 6): a window of 200 steps
-ended at 0.97-1.08 J_d, 2000 steps at 0.97-1.00, 6000 steps at 0.96-0.99 with the most
-energy.  A prior that pretends the initial index spends the budget evenly (tried against the
-quick climb of the first minutes) made the end worse (0.96-1.04) and was dropped.
+ended at 0.97-1.08 J_d, 2000 steps at 0.97-1.00, 6000 steps at 0.96-0.99; with
+``T_min = 300`` s (found on seed 3, where the rule rushed an underspent budget into a late
+storm: 1.45 J_d) 2000 steps end at 0.97-0.99 and 6000 steps at 0.94-0.98, and on seed 4
+(not used for tuning) 2000 steps end at 0.98-1.01, 6000 steps at 0.79-0.86 (an early storm
+that the whole-run window remembers).  A prior that pretends the initial index spends the
+budget evenly (tried against the quick climb of the first minutes) made the end worse
+(0.96-1.04) and was dropped.
 
 The settings are those of :class:`~.heuristic.WeightControllerConfig` plus ``supervisor``,
 ``t_start_s`` and the ``budget_*`` gains: :class:`SupervisorConfig` (the heuristic ignores the
@@ -131,9 +136,9 @@ class SupervisorConfig(WeightControllerConfig):
     """``K``: index steps per unit of ``ln(r* / r)``."""
     budget_max_step: int = 2
     """``s``: largest index move per evaluation."""
-    budget_window_steps: int = 6000
+    budget_window_steps: int = 2000
     """``W``: MPC steps over which the damage rate is measured (may exceed ``N_p``; the
-    default, 3000 s at 0.5 s steps, is the whole run of the paper's study)."""
+    default is 1000 s at 0.5 s steps)."""
     budget_sensitivity: float = 0.45
     """``g = d ln(damage rate) / d index`` used to convert the window's damage to the
     current index; 0 = no conversion."""
