@@ -17,7 +17,8 @@ At an evaluation at ``t_k`` with accumulated damage ``J2``, aim ``a`` (``budget_
 2. budget spent (``J2 >= a J_d``): index 1 (the most damage weight);
 3. applied input over the last ``N_p`` samples below the activity threshold (a calm sea, or
    the MPC not acting): hold, as the heuristic does;
-4. else the damage rate the remaining budget allows, ``r* = (a J_d - J2) / (t_bd - t_k)``, is
+4. else the damage rate the remaining budget allows,
+   ``r* = (a J_d - J2) / max(t_bd - t_k, T_min)`` (``T_min``: ``budget_min_remaining_s``), is
    compared with the measured rate at the current index,
 
        r = sum_j dJ2_j / sum_j dt_j exp(g (i_j - i))      over the periods of the last W steps,
@@ -34,7 +35,7 @@ there, and only move when the sea's damage rate is really different from what th
 allows.  ``r*`` re-plans the whole remaining budget at every evaluation (an overspend or an
 underspend so far is spread over the time that is left, which makes the law integrate its
 error).  The damage comes in bursts (wave groups, and more of them at a high index), so a
-rate over one interval says little: the default window is the whole run (6000 steps), and
+rate over one interval says little: the default window is 1000 s (2000 steps), and
 the conversion by ``g`` makes such a long window usable (without it the window would answer
 an index change for as long as the old index is in it).  Rounding gives a dead band of
 ``+-0.5 / K`` in ``ln(r* / r)``.  With ``K = 1 / g`` (about 2.2) one evaluation would correct
@@ -42,15 +43,20 @@ a rate error fully; ``K = 1.5`` corrects about two thirds, which averages the no
 estimate.  The aim ``a = 0.97`` keeps the end in the middle of the accepted band
 ``[0.9, 1.03] J_d``.
 
-Gains (defaults): ``a = 0.97``, ``K = 1.5``, ``s = 2``, ``W = 6000`` steps, ``g = 0.45``.
+Gains (defaults): ``a = 0.97``, ``K = 1.5``, ``s = 2``, ``W = 2000`` steps, ``g = 0.45``,
+``T_min = 300`` s.
 ``g`` is measured: fixed-index runs on the generated sea of seed 1 (3000 s, nominal plant)
 give J2 = 0.134 at index 8 and 0.456 at index 11, ``ln(0.456 / 0.134) / 3 = 0.41``; the
 fixed-weight front of the published record of seed 1 gives 0.43-0.57 per index step.  The
 window, the clip and the gain were tuned on the generated seas of seeds 1 and 2 only (J_d
 0.3 and 0.5, t_bd = 3000 s, evaluation every 25 s, initial index 6): a window of 200 steps
-ended at 0.97-1.08 J_d, 2000 steps at 0.97-1.00, 6000 steps at 0.96-0.99 with the most
-energy.  A prior that pretends the initial index spends the budget evenly (tried against the
-quick climb of the first minutes) made the end worse (0.96-1.04) and was dropped.
+ended at 0.97-1.08 J_d, 2000 steps at 0.97-1.00, 6000 steps at 0.96-0.99; with
+``T_min = 300`` s (found on seed 3, where the rule rushed an underspent budget into a late
+storm: 1.45 J_d) 2000 steps end at 0.97-0.99 and 6000 steps at 0.94-0.98, and on seed 4
+(not used for tuning) 2000 steps end at 0.98-1.01, 6000 steps at 0.79-0.86 (an early storm
+that the whole-run window remembers).  A prior that pretends the initial index spends the
+budget evenly (tried against the quick climb of the first minutes) made the end worse
+(0.96-1.04) and was dropped.
 
 The settings are those of :class:`~.heuristic.WeightControllerConfig` plus ``supervisor``,
 ``t_start_s`` and the ``budget_*`` gains: :class:`SupervisorConfig` (the heuristic ignores the
@@ -130,12 +136,15 @@ class SupervisorConfig(WeightControllerConfig):
     """``K``: index steps per unit of ``ln(r* / r)``."""
     budget_max_step: int = 2
     """``s``: largest index move per evaluation."""
-    budget_window_steps: int = 6000
+    budget_window_steps: int = 2000
     """``W``: MPC steps over which the damage rate is measured (may exceed ``N_p``; the
-    default, 3000 s at 0.5 s steps, is the whole run of the paper's study)."""
+    default is 1000 s at 0.5 s steps)."""
     budget_sensitivity: float = 0.45
     """``g = d ln(damage rate) / d index`` used to convert the window's damage to the
     current index; 0 = no conversion."""
+    budget_min_remaining_s: float = 300.0
+    """The allowed rate spreads the remaining budget over at least this time [s], so that an
+    underspent budget is not rushed in the last minutes; 0 = the true remaining time."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -158,6 +167,9 @@ class SupervisorConfig(WeightControllerConfig):
         if not _is_real(self.budget_sensitivity) or not 0.0 <= self.budget_sensitivity <= 10.0:
             raise ValueError("budget_sensitivity must be a number in [0, 10], "
                              f"got {self.budget_sensitivity!r}")
+        if not _is_real(self.budget_min_remaining_s) or self.budget_min_remaining_s < 0.0:
+            raise ValueError("budget_min_remaining_s must be a finite number >= 0 [s], "
+                             f"got {self.budget_min_remaining_s!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -272,6 +284,17 @@ class BudgetController(WeightController):
         self._indices = collections.deque(
             (min(i, config.n_weights) for i in self._indices), maxlen=n)
 
+    def _converted_rate(self, pairs) -> float:
+        """Damage over the periods of ``pairs`` per second at the current index."""
+        cfg: SupervisorConfig = self._config  # type: ignore[assignment]
+        damage_sum = 0.0
+        weighted_s = 0.0
+        for (before, _), (after, index_in_force) in itertools.pairwise(pairs):
+            damage_sum += after.damage - before.damage
+            weighted_s += ((after.step_index - before.step_index) * cfg.step_s
+                           * math.exp(cfg.budget_sensitivity * (index_in_force - self._index)))
+        return damage_sum / weighted_s
+
     def _decide(self, now: DamageSample) -> Decision:
         # The index in force over the period that ended at t_k: the one before this decision.
         self._indices.append(self._index)
@@ -294,13 +317,7 @@ class BudgetController(WeightController):
         if len(pairs) < 2:
             return result(i, ACTION_NONE, f"skip: no damage history within the last "
                                           f"{cfg.budget_window_steps} steps")
-        damage_sum = 0.0
-        weighted_s = 0.0
-        for (before, _), (after, index_in_force) in itertools.pairwise(pairs):
-            damage_sum += after.damage - before.damage
-            weighted_s += ((after.step_index - before.step_index) * cfg.step_s
-                           * math.exp(cfg.budget_sensitivity * (index_in_force - i)))
-        rate = damage_sum / weighted_s
+        rate = self._converted_rate(pairs)
         remaining_s = max(cfg.target_time_s - now.time_s, 0.0)
         predicted = now.damage + rate * remaining_s
         activity = sum(s.u_applied_kV2 for s in self._samples if k - n_p < s.step_index <= k)
@@ -328,7 +345,7 @@ class BudgetController(WeightController):
         if activity < cfg.activity_threshold_kV2:
             return hold(f"hold: activity {activity:.4g} kV^2 < threshold "
                         f"{cfg.activity_threshold_kV2:.4g} kV^2")
-        allowed = (aim - now.damage) / remaining_s
+        allowed = (aim - now.damage) / max(remaining_s, cfg.budget_min_remaining_s)
         span_s = cfg.target_time_s - cfg.t_start_s  # > 0 here: t_start_s <= t_k < t_bd
         line = aim * (now.time_s - cfg.t_start_s) / span_s if span_s > 0.0 else aim
         where = f"J2 {now.damage:.4g} vs line {line:.4g}"
