@@ -417,8 +417,12 @@ class BretschneiderSea:
         drift = np.sin(tb[:, None, None] * self._drift_rate[None] + self._drift_phase[None])
         return self._phi0[None, :] + self._config.phase_drift_rad * drift.sum(axis=-1)
 
+    #: (time x harmonic) arrays that one evaluation block holds besides the drift terms.
+    _ARRAYS_PER_SAMPLE = 1
+
     def _blocks(self, n: int):
-        per_sample = self._omegas.size * (1 + self._config.phase_drift_terms)
+        per_sample = self._omegas.size * (self._ARRAYS_PER_SAMPLE
+                                          + self._config.phase_drift_terms)
         block = max(1, _EVAL_BLOCK_ELEMENTS // per_sample)
         for lo in range(0, n, block):
             yield lo, min(n, lo + block)
@@ -548,12 +552,8 @@ class ScheduledBretschneiderSea(BretschneiderSea):
         weights[1:] += dt / 2
         return weights / weights.sum()
 
-    def _blocks(self, n: int):
-        # The amplitudes add one (time x harmonic) array of each kind; halve the block.
-        per_sample = self._omegas.size * (3 + self._config.phase_drift_terms)
-        block = max(1, _EVAL_BLOCK_ELEMENTS // per_sample)
-        for lo in range(0, n, block):
-            yield lo, min(n, lo + block)
+    # The amplitudes add two (time x harmonic) arrays: the spectrum and the amplitudes.
+    _ARRAYS_PER_SAMPLE = 3
 
     def __repr__(self) -> str:
         return (f"ScheduledBretschneiderSea(schedule={self._schedule.source or 'points'!r}, "

@@ -305,13 +305,11 @@ class BudgetController(WeightController):
 
         def result(index: int, action: str, reason: str, evaluated: bool = False,
                    **numbers: float) -> Decision:
-            w1, w2 = self._weight_set.pair(index)
-            return Decision(step_index=k, time_s=now.time_s, index=index, previous_index=i,
-                            w1=w1, w2=w2, evaluated=evaluated, action=action, reason=reason,
-                            **numbers)
+            return self._decision(now, index, action, reason, evaluated, **numbers)
 
-        if k == 0 or k % n_p != 0:
-            return result(i, ACTION_NONE, f"no evaluation at step {k} (every {n_p} steps)")
+        skipped = self._no_evaluation(now)
+        if skipped is not None:
+            return skipped
         pairs = [(s, j) for s, j in zip(self._samples, self._indices, strict=True)
                  if k - cfg.budget_window_steps <= s.step_index <= k]
         if len(pairs) < 2:

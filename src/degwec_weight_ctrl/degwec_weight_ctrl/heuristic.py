@@ -512,6 +512,22 @@ class WeightController:
         self._last_decision = decision
         return decision
 
+    def _decision(self, now: DamageSample, index: int, action: str, reason: str,
+                  evaluated: bool = False, **numbers: float) -> Decision:
+        """The :class:`Decision` of step ``now`` that moves the current index to ``index``."""
+        w1, w2 = self._weight_set.pair(index)
+        return Decision(step_index=now.step_index, time_s=now.time_s, index=index,
+                        previous_index=self._index, w1=w1, w2=w2, evaluated=evaluated,
+                        action=action, reason=reason, **numbers)
+
+    def _no_evaluation(self, now: DamageSample) -> Decision | None:
+        """The decision of a step that is not an evaluation step (None at one)."""
+        k, n_p = now.step_index, self._config.eval_interval_steps
+        if k == 0 or k % n_p != 0:
+            return self._decision(now, self._index, ACTION_NONE,
+                                  f"no evaluation at step {k} (every {n_p} steps)")
+        return None
+
     def _decide(self, now: DamageSample) -> Decision:
         cfg = self._config
         n_p = cfg.eval_interval_steps
@@ -520,13 +536,11 @@ class WeightController:
 
         def result(index: int, action: str, reason: str, evaluated: bool = False,
                    **numbers: float) -> Decision:
-            w1, w2 = self._weight_set.pair(index)
-            return Decision(step_index=k, time_s=now.time_s, index=index, previous_index=i,
-                            w1=w1, w2=w2, evaluated=evaluated, action=action, reason=reason,
-                            **numbers)
+            return self._decision(now, index, action, reason, evaluated, **numbers)
 
-        if k == 0 or k % n_p != 0:
-            return result(i, ACTION_NONE, f"no evaluation at step {k} (every {n_p} steps)")
+        skipped = self._no_evaluation(now)
+        if skipped is not None:
+            return skipped
 
         window = [s for s in self._samples if k - n_p <= s.step_index < k]
         if not window:
