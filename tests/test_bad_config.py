@@ -90,13 +90,20 @@ def test_wrong_option_types_are_refused_by_the_parser(capsys):
     assert "--duration" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("command", ["simulate", "run", "weight-study", "forecast-study"])
-def test_an_unknown_supervisor_is_refused_naming_it(command, capsys):
+@pytest.mark.parametrize(("command", "option", "expected"), [
+    ("simulate", "--supervisor", "--supervisor: invalid choice: 'pid'"),
+    ("run", "--supervisor", "--supervisor: invalid choice: 'pid'"),
+    ("forecast-study", "--supervisor", "--supervisor: invalid choice: 'pid'"),
+    ("weight-study", "--supervisors", "--supervisors: 'pid': expected a comma-separated list"),
+    ("weight-study", "--supervisors", "--supervisors: 'budget,pid': expected"),
+])
+def test_an_unknown_supervisor_is_refused_naming_it(command, option, expected, capsys):
+    value = "budget,pid" if "budget,pid" in expected else "pid"
     with pytest.raises(SystemExit) as exc:
-        degwec_main([command, "--supervisor", "pid"])
+        degwec_main([command, option, value])
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert "--supervisor: invalid choice: 'pid'" in err and "heuristic" in err, err
+    assert expected in err and "heuristic" in err, err
 
 
 @pytest.mark.parametrize("rows, expected", [
