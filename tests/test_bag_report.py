@@ -87,11 +87,12 @@ def u_of(k):
     return 600.0 if k % 4 == 0 else 100.0
 
 
-def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None, sea_state=None):
+def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None, sea_state=None,
+              supervisor=None):
     """60 s of a fake run at 0.5 s steps.  Adaptive: the weight index changes once at 30 s,
     J_d = 0.05, t_bd = 50 s; else fixed weights w2 = 0.4 (index 0).  At SAFE_STEP the
     applied input differs from the planned one.  ``sea_state(t) -> (Hs, Tp)``: the wave
-    status carries them."""
+    status carries them.  ``supervisor``: the rule the weight_ctrl status names."""
     with BagWriter(bag) as writer:
         def put(name, type_name, msg, t):
             data = bytes(STORE.serialize_cdr(msg, type_name))
@@ -116,7 +117,8 @@ def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None, sea
                 put(interfaces.TOPIC_WEIGHT_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
                     diagnostic(t, "weight_ctrl: weight index", {
                         "index": str(index), "adaptive": "true" if adaptive else "false",
-                        "damage_target": "0.05", "target_time_s": "50"}), t)
+                        "damage_target": "0.05", "target_time_s": "50",
+                        **({"supervisor": supervisor} if supervisor else {})}), t)
             put(interfaces.TOPIC_EXCITATION, "geometry_msgs/msg/WrenchStamped",
                 excitation(t, 1e6 * np.cos(0.5 * t)), t)
             put(interfaces.TOPIC_STATE, "sensor_msgs/msg/JointState",
@@ -370,3 +372,12 @@ def test_the_sea_state_panel_follows_the_wave_status_or_the_schedule(tmp_path):
         assert t[0] == 0.0 and t[-1] == pytest.approx(59.5)
     finally:
         plt.close(fig)
+
+
+def test_the_title_names_the_budget_rule_read_from_the_weight_ctrl_status(tmp_path):
+    budget = describe_run(load_bag(write_run(tmp_path / "budget", supervisor="budget")))
+    assert budget["supervisor"] == "budget"
+    assert "J_d = 0.05 at t_bd = 50 s, budget rule" in run_title(budget)
+    heuristic = describe_run(load_bag(write_run(tmp_path / "heuristic",
+                                                supervisor="heuristic")))
+    assert "rule" not in run_title(heuristic)   # the paper's rule: the title as before

@@ -459,6 +459,9 @@ def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT
                 value = _last(ctrl, key)
                 if value is not None:
                     info[key] = value
+            rules = [v for v in ctrl.text.get("supervisor", []) if v]
+            if rules:
+                info["supervisor"] = rules[-1]
         elif np.isfinite(first_index) and first_index >= 1:
             info["weights"], info["index"] = "index", int(first_index)
         else:
@@ -563,6 +566,8 @@ def _weights_text(info: dict[str, Any]) -> str:
             text += f": J_d = {info['damage_target']:g}"
             if "target_time_s" in info:
                 text += f" at t_bd = {info['target_time_s']:g} s"
+        if info.get("supervisor", "heuristic") != "heuristic":
+            text += f", {info['supervisor']} rule"
         return text
     if mode == "index":
         text = f"fixed weight index {info['index']}"
