@@ -7,7 +7,7 @@ loop) with the budget rule and the variant's :class:`degwec_weight_ctrl.budget.S
 fields; the heuristic can be added for reference.  Prints J2(t_bd) / J_d and the energy per run,
 and per variant how many runs ended in the band 0.9-1.03 J_d and the worst ones.
 
-    bench/study_budget.py --seeds 1,2 --schedules bench/seas/tune_gusts.yaml \\
+    bench/study_budget.py --seeds 1,2 --schedules bench/seas/check_gusts.yaml \\
         --variant default --variant budget_window_steps=600 --targets 0.3,0.5 --jobs 2
 """
 
