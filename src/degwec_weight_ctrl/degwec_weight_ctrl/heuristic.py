@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import functools
 import itertools
 import math
 import os
@@ -534,10 +535,7 @@ class WeightController:
         k = now.step_index
         i = self._index
 
-        def result(index: int, action: str, reason: str, evaluated: bool = False,
-                   **numbers: float) -> Decision:
-            return self._decision(now, index, action, reason, evaluated, **numbers)
-
+        result = functools.partial(self._decision, now)
         skipped = self._no_evaluation(now)
         if skipped is not None:
             return skipped
