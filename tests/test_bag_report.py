@@ -128,7 +128,8 @@ def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None, sea
                 plan(t, u, 600.0 if (k + 1) % 4 == 0 else 100.0), t)
             put(interfaces.TOPIC_COSTS, "sensor_msgs/msg/JointState",
                 joint_state(t, interfaces.COST_JOINT_NAMES,
-                            [-0.01 * k, -0.01 * k + 0.001, 1e-3 * k, u, u * (k + 1)]), t)
+                            [-0.01 * k, -0.01 * k + 0.001, 1e-3 * k, u, u * (k + 1), 0.35]),
+                t)
             w2 = (0.4 if k < 60 else 0.35) if adaptive else 0.4
             put(interfaces.TOPIC_MPC_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
                 status(t, 20.0 + k % 5, 10 + k % 3, "Solve_Succeeded", w2), t)
@@ -145,7 +146,7 @@ def test_load_bag_gives_arrays_per_topic(synthetic_bag):
     data = load_bag(bag)
     costs = data[interfaces.topic(NS, interfaces.TOPIC_COSTS)]
     assert costs.names == list(interfaces.COST_JOINT_NAMES)
-    assert costs.fields["position"].shape == (steps, 5)
+    assert costs.fields["position"].shape == (steps, 6)
     np.testing.assert_allclose(costs.t, 0.5 * np.arange(steps))
     assert costs.fields["position"][-1, 2] == pytest.approx(1e-3 * (steps - 1))
     status = data[interfaces.topic(NS, interfaces.TOPIC_MPC_STATUS)]

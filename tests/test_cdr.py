@@ -262,6 +262,22 @@ def test_parse_named_values_bytes_reads_every_encoding():
                                                                        pytest.approx([]))
 
 
+def test_costs_of_the_layout_without_the_sea_state_read_as_not_known():
+    from degwec_ros.cdr import encode_joint_state
+    from degwec_ros.messages import parse_costs_bytes
+    from degwec_ros.topics import COST_JOINT_NAMES
+
+    now = [-1.0, -0.9, 0.01, 120.0, 3000.0, 0.35]
+    assert parse_costs_bytes(encode_joint_state(7, COST_JOINT_NAMES, now)) == \
+        (7, pytest.approx(now))
+    older = encode_joint_state(7, COST_JOINT_NAMES[:-1], now[:-1])   # an older recording
+    assert parse_costs_bytes(older) == (7, pytest.approx([*now[:-1], 0.0]))
+    with pytest.raises(MessageError, match="joint names"):   # the error names the layout now
+        parse_costs_bytes(encode_joint_state(7, ["a", "b"], [1.0, 2.0]))
+    with pytest.raises(MessageError, match="non-finite"):
+        parse_costs_bytes(encode_joint_state(7, COST_JOINT_NAMES[:-1], [np.nan] * 5))
+
+
 def test_read_trajectory_accepts_exactly_the_encoders_layout():
     from degwec_ros.cdr import read_trajectory
 

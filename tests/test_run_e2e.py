@@ -7,6 +7,8 @@ never see each other.
 
 from __future__ import annotations
 
+import argparse
+import functools
 import json
 import os
 import re
@@ -17,6 +19,9 @@ import time
 from pathlib import Path
 
 import pytest
+
+from degwec_bringup.cli.simulate import add_scenario_arguments, scenario_from_args
+from degwec_bringup.closed_loop import make_weight_controller, run_closed_loop
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -158,6 +163,33 @@ def test_degwec_run_with_the_budget_supervisor_matches_simulate(tmp_path):
     index = sim_trace[0].index("weight_index")
     assert {"6", "8", "10"} <= {row[index] for row in sim_trace[1:]}
     assert run["nodes"]["weight_ctrl"]["changes"] == sim["index_changes"]
+
+
+def test_degwec_run_with_the_budget_supervisor_on_a_scheduled_sea_matches_simulate(tmp_path):
+    # The budget rule on a sea that rises from 10 s to 50 s (Hs 0.25 -> 0.5 m): the plant
+    # reports the sea state in plant/costs and the rule converts its window by it.  Offline,
+    # the conversion changes the index history (6 -> 8 -> 6 -> 5; unconverted 6 -> 8 -> 7 -> 6),
+    # so the lockstep run equal to simulate shows the sea state reached the rule in time.
+    schedule = tmp_path / "rise.csv"
+    schedule.write_text("t_s,Hs_m,Tp_s\n10,0.25,10\n50,0.5,13\n")
+    args = ["--sea-schedule", str(schedule), "--seed", "3", "--plant", "nominal",
+            "--horizon", "10", "--duration", "80", "--adaptive", "--supervisor", "budget",
+            "--damage-target", "1e-4", "--target-time", "70", "--eval-every", "2"]
+    parser = argparse.ArgumentParser()
+    add_scenario_arguments(parser)
+    scenario = scenario_from_args(parser.parse_args(args))
+    unconverted = run_closed_loop(scenario, supervisor=functools.partial(
+        make_weight_controller, budget_sea_exponent=0.0))
+    run, sim, run_trace, sim_trace = _run_and_simulate(
+        tmp_path, f"/e2e_budget_sea_{os.getpid()}", [*args, "--quiet"])
+    assert run["complete"] and run["mpc_steps"] == 160
+    for key in ("J1_MJ", "J1_with_storage_MJ", "J2", "final_index", "index_changes"):
+        assert run[key] == sim[key], key
+    assert len(run_trace) == 161 and run_trace == sim_trace
+    index = sim_trace[0].index("weight_index")
+    history = [int(row[index]) for row in sim_trace[1:]]
+    assert history != [r.weight_index for r in unconverted.rows]
+    assert sim["index_changes"] >= 3 and min(history) < 6 < max(history)
 
 
 def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):

@@ -79,13 +79,13 @@ class Harness:
         return spin_until(self.executor, condition, TIMEOUT_S)
 
     def send(self, time_s: float, damage: float, u: float = 100.0, *, names=COST_JOINT_NAMES,
-             expect_answer: bool = True) -> JointState | None:
+             sea_hs: float = 0.0, expect_answer: bool = True) -> JointState | None:
         msg = JointState()
         sec = math.floor(time_s)
         msg.header.stamp.sec = int(sec)
         msg.header.stamp.nanosec = round((time_s - sec) * 1e9)
         msg.name = list(names)
-        msg.position = [-1.0, -1.0, damage, u, u * (time_s + 1)][: len(names)]
+        msg.position = [-1.0, -1.0, damage, u, u * (time_s + 1), sea_hs][: len(names)]
         count = len(self.status)
         self.costs.publish(msg)
         if not expect_answer:
@@ -217,13 +217,19 @@ def test_malformed_messages_are_dropped_and_counted(harness):
     h.send(2.0, math.nan)
     assert h.status_values()["dropped_messages"] == "2"
     assert "non-finite" in h.status_values()["last_drop_reason"]
+    # a negative wave height: dropped, named, and the held weights answer
+    h.send(3.0, 0.01, sea_hs=-0.3)
+    values = h.status_values()
+    assert h.indices[-1] == 6 and values["dropped_messages"] == "3"
+    assert "sea_hs_m must be a finite number >= 0" in values["last_drop_reason"]
+    assert "-0.3" in values["last_drop_reason"]
     # a stamp that goes backwards gets no answer; the next good message counts it
     h.send(1.5, 0.1, expect_answer=False)
-    h.send(2.25, 0.1, expect_answer=False)  # off the 1 s step grid
-    h.send(3.0, 0.03)
+    h.send(3.25, 0.1, expect_answer=False)  # off the 1 s step grid
+    h.send(4.0, 0.03)
     values = h.status_values()
-    assert values["dropped_messages"] == "4" and "step grid" in values["last_drop_reason"]
-    assert values["step_index"] == "3"
+    assert values["dropped_messages"] == "5" and "step grid" in values["last_drop_reason"]
+    assert values["step_index"] == "4"
 
 
 def test_parameter_services_answer_like_ros2_param(harness):
@@ -330,6 +336,21 @@ def test_budget_supervisor_restarts_from_its_state_file(harness, tmp_path):
     # the window's first 4 periods ran at index 6: converted by exp(0.5) to index 5
     rate = 0.16 / (4 * math.exp(0.5) + 4)
     assert float(second.status_values()["damage_rate_per_s"]) == pytest.approx(rate, rel=1e-5)
+
+
+def test_budget_supervisor_converts_by_the_sea_state_of_the_costs(harness):
+    # q = 2, no index conversion: the first 4 periods at Hs 0.2 m count a quarter as long
+    # as the last 4 at the present 0.4 m (as in the unit test of the law)
+    h = harness(supervisor="budget", budget_window_steps=8, budget_gain=0.01,
+                budget_sensitivity=0.0, budget_sea_exponent=2.0, eval_interval_steps=8)
+    j2 = 0.0
+    for k in range(9):
+        hs = 0.2 if k <= 4 else 0.4
+        j2 += 0.0 if k == 0 else 0.0005 if hs == 0.2 else 0.002
+        h.send(float(k), j2, sea_hs=hs)
+    assert float(h.status_values()["damage_rate_per_s"]) == pytest.approx(0.002, rel=1e-5)
+    assert [s.sea_hs_m for s in h.node._controller.history] \
+        == [0.2, 0.2, 0.2, 0.2, 0.2, 0.4, 0.4, 0.4, 0.4]
 
 
 def test_restart_takes_over_from_state_file(harness, tmp_path):

@@ -32,7 +32,7 @@ from degwec_plant.forecast_skill import SkillTracker, band_edges_for
 from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
-from degwec_plant.scenario import Scenario, make_forecaster, make_wave_source
+from degwec_plant.scenario import Scenario, make_forecaster, make_wave_source, sea_height_at
 from degwec_weight_ctrl.budget import SupervisorConfig, make_supervisor
 from degwec_weight_ctrl.heuristic import WeightController
 
@@ -217,7 +217,7 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
     for k in range(n_steps):
         t_k = scenario.t0 + k * scenario.step_s
         if supervisor is not None:
-            decision = supervisor.update(k, t_k, plant.J2, plant.u)
+            decision = supervisor.update(k, t_k, plant.J2, plant.u, sea_height_at(source, t_k))
             index = decision.index
             weights = supervisor.weight_set.pair(index)
         else:

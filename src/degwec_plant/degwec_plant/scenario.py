@@ -28,6 +28,8 @@ import re
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
+
 from degwec_plant.ar_forecast import ArConfig, ArForecaster, ArForecastError
 from degwec_plant.forecasters import ExcitationForecaster, Forecaster
 from degwec_plant.params import ModelParams
@@ -36,7 +38,7 @@ from degwec_plant.seas import BretschneiderConfig, BretschneiderSea, ScheduledBr
 from degwec_plant.wave_records import WaveRecord
 
 __all__ = ["WaveSpec", "Scenario", "make_wave_source", "make_forecaster", "ScenarioError",
-           "FORECASTS", "AR_FIELDS"]
+           "FORECASTS", "AR_FIELDS", "sea_height_at"]
 
 #: The forecast models of :attr:`WaveSpec.forecast`.
 FORECASTS = ("perfect", "noisy", "ar")
@@ -175,6 +177,16 @@ def make_wave_source(spec: WaveSpec, params: ModelParams):
                                          BretschneiderConfig(scale=spec.scale), params,
                                          seed=spec.seed)
     return BretschneiderSea(BretschneiderConfig(scale=spec.scale), params, seed=spec.seed)
+
+
+def sea_height_at(source, t_s: float) -> float:
+    """Significant wave height [m] of the sea state of ``source`` at time ``t_s``; 0.0 (not
+    known) for a source without sea state (a record).  This is what the plant reports to the
+    supervisor in ``plant/costs`` and what the offline loop hands it."""
+    sea_state = getattr(source, "sea_state", None)
+    if sea_state is None:
+        return 0.0
+    return float(np.asarray(sea_state(t_s)[0], dtype=float).reshape(-1)[0])
 
 
 def make_forecaster(spec: WaveSpec, source,

@@ -166,10 +166,25 @@ def parse_state_bytes(data: bytes) -> tuple[int, np.ndarray]:
     return parse_named_values_bytes(data, STATE_JOINT_NAMES)
 
 
+#: The ``plant/costs`` layout before the sea state was added (recordings made then).
+_COST_NAMES_WITHOUT_SEA = COST_JOINT_NAMES[:-1]
+
+
 def parse_costs_bytes(data: bytes) -> tuple[int, np.ndarray]:
-    """``(stamp_ns, [J1, J1_with_storage, J2, u_applied, u_applied_sum])`` of serialized
-    ``plant/costs``."""
-    return parse_named_values_bytes(data, COST_JOINT_NAMES)
+    """``(stamp_ns, [J1, J1_with_storage, J2, u_applied, u_applied_sum, sea_Hs])`` of serialized
+    ``plant/costs``.  Costs in the earlier layout without ``sea_Hs_m`` (a replayed older
+    recording) are read with the wave height 0 (not known)."""
+    try:
+        return parse_named_values_bytes(data, COST_JOINT_NAMES)
+    except MessageError as exc:
+        if not str(exc).startswith("joint names"):
+            raise
+        try:
+            stamp_ns, values = parse_named_values_bytes(data, _COST_NAMES_WITHOUT_SEA)
+        except MessageError as older:
+            # names of neither layout: the error names the present one
+            raise (exc if str(older).startswith("joint names") else older) from None
+        return stamp_ns, np.append(values, 0.0)
 
 
 def parse_weights_bytes(data: bytes) -> tuple[int, tuple[float, float]]:

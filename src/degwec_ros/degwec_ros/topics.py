@@ -100,8 +100,11 @@ TOPIC_DIAGNOSTICS = "/diagnostics"
 STATE_JOINT_NAMES = ("theta", "delta", "z1", "z2", "z3", "u")
 #: ``plant/costs``: JointState.position holds the accumulated costs and the input applied
 #: over the last period: J1 [MJ] (integral term), J1 with storage [MJ], J2 [-],
-#: u at the end of the last period [kV^2], sum of applied u samples [kV^2].
-COST_JOINT_NAMES = ("J1_MJ", "J1_with_storage_MJ", "J2", "u_applied_kV2", "u_applied_sum_kV2")
+#: u at the end of the last period [kV^2], sum of applied u samples [kV^2], and the
+#: significant wave height of the sea state at the stamp [m] (0 = not known, e.g. a recorded
+#: sea; the budget supervisor's sea-state input).
+COST_JOINT_NAMES = ("J1_MJ", "J1_with_storage_MJ", "J2", "u_applied_kV2", "u_applied_sum_kV2",
+                    "sea_Hs_m")
 #: ``weight_ctrl/weights``: JointState.position = [w1, w2] (energy weight, damage weight).
 WEIGHT_JOINT_NAMES = ("w1", "w2")
 #: ``plant/joint_states``: the flap hinge (position theta [rad], velocity delta [rad/s],

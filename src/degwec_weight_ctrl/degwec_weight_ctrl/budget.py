@@ -21,13 +21,19 @@ At an evaluation at ``t_k`` with accumulated damage ``J2``, aim ``a`` (``budget_
    ``r* = (a J_d - J2) / max(t_bd - t_k, T_min)`` (``T_min``: ``budget_min_remaining_s``), is
    compared with the measured rate at the current index,
 
-       r = sum_j dJ2_j / sum_j dt_j exp(g (i_j - i))      over the periods of the last W steps,
+       r = sum_j dJ2_j / sum_j dt_j exp(g (i_j - i)) (H_j / H)^q
+                                                        over the periods of the last W steps,
 
    where ``i_j`` is the index that was in force over period ``j`` and ``i`` the current one
    (``g = d ln(rate) / d index``: the window's damage is converted to the current index, so
-   that a change made inside the window is not answered again by the next evaluation), and the
-   index moves by ``round(K ln(r* / r))`` (halves away from zero) clipped to ``+-s`` and to
-   ``1..n_w``; no damage at all in the window (``r = 0``) moves it up by ``s``.
+   that a change made inside the window is not answered again by the next evaluation), and
+   ``H_j``, ``H`` are the significant wave heights of the sea state at the end of period
+   ``j`` and now, with ``q = d ln(rate) / d ln(Hs)`` (``budget_sea_exponent``): the window's
+   damage is converted to the present sea as well, so that a calm part of the window does not
+   hide a sea that has risen (the factor is 1 where a height is not known, 0, and on a
+   stationary sea).  The index moves by ``round(K ln(r* / r))`` (halves away from zero)
+   clipped to ``+-s`` and to ``1..n_w``; no damage at all in the window (``r = 0``) moves it
+   up by ``s``.
 
 Why: on a stationary sea a constant weight (a constant Lagrange multiplier of the damage
 budget) is optimal when the future is known, so the rule should settle on one index and stay
@@ -44,7 +50,7 @@ estimate.  The aim ``a = 0.97`` keeps the end in the middle of the accepted band
 ``[0.9, 1.03] J_d``.
 
 Gains (defaults): ``a = 0.97``, ``K = 1.5``, ``s = 2``, ``W = 2000`` steps, ``g = 0.45``,
-``T_min = 300`` s.
+``q = 8``, ``T_min = 300`` s.
 ``g`` is measured: fixed-index runs on the generated sea of seed 1 (3000 s, nominal plant)
 give J2 = 0.134 at index 8 and 0.456 at index 11, ``ln(0.456 / 0.134) / 3 = 0.41``; the
 fixed-weight front of the published record of seed 1 gives 0.43-0.57 per index step.  The
@@ -57,6 +63,16 @@ storm: 1.45 J_d) 2000 steps end at 0.97-0.99 and 6000 steps at 0.94-0.98, and on
 that the whole-run window remembers).  A prior that pretends the initial index spends the
 budget evenly (tried against the quick climb of the first minutes) made the end worse
 (0.96-1.04) and was dropped.
+
+``q`` is measured as well: fixed-index runs (indices 8 and 11, 1500 s, seed 2, nominal
+plant) on seven constant sea states with Hs 0.25-0.5 m and Tp 9.5-12.5 s give
+``ln J2 = c + 0.42 i + 8.1 ln Hs + 0.7 ln Tp`` (residuals within +-0.43) for the six states
+with noticeable damage; the peak period adds little, so only Hs is used.  The damage is
+steep in Hs (at Tp 11.66 s: 0.0017, 0.048 and 0.29 at index 8 for Hs 0.25, 0.35 and 0.45 m),
+so a window that holds a calm spell says little about a rough present without the
+conversion: a calm of 1200 s that climbs to Hs 0.45 m ended at 1.18 J_d without it.  The
+sea state is an input of the rule, the significant wave height of the sea state at each
+step (a wave buoy's reading; the simulated plant reports its sea's, see ``plant/costs``).
 
 The settings are those of :class:`~.heuristic.WeightControllerConfig` plus ``supervisor``,
 ``t_start_s`` and the ``budget_*`` gains: :class:`SupervisorConfig` (the heuristic ignores the
@@ -143,6 +159,9 @@ class SupervisorConfig(WeightControllerConfig):
     budget_sensitivity: float = 0.45
     """``g = d ln(damage rate) / d index`` used to convert the window's damage to the
     current index; 0 = no conversion."""
+    budget_sea_exponent: float = 8.0
+    """``q = d ln(damage rate) / d ln(Hs)`` used to convert the window's damage to the
+    present sea state; 0 = no conversion."""
     budget_min_remaining_s: float = 300.0
     """The allowed rate spreads the remaining budget over at least this time [s], so that an
     underspent budget is not rushed in the last minutes; 0 = the true remaining time."""
@@ -168,6 +187,9 @@ class SupervisorConfig(WeightControllerConfig):
         if not _is_real(self.budget_sensitivity) or not 0.0 <= self.budget_sensitivity <= 10.0:
             raise ValueError("budget_sensitivity must be a number in [0, 10], "
                              f"got {self.budget_sensitivity!r}")
+        if not _is_real(self.budget_sea_exponent) or not 0.0 <= self.budget_sea_exponent <= 20.0:
+            raise ValueError("budget_sea_exponent must be a number in [0, 20], "
+                             f"got {self.budget_sea_exponent!r}")
         if not _is_real(self.budget_min_remaining_s) or self.budget_min_remaining_s < 0.0:
             raise ValueError("budget_min_remaining_s must be a finite number >= 0 [s], "
                              f"got {self.budget_min_remaining_s!r}")
@@ -285,15 +307,20 @@ class BudgetController(WeightController):
         self._indices = collections.deque(
             (min(i, config.n_weights) for i in self._indices), maxlen=n)
 
-    def _converted_rate(self, pairs) -> float:
-        """Damage over the periods of ``pairs`` per second at the current index."""
+    def _converted_rate(self, pairs, sea_hs_m: float) -> float:
+        """Damage over the periods of ``pairs`` per second at the current index and in the
+        present sea state (significant wave height ``sea_hs_m``, 0 = not known)."""
         cfg: SupervisorConfig = self._config  # type: ignore[assignment]
+        q = cfg.budget_sea_exponent if sea_hs_m > 0.0 else 0.0
         damage_sum = 0.0
         weighted_s = 0.0
         for (before, _), (after, index_in_force) in itertools.pairwise(pairs):
             damage_sum += after.damage - before.damage
-            weighted_s += ((after.step_index - before.step_index) * cfg.step_s
-                           * math.exp(cfg.budget_sensitivity * (index_in_force - self._index)))
+            period_s = ((after.step_index - before.step_index) * cfg.step_s
+                        * math.exp(cfg.budget_sensitivity * (index_in_force - self._index)))
+            if q > 0.0 and after.sea_hs_m > 0.0 and after.sea_hs_m != sea_hs_m:
+                period_s *= (after.sea_hs_m / sea_hs_m) ** q
+            weighted_s += period_s
         return damage_sum / weighted_s
 
     def _decide(self, now: DamageSample) -> Decision:
@@ -313,7 +340,7 @@ class BudgetController(WeightController):
         if len(pairs) < 2:
             return result(i, ACTION_NONE, f"skip: no damage history within the last "
                                           f"{cfg.budget_window_steps} steps")
-        rate = self._converted_rate(pairs)
+        rate = self._converted_rate(pairs, now.sea_hs_m)
         remaining_s = max(cfg.target_time_s - now.time_s, 0.0)
         predicted = now.damage + rate * remaining_s
         activity = sum(s.u_applied_kV2 for s in self._samples if k - n_p < s.step_index <= k)

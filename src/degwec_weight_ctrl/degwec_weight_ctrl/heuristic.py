@@ -274,6 +274,9 @@ class DamageSample:
     """Accumulated damage ``J2(t_k)`` [-]."""
     u_applied_kV2: float
     """Input applied over the period ending at ``t_k`` (one sample) [kV^2]."""
+    sea_hs_m: float = 0.0
+    """Significant wave height of the sea state at ``t_k`` [m]; 0 = not known (the heuristic
+    does not use it; the budget rule converts its measured damage rate with it)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -330,22 +333,32 @@ class ControllerState:
             "index": int(self.index),
             "evaluations": int(self.evaluations),
             "changes": int(self.changes),
-            "samples": [[s.step_index, s.time_s, s.damage, s.u_applied_kV2]
+            "samples": [[s.step_index, s.time_s, s.damage, s.u_applied_kV2, s.sea_hs_m]
                         for s in self.samples],
         }
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ControllerState:
-        """Parse :meth:`to_dict` output; raises ValueError naming a malformed entry."""
+        """Parse :meth:`to_dict` output; raises ValueError naming a malformed entry.
+
+        A sample is ``[k, t, J2, u]`` or ``[k, t, J2, u, Hs]`` (states saved before the sea
+        state was an input have no Hs: 0, not known)."""
         try:
-            samples = tuple(
-                DamageSample(int(k), float(t), float(j2), float(u))
-                for k, t, j2, u in data.get("samples", ()))
+            samples = tuple(_sample_from_list(row) for row in data.get("samples", ()))
             return cls(index=int(data["index"]), samples=samples,
                        evaluations=int(data.get("evaluations", 0)),
                        changes=int(data.get("changes", 0)))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"malformed weight controller state {dict(data)!r}: {exc}") from exc
+
+
+def _sample_from_list(row) -> DamageSample:
+    values = list(row)
+    if len(values) not in (4, 5):
+        raise ValueError(f"sample {values!r}: expected [k, t_s, J2, u_kV2] or "
+                         "[k, t_s, J2, u_kV2, Hs_m]")
+    k, t, j2, u, *hs = values
+    return DamageSample(int(k), float(t), float(j2), float(u), float(hs[0]) if hs else 0.0)
 
 
 class WeightController:
@@ -470,7 +483,7 @@ class WeightController:
 
     # ------------------------------------------------------------------ the rule
     def update(self, step_index: int, time_s: float, damage: float,
-               u_applied: float) -> Decision:
+               u_applied: float, sea_hs_m: float = 0.0) -> Decision:
         """Record MPC step ``k`` and decide the index for the solve at ``t_k``.
 
         Parameters
@@ -483,6 +496,9 @@ class WeightController:
             Accumulated damage ``J2(t_k)`` [-].
         u_applied
             Input applied over the period that ended at ``t_k`` (one sample) [kV^2].
+        sea_hs_m
+            Significant wave height of the sea state at ``t_k`` [m], >= 0; 0 = not known.
+            Recorded with the sample; the heuristic does not use it.
 
         Returns
         -------
@@ -504,7 +520,11 @@ class WeightController:
         for name, value in (("time_s", time_s), ("damage", damage), ("u_applied", u_applied)):
             if not _is_real(value):
                 raise ValueError(f"{name} must be a finite number, got {value!r}")
-        sample = DamageSample(int(step_index), float(time_s), float(damage), float(u_applied))
+        if not _is_real(sea_hs_m) or sea_hs_m < 0.0:
+            raise ValueError(f"sea_hs_m must be a finite number >= 0 [m] (0 = not known), "
+                             f"got {sea_hs_m!r}")
+        sample = DamageSample(int(step_index), float(time_s), float(damage), float(u_applied),
+                              float(sea_hs_m))
         self._samples.append(sample)
         decision = self._decide(sample)
         if decision.changed:

@@ -179,6 +179,52 @@ def test_sensitivity_converts_the_window_to_the_current_index():
         assert decisions[8].damage_rate_per_s == pytest.approx(expected)
 
 
+def test_sea_exponent_converts_the_window_to_the_present_sea():
+    # q = 2: a sea of half the height gives a quarter of the rate.  Hs 0.2 m over steps 1-4
+    # at rate r/4, then Hs 0.4 m over steps 5-8 at rate r: at k = 8 the 8-step window,
+    # converted to the present 0.4 m, says exactly r (unconverted: (r/4 * 4 + r * 4) / 8).
+    r = 0.002
+    samples, j2 = [(0, 0.0, 0.0, 100.0, 0.2)], 0.0
+    for k in range(1, 9):
+        hs = 0.2 if k <= 4 else 0.4
+        j2 += r / 4 if hs == 0.2 else r
+        samples.append((k, float(k), j2, 100.0, hs))
+    base = dataclasses.replace(SMALL, budget_window_steps=8, budget_gain=0.01)
+    for q, expected in ((2.0, r), (0.0, 0.625 * r)):
+        ctrl = BudgetController(dataclasses.replace(base, budget_sea_exponent=q))
+        decisions = [ctrl.update(*s) for s in samples]
+        assert decisions[8].damage_rate_per_s == pytest.approx(expected)
+    # a height that is not known (0), now or in the window, leaves that period unconverted
+    unknown_now = [*samples[:8], (*samples[8][:4], 0.0)]
+    ctrl = BudgetController(dataclasses.replace(base, budget_sea_exponent=2.0))
+    assert [ctrl.update(*s) for s in unknown_now][8].damage_rate_per_s \
+        == pytest.approx(0.625 * r)
+    unknown_then = [(*s[:4], 0.0) if s[0] <= 4 else s for s in samples]
+    ctrl = BudgetController(dataclasses.replace(base, budget_sea_exponent=2.0))
+    assert [ctrl.update(*s) for s in unknown_then][8].damage_rate_per_s \
+        == pytest.approx(0.625 * r)
+
+
+def test_a_sea_that_rises_inside_the_window_lowers_the_index_at_once():
+    # A calm window (Hs 0.25 m, almost no damage) and a rough last quarter (Hs 0.45 m)
+    # with the damage rate the budget allows at index 6 there: unconverted the window's
+    # rate is a quarter of the allowed one (up by 1 at K = 1); converted with q = 8 it is
+    # about the allowed rate (hold).
+    f = (0.25 / 0.45) ** 8
+    allowed = 1.0 / (94.0 + 6.0 * f)   # = (1 - J2(8)) / 92 with J2(8) = (6 f + 2) allowed
+    samples, j2 = [(0, 0.0, 0.0, 100.0, 0.25)], 0.0
+    for k in range(1, 9):
+        calm = k <= 6
+        j2 += allowed * f if calm else allowed
+        samples.append((k, float(k), j2, 100.0, 0.25 if calm else 0.45))
+    cfg = dataclasses.replace(SMALL, budget_window_steps=8, eval_interval_steps=8)
+    _, plain = last(dataclasses.replace(cfg, budget_sea_exponent=0.0), samples)
+    _, converted = last(dataclasses.replace(cfg, budget_sea_exponent=8.0), samples)
+    assert plain.action == ACTION_INCREASE
+    assert converted.action == ACTION_HOLD and converted.index == 6
+    assert converted.damage_rate_per_s == pytest.approx(allowed, rel=1e-9)
+
+
 def test_near_the_end_the_budget_is_spread_over_the_minimum_remaining_time():
     # at t = 96 with 0.04 of 1.0 spent at 0.01/s: 0.96 over 4 s allows 0.24/s (up by the
     # clip); spread over at least 192 s it allows 0.005/s (down: round(ln 0.5) = -1)
@@ -204,6 +250,9 @@ def test_bad_inputs_leave_the_state_unchanged():
         ctrl.update(0, 0.0, 0.0, 100.0)
     with pytest.raises(ValueError, match="damage"):
         ctrl.update(1, 1.0, math.nan, 100.0)
+    for bad in (-0.1, math.inf, math.nan):
+        with pytest.raises(ValueError, match=r"sea_hs_m must be .*>= 0 \[m\]"):
+            ctrl.update(1, 1.0, 0.0, 100.0, bad)
     assert len(ctrl.history) == 1 and len(ctrl.snapshot().indices) == 1
 
 
@@ -231,6 +280,19 @@ def test_snapshot_restore_continues_identically():
     assert isinstance(second, BudgetController)
     assert head + _run(second, samples[13:]) == whole
     assert len({i for i, _, _ in whole}) > 2, "the index should move in this history"
+
+
+def test_state_keeps_the_sea_state_and_reads_states_saved_without_it():
+    ctrl = BudgetController(SMALL)
+    for k in range(3):
+        ctrl.update(k, float(k), 0.01 * k, 100.0, 0.3 + 0.05 * k)
+    data = json.loads(json.dumps(ctrl.snapshot().to_dict()))
+    assert [row[4] for row in data["samples"]] == [0.3, 0.35, 0.4]
+    assert state_from_dict(data) == ctrl.snapshot()
+    old = {**data, "samples": [row[:4] for row in data["samples"]]}   # saved before Hs
+    assert [s.sea_hs_m for s in state_from_dict(old).samples] == [0.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match=r"expected \[k, t_s, J2, u_kV2\] or"):
+        state_from_dict({**data, "samples": [[0, 0.0, 0.0, 1.0, 0.3, 9.0]]})
 
 
 def test_restore_from_a_heuristic_state_counts_samples_at_its_index():
@@ -296,7 +358,8 @@ def test_heuristic_through_the_supervisor_config_is_unchanged():
     ("budget_window_steps", 0), ("budget_window_steps", 2.0),
     ("budget_sensitivity", -0.1), ("budget_sensitivity", 11.0),
     ("budget_sensitivity", math.inf), ("budget_min_remaining_s", -1.0),
-    ("budget_min_remaining_s", math.nan),
+    ("budget_min_remaining_s", math.nan), ("budget_sea_exponent", -1.0),
+    ("budget_sea_exponent", 21.0), ("budget_sea_exponent", math.nan),
 ])
 def test_every_setting_is_validated_by_name(field, value):
     with pytest.raises(ValueError, match=field) as info:

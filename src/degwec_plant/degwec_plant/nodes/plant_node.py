@@ -31,6 +31,8 @@ back needs the instant the loop waits at), and arms the one state resend again.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
@@ -45,7 +47,7 @@ from degwec_plant.model import pto_torque
 from degwec_plant.nodes.wave_params import WAVE_PARAMS, wave_spec_from
 from degwec_plant.params import load_params
 from degwec_plant.plant_sim import PLANT_MODES, PlantSimulator
-from degwec_plant.scenario import make_wave_source
+from degwec_plant.scenario import make_wave_source, sea_height_at
 from degwec_ros import topics as itf
 from degwec_ros.cdr import encode_clock, encode_joint_state
 from degwec_ros.diagnostics import NodeDiagnostics, system_hardware_id
@@ -146,6 +148,7 @@ class PlantNode(Node):
         self._step = float(get("step_s"))
         self._t0 = float(get("t0"))
         source = make_wave_source(wave_spec_from(self), self._params)
+        self._sea_hs = functools.partial(sea_height_at, source)
         self._sim = PlantSimulator(self._params, self._step, source.excitation,
                                    mode=get("plant_mode"), substeps=int(get("substeps")),
                                    x0=x0, t0=self._t0)
@@ -242,7 +245,7 @@ class PlantNode(Node):
             stamp_ns, itf.STATE_JOINT_NAMES, [*sim.xi[:5], sim.u]))
         self._pub_costs.publish(named_values_bytes(
             stamp_ns, itf.COST_JOINT_NAMES,
-            [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum]))
+            [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum, self._sea_hs(t_k)]))
         self._published_at_ns = self._resend_from_ns = self._steady.now().nanoseconds
         self._resent = False
         self._pub_clock.publish(encode_clock(stamp_ns))
@@ -271,7 +274,8 @@ class PlantNode(Node):
         sim = self._sim
         self._pub_costs.publish(named_values_bytes(
             nanoseconds_from_seconds(self._t(self._k)), itf.COST_JOINT_NAMES,
-            [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum]))
+            [sim.J1, sim.J1_with_storage, sim.J2, sim.u, self._u_sum,
+             self._sea_hs(self._t(self._k))]))
         self.counters["costs_resends"] += 1
         self.counters["messages_published"] += 1
 

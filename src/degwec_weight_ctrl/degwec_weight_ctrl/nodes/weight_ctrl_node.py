@@ -11,8 +11,9 @@ Topics (absolute names under the read-only parameter ``topic_prefix``, default `
     ``position`` laid out as ``COST_JOINT_NAMES``; ``header.stamp`` = sim time ``t_k`` of the
     state after ``k`` steps: ``t_k = t_start_s + k * step_s``
     (:func:`degwec_ros.timegrid.step_index`); the rule gets that ``t_k``.
-    The damage is ``J2`` and the activity sample is ``u_applied_kV2`` (the input at the end
-    of the last period, i.e. the sample the MPC applied at ``t_k``).
+    The damage is ``J2``, the activity sample is ``u_applied_kV2`` (the input at the end
+    of the last period, i.e. the sample the MPC applied at ``t_k``) and the sea state is
+    ``sea_Hs_m`` (significant wave height at ``t_k``, 0 = not known; the budget rule's input).
 ``weight_ctrl/weights`` (sensor_msgs/JointState, ``LATCHED``) out
     ``name = [w1, w2]``, ``position = [w1, w2]``, ``header.stamp`` = the costs stamp.
 ``weight_ctrl/index`` (std_msgs/Int32, ``LATCHED``) out
@@ -122,6 +123,7 @@ MAX_STATE_FILE_BYTES = 10_000_000
 
 _DAMAGE = COST_JOINT_NAMES.index("J2")
 _U_APPLIED = COST_JOINT_NAMES.index("u_applied_kV2")
+_SEA_HS = COST_JOINT_NAMES.index("sea_Hs_m")
 _DEFAULTS = SupervisorConfig()
 
 
@@ -183,6 +185,9 @@ PARAMS = (
     ParamSpec("budget_sensitivity", _DEFAULTS.budget_sensitivity,
               "budget rule: d ln(damage rate) / d index, converts the window's damage to the "
               "current index (0 = no conversion)", low=0.0, high=10.0),
+    ParamSpec("budget_sea_exponent", _DEFAULTS.budget_sea_exponent,
+              "budget rule: d ln(damage rate) / d ln(Hs), converts the window's damage to the "
+              "present sea state of plant/costs (0 = no conversion)", low=0.0, high=20.0),
     ParamSpec("budget_min_remaining_s", _DEFAULTS.budget_min_remaining_s,
               "budget rule: spread the remaining budget over at least this time, so that an "
               "underspent budget is not rushed at the end (0 = the true remaining time) [s]",
@@ -377,7 +382,14 @@ class WeightCtrlNode(Node):
             self._answer(stamp_ns, k, math.nan, status=True)
             return
         damage = float(costs[_DAMAGE])
-        decision = self._controller.update(k, time_s, damage, float(costs[_U_APPLIED]))
+        try:
+            decision = self._controller.update(k, time_s, damage, float(costs[_U_APPLIED]),
+                                               float(costs[_SEA_HS]))
+        except ValueError as exc:  # e.g. a negative wave height: refused, state unchanged
+            self._drop(f"costs {exc} (at t = {time_s:.9g} s; weights kept)")
+            self._last_stamp_ns = stamp_ns
+            self._answer(stamp_ns, k, math.nan, status=True)
+            return
         self._last_stamp_ns = stamp_ns
         if decision.evaluated:
             self._last_evaluation = decision
