@@ -7,9 +7,10 @@
 # --write.
 # Live parameters (eval_interval_steps, damage_target, target_time_s, c_d, activity_threshold_kV2,
 # increase_every_evaluations, adaptive, budget_aim, budget_gain, budget_max_step,
-# budget_window_steps, budget_sensitivity, budget_sea_exponent, budget_min_remaining_s,
-# status_every_steps) may be changed at run time (ros2 param set /weight_ctrl NAME VALUE), the
-# others are fixed at start; an invalid value is refused with a reason.
+# budget_window_steps, budget_sensitivity, budget_sea_exponent, budget_max_index,
+# budget_min_remaining_s, status_every_steps) may be changed at run time (ros2 param set
+# /weight_ctrl NAME VALUE), the others are fixed at start; an invalid value is refused with a
+# reason.
 /**:
   ros__parameters:
     # the plant drives /clock (bool)
@@ -70,6 +71,9 @@
     # budget rule: d ln(damage rate) / d ln(Hs), converts the window's damage to the present sea
     # state of plant/costs (0 = no conversion) (double, 0 .. 20, live)
     budget_sea_exponent: 8.0
+    # budget rule: highest index it moves to (the least damage weight it uses; >= n_weights: no
+    # limit) (integer, 1 .. 1000, live)
+    budget_max_index: 12
     # budget rule: spread the remaining budget over at least this time, so that an underspent
     # budget is not rushed at the end (0 = the true remaining time) [s] (double, 0 .. 1e+12, live)
     budget_min_remaining_s: 300.0

@@ -162,6 +162,9 @@ class SupervisorConfig(WeightControllerConfig):
     budget_sea_exponent: float = 8.0
     """``q = d ln(damage rate) / d ln(Hs)`` used to convert the window's damage to the
     present sea state; 0 = no conversion."""
+    budget_max_index: int = 12
+    """Highest index the rule moves to (clipped to ``n_weights``): the least damage weight it
+    will use."""
     budget_min_remaining_s: float = 300.0
     """The allowed rate spreads the remaining budget over at least this time [s], so that an
     underspent budget is not rushed in the last minutes; 0 = the true remaining time."""
@@ -190,6 +193,9 @@ class SupervisorConfig(WeightControllerConfig):
         if not _is_real(self.budget_sea_exponent) or not 0.0 <= self.budget_sea_exponent <= 20.0:
             raise ValueError("budget_sea_exponent must be a number in [0, 20], "
                              f"got {self.budget_sea_exponent!r}")
+        if not _is_int(self.budget_max_index) or self.budget_max_index < 1:
+            raise ValueError(
+                f"budget_max_index must be an integer >= 1, got {self.budget_max_index!r}")
         if not _is_real(self.budget_min_remaining_s) or self.budget_min_remaining_s < 0.0:
             raise ValueError("budget_min_remaining_s must be a finite number >= 0 [s], "
                              f"got {self.budget_min_remaining_s!r}")
@@ -353,9 +359,13 @@ class BudgetController(WeightController):
             return result(i, ACTION_HOLD, reason, True, **numbers)
 
         def move(index: int, reason: str) -> Decision:
-            index = min(max(index, 1), cfg.n_weights)
+            # up to the highest index the rule uses (an index above it is only left downwards)
+            top = max(min(cfg.n_weights, cfg.budget_max_index), i)
+            capped = index > top and top < cfg.n_weights
+            index = min(max(index, 1), top)
             if index == i:
-                return hold(f"hold: {reason}, index already {i}")
+                return hold(f"hold: {reason}, index already {i}"
+                            + (" (budget_max_index)" if capped else ""))
             action = ACTION_DECREASE if index < i else ACTION_INCREASE
             return result(index, action, f"{action}: {reason}", True, **numbers)
 

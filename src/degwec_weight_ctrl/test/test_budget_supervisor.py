@@ -31,12 +31,12 @@ from degwec_weight_ctrl.heuristic import (
 CONFIG_FILE = Path(__file__).resolve().parents[1] / "config" / "weight_ctrl.yaml"
 
 #: Evaluate every 4 steps of 1 s; aim 1.0 * J_d = 1.0 at t = 100 s; the rate over the last 4
-#: steps; gain 1, clip 3, no index conversion; default weight set, index 6.
+#: steps; gain 1, clip 3, no index conversion, the whole default weight set, index 6.
 SMALL = SupervisorConfig(supervisor="budget", eval_interval_steps=4, step_s=1.0,
                          damage_target=1.0, target_time_s=100.0, budget_aim=1.0,
                          budget_gain=1.0, budget_max_step=3, budget_window_steps=4,
                          budget_sensitivity=0.0, budget_min_remaining_s=0.0,
-                         activity_threshold_kV2=50.0)
+                         budget_max_index=15, activity_threshold_kV2=50.0)
 
 
 def history_with_ratio(ratio: float, n_steps: int = 4, u: float = 100.0):
@@ -89,6 +89,29 @@ def test_moves_stop_at_the_ends_of_the_weight_set():
     samples, _ = history_with_ratio(math.exp(-5.0))
     _, d = last(dataclasses.replace(SMALL, initial_index=2), samples)
     assert d.index == 1 and d.action == ACTION_DECREASE
+
+
+def test_moves_up_stop_at_the_highest_index_the_rule_uses():
+    samples, _ = history_with_ratio(math.exp(5.0))            # up by the clip, 3
+    capped = dataclasses.replace(SMALL, budget_max_index=8)
+    _, d = last(capped, samples)
+    assert d.index == 8 and d.action == ACTION_INCREASE
+    _, d = last(dataclasses.replace(capped, initial_index=8), samples)
+    assert d.index == 8 and d.action == ACTION_HOLD and "(budget_max_index)" in d.reason
+    _, d = last(dataclasses.replace(capped, initial_index=8),
+                [(k, float(k), 0.0, 100.0) for k in range(5)])   # no damage: up, but capped
+    assert d.index == 8 and d.action == ACTION_HOLD
+    # an initial index above it is kept, and left only downwards
+    _, d = last(dataclasses.replace(capped, initial_index=10), samples)
+    assert d.index == 10 and d.action == ACTION_HOLD
+    samples, _ = history_with_ratio(math.exp(-2.0))
+    _, d = last(dataclasses.replace(capped, initial_index=10), samples)
+    assert d.index == 8 and d.action == ACTION_DECREASE
+    # above n_weights it is no limit
+    samples, _ = history_with_ratio(math.exp(5.0))
+    _, d = last(dataclasses.replace(SMALL, budget_max_index=99, initial_index=14), samples)
+    assert d.index == 15 and "budget_max_index" not in d.reason
+    assert SupervisorConfig().budget_max_index == 12
 
 
 def test_evaluates_only_at_multiples_of_the_interval():
@@ -360,6 +383,7 @@ def test_heuristic_through_the_supervisor_config_is_unchanged():
     ("budget_sensitivity", math.inf), ("budget_min_remaining_s", -1.0),
     ("budget_min_remaining_s", math.nan), ("budget_sea_exponent", -1.0),
     ("budget_sea_exponent", 21.0), ("budget_sea_exponent", math.nan),
+    ("budget_max_index", 0), ("budget_max_index", 2.5), ("budget_max_index", True),
 ])
 def test_every_setting_is_validated_by_name(field, value):
     with pytest.raises(ValueError, match=field) as info:

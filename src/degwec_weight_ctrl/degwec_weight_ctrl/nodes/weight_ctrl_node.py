@@ -188,6 +188,9 @@ PARAMS = (
     ParamSpec("budget_sea_exponent", _DEFAULTS.budget_sea_exponent,
               "budget rule: d ln(damage rate) / d ln(Hs), converts the window's damage to the "
               "present sea state of plant/costs (0 = no conversion)", low=0.0, high=20.0),
+    ParamSpec("budget_max_index", _DEFAULTS.budget_max_index,
+              "budget rule: highest index it moves to (the least damage weight it uses; "
+              ">= n_weights: no limit)", low=1, high=1000),
     ParamSpec("budget_min_remaining_s", _DEFAULTS.budget_min_remaining_s,
               "budget rule: spread the remaining budget over at least this time, so that an "
               "underspent budget is not rushed at the end (0 = the true remaining time) [s]",
