@@ -73,7 +73,7 @@
     budget_sea_exponent: 8.0
     # budget rule: highest index it moves to (the least damage weight it uses; >= n_weights: no
     # limit) (integer, 1 .. 1000, live)
-    budget_max_index: 12
+    budget_max_index: 14
     # budget rule: spread the remaining budget over at least this time, so that an underspent
     # budget is not rushed at the end (0 = the true remaining time) [s] (double, 0 .. 1e+12, live)
     budget_min_remaining_s: 300.0

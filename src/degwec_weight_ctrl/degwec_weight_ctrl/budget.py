@@ -67,12 +67,31 @@ budget evenly (tried against the quick climb of the first minutes) made the end 
 ``q`` is measured as well: fixed-index runs (indices 8 and 11, 1500 s, seed 2, nominal
 plant) on seven constant sea states with Hs 0.25-0.5 m and Tp 9.5-12.5 s give
 ``ln J2 = c + 0.42 i + 8.1 ln Hs + 0.7 ln Tp`` (residuals within +-0.43) for the six states
-with noticeable damage; the peak period adds little, so only Hs is used.  The damage is
-steep in Hs (at Tp 11.66 s: 0.0017, 0.048 and 0.29 at index 8 for Hs 0.25, 0.35 and 0.45 m),
-so a window that holds a calm spell says little about a rough present without the
-conversion: a calm of 1200 s that climbs to Hs 0.45 m ended at 1.18 J_d without it.  The
-sea state is an input of the rule, the significant wave height of the sea state at each
-step (a wave buoy's reading; the simulated plant reports its sea's, see ``plant/costs``).
+with noticeable damage; the peak period adds little there, so only Hs is used.  The damage
+is steep in Hs (at Tp 11.66 s: 0.0017, 0.048 and 0.29 at index 8 for Hs 0.25, 0.35 and
+0.45 m), so without the conversion a window that holds a calm spell reports a rate far below
+that of a sea that has risen since, and one that holds a rough spell a rate far above that
+of a sea that has calmed.  The seventh state, a short-period calm (Hs 0.25 m, Tp 9.5 s), has
+600 times less damage than the same height at 11.66 s, far below the fit: converted from
+such a calm, a rate is still too low, one reason for ``i_max`` below.  On seed 1 with the
+schedules of ``bench/seas/`` and ``config/seas/`` (``i_max`` = 15) the conversion moved the
+end from 0.64/0.60 to 0.76/0.71 J_d after a drop of the sea (J_d 0.3/0.5) and from
+0.96 to 0.99-1.00 with two rough spells, kept the storm and the rising sea in the band, and
+did not change the climb below.  The sea state is an input of the rule, the significant wave
+height of the sea state at each step (a wave buoy's reading; the simulated plant reports its
+sea's, see ``plant/costs``).
+
+``i_max`` keeps the rule off the largest energy weight, where the damage comes in bursts
+that no rate measured over a window foresees: on the paper's sea (the fixed-weight fronts of
+the generated seeds 1 and 3) the largest damage within one 25 s evaluation interval is
+0.29-0.30 at index 15, 0.19-0.20 at 14, 0.12-0.16 at 13 and 0.08-0.10 at 12, while index 15
+harvests 0.6 % more than 14 for 1.6 times the damage.  A calm sea (no damage) raises the
+index to the top, and a sea that then rises meets the device there: on a calm of 1200 s
+that climbs to Hs 0.45 m (``bench/seas/check_climb.csv``) one interval at index 15 cost
+0.34, and the run ended at 1.18 J_d for J_d = 0.3.  ``i_max`` = 12, 13 and 14 were compared
+on those schedules and on the stationary seeds 1-5 (docs/experiments.md): 12 underspends
+where the budget can only be spent at a high index between rough spells (0.63-0.84 J_d),
+14 ended every one of those runs at or below 1.03 J_d.
 
 The settings are those of :class:`~.heuristic.WeightControllerConfig` plus ``supervisor``,
 ``t_start_s`` and the ``budget_*`` gains: :class:`SupervisorConfig` (the heuristic ignores the
@@ -162,7 +181,7 @@ class SupervisorConfig(WeightControllerConfig):
     budget_sea_exponent: float = 8.0
     """``q = d ln(damage rate) / d ln(Hs)`` used to convert the window's damage to the
     present sea state; 0 = no conversion."""
-    budget_max_index: int = 12
+    budget_max_index: int = 14
     """Highest index the rule moves to (clipped to ``n_weights``): the least damage weight it
     will use."""
     budget_min_remaining_s: float = 300.0

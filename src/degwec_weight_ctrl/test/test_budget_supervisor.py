@@ -111,7 +111,7 @@ def test_moves_up_stop_at_the_highest_index_the_rule_uses():
     samples, _ = history_with_ratio(math.exp(5.0))
     _, d = last(dataclasses.replace(SMALL, budget_max_index=99, initial_index=14), samples)
     assert d.index == 15 and "budget_max_index" not in d.reason
-    assert SupervisorConfig().budget_max_index == 12
+    assert SupervisorConfig().budget_max_index == 14
 
 
 def test_evaluates_only_at_multiples_of_the_interval():
