@@ -17,6 +17,7 @@ import argparse
 import concurrent.futures
 import dataclasses
 import functools
+import math
 import sys
 from pathlib import Path
 
@@ -75,9 +76,13 @@ def main(argv: list[str] | None = None) -> int:
                         "'default' = the package defaults)")
     parser.add_argument("--heuristic", action="store_true", help="also run the heuristic")
     parser.add_argument("--targets", default="0.3,0.5", help="J_d values (default 0.3,0.5)")
+    parser.add_argument("--scale", type=float, default=1.0,
+                        help="torque scale of every sea (WaveSpec.scale; default 1)")
     parser.add_argument("--duration", type=float, default=3000.0)
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args(argv)
+    if not (math.isfinite(args.scale) and args.scale > 0):
+        parser.error(f"--scale {args.scale!r}: expected a finite number > 0")
     variants = args.variant or [{}]
     seeds = [int(v) for v in args.seeds.split(",") if v]
     schedules = ([""] if not args.no_stationary else []) + \
@@ -91,10 +96,12 @@ def main(argv: list[str] | None = None) -> int:
         for seed in seeds:
             for jd in targets:
                 scenario = Scenario(
-                    wave=WaveSpec(seed=seed, sea_schedule=sched), duration_s=args.duration,
+                    wave=WaveSpec(seed=seed, sea_schedule=sched, scale=args.scale),
+                    duration_s=args.duration,
                     plant="nominal", index=6, adaptive=True, supervisor="budget",
                     damage_target=jd, target_time_s=args.duration, eval_every_s=25.0)
-                sea = f"seed {seed}" + (f" {Path(sched).stem}" if sched else "")
+                sea = (f"seed {seed}" + (f" {Path(sched).stem}" if sched else "")
+                       + (f" x{args.scale:g}" if args.scale != 1.0 else ""))
                 for i, settings in enumerate(variants):
                     runs.append((f"variant {i}", sea, jd, scenario, settings))
                 if args.heuristic:
