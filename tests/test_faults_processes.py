@@ -268,15 +268,18 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
     assert sorted(set(states)) == list(range(n + 1)), "every instant's state is in the bag"
     gap = sorted(set(range(n)) - plans)
     # The gap: contiguous instants from the kill on, each one a recorded safe-input event
-    # with u = 0 applied; plans before and after it (the loop resumed).
-    assert gap and gap == list(range(gap[0], gap[-1] + 1)), gap
-    assert gap[0] in (k_kill, k_kill + 1) and gap[-1] < n - 1
-    assert set(gap) <= safe and len(safe) == safe_steps
+    # with u = 0 applied; plans before and after it (the loop resumed).  Every instant without
+    # a plan is in it; the restarted MPC's first plan may be in the bag for an instant of the
+    # gap too, when it came after the plant's plan timeout (the plant had applied u = 0).
+    events = sorted(safe)
+    assert events and events == list(range(events[0], events[-1] + 1)), events
+    assert events[0] in (k_kill, k_kill + 1) and events[-1] < n - 1
+    assert gap and set(gap) <= safe and len(safe) == safe_steps, (gap, events)
     assert all(applied[k + 1] == 0.0 for k in safe)
     assert min(plans) == 0 and max(plans) >= n - 1
     # The new MPC solved normally (its statuses are in the bag).
     solved_after = [status_values(msg) for name, k, msg in messages
-                    if name == itf.TOPIC_MPC_STATUS and k > gap[-1]]
+                    if name == itf.TOPIC_MPC_STATUS and k > events[-1]]
     assert solved_after and all(v["fallback"] == "none" for v in solved_after
                                 if "fallback" in v)
 
