@@ -410,8 +410,13 @@ class BretschneiderSea:
             # A row-wise sum, not a matrix-vector product: BLAS rounds a row differently
             # depending on how many rows it gets, and d(t) must not depend on which other
             # times it is evaluated with (the forecast cache relies on it).
-            out[lo:hi] = (np.sin(arg) * self._torque_amplitudes).sum(axis=1)
+            out[lo:hi] = (np.sin(arg) * self._torques_flat(tb)).sum(axis=1)
         return out.reshape(arr.shape)
+
+    def _torques_flat(self, tb: np.ndarray) -> np.ndarray:
+        """Torque amplitudes at the times ``tb``: constant here, ``(n_f,)``; a sea whose
+        state changes returns ``(len(tb), n_f)``, each row from its own time only."""
+        return self._torque_amplitudes
 
     def _phases_flat(self, tb: np.ndarray) -> np.ndarray:
         drift = np.sin(tb[:, None, None] * self._drift_rate[None] + self._drift_phase[None])
@@ -509,21 +514,10 @@ class ScheduledBretschneiderSea(BretschneiderSea):
             out += weight * bretschneider_spectrum(w, float(a), float(b))
         return out
 
-    def excitation(self, t: Any) -> np.ndarray:
-        """Excitation torque d(t) [N m] at times ``t`` [s] (any shape, vectorised).
-
-        Every value is computed from its own time only (element-wise products and row-wise
-        sums, as in :meth:`BretschneiderSea.excitation`).
-        """
-        arr = as_times(t)
-        flat = arr.reshape(-1)
-        out = np.empty(flat.size)
-        for lo, hi in self._blocks(flat.size):
-            tb = flat[lo:hi]
-            arg = tb[:, None] * self._omegas[None, :] + self._phases_flat(tb)
-            torque = self._amp_factor * self._amplitudes_flat(tb)
-            out[lo:hi] = (np.sin(arg) * torque).sum(axis=1)
-        return out.reshape(arr.shape)
+    def _torques_flat(self, tb: np.ndarray) -> np.ndarray:
+        # the schedule's amplitudes at each time: d(t) of :meth:`excitation` (inherited) is
+        # still computed from its own time only
+        return self._amp_factor * self._amplitudes_flat(tb)
 
     def _amplitudes_flat(self, tb: np.ndarray) -> np.ndarray:
         # spectrum_parameters of the schedule's state, inline (times already checked)

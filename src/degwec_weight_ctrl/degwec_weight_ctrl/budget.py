@@ -190,34 +190,35 @@ class SupervisorConfig(WeightControllerConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.supervisor not in SUPERVISORS:
-            raise ValueError(f"supervisor must be one of {', '.join(SUPERVISORS)}, "
-                             f"got {self.supervisor!r}")
-        if not _is_real(self.t_start_s):
-            raise ValueError(f"t_start_s must be a finite number [s], got {self.t_start_s!r}")
-        if not _is_real(self.budget_aim) or not 0.0 < self.budget_aim <= 1.5:
-            raise ValueError(f"budget_aim must be a number in (0, 1.5], got {self.budget_aim!r}")
-        if not _is_real(self.budget_gain) or not 0.0 < self.budget_gain <= 100.0:
-            raise ValueError(
-                f"budget_gain must be a number in (0, 100], got {self.budget_gain!r}")
-        if not _is_int(self.budget_max_step) or self.budget_max_step < 1:
-            raise ValueError(
-                f"budget_max_step must be an integer >= 1, got {self.budget_max_step!r}")
-        if not _is_int(self.budget_window_steps) or self.budget_window_steps < 1:
-            raise ValueError("budget_window_steps must be an integer >= 1, "
-                             f"got {self.budget_window_steps!r}")
-        if not _is_real(self.budget_sensitivity) or not 0.0 <= self.budget_sensitivity <= 10.0:
-            raise ValueError("budget_sensitivity must be a number in [0, 10], "
-                             f"got {self.budget_sensitivity!r}")
-        if not _is_real(self.budget_sea_exponent) or not 0.0 <= self.budget_sea_exponent <= 20.0:
-            raise ValueError("budget_sea_exponent must be a number in [0, 20], "
-                             f"got {self.budget_sea_exponent!r}")
-        if not _is_int(self.budget_max_index) or self.budget_max_index < 1:
-            raise ValueError(
-                f"budget_max_index must be an integer >= 1, got {self.budget_max_index!r}")
-        if not _is_real(self.budget_min_remaining_s) or self.budget_min_remaining_s < 0.0:
-            raise ValueError("budget_min_remaining_s must be a finite number >= 0 [s], "
-                             f"got {self.budget_min_remaining_s!r}")
+        real, whole = _is_real, _is_int
+        checks = (
+            ("supervisor", self.supervisor in SUPERVISORS,
+             f"one of {', '.join(SUPERVISORS)}"),
+            ("t_start_s", real(self.t_start_s), "a finite number [s]"),
+            ("budget_aim", real(self.budget_aim) and 0.0 < self.budget_aim <= 1.5,
+             "a number in (0, 1.5]"),
+            ("budget_gain", real(self.budget_gain) and 0.0 < self.budget_gain <= 100.0,
+             "a number in (0, 100]"),
+            ("budget_max_step", whole(self.budget_max_step) and self.budget_max_step >= 1,
+             "an integer >= 1"),
+            ("budget_window_steps",
+             whole(self.budget_window_steps) and self.budget_window_steps >= 1,
+             "an integer >= 1"),
+            ("budget_sensitivity",
+             real(self.budget_sensitivity) and 0.0 <= self.budget_sensitivity <= 10.0,
+             "a number in [0, 10]"),
+            ("budget_sea_exponent",
+             real(self.budget_sea_exponent) and 0.0 <= self.budget_sea_exponent <= 20.0,
+             "a number in [0, 20]"),
+            ("budget_max_index", whole(self.budget_max_index) and self.budget_max_index >= 1,
+             "an integer >= 1"),
+            ("budget_min_remaining_s",
+             real(self.budget_min_remaining_s) and self.budget_min_remaining_s >= 0.0,
+             "a finite number >= 0 [s]"),
+        )
+        for name, ok, expected in checks:
+            if not ok:
+                raise ValueError(f"{name} must be {expected}, got {getattr(self, name)!r}")
 
 
 @dataclasses.dataclass(frozen=True)
