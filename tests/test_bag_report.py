@@ -15,11 +15,10 @@ from degwec_bringup.report import (
     default_report_dir,
     describe_run,
     load_bag,
-    overview_figure,
-    run_title,
     summarize,
     write_report,
 )
+from degwec_bringup.report_figures import overview_figure, run_title
 from degwec_ros import topics as interfaces
 
 pytest.importorskip("rosbags")

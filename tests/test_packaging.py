@@ -250,6 +250,7 @@ ROS_CORE = {"degwec_ros.timegrid", "degwec_ros.cdr"}
 ROS_SIDE = {
     "degwec_bringup": (
         "report.py",             # its topic names come from degwec_ros.topics (rclpy QoS)
+        "report_figures.py",     # the same, and it draws report.py's data
         "bag/ros_glue.py",       # rclpy message types of the recorded topics
         "runner/",               # degwec run: starts and watches the node processes
         "cli/",                  # the commands (degwec run, record, replay ...)
