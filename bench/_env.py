@@ -9,7 +9,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-_missing = [m for m in ("rclpy", "degwec_bringup") if importlib.util.find_spec(m) is None]
+_missing = [m for m in ("rclpy", "degwec_cli") if importlib.util.find_spec(m) is None]
 if _missing:
     _script = Path(sys.argv[0]).name
     sys.exit(f"{_script}: cannot import {', '.join(_missing)} with {sys.executable}: activate "

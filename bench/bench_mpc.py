@@ -11,7 +11,7 @@ import sys
 
 import _env  # noqa: F401 - first: a clear message outside the project's environment
 
-from degwec_bringup.cli.main import main as degwec
+from degwec_cli.main import main as degwec
 
 
 def main(argv=None) -> int:

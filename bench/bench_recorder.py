@@ -174,14 +174,14 @@ def _proc_stats(pid: int) -> tuple[float, float]:
 
 
 def _start_recorder(bag: Path, compression: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "degwec_bringup.nodes.recorder_node", "--ros-args",
+    cmd = [sys.executable, "-m", "degwec_bag.nodes.recorder_node", "--ros-args",
            "-p", f"bag_path:={bag}", "-p", f"namespace:={NS}", "-p", "include_clock:=true",
            "-p", f"compression:={compression}", "--log-level", "warn"]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
 def _recorded(bag: Path) -> int:
-    from degwec_bringup.bag import read_metadata
+    from degwec_bag import read_metadata
 
     return read_metadata(bag).message_count
 
@@ -221,7 +221,7 @@ def measure(rate: float, seconds: float, compression: str, workdir: Path,
 
 
 def main(argv=None) -> int:
-    from degwec_bringup.bag import COMPRESSIONS, DEFAULT_COMPRESSION
+    from degwec_bag import COMPRESSIONS, DEFAULT_COMPRESSION
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rates", default="2000,10000,20000,30000,40000",

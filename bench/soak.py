@@ -42,7 +42,7 @@ PROCESS_NAMES = {
     "degwec_plant.nodes.wave_node": "wave",
     "degwec_mpc.nodes.mpc_node": "mpc",
     "degwec_weight_ctrl.nodes.weight_ctrl_node": "weight_ctrl",
-    "degwec_bringup.nodes.recorder_node": "recorder",
+    "degwec_bag.nodes.recorder_node": "recorder",
 }
 
 
@@ -157,7 +157,7 @@ PUBLISHED_COUNTERS = {
 
 def bag_counts(bag: Path, prefix: str) -> dict[str, int]:
     """Per-topic message counts of a closed (or repaired) bag, relative names."""
-    from degwec_bringup.bag import read_metadata
+    from degwec_bag import read_metadata
 
     meta = read_metadata(bag)
     out = {}
@@ -177,7 +177,7 @@ def run(args: argparse.Namespace) -> dict:
     tag = f"/soak_{os.getpid()}"
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    command = [sys.executable, "-m", "degwec_bringup.cli.main", "run", "--duration",
+    command = [sys.executable, "-m", "degwec_cli.main", "run", "--duration",
                str(args.duration), "--horizon", str(args.horizon), "--topic-prefix", tag,
                "--out", str(out), "--quiet", "--plan-timeout", str(args.plan_timeout)]
     if args.domain_id is not None:

@@ -23,9 +23,10 @@ from pathlib import Path
 
 import _env  # noqa: F401  (outside the virtual environment: one line saying how to get in)
 
-from degwec_bringup.closed_loop import make_weight_controller, run_closed_loop
-from degwec_bringup.experiments.weight_study import BAND
-from degwec_plant.scenario import Scenario, WaveSpec
+from degwec_experiments.weight_study import BAND
+from degwec_plant.wave_spec import WaveSpec
+from degwec_system.closed_loop import make_weight_controller, run_closed_loop
+from degwec_system.scenario import Scenario
 from degwec_weight_ctrl.budget import SupervisorConfig
 
 SETTINGS = {f.name: f.type for f in dataclasses.fields(SupervisorConfig)

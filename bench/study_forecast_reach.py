@@ -17,8 +17,9 @@ import sys
 import _env  # noqa: F401  (outside the virtual environment: one line saying how to get in)
 import numpy as np
 
-from degwec_bringup.closed_loop import run_closed_loop
-from degwec_plant.scenario import Scenario, WaveSpec, make_forecaster
+from degwec_plant.wave_spec import WaveSpec, make_forecaster
+from degwec_system.closed_loop import run_closed_loop
+from degwec_system.scenario import Scenario
 
 
 class ReachForecast:

@@ -20,7 +20,7 @@ import yaml
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
-from degwec_bringup.cli.main import main as degwec_main
+from degwec_cli.main import main as degwec_main
 from degwec_plant.params import ParameterError, load_params
 from degwec_plant.wave_records import RecordFormatError, WaveRecord
 

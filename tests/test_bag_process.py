@@ -17,7 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from degwec_bringup.bag import BagFormatError, BagReader, read_metadata, repair_bag  # noqa: E402
+from degwec_bag import BagFormatError, BagReader, read_metadata, repair_bag  # noqa: E402
 from degwec_ros import topics as interfaces  # noqa: E402
 
 NS = "/degwec_proc"
@@ -26,7 +26,7 @@ STATUS = f"{NS}/recorder/status"
 
 
 def start_recorder(bag, *extra):
-    cmd = [sys.executable, "-m", "degwec_bringup.nodes.recorder_node", "--ros-args",
+    cmd = [sys.executable, "-m", "degwec_bag.nodes.recorder_node", "--ros-args",
            "-p", f"bag_path:={bag}", "-p", f"namespace:={NS}", "-p", "include_clock:=false",
            "-p", f"expected_topics:=['{STATE}']", "-p", "discovery_period_s:=0.05",
            "-p", "chunk_size:=2048", "-p", "flush_interval_s:=0.2", *extra]
@@ -136,7 +136,7 @@ def test_a_kill_at_any_moment_of_the_close_leaves_a_repairable_bag(tmp_path):
     # the close) and repair; each cut recovers every message of the complete chunks.
     import struct
 
-    from degwec_bringup.bag import BagWriter
+    from degwec_bag import BagWriter
 
     def cdr(value):
         return b"\x00\x01\x00\x00" + struct.pack("<i", value)

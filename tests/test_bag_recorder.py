@@ -15,9 +15,9 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Int32  # noqa: E402
 
-from degwec_bringup.bag import BagReader  # noqa: E402
-from degwec_bringup.nodes.recorder_node import RecorderNode  # noqa: E402
-from degwec_bringup.nodes.replay_node import BagPlayer  # noqa: E402
+from degwec_bag import BagReader  # noqa: E402
+from degwec_bag.nodes.recorder_node import RecorderNode  # noqa: E402
+from degwec_bag.nodes.replay_node import BagPlayer  # noqa: E402
 from degwec_ros import topics as interfaces  # noqa: E402
 
 NS = "/degwec_test"

@@ -9,16 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from degwec_bringup.bag import BagWriter
-from degwec_bringup.cli import report as cli_report
-from degwec_bringup.report import (
+from degwec_bag import BagWriter
+from degwec_cli import report as cli_report
+from degwec_experiments.report import (
     default_report_dir,
     describe_run,
     load_bag,
     summarize,
     write_report,
 )
-from degwec_bringup.report_figures import overview_figure, run_title
+from degwec_experiments.report_figures import overview_figure, run_title
 from degwec_ros import topics as interfaces
 
 pytest.importorskip("rosbags")

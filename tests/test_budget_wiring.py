@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import pytest
 
-from degwec_bringup.closed_loop import make_weight_controller
-from degwec_bringup.experiments.sweep import closed_loop_case
-from degwec_bringup.experiments.weight_study import adaptive_cases
-from degwec_bringup.runner.node_params import RunOptions, node_parameters
+from degwec_experiments.sweep import closed_loop_case
+from degwec_experiments.weight_study import adaptive_cases
 from degwec_plant import scenario as scenario_module
-from degwec_plant.scenario import Scenario, ScenarioError, WaveSpec
+from degwec_plant.wave_spec import ScenarioError, WaveSpec
+from degwec_system.closed_loop import make_weight_controller
+from degwec_system.node_params import RunOptions, node_parameters
+from degwec_system.scenario import Scenario
 from degwec_weight_ctrl import budget
 from degwec_weight_ctrl.budget import BudgetController, SupervisorConfig
 from degwec_weight_ctrl.heuristic import WeightController

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from degwec_bringup.cli.main import main as degwec
+from degwec_cli.main import main as degwec
 
 EXCERPT = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
 REFERENCE_J1_MJ = -3.665672235652791

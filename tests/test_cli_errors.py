@@ -26,9 +26,9 @@ from pathlib import Path
 
 import pytest
 
-from degwec_bringup.cli.main import BROKEN_PIPE_STATUS
-from degwec_bringup.cli.main import main as degwec_main
-from degwec_bringup.cli.paths import OutputError, check_dir, check_file, replacing, writing_into
+from degwec_cli.main import BROKEN_PIPE_STATUS
+from degwec_cli.main import main as degwec_main
+from degwec_cli.paths import OutputError, check_dir, check_file, replacing, writing_into
 from degwec_plant.wave_records import RecordFormatError, WaveRecord
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,7 +36,7 @@ EXCERPT = ROOT / "tests" / "data" / "wave_records_excerpt.csv"
 #: The installed console script next to this interpreter (the venv's), else the module.
 DEGWEC = ([str(Path(sys.executable).with_name("degwec"))]
           if Path(sys.executable).with_name("degwec").exists()
-          else [sys.executable, "-m", "degwec_bringup.cli.main"])
+          else [sys.executable, "-m", "degwec_cli.main"])
 #: A directory in which no process, root included, can create anything.
 NO_WRITE = Path("/sys")
 
@@ -205,7 +205,7 @@ def test_simulate_writes_summary_and_trace_in_one_piece_into_new_directories(tmp
 
 
 def test_an_interrupted_command_ends_with_one_line_and_status_130(monkeypatch, capsys):
-    from degwec_bringup.cli import simulate as cli_simulate
+    from degwec_cli import simulate as cli_simulate
 
     def interrupted(args):
         raise KeyboardInterrupt
@@ -267,8 +267,8 @@ def test_commands_refuse_a_binary_wave_record_in_one_line(argv, tmp_path, capsys
 
 def _write_bag(path: Path) -> Path:
     """A small bag: ``/t/early`` (latched, one message at 0 s), ``/t/steady`` (0..2 s)."""
-    from degwec_bringup.bag import BagWriter
-    from degwec_bringup.bag import qos as bag_qos
+    from degwec_bag import BagWriter
+    from degwec_bag import qos as bag_qos
 
     def int32(value: int) -> bytes:
         return b"\x00\x01\x00\x00" + struct.pack("<i", value)
@@ -314,7 +314,7 @@ class _Terminal(io.StringIO):
 
 
 def test_progress_never_shows_nan_and_ends_lines_off_a_terminal():
-    from degwec_bringup.cli.simulate import _Progress
+    from degwec_cli.simulate import _Progress
 
     log = io.StringIO()
     progress = _Progress(log)
@@ -335,7 +335,7 @@ def test_progress_never_shows_nan_and_ends_lines_off_a_terminal():
 
 
 def test_sweep_progress_never_shows_nan():
-    from degwec_bringup.experiments.sweep import SweepProgress
+    from degwec_experiments.sweep import SweepProgress
 
     log = io.StringIO()
     progress = SweepProgress(log)

@@ -8,13 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from degwec_bringup.closed_loop import run_closed_loop
-from degwec_bringup.experiments import sweep
+from degwec_experiments import sweep
 from degwec_plant.ar_forecast import ArForecaster
 from degwec_plant.excitation import OutOfRecordError
 from degwec_plant.forecast_skill import SkillTracker
 from degwec_plant.params import default_params
-from degwec_plant.scenario import Scenario, WaveSpec, make_wave_source
+from degwec_plant.wave_spec import WaveSpec, make_wave_source
+from degwec_system.closed_loop import run_closed_loop
+from degwec_system.scenario import Scenario
 
 EXCERPT = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
 RECORD = WaveSpec(record=str(EXCERPT), column="seed_4_Nm")

@@ -20,8 +20,9 @@ from types import SimpleNamespace
 
 import pytest
 
-from degwec_bringup.experiments import sweep
-from degwec_plant.scenario import Scenario, WaveSpec
+from degwec_experiments import sweep
+from degwec_plant.wave_spec import WaveSpec
+from degwec_system.scenario import Scenario
 
 RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")
 DEGWEC = Path(sys.executable).with_name("degwec")

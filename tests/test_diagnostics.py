@@ -53,7 +53,7 @@ class _Reader:
 
 def test_every_node_reports_a_well_formed_status_on_diagnostics(ros_context, executor,
                                                                  tmp_path):
-    from degwec_bringup.nodes.recorder_node import RecorderNode
+    from degwec_bag.nodes.recorder_node import RecorderNode
     from degwec_mpc.nodes.mpc_node import MpcNode
     from degwec_plant.nodes.plant_node import PlantNode
     from degwec_plant.nodes.wave_node import WaveNode

@@ -6,7 +6,7 @@ tests, tools and benchmarks for two kinds of references and checks each one:
 - file paths ending in ``.py``, ``.md``, ``.yaml`` or ``.launch.py`` that contain a ``/``
   (``src/degwec_plant/degwec_plant/model.py``, ``degwec_ros/cdr.py``, ``docs/performance.md``):
   some file of the repository must end with that path;
-- dotted names of the project (``degwec_plant.scenario.WaveSpec``, ``degwec_ros.timegrid``):
+- dotted names of the project (``degwec_plant.wave_spec.WaveSpec``, ``degwec_ros.timegrid``):
   the longest importable module prefix must exist and the rest must be attributes of it.
 
 So a module that moves or is renamed cannot leave a stale name behind in a docstring.
@@ -106,8 +106,8 @@ def test_every_named_file_and_module_exists():
 
 
 @pytest.mark.parametrize("ref, exists", [
-    ("degwec_plant.scenario.WaveSpec", True),
-    ("degwec_plant.scenario.NoSuchThing", False),
+    ("degwec_plant.wave_spec.WaveSpec", True),
+    ("degwec_plant.wave_spec.NoSuchThing", False),
     ("degwec_plant.no_such_module", False),
 ])
 def test_the_name_check_tells_a_stale_name_from_a_good_one(ref, exists):

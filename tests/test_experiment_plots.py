@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from degwec_bringup.experiments.ground_truth import GroundTruth
-from degwec_bringup.experiments.plots import (
+from degwec_experiments.ground_truth import GroundTruth
+from degwec_experiments.plots import (
     ground_truth_figure,
     horizon_comparison_figure,
     horizon_study_figure,
@@ -18,7 +18,7 @@ from degwec_bringup.experiments.plots import (
     weight_front_figure,
     weight_study_figure,
 )
-from degwec_plant.scenario import WaveSpec
+from degwec_plant.wave_spec import WaveSpec
 
 plt = pytest.importorskip("matplotlib.pyplot")
 

@@ -13,15 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from degwec_bringup.closed_loop import run_closed_loop
-from degwec_bringup.experiments import sweep
-from degwec_bringup.experiments.ground_truth import shrinking_horizon_inputs, solve_ground_truth
-from degwec_bringup.experiments.horizon_study import analyse, deviation, horizon_cases
-from degwec_bringup.experiments.pareto import PAPER_W2, front_rows, is_monotone, pareto_cases
+from degwec_experiments import sweep
+from degwec_experiments.ground_truth import shrinking_horizon_inputs, solve_ground_truth
+from degwec_experiments.horizon_study import analyse, deviation, horizon_cases
+from degwec_experiments.pareto import PAPER_W2, front_rows, is_monotone, pareto_cases
 from degwec_mpc.config import MpcConfig
 from degwec_mpc.controller import MpcController
 from degwec_plant.params import default_params
-from degwec_plant.scenario import Scenario, WaveSpec, make_wave_source
+from degwec_plant.wave_spec import WaveSpec, make_wave_source
+from degwec_system.closed_loop import run_closed_loop
+from degwec_system.scenario import Scenario
 
 RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")
 WAVE = WaveSpec(record=RECORD, column="seed_1_Nm")
@@ -108,7 +109,7 @@ def test_horizon_study_against_ground_truth(tmp_path, ground_truth):
     gt_case, loops = horizon_cases(WAVE, [10.0, 30.0], window_s=WINDOW, t0=T0, step_s=STEP,
                                    w2=WEIGHTS[1], mpc_options=VM, ocp_options=VM)
     results = sweep.run_cases([gt_case, *loops.values()], tmp_path, jobs=1)
-    from degwec_bringup.experiments.ground_truth import GroundTruth
+    from degwec_experiments.ground_truth import GroundTruth
 
     gt = GroundTruth.from_dict(results[gt_case.key]["result"])
     np.testing.assert_allclose(gt.u, ground_truth.u, atol=1e-9)
@@ -259,7 +260,7 @@ def test_dask_gives_the_same_results_as_the_local_pool(tmp_path, dask_client):
 # commands
 # ------------------------------------------------------------------------------------------
 def _degwec(argv: list[str]) -> int:
-    from degwec_bringup.cli.main import main
+    from degwec_cli.main import main
 
     return main(argv)
 
@@ -349,7 +350,7 @@ def test_commands_refuse_bad_input(tmp_path, capsys):
 def test_the_sea_schedule_option_reaches_every_sea_of_a_sweep():
     import argparse
 
-    from degwec_bringup.experiments.options import add_wave_arguments, waves_from_args
+    from degwec_cli.study_options import add_wave_arguments, waves_from_args
 
     schedule = str(Path(__file__).resolve().parents[1] / "src" / "degwec_plant" / "config"
                    / "seas" / "rising_3000s.yaml")
@@ -364,7 +365,7 @@ def test_the_sea_schedule_option_reaches_every_sea_of_a_sweep():
 
 
 def test_duration_is_fitted_to_the_record():
-    from degwec_bringup.experiments.options import fit_duration
+    from degwec_cli.study_options import fit_duration
 
     duration, note = fit_duration([WAVE], 0.0, 3000.0, 60.0, 0.5)
     end = make_wave_source(WAVE, default_params()).t_end

@@ -32,14 +32,13 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from degwec_bringup.closed_loop import run_closed_loop
 from degwec_mpc.config import MpcConfig
 from degwec_mpc.controller import BUSY_STATUS, TIME_LIMIT_STATUS, MpcController
 from degwec_mpc.nodes.mpc_node import MpcNode
 from degwec_plant.nodes.plant_node import PlantNode
 from degwec_plant.nodes.wave_node import WaveNode
 from degwec_plant.params import default_params
-from degwec_plant.scenario import Scenario, WaveSpec
+from degwec_plant.wave_spec import WaveSpec
 from degwec_ros import topics as itf
 from degwec_ros.messages import (
     named_values_msg,
@@ -48,6 +47,8 @@ from degwec_ros.messages import (
     trajectory_msg,
 )
 from degwec_ros.timegrid import nanoseconds_from_stamp, step_index
+from degwec_system.closed_loop import run_closed_loop
+from degwec_system.scenario import Scenario
 from degwec_weight_ctrl.nodes.weight_ctrl_node import WeightCtrlNode
 
 pytestmark = pytest.mark.ros

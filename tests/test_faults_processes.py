@@ -42,14 +42,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from degwec_bringup.bag import BagReader
-from degwec_bringup.runner.monitor import RunMonitor
-from degwec_bringup.runner.node_params import RunOptions, node_commands
-from degwec_bringup.runner.supervisor import SystemRun
-from degwec_plant.scenario import Scenario
+from degwec_bag import BagReader
 from degwec_ros import topics as itf
 from degwec_ros.messages import status_values
 from degwec_ros.timegrid import step_index
+from degwec_system.monitor import RunMonitor
+from degwec_system.node_params import RunOptions, node_commands
+from degwec_system.processes import SystemRun
+from degwec_system.scenario import Scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -285,7 +285,7 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
 
 
 def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_bringup.cli.main", *args]
+    return [sys.executable, "-m", "degwec_cli.main", *args]
 
 
 def _run_args(tag: str, duration: float, horizon: float = 10.0) -> list[str]:
@@ -559,7 +559,7 @@ def test_runner_keeps_dds_discovery_on_this_host_unless_network(tmp_path, networ
                                                                 monkeypatch):
     """The children's environment: LOCALHOST discovery by default (checked on the command
     environment the runner builds, without starting ROS)."""
-    from degwec_bringup.runner import supervisor as runner
+    from degwec_system import processes as runner
 
     seen = {}
 

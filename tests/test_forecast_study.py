@@ -13,16 +13,16 @@ from pathlib import Path
 
 import pytest
 
-from degwec_bringup.experiments import sweep
-from degwec_bringup.experiments.forecast_study import (
+from degwec_experiments import sweep
+from degwec_experiments.forecast_study import (
     FORECAST_MODELS,
     forecast_cases,
     run_skill,
     skill_bands,
     study_rows,
 )
-from degwec_bringup.experiments.sweep import EXECUTION_LOG, run_cases
-from degwec_plant.scenario import WaveSpec
+from degwec_experiments.sweep import EXECUTION_LOG, run_cases
+from degwec_plant.wave_spec import WaveSpec
 
 RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")
 WAVE = WaveSpec(record=RECORD, column="seed_1_Nm")
@@ -33,7 +33,7 @@ VM = {"codegen": "none"}
 
 
 def _degwec(argv: list[str]) -> int:
-    from degwec_bringup.cli.main import main
+    from degwec_cli.main import main
 
     return main(argv)
 

@@ -4,7 +4,7 @@
 
 * the launch file is read as source (its AST names the nodes, the respawning ones, the
   parameter files, the end-of-run handler);
-* what it decides lives in :mod:`degwec_bringup.launch_args` (plain Python) and is tested
+* what it decides lives in :mod:`degwec_system.launch_plan` (plain Python) and is tested
   here directly: the parameters a launch gives each node equal those of ``degwec run`` with
   the equivalent options, apart from the documented differences;
 * the plant's ``exit_on_finish`` (which ends a launch) and the precedence of the launch's
@@ -27,11 +27,11 @@ import pytest
 import yaml
 from conftest import spin_until
 
-from degwec_bringup import launch_args
-from degwec_bringup.cli.run import add_arguments, run_options_from_args
-from degwec_bringup.cli.simulate import add_scenario_arguments, scenario_from_args
-from degwec_bringup.launch_args import ARGUMENTS, LaunchArgumentError, launch_plan
-from degwec_bringup.runner.node_params import RunOptions, node_parameters
+from degwec_cli.run import add_arguments, run_options_from_args
+from degwec_cli.simulate import add_scenario_arguments, scenario_from_args
+from degwec_system import launch_plan as launch_args
+from degwec_system.launch_plan import ARGUMENTS, LaunchArgumentError, launch_plan
+from degwec_system.node_params import RunOptions, node_parameters
 
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / "src"
@@ -46,7 +46,7 @@ EXPECTED_NODES = {
     "mpc": ("degwec_mpc", "degwec-mpc"),
     "weight_ctrl": ("degwec_weight_ctrl", "degwec-weight-ctrl"),
 }
-RECORDER = ("recorder", "degwec_bringup", "degwec-recorder")
+RECORDER = ("recorder", "degwec_bag", "degwec-recorder")
 CLOCK_SOURCE = "plant"  # publishes /clock, never on sim time itself; its exit ends the launch
 RESPAWN = {"wave", "mpc", "weight_ctrl"}
 #: arguments the launch file had before the scenario arguments; they keep working
@@ -89,7 +89,11 @@ def test_launch_file_names_the_nodes_and_the_respawning_ones():
     assert nodes == EXPECTED_NODES
     assert tuple(_module_constant("RECORDER")) == RECORDER
     assert _module_constant("CLOCK_SOURCE") == CLOCK_SOURCE
-    assert set(_module_constant("RESPAWN")) == RESPAWN
+    # the respawned nodes are degwec run's, defined once
+    (assign,) = [n for n in _tree().body if isinstance(n, ast.Assign)
+                 and any(getattr(t, "id", None) == "RESPAWN" for t in n.targets)]
+    assert ast.unparse(assign.value) == "RESPAWNED"
+    assert set(launch_args.RESPAWNED) == RESPAWN
 
 
 def test_launch_file_declares_every_argument_and_the_parameter_files():
@@ -99,7 +103,7 @@ def test_launch_file_declares_every_argument_and_the_parameter_files():
     assert any(ast.unparse(loop.iter) == "ARGUMENTS" and ast.unparse(loop.target) == "argument"
                for loop in loops), "expected `for argument in ARGUMENTS:` declaring them"
     text = LAUNCH_FILE.read_text()
-    assert "from degwec_bringup.launch_args import" in text
+    assert "from degwec_system.launch_plan import" in text
     assert "FindPackageShare(package)" in text and '"config"' in text
 
 
@@ -235,7 +239,7 @@ def test_launch_gives_each_node_the_parameters_of_degwec_run(case, tmp_path):
 
 def test_the_launch_differs_from_degwec_run_only_by_the_monitor_and_the_documented_keys(
         tmp_path):
-    from degwec_bringup.runner.node_params import node_commands
+    from degwec_system.node_params import node_commands
 
     bag = str(tmp_path / "bag")
     plan = launch_plan({"record": "true", "bag_path": bag, "adaptive": "true"},

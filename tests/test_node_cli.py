@@ -17,7 +17,7 @@ import pytest
 import yaml
 from rclpy.parameter import Parameter
 
-from degwec_bringup.nodes import recorder_node, replay_node
+from degwec_bag.nodes import recorder_node, replay_node
 from degwec_mpc.nodes import mpc_node
 from degwec_plant.nodes import plant_node, wave_node
 from degwec_weight_ctrl.nodes import weight_ctrl_node
@@ -30,8 +30,8 @@ EXECUTABLES = {
     "degwec-wave": ("degwec_plant.nodes.wave_node", wave_node.PARAMS),
     "degwec-mpc": ("degwec_mpc.nodes.mpc_node", mpc_node.PARAMS),
     "degwec-weight-ctrl": ("degwec_weight_ctrl.nodes.weight_ctrl_node", weight_ctrl_node.PARAMS),
-    "degwec-recorder": ("degwec_bringup.nodes.recorder_node", recorder_node.PARAMS),
-    "degwec-replay": ("degwec_bringup.nodes.replay_node", replay_node.PARAMS),
+    "degwec-recorder": ("degwec_bag.nodes.recorder_node", recorder_node.PARAMS),
+    "degwec-replay": ("degwec_bag.nodes.replay_node", replay_node.PARAMS),
 }
 
 

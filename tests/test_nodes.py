@@ -22,17 +22,18 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from degwec_bringup.closed_loop import run_closed_loop
-from degwec_bringup.runner.monitor import RunMonitor
 from degwec_mpc.nodes.mpc_node import MpcNode
 from degwec_mpc.solution import SOLVER_SUCCESS
 from degwec_plant.forecast_skill import SkillTracker
 from degwec_plant.nodes.plant_node import PlantNode
 from degwec_plant.nodes.wave_node import WaveNode, skill_values
 from degwec_plant.params import default_params
-from degwec_plant.scenario import Scenario, WaveSpec, make_forecaster, make_wave_source
+from degwec_plant.wave_spec import WaveSpec, make_forecaster, make_wave_source
 from degwec_ros import topics as itf
 from degwec_ros.messages import named_values_msg, stamp_from_seconds, trajectory_msg
+from degwec_system.closed_loop import run_closed_loop
+from degwec_system.monitor import RunMonitor
+from degwec_system.scenario import Scenario
 from degwec_weight_ctrl.nodes.weight_ctrl_node import WeightCtrlNode
 
 pytestmark = pytest.mark.ros

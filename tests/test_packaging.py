@@ -1,4 +1,4 @@
-"""Packaging checks: package.xml / setup.py / setup.cfg of the four ament_python packages.
+"""Packaging checks: package.xml / setup.py / setup.cfg of the ament_python packages.
 
 The static tests read the packaging files and scan each package's modules for imports, so a
 missing ``exec_depend`` or ``install_requires`` entry, a console script that points nowhere or
@@ -27,7 +27,10 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / "src"
 WORKSPACE = REPO / "ros_ws"
-PACKAGES = ("degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl", "degwec_bringup")
+PACKAGES = ("degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl", "degwec_bag",
+            "degwec_system", "degwec_experiments", "degwec_cli", "degwec_bringup")
+#: packages that hold no Python module (launch files and configuration only)
+DATA_ONLY = {"degwec_bringup"}
 
 #: console script -> package that must provide it
 CONSOLE_SCRIPTS = {
@@ -35,9 +38,9 @@ CONSOLE_SCRIPTS = {
     "degwec-plant": "degwec_plant",
     "degwec-mpc": "degwec_mpc",
     "degwec-weight-ctrl": "degwec_weight_ctrl",
-    "degwec-recorder": "degwec_bringup",
-    "degwec-replay": "degwec_bringup",
-    "degwec": "degwec_bringup",
+    "degwec-recorder": "degwec_bag",
+    "degwec-replay": "degwec_bag",
+    "degwec": "degwec_cli",
 }
 
 #: ROS packages a module may import (besides any package with a share/<name>/package.xml
@@ -242,19 +245,32 @@ LAYERS = {
     "degwec_plant": {"degwec_ros"},
     "degwec_mpc": {"degwec_ros", "degwec_plant"},
     "degwec_weight_ctrl": {"degwec_ros"},
-    "degwec_bringup": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl"},
+    "degwec_bag": {"degwec_ros"},
+    "degwec_system": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl",
+                      "degwec_bag"},
+    "degwec_experiments": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl",
+                           "degwec_bag", "degwec_system"},
+    "degwec_cli": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl",
+                   "degwec_bag", "degwec_system", "degwec_experiments"},
+    "degwec_bringup": {"degwec_system"},
 }
 #: core modules of degwec_ros (the rest of that package is ROS glue by definition)
 ROS_CORE = {"degwec_ros.timegrid", "degwec_ros.cdr"}
 #: modules outside nodes/ that are ROS glue all the same, each for the reason given
 ROS_SIDE = {
-    "degwec_bringup": (
+    "degwec_bag": (
+        "ros_glue.py",           # rclpy message types of the recorded topics
+    ),
+    "degwec_system": (
+        "processes.py",          # degwec run: starts and watches the node processes
+        "monitor.py",            # the run's own node that watches the plant
+    ),
+    "degwec_experiments": (
         "report.py",             # its topic names come from degwec_ros.topics (rclpy QoS)
         "report_figures.py",     # the same, and it draws report.py's data
-        "bag/ros_glue.py",       # rclpy message types of the recorded topics
-        "runner/",               # degwec run: starts and watches the node processes
-        "cli/",                  # the commands (degwec run, record, replay ...)
-        "launch_args.py",        # the launch file's arguments, checked like degwec run's
+    ),
+    "degwec_cli": (
+        "",                      # the commands (degwec run, record, replay ...): all of it
     ),
 }
 
@@ -319,6 +335,9 @@ def test_the_core_of_each_package_needs_no_rclpy(pkg):
         return False
 
     core = [p for p in _modules(pkg) if not is_glue(p)]
+    if pkg in DATA_ONLY or ROS_SIDE.get(pkg) == ("",):
+        assert not core
+        return
     assert core, f"{pkg} has no core module"
     problems = [f"{p.relative_to(REPO)} imports {m}"
                 for p in core for m in sorted(_imported_at_import_time(p)) if needs_rclpy(m)]

@@ -14,8 +14,8 @@ import yaml
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
-from degwec_bringup.nodes.recorder_node import RecorderNode
-from degwec_bringup.nodes.replay_node import BagPlayer
+from degwec_bag.nodes.recorder_node import RecorderNode
+from degwec_bag.nodes.replay_node import BagPlayer
 from degwec_mpc.nodes.mpc_node import MpcNode
 from degwec_plant.nodes.plant_node import PlantNode
 from degwec_plant.nodes.wave_node import WaveNode
@@ -84,7 +84,7 @@ def test_check_finds_a_file_that_differs(tmp_path, monkeypatch):
 
 
 def _small_bag(path: Path) -> Path:
-    from degwec_bringup.bag import BagWriter
+    from degwec_bag import BagWriter
 
     with BagWriter(path) as bag:
         bag.write("/t/steady", "std_msgs/msg/Int32", b"\x00\x01\x00\x00" + struct.pack("<i", 1),

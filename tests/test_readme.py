@@ -55,7 +55,7 @@ def test_the_readme_parameter_table_of_each_node_is_the_generators_output(node):
 
 
 def test_every_cli_command_is_documented():
-    from degwec_bringup.cli.main import COMMANDS
+    from degwec_cli.main import COMMANDS
 
     missing = [c for c in COMMANDS if f"degwec {c}" not in README and f"`{c}`" not in README]
     assert not missing
@@ -128,7 +128,7 @@ def test_the_readme_has_command_examples():
 
 @pytest.mark.parametrize("argv", EXAMPLES, ids=[" ".join(a)[:60] for a in EXAMPLES])
 def test_every_degwec_example_is_a_real_command_with_real_options(argv):
-    from degwec_bringup.cli.main import COMMANDS, build_parser
+    from degwec_cli.main import COMMANDS, build_parser
 
     assert argv[0] in COMMANDS
     try:
@@ -143,7 +143,7 @@ def test_every_degwec_example_is_a_real_command_with_real_options(argv):
 def test_every_command_the_readme_names_exists():
     from importlib.metadata import entry_points
 
-    from degwec_bringup.cli.main import COMMANDS
+    from degwec_cli.main import COMMANDS
 
     scripts = {e.name for e in entry_points(group="console_scripts")}
     named = set(re.findall(r"(?<![\w/-])degwec ([a-z][a-z-]*)", README))
@@ -196,7 +196,7 @@ def test_a_bench_script_outside_the_environment_says_how_to_get_in():
 def test_the_check_case_snippet_shows_what_the_command_prints(capsys):
     """The README's console block: its command, run as written, prints its lines (the solve
     and wall times, which vary, compared as numbers of the same kind)."""
-    from degwec_bringup.cli.main import main as degwec
+    from degwec_cli.main import main as degwec
 
     block = next(b for b in _code_blocks("console") if "wave_records_excerpt" in b)
     command, *shown = block.replace("\\\n", " ").strip().splitlines()

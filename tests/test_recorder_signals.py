@@ -3,7 +3,7 @@ closed bag whose metadata.yaml agrees with its MCAP file (read with the project'
 with rosbags), and every message acknowledged before the signal is in it, in order.
 
 The recorder is started as ``degwec run`` starts it (``python -m
-degwec_bringup.nodes.recorder_node --ros-args -p bag_path:=... -p namespace:=...``); one case
+degwec_bag.nodes.recorder_node --ros-args -p bag_path:=... -p namespace:=...``); one case
 stops ``degwec record``, which runs the same node in-process.
 """
 
@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Int32  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
-from degwec_bringup.bag import BagReader  # noqa: E402
+from degwec_bag import BagReader  # noqa: E402
 from degwec_ros import topics as interfaces  # noqa: E402
 
 NS = "/degwec_sig"
@@ -101,12 +101,12 @@ def source(ros_context, executor):
 def start(bag, log, command: str) -> subprocess.Popen:
     expected = ",".join(f"'{t}'" for t in TYPES)
     if command == "recorder_node":
-        cmd = [sys.executable, "-m", "degwec_bringup.nodes.recorder_node", "--ros-args",
+        cmd = [sys.executable, "-m", "degwec_bag.nodes.recorder_node", "--ros-args",
                "-p", f"bag_path:={bag}", "-p", f"namespace:={NS}",
                "-p", "include_clock:=false", "-p", f"expected_topics:=[{expected}]",
                "-p", "discovery_period_s:=0.05"]
     else:
-        cmd = [sys.executable, "-m", "degwec_bringup.cli.main", "record", "-o", str(bag),
+        cmd = [sys.executable, "-m", "degwec_cli.main", "record", "-o", str(bag),
                "--namespace", NS, "--no-clock", "--expected-topics", *TYPES]
     return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                             stdin=subprocess.DEVNULL)

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from degwec_bringup.cli.simulate import add_scenario_arguments, scenario_from_args
-from degwec_bringup.closed_loop import make_weight_controller, run_closed_loop
+from degwec_cli.simulate import add_scenario_arguments, scenario_from_args
+from degwec_system.closed_loop import make_weight_controller, run_closed_loop
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -35,7 +35,7 @@ def _processes_with(tag: str) -> list[str]:
 
 
 def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_bringup.cli.main", *args]
+    return [sys.executable, "-m", "degwec_cli.main", *args]
 
 
 def _domain() -> str:

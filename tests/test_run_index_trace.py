@@ -29,7 +29,7 @@ RUNS = 3
 
 
 def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_bringup.cli.main", *args]
+    return [sys.executable, "-m", "degwec_cli.main", *args]
 
 
 def _trace_and_summary(tmp_path: Path, name: str, *args: str) -> tuple[list[str], dict]:

@@ -13,10 +13,10 @@ import os
 
 import pytest
 
-from degwec_bringup.runner import supervisor as runner
-from degwec_bringup.runner.node_params import RunOptions, node_commands
-from degwec_bringup.runner.ros_env import inspect_command
-from degwec_plant.scenario import Scenario
+from degwec_system import processes as runner
+from degwec_system.node_params import RunOptions, node_commands
+from degwec_system.ros_env import inspect_command
+from degwec_system.scenario import Scenario
 
 SCENARIO = Scenario(duration_s=1.0, horizon_s=5.0, plant="nominal")
 
@@ -134,7 +134,7 @@ def test_a_namespace_that_does_not_hold_the_whole_run_is_refused(options, messag
      "topic prefix '/degwec': expected the namespace '/run1'"),
 ])
 def test_degwec_run_refuses_a_namespace_that_would_not_hold_the_run(args, message, capsys):
-    from degwec_bringup.cli import main as cli
+    from degwec_cli import main as cli
 
     assert cli.main(["run", "--duration", "1", "--quiet", *args]) == 2
     assert message in capsys.readouterr().err

@@ -14,10 +14,11 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
-from degwec_bringup.bag import BagReader
-from degwec_bringup.experiments import sweep
-from degwec_plant.scenario import Scenario, WaveSpec
+from degwec_bag import BagReader
+from degwec_experiments import sweep
+from degwec_plant.wave_spec import WaveSpec
 from degwec_ros.timegrid import step_index
+from degwec_system.scenario import Scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

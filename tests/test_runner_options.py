@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from degwec_bringup.runner.node_params import RunOptions, node_commands
-from degwec_plant.scenario import Scenario
+from degwec_system.node_params import RunOptions, node_commands
+from degwec_system.scenario import Scenario
 
 
 def _mpc_parameter(options: RunOptions, name: str):

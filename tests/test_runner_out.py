@@ -13,16 +13,15 @@ from pathlib import Path
 
 import pytest
 
-from degwec_bringup.cli import main as cli
-from degwec_bringup.runner.node_params import RunOptions
-from degwec_bringup.runner.supervisor import check_run
-from degwec_plant.scenario import Scenario
+from degwec_cli import main as cli
+from degwec_system.node_params import RunOptions, check_run
+from degwec_system.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_bringup.cli.main", *args]
+    return [sys.executable, "-m", "degwec_cli.main", *args]
 
 
 def _previous_run(out: Path) -> None:
@@ -93,7 +92,7 @@ def test_overwrite_takes_the_old_bags_report_with_it_but_not_a_foreign_file(caps
     assert code == 2 and f"--overwrite: {report} holds what a run does not write (mine.txt)" \
         in err
     (report / "mine.txt").unlink()
-    from degwec_bringup.cli.run import _check_removable
+    from degwec_cli.run import _check_removable
 
     assert _check_removable([report], str(out / "bag")) == ""
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import signal
 import subprocess
 
-from degwec_bringup.runner import supervisor as runner
-from degwec_bringup.runner.supervisor import SystemRun
+from degwec_system import processes as runner
+from degwec_system.processes import SystemRun
 
 
 class _FakeChild:

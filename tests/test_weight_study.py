@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from degwec_bringup.experiments.sweep import Case
-from degwec_bringup.experiments.weight_study import (
+from degwec_experiments.sweep import Case
+from degwec_experiments.weight_study import (
     BAND,
     adaptive_rows,
     damage_at,

@@ -3,29 +3,17 @@
 <package format="3">
   <name>degwec_bringup</name>
   <version>0.1.0</version>
-  <description>Runner, command-line interface, MCAP recorder/replayer, reports and launch files of the DEG-WEC system.</description>
+  <description>Launch file of the DEG-WEC system.</description>
   <maintainer email="degwec-maintainers@users.noreply.github.com">DEG-WEC MPC maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>degwec_ros</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>degwec_system</exec_depend>
   <exec_depend>degwec_plant</exec_depend>
   <exec_depend>degwec_mpc</exec_depend>
   <exec_depend>degwec_weight_ctrl</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>trajectory_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-
-  <test_depend>python3-pytest</test_depend>
+  <exec_depend>degwec_bag</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

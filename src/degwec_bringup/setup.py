@@ -1,41 +1,26 @@
-"""ament_python package degwec_bringup: also installable with pip into a virtual environment."""
+"""ament_python package degwec_bringup: the launch file of the DEG-WEC system (no Python
+modules; what it starts and how is decided by :mod:`degwec_system.launch_plan`)."""
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import setup
 
 PACKAGE = 'degwec_bringup'
 
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=find_packages(exclude=['test']),
+    packages=[],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
-        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
     ],
-    # rclpy and the message packages come from the ROS distribution (or the
-    # ros-jazzy-* wheels); only plain Python dependencies are listed here.
-    install_requires=[
-        'setuptools', 'numpy', 'pyyaml', 'mcap', 'mcap-ros2-support', 'zstandard', 'lz4',
-        'matplotlib',
-    ],
-    # `colcon test` runs pytest on test/ (the package's pure-core tests)
-    extras_require={'test': ['pytest']},
+    install_requires=['setuptools'],
     zip_safe=True,
     maintainer='DEG-WEC MPC maintainers',
     maintainer_email='degwec-maintainers@users.noreply.github.com',
-    description=('Runner, command-line interface, MCAP recorder/replayer, reports and '
-                 'launch files of the DEG-WEC system.'),
+    description='Launch file of the DEG-WEC system.',
     license='Apache-2.0',
     python_requires='>=3.10',
-    entry_points={
-        'console_scripts': [
-            'degwec = degwec_bringup.cli.main:main',
-            'degwec-recorder = degwec_bringup.nodes.recorder_node:main',
-            'degwec-replay = degwec_bringup.nodes.replay_node:main',
-        ],
-    },
 )

@@ -8,9 +8,9 @@
     ros2 launch degwec_bringup degwec.launch.py --show-args      # every argument
 
 Starts ``wave`` and ``plant`` (degwec_plant), ``mpc`` (degwec_mpc), ``weight_ctrl``
-(degwec_weight_ctrl) and, with ``record:=true``, ``recorder`` (degwec_bringup).  The
+(degwec_weight_ctrl) and, with ``record:=true``, ``recorder`` (degwec_bag).  The
 scenario arguments are the scenario options of ``degwec run`` (``--wave-record`` ->
-``wave_record:=``); :mod:`degwec_bringup.launch_args` turns them into the same node
+``wave_record:=``); :mod:`degwec_system.launch_plan` turns them into the same node
 parameters as ``degwec run`` and checks them before anything starts.  Each node reads its
 parameter file ``share/<package>/config/<node>.yaml`` (``<node>_params:=FILE`` for another)
 and then the parameters the arguments give (written to ``<launch log dir>/degwec/``), which
@@ -38,8 +38,9 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from degwec_bringup.launch_args import (
+from degwec_system.launch_plan import (
     ARGUMENTS,
+    RESPAWNED,
     default_text,
     launch_plan,
     shutdown_reason,
@@ -55,12 +56,12 @@ NODES = (
     ("weight_ctrl", "degwec_weight_ctrl", "degwec-weight-ctrl"),
 )
 #: the optional recorder (its parameters are given here; its shipped file is not loaded)
-RECORDER = ("recorder", "degwec_bringup", "degwec-recorder")
+RECORDER = ("recorder", "degwec_bag", "degwec-recorder")
 #: the node that publishes /clock and ends the launch when it exits
 CLOCK_SOURCE = "plant"
 #: the nodes started again when they die (the plant is the run; a new recorder would need
-#: a new bag)
-RESPAWN = ("wave", "mpc", "weight_ctrl")
+#: a new bag): those of degwec run
+RESPAWN = RESPAWNED
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -289,7 +289,7 @@ def time_system(duration_s: float, extra_args: Sequence[str] = ()) -> dict[str, 
     """
     out: dict[str, Any] = {"duration_s": duration_s}
     for command in ("simulate", "run"):
-        cmd = [sys.executable, "-m", "degwec_bringup.cli.main", command, "--duration",
+        cmd = [sys.executable, "-m", "degwec_cli.main", command, "--duration",
                str(duration_s), *extra_args]
         start = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ))

@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from degwec_plant.scenario import ScenarioError, WaveSpec, make_wave_source
 from degwec_plant.sea_schedule import (
     MAX_OUTSIDE_VARIANCE,
     SeaSchedule,
@@ -25,6 +24,7 @@ from degwec_plant.seas import (
     ScheduledBretschneiderSea,
     bretschneider_spectrum,
 )
+from degwec_plant.wave_spec import ScenarioError, WaveSpec, make_wave_source
 
 SHIPPED = Path(__file__).resolve().parents[1] / "config" / "seas"
 PAPER_HS, PAPER_TP = sea_state_of(0.0032, 0.1054)

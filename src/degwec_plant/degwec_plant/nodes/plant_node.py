@@ -47,7 +47,7 @@ from degwec_plant.model import pto_torque
 from degwec_plant.nodes.wave_params import WAVE_PARAMS, wave_spec_from
 from degwec_plant.params import load_params
 from degwec_plant.plant_sim import PLANT_MODES, PlantSimulator
-from degwec_plant.scenario import make_wave_source, sea_height_at
+from degwec_plant.wave_spec import make_wave_source, sea_height_at
 from degwec_ros import topics as itf
 from degwec_ros.cdr import encode_clock, encode_joint_state
 from degwec_ros.diagnostics import NodeDiagnostics, system_hardware_id

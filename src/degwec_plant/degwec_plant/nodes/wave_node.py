@@ -25,7 +25,7 @@ from degwec_plant.excitation import WaveError
 from degwec_plant.forecast_skill import SkillTracker, band_edges_for
 from degwec_plant.nodes.wave_params import WAVE_PARAMS, wave_spec_from
 from degwec_plant.params import load_params
-from degwec_plant.scenario import (
+from degwec_plant.wave_spec import (
     AR_FIELDS,
     FORECASTS,
     WaveSpec,

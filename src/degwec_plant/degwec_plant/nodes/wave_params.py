@@ -21,9 +21,9 @@ WAVE_PARAMS = (
 
 
 def wave_spec_from(node: Node, **forecast):
-    """The :class:`~degwec_plant.scenario.WaveSpec` described by the wave parameters, with
+    """The :class:`~degwec_plant.wave_spec.WaveSpec` described by the wave parameters, with
     the forecast fields ``forecast`` (of the wave node; the plant node gives none)."""
-    from degwec_plant.scenario import WaveSpec
+    from degwec_plant.wave_spec import WaveSpec
 
     get = node.get_parameter
     return WaveSpec(record=get("wave_record").value, column=get("wave_column").value,

@@ -1,1 +1,0 @@
-"""Runner, command line, MCAP recorder/replayer, reports and launch files of the DEG-WEC."""

@@ -1,0 +1,184 @@
+"""``degwec simulate``: the offline closed loop (no ROS), and the scenario options it shares.
+
+The scenario options defined here (:func:`add_scenario_arguments`,
+:func:`scenario_from_args`) are reused by ``degwec run`` so both commands accept the same
+flags and build the same :class:`~degwec_system.scenario.Scenario`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from degwec_plant.wave_spec import ScenarioError
+from degwec_system.options import (
+    FORECAST_OPTIONS,
+    SCENARIO_OPTIONS,
+    Option,
+    forecast_fields,
+    scenario_from_options,
+)
+from degwec_system.scenario import Scenario
+
+__all__ = ["add_arguments", "main", "add_scenario_arguments", "scenario_from_args", "add_option",
+           "print_summary", "write_summary", "check_output_arguments",
+           "add_forecast_arguments", "forecast_from_args"]
+
+
+def add_option(group, option: Option, **overrides) -> None:
+    """One row of :mod:`degwec_system.options` as an argparse option (``--name-with-dashes``,
+    dest ``name``)."""
+    kw: dict = {"dest": option.name, "default": option.default, "help": option.help}
+    if option.kind == "bool":
+        kw["action"] = "store_true"
+    elif option.kind == "choice":
+        kw["choices"] = option.choices
+    else:
+        kw["type"] = {"int": int, "str": str}.get(option.kind, float)
+    if option.metavar and option.kind != "bool":
+        kw["metavar"] = option.metavar
+    kw.update(overrides)
+    group.add_argument(option.flag, **kw)
+
+
+def add_forecast_arguments(group, model: bool = True, forecast_error: float = 0.0) -> None:
+    """The forecast model and its options (scenario commands and the experiment commands).
+
+    ``model=False``: only the options of the models, for a command that runs several
+    (``forecast-study``); ``forecast_error`` is the default of ``--forecast-error``.
+    """
+    for option in FORECAST_OPTIONS:
+        if option.name == "forecast" and not model:
+            continue
+        overrides = {"default": forecast_error} if option.name == "forecast_error" else {}
+        add_option(group, option, **overrides)
+
+
+def forecast_from_args(args: argparse.Namespace) -> dict:
+    """The WaveSpec forecast fields of :func:`add_forecast_arguments`' options."""
+    return forecast_fields(vars(args))
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options describing one closed-loop scenario (shared by simulate and run)."""
+    groups: dict[str, object] = {}
+    for option in SCENARIO_OPTIONS:
+        if option.group not in groups:
+            groups[option.group] = parser.add_argument_group(option.group)
+        add_option(groups[option.group], option)
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """Build the scenario; raises :class:`ScenarioError` with the offending option."""
+    return scenario_from_options(vars(args))
+
+
+def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--summary", metavar="FILE", default="",
+                        help="write the summary JSON here")
+    parser.add_argument("--trace", metavar="FILE", default="",
+                        help="write the per-step trace CSV here")
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    add_output_arguments(parser)
+
+
+def check_output_arguments(args: argparse.Namespace) -> None:
+    """Refuse, before the run, output options naming paths that cannot be created.
+
+    Checks ``--summary`` and ``--trace`` (files) and, where the command has them, ``--out``,
+    ``--bag`` and ``--log-dir`` (directories); raises
+    :class:`~degwec_cli.paths.OutputError`.
+    """
+    from degwec_cli.paths import check_dir, check_file
+
+    for option, attr, check in (("--out", "out", check_dir),
+                                ("--summary", "summary", check_file),
+                                ("--trace", "trace", check_file),
+                                ("--bag", "bag", check_dir),
+                                ("--log-dir", "log_dir", check_dir)):
+        value = getattr(args, attr, "")
+        if value:
+            check(value, option)
+
+
+def write_summary(path: str, summary: dict, option: str = "--summary") -> None:
+    """Write the summary JSON in one piece (see :func:`~degwec_cli.paths.replacing`)."""
+    from degwec_cli.paths import replacing
+
+    with replacing(path, option) as tmp:
+        tmp.write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def print_summary(summary: dict, stream=None) -> None:
+    stream = stream or sys.stdout  # looked up at call time (it may have been replaced)
+    s = summary
+    print(f"J1 = {s['J1_MJ']:.6f} MJ (with storage {s['J1_with_storage_MJ']:.6f} MJ), "
+          f"J2 = {s['J2']:.6g}, {s['mpc_steps']} steps over {s['duration_s']:g} s", file=stream)
+    ms = s["solve_ms"]
+    print(f"solve time median {ms['median']:.1f} ms, p95 {ms['p95']:.1f} ms, "
+          f"max {ms['max']:.1f} ms; failures {s['solver_failures']}, fallbacks "
+          f"{s['fallbacks']}; final index {s['final_index']} ({s['index_changes']} changes); "
+          f"wall time {s['wall_time_s']:.1f} s", file=stream)
+    skill = s.get("forecast_skill")
+    forecast = s.get("scenario", {}).get("wave", {}).get("forecast", "perfect")
+    if skill and forecast != "perfect":  # (the perfect forecast's is 1)
+        bands = ", ".join(f"{band} {'n/a' if value is None else f'{value:.3f}'}"
+                          for band, value in skill.items())
+        print(f"forecast {forecast}: skill by lead {bands}",
+              file=stream)
+
+
+class _Progress:
+    """Progress of a closed loop (steps done, elapsed, time left) on standard error.
+
+    On a terminal one line rewritten in place at most twice a second; otherwise (a pipe, a
+    log file) a full line every 5 s.  The time left is shown once a step has been timed.
+    """
+
+    def __init__(self, stream=None) -> None:
+        import time
+
+        self._time = time.monotonic
+        self._start = self._time()
+        self._last: float | None = None
+        self._stream = stream or sys.stderr
+        self._tty = bool(getattr(self._stream, "isatty", lambda: False)())
+        self._every = 0.5 if self._tty else 5.0
+
+    def __call__(self, done: int, total: int) -> None:
+        now = self._time()
+        if done < total and self._last is not None and now - self._last < self._every:
+            return
+        self._last = now
+        elapsed = now - self._start
+        left = f"{elapsed / done * (total - done):6.1f} s" if done else "     - s"
+        end = "\n" if done == total or not self._tty else "\r"
+        print(f"  step {done}/{total}  elapsed {elapsed:6.1f} s  left {left}",
+              end=end, file=self._stream, flush=True)
+
+
+def main(args: argparse.Namespace) -> int:
+    from degwec_cli.paths import replacing
+    from degwec_plant.excitation import WaveError
+    from degwec_plant.params import ParameterError
+    from degwec_system.closed_loop import run_closed_loop, write_trace_csv
+
+    try:
+        scenario = scenario_from_args(args)
+        check_output_arguments(args)
+        result = run_closed_loop(scenario, progress=None if args.quiet else _Progress())
+    except (ScenarioError, WaveError, ParameterError, ValueError) as exc:
+        print(f"degwec simulate: error: {exc}", file=sys.stderr)
+        return 2
+    if args.summary:
+        write_summary(args.summary, result.summary)
+    if args.trace:
+        with replacing(args.trace, "--trace") as tmp:
+            write_trace_csv(tmp, result.rows)
+    print_summary(result.summary)
+    return 0

@@ -1,0 +1,318 @@
+"""The figures of a recorded run: the overview of ``degwec report`` and its title.
+
+:func:`overview_figure` draws, with whatever topics are present, the flap angle, the input u
+(applied and planned) with the damage threshold, the excitation, J1, the sea state (from
+``wave/status``, else from the schedule the run's summary names), J2 with the damage target,
+the weight index where it changes and the MPC solve time; :func:`plot_run` writes it and the
+solve-time histogram as PNG files; :func:`run_title` says in one or two lines what run it was
+(from :func:`degwec_experiments.report.describe_run`).  The data side (loading a bag, the summary,
+the run description) is :mod:`degwec_experiments.report`.
+
+Public API: :func:`run_title`, :func:`overview_figure`, :func:`plot_run`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from degwec_experiments.report import (
+    DAMAGE_THRESHOLD_KV2,
+    TopicData,
+    _changes,
+    _series,
+    describe_run,
+)
+from degwec_ros import topics as interfaces
+
+__all__ = ["run_title", "overview_figure", "plot_run"]
+
+
+def _sea_state_series(series: dict[str, tuple[np.ndarray, np.ndarray]],
+                      info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray,
+                                                     np.ndarray] | None:
+    """(t, Hs, Tp) of the sea over the run: from ``wave/status`` in the bag, else from the
+    schedule file the run's summary names (if it can be read); None without either."""
+    if "Hs_m" in series and "Tp_s" in series:
+        t, hs = series["Hs_m"]
+        t_tp, tp = series["Tp_s"]
+        if t.size == t_tp.size:
+            return t, hs, tp
+    schedule_path = info.get("sea_schedule")
+    clock = series.get("J2") or series.get("theta_rad")
+    if not schedule_path or clock is None or not clock[0].size:
+        return None
+    from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule
+
+    try:
+        schedule = load_sea_schedule(schedule_path)
+    except SeaScheduleError:
+        return None
+    t = np.linspace(float(clock[0][0]), float(clock[0][-1]), 500)
+    hs, tp = schedule.state(t)
+    return t, hs, tp
+
+
+def _sea_text(info: dict[str, Any]) -> str:
+    """The sea in a few words: the record's file name and column, or the generator's seed."""
+    label = str(info.get("sea") or "")
+    if not label:
+        return ""
+    if label.startswith("bretschneider seed "):
+        text = f"Bretschneider sea, seed {label.removeprefix('bretschneider seed ')}"
+    else:
+        record, _, column = label.rpartition(":")
+        text = f"wave record {Path(record).name}, {column}" if record else label
+    scale = info.get("wave_scale")
+    if scale is not None and scale != 1.0:
+        text += f" x{scale:g}"
+    if info.get("forecast") == "ar":
+        text += ", causal AR forecast"
+    elif info.get("forecast_error"):
+        text += f", forecast error {info['forecast_error']:g}"
+    return text
+
+
+def _weights_text(info: dict[str, Any]) -> str:
+    mode = info.get("weights")
+    if mode == "adaptive":
+        text = "adaptive weights"
+        if "damage_target" in info:
+            text += f": J_d = {info['damage_target']:g}"
+            if "target_time_s" in info:
+                text += f" at t_bd = {info['target_time_s']:g} s"
+        if info.get("supervisor", "heuristic") != "heuristic":
+            text += f", {info['supervisor']} rule"
+        return text
+    if mode == "index":
+        text = f"fixed weight index {info['index']}"
+        return text + (f" (w2 = {info['w2']:.4g})" if "w2" in info else "")
+    if mode == "fixed":
+        return f"fixed weights, w2 = {info['w2']:.4g}" if "w2" in info else "fixed weights"
+    if mode == "varying":
+        return "varying weights"
+    return ""
+
+
+def run_title(info: dict[str, Any], bag: str | Path | None = None) -> str:
+    """Two-line figure title of a run: sea, weights and duration, then the details."""
+    first = [part for part in (_sea_text(info), _weights_text(info)) if part]
+    if "duration_s" in info:
+        first.append(f"{info['duration_s']:g} s")
+    details = []
+    if info.get("weights") == "adaptive":
+        if "initial_index" in info:
+            details.append(f"initial index {info['initial_index']}")
+        if info.get("eval_every_s"):
+            details.append(f"evaluation every {info['eval_every_s']:g} s")
+    if "horizon_s" in info:
+        details.append(f"horizon {info['horizon_s']:g} s")
+    if "step_s" in info:
+        details.append(f"step {info['step_s']:g} s")
+    if info.get("plant"):
+        details.append(f"{info['plant']} plant")
+    if bag is not None:
+        path = Path(bag)
+        details.append(f"bag {path.parent.name}/{path.name}" if path.parent.name
+                       else f"bag {path.name}")
+    lines = ["; ".join(first) or "DEG-WEC run", ", ".join(details)]
+    return "\n".join(line for line in lines if line)
+
+
+# -- figures ---------------------------------------------------------------------------
+def _wrapped(text: str, fig, fontsize: float) -> str:
+    """``text`` with each line wrapped to the figure's width (a title never runs off), at
+    its "; " separators where possible."""
+    import textwrap
+
+    width = max(20, int(fig.get_figwidth() * 72.0 / (0.6 * fontsize)))
+    out: list[str] = []
+    for line in text.splitlines():
+        current = ""
+        for part in line.split("; "):
+            joined = f"{current}; {part}" if current else part
+            if len(joined) <= width or not current:
+                current = joined
+            else:
+                out.append(current + ";")
+                current = part
+        out.extend(textwrap.wrap(current, width) or [""])
+    return "\n".join(out)
+
+
+def _time_axis(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[float, str]:
+    """Offset and label of the plots' time axis: sim time as it is, wall-clock log time
+    (a recording without sim time) from the first message."""
+    starts = [float(t[0]) for t, _ in series.values() if t.size]
+    start = min(starts, default=0.0)
+    if start < 1e6:  # sim time (a wall-clock epoch is ~1.7e9 s)
+        return 0.0, "sim time [s]"
+    return start, "time since the first message [s]"
+
+
+def overview_figure(data: dict[str, TopicData],
+                    namespace: str = interfaces.DEFAULT_NAMESPACE,
+                    info: dict[str, Any] | None = None, title: str = ""):
+    """The overview as a matplotlib figure (None if the bag holds nothing to plot).
+
+    One panel per present quantity: flap angle; input u (applied by the plant, and what the
+    plans asked for at each instant, drawn on top); excitation; J1; the sea state Hs and Tp
+    (a scheduled sea: from ``wave/status``, else from the schedule the run's summary names);
+    J2 (with the damage
+    target J_d, and t_bd, when the weights are adaptive); the weight index (only when it
+    changes); MPC solve time.  ``info`` is :func:`describe_run` (computed if None).
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    series = _series(data, namespace)
+    info = describe_run(data, namespace) if info is None else info
+    u_applied = "u_applied_kV2" if "u_applied_kV2" in series else None
+    if u_applied is None and "u_plan_kV2" in series:
+        u_applied = "u_plan_kV2"  # each plan's first sample is the input applied then
+    index_key = next((k for k in ("weight_index", "w2")
+                      if k in series and _changes(series[k][1])), None)
+    sea_state = _sea_state_series(series, info)
+    if sea_state is not None and not (info.get("sea_schedule") or _changes(sea_state[1])
+                                      or _changes(sea_state[2])):
+        sea_state = None  # a stationary sea: nothing to show
+    panels = [name for name, present in (
+        ("theta", "theta_rad" in series),
+        ("u", u_applied is not None or "u_planned_kV2" in series),
+        ("d", "excitation_Nm" in series),
+        ("J1", "J1_MJ" in series or "J1_with_storage_MJ" in series),
+        ("sea", sea_state is not None),
+        ("J2", "J2" in series),
+        ("index", index_key is not None),
+        ("solve", "solve_ms" in series)) if present]
+    if not panels:
+        return None
+    shown = {k: v for k, v in series.items() if k != "u_planned_kV2"} or series
+    offset, time_label = _time_axis(shown)
+    t_end = max(float(t[-1]) for t, _ in shown.values() if t.size)
+    fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
+                             figsize=(10, 1.9 * len(panels) + 1.2))
+    for ax, panel in zip(axes[:, 0], panels, strict=True):
+        def line(key, label, scale=1.0, ax=ax, **style):
+            t, v = series[key]
+            return ax.plot(t - offset, v * scale, label=label, **style)[0]
+
+        if panel == "theta":
+            line("theta_rad", "theta", 180.0 / math.pi, lw=0.9)
+            ax.set_ylabel("flap angle\ntheta [deg]", fontsize=8)
+        elif panel == "u":
+            if u_applied is not None:
+                line(u_applied, "applied (plant)", lw=2.6, color="tab:orange", alpha=0.55,
+                     zorder=2, gid="u_applied")
+            if "u_planned_kV2" in series:
+                t, v = series["u_planned_kV2"]
+                if u_applied is not None:  # not the plan for an instant after the run
+                    keep = t <= series[u_applied][0][-1] + 1e-9
+                    t, v = t[keep], v[keep]
+                ax.plot(t - offset, v, label="planned (mpc/plan, for that instant)", lw=0.8,
+                        color="tab:blue", zorder=3, gid="u_planned")
+            ax.axhline(DAMAGE_THRESHOLD_KV2, color="red", ls="--", lw=0.8,
+                       label=f"damage threshold {DAMAGE_THRESHOLD_KV2:g} kV$^2$")
+            ax.set_ylabel("input u [kV$^2$]", fontsize=8)
+        elif panel == "d":
+            line("excitation_Nm", "d", 1e-6, lw=0.9)
+            ax.set_ylabel("excitation\ntorque d [MN m]", fontsize=8)
+        elif panel == "J1":
+            for key, label in (("J1_MJ", "J1"), ("J1_with_storage_MJ", "J1 + storage")):
+                if key in series:
+                    line(key, label, lw=0.9)
+            ax.set_ylabel("J1 [MJ]\n(< 0: harvested)", fontsize=8)
+        elif panel == "sea":
+            t, hs, tp = sea_state
+            ax.plot(t - offset, hs, lw=1.0, color="tab:blue", label="Hs", gid="sea_hs")
+            ax.set_ylabel("sea state\nHs [m]", fontsize=8)
+            ax.set_ylim(0.0, 1.3 * float(np.nanmax(hs)))
+            right = ax.twinx()
+            right.plot(t - offset, tp, lw=1.0, color="tab:green", ls="--", label="Tp",
+                       gid="sea_tp")
+            right.set_ylabel("Tp [s]", fontsize=8)
+            right.set_ylim(0.0, 1.3 * float(np.nanmax(tp)))
+            ax.legend(handles=ax.get_lines() + right.get_lines(), fontsize=7,
+                      loc="upper left", ncol=2, framealpha=0.9)
+        elif panel == "J2":
+            line("J2", "J2", lw=1.0)
+            target = info.get("damage_target") if info.get("weights") == "adaptive" else None
+            if target is not None:
+                t_bd = info.get("target_time_s")
+                label = f"damage target J_d = {target:g}" + (
+                    f" (at t_bd = {t_bd:g} s)" if t_bd is not None else "")
+                ax.axhline(target, color="tab:red", ls="--", lw=0.9, label=label,
+                           gid="damage_target")
+                if t_bd is not None and t_bd <= t_end + 1e-9:
+                    ax.axvline(t_bd - offset, color="tab:red", ls=":", lw=0.9,
+                               label="t_bd", gid="target_time")
+            ax.set_ylabel("damage J2 [-]", fontsize=8)
+        elif panel == "index":
+            t, v = series[index_key]
+            # a latched value holds until the end of the run
+            ax.step(np.append(t, max(t_end, t[-1])) - offset, np.append(v, v[-1]),
+                    where="post", lw=1.0, label=index_key)
+            if index_key == "weight_index":
+                ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+                ax.set_ylabel("weight index [-]", fontsize=8)
+            else:
+                ax.set_ylabel("damage weight w2 [-]", fontsize=8)
+        elif panel == "solve":
+            line("solve_ms", "solve", lw=0.9)
+            ax.set_ylabel("MPC solve\ntime [ms]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+        if len(ax.get_lines()) > 1 and panel != "sea":
+            # One legend row in headroom above the data, so that it hides none of it.
+            low, high = ax.get_ylim()
+            ax.set_ylim(low, high + 0.3 * (high - low))
+            ax.legend(fontsize=7, loc="upper left", ncol=len(ax.get_lines()),
+                      framealpha=0.9)
+    axes[-1, 0].set_xlabel(time_label)
+    fig.suptitle(_wrapped(title or run_title(info), fig, 10.0), fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_run(data: dict[str, TopicData], out_dir: str | Path,
+             namespace: str = interfaces.DEFAULT_NAMESPACE, title: str = "",
+             info: dict[str, Any] | None = None) -> list[Path]:
+    """Write ``overview.png`` (:func:`overview_figure`) and, if the MPC status is present,
+    ``mpc_solve_time.png`` (histogram); returns the written paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    info = describe_run(data, namespace) if info is None else info
+    title = title or run_title(info)
+    written: list[Path] = []
+    fig = overview_figure(data, namespace, info, title)
+    if fig is None:
+        return written
+    path = out / "overview.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path)
+    series = _series(data, namespace)
+    if "solve_ms" in series:
+        values = series["solve_ms"][1]
+        values = values[np.isfinite(values)]
+        if values.size:
+            fig, ax = plt.subplots(figsize=(7, 4))
+            ax.hist(values, bins=min(50, max(5, values.size // 10)))
+            ax.set_xlabel("MPC solve time [ms]")
+            ax.set_ylabel("steps")
+            ax.set_title(_wrapped(title, fig, 8.0), fontsize=8)
+            ax.grid(True, alpha=0.3)
+            fig.tight_layout()
+            path = out / "mpc_solve_time.png"
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            written.append(path)
+    return written

@@ -1,0 +1,206 @@
+"""The options of a run, defined once: name, type, default and help of every scenario option
+and of every option of how the system runs.
+
+The command line (``degwec simulate``, ``degwec run``, the experiment verbs) turns these rows
+into ``argparse`` options (``--wave-record``), the launch plan into launch arguments of the
+same names (``wave_record:=``); both then build the :class:`~degwec_system.scenario.Scenario`
+and the :class:`~degwec_system.node_params.RunOptions` with :func:`scenario_from_options` and
+:func:`run_options_from`, from a mapping of option name to value.  The defaults are those of
+the dataclasses they fill (``Scenario()``, ``WaveSpec()``, ``RunOptions()``), so a default is
+written in one place.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping
+
+from degwec_plant.wave_spec import FORECASTS, WaveSpec
+from degwec_system.node_params import RunOptions
+from degwec_system.scenario import Scenario
+from degwec_weight_ctrl.budget import SUPERVISORS
+
+__all__ = ["Option", "SCENARIO_OPTIONS", "FORECAST_OPTIONS", "RUN_OPTIONS", "option_defaults",
+           "scenario_from_options", "forecast_fields", "run_options_from",
+           "DEFAULT_ADAPTIVE_INDEX"]
+
+#: The initial weight index of ``adaptive`` when no index is given (the paper's start).
+DEFAULT_ADAPTIVE_INDEX = 6
+
+_SCENARIO = Scenario()
+_WAVE = WaveSpec()
+_AR = WaveSpec(forecast="ar")
+_RUN = RunOptions()
+
+
+@dataclasses.dataclass(frozen=True)
+class Option:
+    """One option: ``--name-with-dashes`` on the command line, ``name:=`` in a launch."""
+
+    name: str
+    kind: str
+    """``float``, ``int``, ``bool``, ``str``, ``choice`` or ``float_or_empty``
+    (a number, or empty/absent for None)."""
+    default: Any
+    help: str
+    """What it is; the command line appends its default where the text says
+    ``%(default)s``."""
+    group: str = ""
+    """Heading of the option in ``--help``."""
+    metavar: str | None = None
+    choices: tuple[str, ...] = ()
+
+    @property
+    def flag(self) -> str:
+        return "--" + self.name.replace("_", "-")
+
+
+def _o(name, kind, default, text, group, metavar=None, choices=()) -> Option:
+    return Option(name, kind, default, text, group, metavar, tuple(choices))
+
+
+#: The forecast model and its options (``model`` first; the experiment verbs that compare
+#: models take the rest only).
+FORECAST_OPTIONS = (
+    _o("forecast", "choice", "", "forecast model: perfect (the sea's own future), noisy "
+       "(perfect plus a random walk, --forecast-error), ar (causal: an AR model of the past "
+       "only); default: noisy with --forecast-error > 0, else perfect", "forecast",
+       choices=FORECASTS),
+    _o("forecast_error", "float", _WAVE.forecast_error, "noisy: relative forecast error at "
+       "the horizon end (default %(default)s)", "forecast", "REL"),
+    _o("forecast_seed", "int", _WAVE.forecast_seed, "noisy: seed of the forecast error",
+       "forecast"),
+    _o("ar_order", "int", _AR.ar_order, "ar: number of AR coefficients (default %(default)s)",
+       "forecast", "P"),
+    _o("ar_window", "float", _AR.ar_window_s, "ar: fit window of past data [s] (default "
+       "%(default)s)", "forecast", "S"),
+    _o("ar_fit_interval", "float", _AR.ar_fit_interval_s, "ar: sampling interval of the AR "
+       "model [s] (default %(default)s)", "forecast", "S"),
+    _o("ar_refit_interval", "float", _AR.ar_refit_interval_s, "ar: refit the model at every "
+       "multiple of this time [s] (default %(default)s)", "forecast", "S"),
+    _o("ar_ridge", "float", _AR.ar_ridge, "ar: ridge term of the fit, relative (default "
+       "%(default)s)", "forecast", "REL"),
+)
+
+#: Every option of one closed-loop scenario (``degwec simulate`` and ``degwec run``, the
+#: launch file's scenario arguments).
+SCENARIO_OPTIONS = (
+    _o("wave_record", "str", _WAVE.record, "CSV of recorded excitation (time column + torque "
+       "columns); default: the Bretschneider generator", "wave", "FILE"),
+    _o("wave_column", "str", _WAVE.column, "column of --wave-record, e.g. seed_4_Nm", "wave",
+       "NAME"),
+    _o("seed", "int", _WAVE.seed, "seed of the generated sea (default %(default)s)", "wave"),
+    _o("wave_scale", "float", _WAVE.scale, "factor on the generated torque (default "
+       "%(default)s)", "wave"),
+    _o("sea_schedule", "str", _WAVE.sea_schedule, "YAML or CSV of sea states (t_s, Hs_m, "
+       "Tp_s) the generated sea follows; default: the stationary sea", "wave", "FILE"),
+    *FORECAST_OPTIONS,
+    _o("horizon", "float", _SCENARIO.horizon_s, "prediction horizon [s] (default "
+       "%(default)s)", "MPC and plant", "S"),
+    _o("step", "float", _SCENARIO.step_s, "MPC step = sampling period [s] (default "
+       "%(default)s)", "MPC and plant", "S"),
+    _o("duration", "float", _SCENARIO.duration_s, "simulated time [s] (default %(default)s)",
+       "MPC and plant", "S"),
+    _o("plant", "choice", _SCENARIO.plant, "plant integrator (default %(default)s; nominal = "
+       "the MPC's model)", "MPC and plant", choices=("fine", "nominal")),
+    _o("substeps", "int", _SCENARIO.substeps, "RK4 sub-steps per period of the fine plant "
+       "(default %(default)s)", "MPC and plant"),
+    _o("t0", "float", _SCENARIO.t0, "start time on the wave's time axis [s] (default "
+       "%(default)s)", "MPC and plant", "S"),
+    _o("w2", "float", _SCENARIO.w2, "fixed damage weight, w1 = 1 - w2 (default %(default)s)",
+       "weights and supervisor"),
+    _o("index", "int", _SCENARIO.index, "weight index 1..n_w: fixed, or initial with "
+       "--adaptive", "weights and supervisor", "I"),
+    _o("adaptive", "bool", _SCENARIO.adaptive, "adapt the weight index (paper's heuristic); "
+       f"default index {DEFAULT_ADAPTIVE_INDEX}", "weights and supervisor"),
+    _o("supervisor", "choice", _SCENARIO.supervisor, "rule of --adaptive: heuristic (the "
+       "paper's) or budget (spends the remaining budget over the remaining time; default "
+       "%(default)s)", "weights and supervisor", choices=SUPERVISORS),
+    _o("damage_target", "float", _SCENARIO.damage_target, "damage budget J_d (default "
+       "%(default)s)", "weights and supervisor", "J_D"),
+    _o("target_time", "float", _SCENARIO.target_time_s, "time t_bd at which J_d may be "
+       "reached [s] (default %(default)s)", "weights and supervisor", "T_BD"),
+    _o("eval_every", "float", _SCENARIO.eval_every_s, "evaluation interval of the supervisor "
+       "[s] (default %(default)s)", "weights and supervisor", "S"),
+    _o("n_weights", "int", _SCENARIO.n_weights, "number of weight pairs (default "
+       "%(default)s)", "weights and supervisor"),
+)
+
+#: How the node system runs (``degwec run``; the launch file takes those that make sense in
+#: a launch).  ``realtime`` None: lockstep simulated time.
+RUN_OPTIONS = (
+    _o("realtime", "float_or_empty", None, "run in real time scaled by FACTOR > 0 (e.g. 1 or "
+       "10); default: lockstep simulated time, as fast as the solver", "ROS system",
+       "FACTOR"),
+    _o("topic_prefix", "str", None, f"namespace of all topics (default {_RUN.topic_prefix}; "
+       "with --namespace NS: NS)", "ROS system"),
+    _o("plan_timeout", "float", _RUN.plan_timeout_s, "lockstep: wall time the plant waits for "
+       "a plan before applying u = 0 (default %(default)s)", "ROS system", "S"),
+    _o("solve_time_limit", "float_or_empty", _RUN.solve_time_limit_s, "the MPC's wall-time "
+       "limit per solve, 0 = none (default: none in lockstep, 2 s in real time)",
+       "ROS system", "S"),
+    _o("respawn_delay", "float", _RUN.respawn_delay_s, "a wave node, MPC or supervisor that "
+       "dies before the scenario ends is started again after S seconds (default "
+       "%(default)s); the plant's death ends the run", "supervision", "S"),
+    _o("max_restarts", "int", _RUN.max_restarts, "restarts per node; one more death ends the "
+       "run (default %(default)s)", "supervision", "N"),
+)
+
+_BY_NAME = {o.name: o for o in SCENARIO_OPTIONS + RUN_OPTIONS}
+
+
+def option_defaults() -> dict[str, Any]:
+    """Name -> default of every option of this module."""
+    return {name: option.default for name, option in _BY_NAME.items()}
+
+
+def _values(values: Mapping[str, Any]) -> dict[str, Any]:
+    merged = option_defaults()
+    merged.update(values)
+    return merged
+
+
+def forecast_fields(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The :class:`~degwec_plant.wave_spec.WaveSpec` forecast fields of the forecast options
+    in ``values`` (missing ones take their defaults)."""
+    v = _values(values)
+    return {"forecast": v["forecast"], "forecast_error": v["forecast_error"],
+            "forecast_seed": v["forecast_seed"], "ar_order": v["ar_order"],
+            "ar_window_s": v["ar_window"], "ar_fit_interval_s": v["ar_fit_interval"],
+            "ar_refit_interval_s": v["ar_refit_interval"], "ar_ridge": v["ar_ridge"]}
+
+
+def scenario_from_options(values: Mapping[str, Any]) -> Scenario:
+    """The scenario of option values by name (missing ones take their defaults; other names
+    are ignored); raises :class:`~degwec_plant.wave_spec.ScenarioError` naming the field."""
+    v = _values(values)
+    index = v["index"]
+    if v["adaptive"] and index == 0:
+        index = DEFAULT_ADAPTIVE_INDEX
+    return Scenario(
+        wave=WaveSpec(record=v["wave_record"], column=v["wave_column"], seed=v["seed"],
+                      scale=v["wave_scale"], sea_schedule=v["sea_schedule"],
+                      **forecast_fields(v)),
+        duration_s=v["duration"], horizon_s=v["horizon"], step_s=v["step"], plant=v["plant"],
+        substeps=v["substeps"], t0=v["t0"], w2=v["w2"], index=index, adaptive=v["adaptive"],
+        damage_target=v["damage_target"], target_time_s=v["target_time"],
+        eval_every_s=v["eval_every"], n_weights=v["n_weights"], supervisor=v["supervisor"])
+
+
+def run_options_from(values: Mapping[str, Any], **fields: Any) -> RunOptions:
+    """The :class:`~degwec_system.node_params.RunOptions` of the run options in ``values``
+    (missing ones take their defaults), with further ``RunOptions`` fields given by name
+    (``bag``, ``namespace`` ...).  A bad ``realtime`` raises :class:`ValueError`."""
+    v = _values(values)
+    realtime = v["realtime"]
+    if realtime is not None and not (math.isfinite(realtime) and realtime > 0):
+        raise ValueError(f"--realtime = {realtime!r}: expected a factor > 0 "
+                         "(without --realtime the run is in lockstep)")
+    namespace = fields.get("namespace", _RUN.namespace)
+    return RunOptions(realtime_factor=realtime or 0.0,
+                      topic_prefix=v["topic_prefix"] or namespace or _RUN.topic_prefix,
+                      plan_timeout_s=v["plan_timeout"],
+                      solve_time_limit_s=v["solve_time_limit"],
+                      respawn_delay_s=v["respawn_delay"], max_restarts=v["max_restarts"],
+                      **fields)

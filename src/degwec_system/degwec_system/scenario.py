@@ -1,0 +1,111 @@
+"""A closed-loop scenario: which sea, which horizon, which weights, how long.
+
+The offline loop (``degwec simulate``), the node processes (``degwec run``) and the launch
+file are driven by the same :class:`Scenario`, so all of them build the same sea, plant,
+controller and supervisor from the same values.  The sea is a
+:class:`~degwec_plant.wave_spec.WaveSpec` of the plant package; the rest of the fields are
+the system's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping
+
+from degwec_plant.wave_spec import ScenarioError, WaveSpec
+from degwec_weight_ctrl.budget import SUPERVISORS
+
+__all__ = ["Scenario", "ScenarioError"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """One closed-loop run.  Defaults: the paper's MPC on a generated sea for 600 s."""
+
+    wave: WaveSpec = dataclasses.field(default_factory=WaveSpec)
+    duration_s: float = 600.0
+    """Simulated time [s]."""
+    horizon_s: float = 60.0
+    """MPC prediction horizon [s]."""
+    step_s: float = 0.5
+    """MPC step = sampling period [s]."""
+    plant: str = "fine"
+    """``fine`` (sub-stepped, true excitation) or ``nominal`` (the MPC's discrete model)."""
+    substeps: int = 10
+    """RK4 sub-steps per period of the fine plant."""
+    t0: float = 0.0
+    """Start time on the wave's time axis [s]."""
+    w2: float = 0.4
+    """Fixed damage weight (w1 = 1 - w2) when neither ``index`` nor ``adaptive`` is set."""
+    index: int = 0
+    """Weight index 1..n_w (0 = use ``w2``); initial index when adaptive."""
+    adaptive: bool = False
+    """Run the weight-index supervisor (the paper's heuristic)."""
+    damage_target: float = 0.35
+    """J_d of the supervisor [-]."""
+    target_time_s: float = 3000.0
+    """t_bd of the supervisor [s]."""
+    eval_every_s: float = 25.0
+    """Evaluation interval of the supervisor [s] (N_p = eval_every_s / step_s)."""
+    n_weights: int = 15
+    """Number of weight pairs of the supervisor."""
+    supervisor: str = "heuristic"
+    """Rule of the adaptive supervisor: ``heuristic`` (the paper's) or ``budget`` (spends the
+    remaining budget over the remaining time); only used when ``adaptive``."""
+
+    def __post_init__(self) -> None:
+        for name in ("duration_s", "horizon_s", "step_s", "target_time_s", "eval_every_s",
+                     "damage_target"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ScenarioError(f"{name} = {value!r}: expected a finite number > 0")
+        if self.plant not in ("fine", "nominal"):
+            raise ScenarioError(f"plant = {self.plant!r}: expected 'fine' or 'nominal'")
+        if not (0.0 <= self.w2 <= 1.0):
+            raise ScenarioError(f"w2 = {self.w2!r}: expected a number in [0, 1]")
+        if not (0 <= self.index <= self.n_weights):
+            raise ScenarioError(
+                f"index = {self.index!r}: expected 1..{self.n_weights} (or 0 to use --w2)")
+        if self.adaptive and self.index == 0:
+            raise ScenarioError("adaptive weights need an initial index: expected --index I")
+        for name, total in (("horizon_s", self.horizon_s), ("duration_s", self.duration_s),
+                            ("eval_every_s", self.eval_every_s)):
+            n = total / self.step_s
+            if abs(n - round(n)) > 1e-9:
+                raise ScenarioError(f"{name} = {total!r}: expected a multiple of step_s "
+                                    f"({self.step_s!r})")
+        if self.supervisor not in SUPERVISORS:
+            raise ScenarioError(f"supervisor = {self.supervisor!r}: expected one of "
+                                f"{', '.join(SUPERVISORS)}")
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ScenarioError(f"substeps = {self.substeps!r}: expected an integer >= 1")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of MPC steps (sampling periods) of the run."""
+        return int(round(self.duration_s / self.step_s))
+
+    @property
+    def eval_interval_steps(self) -> int:
+        """N_p of the supervisor."""
+        return int(round(self.eval_every_s / self.step_s))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain mapping (JSON/YAML friendly)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
+        """Inverse of :meth:`to_dict`; unknown keys are refused by name."""
+        data = dict(data)
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ScenarioError(f"unknown scenario key(s) {unknown}: expected {sorted(names)}")
+        wave = data.pop("wave", {}) or {}
+        wave_names = {f.name for f in dataclasses.fields(WaveSpec)}
+        unknown = sorted(set(wave) - wave_names)
+        if unknown:
+            raise ScenarioError(f"unknown wave key(s) {unknown}: expected {sorted(wave_names)}")
+        return cls(wave=WaveSpec(**wave), **data)
