@@ -55,11 +55,11 @@ NODES = {
         ("Defaults follow the public example of the paper; the paper's figures use "
          "damage_target 0.3 and 0.5.",)),
     "recorder": NodeFile(
-        "degwec_bringup", "degwec_bag.nodes.recorder_node", "degwec-recorder", False,
+        "degwec_bag", "degwec_bag.nodes.recorder_node", "degwec-recorder", False,
         "true: log times on /clock (the sim time of a run); false: the system clock",
         ("degwec record and degwec run set these parameters themselves.",)),
     "replay": NodeFile(
-        "degwec_bringup", "degwec_bag.nodes.replay_node", "degwec-replay", False,
+        "degwec_bag", "degwec_bag.nodes.replay_node", "degwec-replay", False,
         "the timing is wall time; clock_hz publishes /clock from the bag",
         ("bag_path is required: give it with -p bag_path:=DIR.",)),
 }

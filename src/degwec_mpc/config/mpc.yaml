@@ -28,9 +28,9 @@
     weights_timeout_s: 2.0
     # damage weight used until the first weights message (double, 0 .. 1, live)
     default_w2: 0.4
-    # IPOPT iteration limit per solve (integer, 1 .. 100000, read-only)
+    # the solver's iteration limit per solve (integer, 1 .. 100000, read-only)
     max_iter: 3000
-    # IPOPT's own CPU-time limit per solve [s] (double, >= 0.001, read-only)
+    # IPOPT's own CPU-time limit per solve [s] (IPOPT only) (double, >= 0.001, read-only)
     max_cpu_time_s: 1000000.0
     # after its start, solve only once mpc/plan has this many matched subscribers (the plant, a
     # recorder; at most 10 s), so that no plan of a (re)started MPC is missing from a recording;

@@ -20,6 +20,8 @@ import dataclasses
 import math
 from typing import Any
 
+from degwec_ros.timegrid import DEFAULT_HORIZON_S, DEFAULT_STEP_S
+
 __all__ = [
     "MpcConfig",
     "CONFIGURATIONS",
@@ -45,9 +47,9 @@ MU_STRATEGIES = ("monotone", "adaptive")
 class MpcConfig:
     """Configuration of the receding-horizon MOOCP and of its solver."""
 
-    horizon_s: float = 60.0
+    horizon_s: float = DEFAULT_HORIZON_S
     """Prediction horizon N * step [s]."""
-    step_s: float = 0.5
+    step_s: float = DEFAULT_STEP_S
     """Discretisation step Delta of the OCP [s] (= sampling period, r = 1)."""
     max_iter: int = 3000
     """Iteration limit per solve."""

@@ -7,7 +7,12 @@ with the same floating-point operations, and its stamp as
 :func:`step_index`, which accepts it if it lies within :data:`GRID_TOLERANCE` of a step of
 an instant ``k >= 0``.
 
-Public API: :data:`NS_PER_S`, :data:`GRID_TOLERANCE`, :class:`OffGridError`,
+The paper's grid, :data:`DEFAULT_STEP_S` and :data:`DEFAULT_HORIZON_S`, is defined here once:
+every node parameter, configuration dataclass and command-line default of a step or a
+horizon takes it from these two constants.
+
+Public API: :data:`NS_PER_S`, :data:`GRID_TOLERANCE`, :data:`DEFAULT_STEP_S`,
+:data:`DEFAULT_HORIZON_S`, :class:`OffGridError`,
 :func:`nanoseconds_from_seconds`, :func:`seconds_from_nanoseconds`,
 :func:`nanoseconds_from_stamp`, :func:`step_index`, :func:`grid_seconds`.
 
@@ -19,7 +24,8 @@ from __future__ import annotations
 
 import operator
 
-__all__ = ["NS_PER_S", "GRID_TOLERANCE", "OffGridError", "nanoseconds_from_seconds",
+__all__ = ["NS_PER_S", "GRID_TOLERANCE", "DEFAULT_STEP_S", "DEFAULT_HORIZON_S", "OffGridError",
+           "nanoseconds_from_seconds",
            "seconds_from_nanoseconds", "nanoseconds_from_stamp", "step_index", "grid_seconds"]
 
 #: Nanoseconds per second.
@@ -28,6 +34,10 @@ NS_PER_S = 1_000_000_000
 #: Stamps written by :func:`nanoseconds_from_seconds` are within half a nanosecond; the
 #: tolerance only absorbs the rounding of other writers and never lets two instants meet.
 GRID_TOLERANCE = 1e-3
+#: The paper's MPC step = sampling period of the plant, the forecast and the supervisor [s].
+DEFAULT_STEP_S = 0.5
+#: The paper's prediction horizon of the MPC = horizon of the forecast [s].
+DEFAULT_HORIZON_S = 60.0
 
 
 class OffGridError(ValueError):

@@ -19,14 +19,15 @@ from typing import Any, Mapping
 from degwec_plant.wave_spec import FORECASTS, WaveSpec
 from degwec_system.node_params import RunOptions
 from degwec_system.scenario import Scenario
-from degwec_weight_ctrl.budget import SUPERVISORS
+from degwec_weight_ctrl.budget import SUPERVISORS, SupervisorConfig
 
 __all__ = ["Option", "SCENARIO_OPTIONS", "FORECAST_OPTIONS", "RUN_OPTIONS", "option_defaults",
            "scenario_from_options", "forecast_fields", "run_options_from",
            "DEFAULT_ADAPTIVE_INDEX"]
 
-#: The initial weight index of ``adaptive`` when no index is given (the paper's start).
-DEFAULT_ADAPTIVE_INDEX = 6
+#: The initial weight index of ``adaptive`` when no index is given (the paper's start, the
+#: supervisor's default).
+DEFAULT_ADAPTIVE_INDEX = SupervisorConfig().initial_index
 
 _SCENARIO = Scenario()
 _WAVE = WaveSpec()

@@ -14,9 +14,13 @@ import math
 from typing import Any, Mapping
 
 from degwec_plant.wave_spec import ScenarioError, WaveSpec
-from degwec_weight_ctrl.budget import SUPERVISORS
+from degwec_ros.timegrid import DEFAULT_HORIZON_S, DEFAULT_STEP_S
+from degwec_weight_ctrl.budget import SUPERVISORS, SupervisorConfig
 
 __all__ = ["Scenario", "ScenarioError"]
+
+#: The supervisor's defaults (J_d, t_bd, N_p, n_w, the rule): the scenario's are the same.
+_SUPERVISOR = SupervisorConfig()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -26,9 +30,9 @@ class Scenario:
     wave: WaveSpec = dataclasses.field(default_factory=WaveSpec)
     duration_s: float = 600.0
     """Simulated time [s]."""
-    horizon_s: float = 60.0
+    horizon_s: float = DEFAULT_HORIZON_S
     """MPC prediction horizon [s]."""
-    step_s: float = 0.5
+    step_s: float = DEFAULT_STEP_S
     """MPC step = sampling period [s]."""
     plant: str = "fine"
     """``fine`` (sub-stepped, true excitation) or ``nominal`` (the MPC's discrete model)."""
@@ -42,15 +46,15 @@ class Scenario:
     """Weight index 1..n_w (0 = use ``w2``); initial index when adaptive."""
     adaptive: bool = False
     """Run the weight-index supervisor (the paper's heuristic)."""
-    damage_target: float = 0.35
+    damage_target: float = _SUPERVISOR.damage_target
     """J_d of the supervisor [-]."""
-    target_time_s: float = 3000.0
+    target_time_s: float = _SUPERVISOR.target_time_s
     """t_bd of the supervisor [s]."""
-    eval_every_s: float = 25.0
+    eval_every_s: float = _SUPERVISOR.eval_interval_steps * _SUPERVISOR.step_s
     """Evaluation interval of the supervisor [s] (N_p = eval_every_s / step_s)."""
-    n_weights: int = 15
+    n_weights: int = _SUPERVISOR.n_weights
     """Number of weight pairs of the supervisor."""
-    supervisor: str = "heuristic"
+    supervisor: str = _SUPERVISOR.supervisor
     """Rule of the adaptive supervisor: ``heuristic`` (the paper's) or ``budget`` (spends the
     remaining budget over the remaining time); only used when ``adaptive``."""
 

@@ -71,6 +71,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from degwec_ros.timegrid import DEFAULT_STEP_S
+
 __all__ = [
     "ACTION_DECREASE",
     "ACTION_HOLD",
@@ -192,7 +194,7 @@ class WeightControllerConfig:
     """Index at start, 1-based; in fixed mode the index used throughout."""
     eval_interval_steps: int = 50
     """``N_p``: MPC steps between evaluations (interval ``N_p * step_s`` seconds)."""
-    step_s: float = 0.5
+    step_s: float = DEFAULT_STEP_S
     """MPC step (sampling period) [s]."""
     damage_target: float = 0.35
     """``J_d``: damage budget to reach at the target time [-]."""

@@ -67,13 +67,16 @@ __all__ = ["MpcNode", "main", "PARAMS"]
 #: Longest wait after the start for the plan's subscribers (``min_plan_subscribers``) [s].
 PLAN_READERS_WAIT_S = 10.0
 
+#: The defaults of the parameters that configure the solver.
+_CONFIG = MpcConfig()
+
 PARAMS = (
     ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
               read_only=True),
-    ParamSpec("horizon_s", 60.0, "prediction horizon N * step [s]", low=1e-3, high=36000.0,
-              read_only=True),
-    ParamSpec("step_s", 0.5, "OCP step = sampling period [s]", low=1e-3, high=60.0,
-              read_only=True),
+    ParamSpec("horizon_s", _CONFIG.horizon_s, "prediction horizon N * step [s]", low=1e-3,
+              high=36000.0, read_only=True),
+    ParamSpec("step_s", _CONFIG.step_s, "OCP step = sampling period [s]", low=1e-3,
+              high=60.0, read_only=True),
     ParamSpec("t0", 0.0, "sim time of step 0 [s]", read_only=True),
     ParamSpec("params_file", "", "model parameter YAML (empty = packaged parameters)",
               read_only=True),
@@ -84,10 +87,10 @@ PARAMS = (
               "stop waiting until the supervisor is heard again [s]", low=1e-3, high=3600.0),
     ParamSpec("default_w2", 0.4, "damage weight used until the first weights message",
               low=0.0, high=1.0),
-    ParamSpec("max_iter", 3000, "IPOPT iteration limit per solve", low=1, high=100000,
-              read_only=True),
-    ParamSpec("max_cpu_time_s", 1e6, "IPOPT's own CPU-time limit per solve [s]", low=1e-3,
-              read_only=True),
+    ParamSpec("max_iter", _CONFIG.max_iter, "the solver's iteration limit per solve", low=1,
+              high=100000, read_only=True),
+    ParamSpec("max_cpu_time_s", _CONFIG.max_cpu_time_s, "IPOPT's own CPU-time limit per "
+              "solve [s] (IPOPT only)", low=1e-3, read_only=True),
     ParamSpec("min_plan_subscribers", 0, "after its start, solve only once mpc/plan has "
               "this many matched subscribers (the plant, a recorder; at most 10 s), so that "
               "no plan of a (re)started MPC is missing from a recording; meanwhile the plant "

@@ -62,6 +62,7 @@ from degwec_ros.messages import (
 from degwec_ros.node_main import run_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
 from degwec_ros.timegrid import (
+    DEFAULT_STEP_S,
     OffGridError,
     nanoseconds_from_seconds,
     seconds_from_nanoseconds,
@@ -78,7 +79,7 @@ WATCH_PERIOD_S = 0.05
 PARAMS = (
     ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
               read_only=True),
-    ParamSpec("step_s", 0.5, "sampling period = MPC step [s]", low=1e-3, high=60.0,
+    ParamSpec("step_s", DEFAULT_STEP_S, "sampling period = MPC step [s]", low=1e-3, high=60.0,
               read_only=True),
     ParamSpec("duration_s", 600.0, "simulated time to run [s]; 0 = run until stopped",
               low=0.0, read_only=True),

@@ -44,7 +44,13 @@ from degwec_ros.messages import (
 )
 from degwec_ros.node_main import run_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
-from degwec_ros.timegrid import OffGridError, nanoseconds_from_seconds, step_index
+from degwec_ros.timegrid import (
+    DEFAULT_HORIZON_S,
+    DEFAULT_STEP_S,
+    OffGridError,
+    nanoseconds_from_seconds,
+    step_index,
+)
 
 __all__ = ["WaveNode", "main", "PARAMS", "skill_values"]
 
@@ -56,9 +62,9 @@ NOT_SCORED = "n/a"
 PARAMS = (
     ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
               read_only=True),
-    ParamSpec("step_s", 0.5, "forecast step = MPC step [s]", low=1e-3, high=60.0,
+    ParamSpec("step_s", DEFAULT_STEP_S, "forecast step = MPC step [s]", low=1e-3, high=60.0,
               read_only=True),
-    ParamSpec("horizon_s", 60.0, "forecast horizon = MPC horizon [s]", low=1e-3,
+    ParamSpec("horizon_s", DEFAULT_HORIZON_S, "forecast horizon = MPC horizon [s]", low=1e-3,
               high=36000.0, read_only=True),
     ParamSpec("params_file", "", "model parameter YAML (for Gamma_F; empty = packaged)",
               read_only=True),
