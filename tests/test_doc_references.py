@@ -1,7 +1,8 @@
 """Every file and module that the documentation names exists.
 
-Scans the README, ``docs/*.md``, the packages' sources (docstrings and comments included), the
-tests, tools and benchmarks for two kinds of references and checks each one:
+Scans the README, ``CONTRIBUTING.md``, ``docs/*.md``, the packages' sources (docstrings and
+comments included), the tests, tools and benchmarks for two kinds of references and checks
+each one:
 
 - file paths ending in ``.py``, ``.md``, ``.yaml`` or ``.launch.py`` that contain a ``/``
   (``src/degwec_plant/degwec_plant/model.py``, ``degwec_ros/cdr.py``, ``docs/performance.md``):
@@ -22,7 +23,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl", "degwec_bringup")
+PACKAGES = ("degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl", "degwec_bag",
+            "degwec_system", "degwec_experiments", "degwec_cli", "degwec_bringup")
 PATH_RE = re.compile(r"(?<![\w./-])((?:[\w.-]+/)+[\w.-]+\.(?:py|md|yaml|csv))\b")
 DOTTED_RE = re.compile(r"(?<![\w.])((?:" + "|".join(PACKAGES) + r")(?:\.\w+)+)")
 #: path prefixes that name places outside the repository or made at run time
@@ -35,7 +37,7 @@ PLACEHOLDER = re.compile(r"(^|/)[A-Z_]{2,}(\.|/)")
 
 
 def _sources() -> list[Path]:
-    files = [ROOT / "README.md", ROOT / "ros_ws" / "README.md",
+    files = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", ROOT / "ros_ws" / "README.md",
              *sorted((ROOT / "docs").glob("*.md"))]
     for top in ("src", "tests", "tools", "bench"):
         files += [p for p in sorted((ROOT / top).rglob("*.py")) if "egg-info" not in str(p)]

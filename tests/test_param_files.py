@@ -73,14 +73,34 @@ def test_parameter_file_lists_every_declared_parameter_with_its_default(name):
 
 
 def test_check_finds_a_file_that_differs(tmp_path, monkeypatch):
-    assert tables.stale_files() == []
+    assert tables.stale_files() == [] and not tables.doc_is_stale()
     assert tables.main(["--check"]) == 0
     monkeypatch.setattr(tables, "ROOT", tmp_path)
     (tmp_path / "src" / "degwec_mpc" / "config").mkdir(parents=True)
     tables.config_path("mpc").write_text(tables.parameter_file("mpc").replace("3000", "30"))
     assert set(tables.stale_files()) == set(tables.NODES)  # one differs, the others missing
+    assert tables.doc_is_stale()  # the page is missing
     assert tables.main(["--check"]) == 1
     assert tables.main(["--write"]) == 0 and tables.stale_files() == []
+    assert not tables.doc_is_stale()
+
+
+def test_write_replaces_only_the_generated_section_of_the_page(tmp_path, monkeypatch):
+    monkeypatch.setattr(tables, "ROOT", tmp_path)
+    page = tables.doc_path()
+    page.parent.mkdir(parents=True)
+    page.write_text(f"# Node parameters\n\nprose before\n\n{tables.BEGIN}\nstale\n"
+                    f"{tables.END}\n\nprose after\n")
+    assert tables.doc_is_stale()
+    assert tables.main(["--write"]) == 0
+    text = page.read_text()
+    assert text.startswith("# Node parameters\n\nprose before\n\n")
+    assert text.endswith(f"{tables.END}\n\nprose after\n")
+    assert tables.markdown_tables() in text and "stale" not in text
+    assert not tables.doc_is_stale() and tables.main(["--check"]) == 0
+    page.write_text("# Node parameters\n\nno markers\n")  # refused, the page left alone
+    assert tables.main(["--write"]) == 1 and tables.main(["--check"]) == 1
+    assert page.read_text() == "# Node parameters\n\nno markers\n"
 
 
 def _small_bag(path: Path) -> Path:

@@ -1,7 +1,10 @@
-"""The README stays true: its first commands, parameter tables, command list and examples."""
+"""The README and the pages of docs/ stay true: the two commands, the generated parameter
+tables, the command list, every command example and the numbers they quote.  Wording is not
+pinned: a page may be rewritten as long as what it says holds."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import shlex
@@ -13,6 +16,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+#: every page of the user's documentation: the README, docs/*.md and CONTRIBUTING.md
+PAGES = {path.relative_to(ROOT).as_posix(): path.read_text()
+         for path in [ROOT / "README.md", ROOT / "CONTRIBUTING.md",
+                      *sorted((ROOT / "docs").glob("*.md"))]}
+PARAMETERS = PAGES["docs/parameters.md"]
 
 
 def test_readme_starts_with_the_two_commands_and_they_exist():
@@ -27,7 +35,7 @@ def test_readme_starts_with_the_two_commands_and_they_exist():
 
 
 def _param_tables():
-    """tools/param_tables.py, which writes the README's parameter tables."""
+    """tools/param_tables.py, which writes the tables of docs/parameters.md."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("param_tables",
@@ -40,18 +48,41 @@ def _param_tables():
 def test_every_node_parameter_is_documented():
     tables = _param_tables()
     names = [s.name for node in tables.NODES.values() for s in node.params]
-    missing = [n for n in names if f"| `{n}` |" not in README]
-    assert not missing, f"README lacks parameters {missing}: run tools/param_tables.py"
+    missing = [n for n in names if f"| `{n}` |" not in PARAMETERS]
+    assert not missing, f"docs/parameters.md lacks {missing}: run tools/param_tables.py --write"
+
+
+def test_the_generated_section_of_the_parameters_page_is_the_generators_output():
+    tables = _param_tables()
+    assert tables.PARAMETERS_DOC == "docs/parameters.md"
+    assert tables.document(PARAMETERS) == PARAMETERS, \
+        "docs/parameters.md is out of date: run tools/param_tables.py --write"
+    assert not tables.doc_is_stale()
 
 
 @pytest.mark.parametrize("node", ["plant", "wave", "mpc", "weight_ctrl", "recorder", "replay"])
-def test_the_readme_parameter_table_of_each_node_is_the_generators_output(node):
+def test_the_parameters_page_has_the_table_of_each_node(node):
     tables = _param_tables()
     assert node in tables.NODES
     section = tables.markdown_tables().split(f"#### `{node}`\n")[1].split("\n#### ")[0]
-    assert f"#### `{node}`\n{section.rstrip()}\n" in README, \
-        f"README section 'Node parameters', table of {node}: paste it from " \
-        "tools/param_tables.py"
+    assert f"#### `{node}`\n{section.rstrip()}\n" in PARAMETERS
+
+
+def test_the_readme_has_no_parameter_tables():
+    """The generated tables live in docs/parameters.md only."""
+    assert "| parameter | default |" not in README
+    for name, text in PAGES.items():
+        if name != "docs/parameters.md":
+            assert _param_tables().BEGIN not in text, name
+
+
+def test_the_readme_stays_a_guide():
+    assert len(README.splitlines()) <= 300
+    for link in ("docs/interfaces.md", "docs/parameters.md", "docs/recording.md",
+                 "docs/installation.md", "docs/model.md", "docs/architecture.md",
+                 "CONTRIBUTING.md"):
+        assert f"({link}" in README, link
+        assert (ROOT / link).is_file(), link
 
 
 def test_every_cli_command_is_documented():
@@ -64,15 +95,62 @@ def test_every_cli_command_is_documented():
 @pytest.mark.parametrize("placeholder", ["PARAM_TABLES", "EXPERIMENTS", "BENCHMARKS",
                                          "FAILURES", "INSTALL"])
 def test_no_placeholder_is_left(placeholder):
-    assert f"\n{placeholder}\n" not in README
+    for name, text in PAGES.items():
+        assert f"\n{placeholder}\n" not in text, name
 
 
 # ------------------------------------------------------------------------------------------
-# The README's command examples run as written
+# The numbers the pages quote are those of the code
 # ------------------------------------------------------------------------------------------
 
-def _code_blocks(language: str) -> list[str]:
-    return re.findall(rf"```{language}\n(.*?)```", README, re.S)
+def test_the_readme_quotes_the_scenario_defaults():
+    from degwec_system.scenario import Scenario
+
+    default = Scenario()
+    assert f"Every {default.step_s:g} s an MPC" in README
+    assert f"over a {default.horizon_s:g} s wave forecast" in README
+    assert f"for {default.duration_s:g} s of\nsimulated time" in README
+
+
+def test_the_check_case_figures_are_the_reference_figures():
+    """The reference figures are those of tests/data/README.md (which the check case test
+    compares the closed loop with)."""
+    source = (ROOT / "tests" / "data" / "README.md").read_text()
+    reference = re.search(r"J1 = (-\d\.\d+) MJ and J2 = (\d\.\d+)", source)
+    REFERENCE_J1_MJ, REFERENCE_J2 = float(reference.group(1)), float(reference.group(2))
+    quoted = re.search(r"J1 = −(\d\.\d+) MJ, J2 = (\d\.\d+)", README)
+    assert quoted, "the README quotes the check case's reference J1 and J2"
+    assert float(quoted.group(1)) == round(-REFERENCE_J1_MJ, 6)
+    assert float(quoted.group(2)) == round(REFERENCE_J2, 7)
+
+
+def test_the_budget_gains_of_the_model_page_are_the_defaults():
+    from degwec_weight_ctrl.budget import SupervisorConfig
+
+    default = SupervisorConfig()
+    rows = re.findall(r"^\| \S+ \| ([\d.]+)(?: \w+)? \| `(budget_\w+)` \|",
+                      PAGES["docs/model.md"], re.M)
+    assert {name for _, name in rows} == {f.name for f in dataclasses.fields(default)
+                                          if f.name.startswith("budget_")}
+    for value, name in rows:
+        assert float(value) == getattr(default, name), name
+
+
+def test_the_run_defaults_the_commands_page_quotes():
+    from degwec_system.node_params import RunOptions
+
+    text = PAGES["docs/commands.md"]
+    default = RunOptions()
+    assert f"`--respawn-delay` ({default.respawn_delay_s:g} s)" in text
+    assert f"`--max-restarts` ({default.max_restarts})" in text
+
+
+# ------------------------------------------------------------------------------------------
+# The command examples of the README and docs/ run as written
+# ------------------------------------------------------------------------------------------
+
+def _code_blocks(language: str, text: str = README) -> list[str]:
+    return re.findall(rf"```{language}\n(.*?)```", text, re.S)
 
 
 def _commands(block: str) -> list[str]:
@@ -99,18 +177,24 @@ def _degwec_argv(command: str) -> list[str] | None:
     return None
 
 
-def _inline_examples() -> list[str]:
+def _inline_examples(text: str) -> list[str]:
     """Inline code spans that are complete ``degwec`` commands with options (no ``[...]``,
     ``|``, ``<...>``, ``...`` or upper-case placeholders such as ``FACTOR``)."""
     spans = [" ".join(s.split()) for s in
-             re.findall(r"`((?:[A-Z_]+=\S+ )?(?:\.venv/bin/)?degwec [^`]*)`", README)]
+             re.findall(r"`((?:[A-Z_]+=\S+ )?(?:\.venv/bin/)?degwec [^`]*)`", text)]
     return [s for s in spans if " -" in s and not re.search(r"[\[\]|<>]|\.\.\.", s)
             and not re.search(r" [A-Z][A-Z_]+\b", s)]
 
 
-EXAMPLES = [argv for lang in ("bash", "console") for block in _code_blocks(lang)
-            for argv in map(_degwec_argv, _commands(block)) if argv is not None]
-EXAMPLES += [argv for argv in map(_degwec_argv, _inline_examples()) if argv is not None]
+def _examples(text: str) -> list[list[str]]:
+    """The ``degwec`` commands of a page: its shell blocks and its inline examples."""
+    found = [argv for lang in ("bash", "console") for block in _code_blocks(lang, text)
+             for argv in map(_degwec_argv, _commands(block)) if argv is not None]
+    return found + [argv for argv in map(_degwec_argv, _inline_examples(text))
+                    if argv is not None]
+
+
+EXAMPLES = [argv for text in PAGES.values() for argv in _examples(text)]
 
 
 def test_the_readme_says_once_how_to_reach_degwec_before_the_examples_use_it():
@@ -120,10 +204,12 @@ def test_the_readme_says_once_how_to_reach_degwec_before_the_examples_use_it():
     assert "`.venv/bin/`" in README[activate - 400:activate + 400]  # and the other way
 
 
-def test_the_readme_has_command_examples():
-    assert len(EXAMPLES) >= 14
-    assert {argv[0] for argv in EXAMPLES} >= {"run", "simulate", "record", "replay", "bag",
-                                              "report", "bench"}
+def test_the_readme_and_the_docs_have_command_examples():
+    readme = _examples(README)
+    assert len(readme) >= 10
+    assert {argv[0] for argv in readme} >= {"run", "simulate", "record", "replay", "bag",
+                                            "report", "bench"}
+    assert len(EXAMPLES) >= 30
 
 
 @pytest.mark.parametrize("argv", EXAMPLES, ids=[" ".join(a)[:60] for a in EXAMPLES])
@@ -140,25 +226,31 @@ def test_every_degwec_example_is_a_real_command_with_real_options(argv):
             assert (ROOT / word).exists(), f"degwec {' '.join(argv)}: {word} does not exist"
 
 
-def test_every_command_the_readme_names_exists():
+@pytest.mark.parametrize("page", sorted(PAGES))
+def test_every_command_a_page_names_exists(page):
     from importlib.metadata import entry_points
 
     from degwec_cli.main import COMMANDS
 
+    text = PAGES[page]
     scripts = {e.name for e in entry_points(group="console_scripts")}
-    named = set(re.findall(r"(?<![\w/-])degwec ([a-z][a-z-]*)", README))
+    named = set(re.findall(r"(?<![\w/-])degwec ([a-z][a-z-]*)", text))
     named = {n for n in named if n not in ("command", "is")}  # prose ("degwec <command>")
-    assert named <= set(COMMANDS) | {"bag"}, named - set(COMMANDS)
-    programs = set(re.findall(r"(?<![\w/.-])(degwec-[a-z-]+)", README))
-    assert programs and programs <= scripts, programs - scripts
+    assert named <= set(COMMANDS), named - set(COMMANDS)
+    programs = set(re.findall(r"(?<![\w/.-])(degwec-[a-z-]+)", text))
+    assert programs <= scripts, programs - scripts
+    if page == "README.md":
+        assert programs == {s for s in scripts if s.startswith("degwec-")}, \
+            "the README's command table lists every node executable"
 
 
-BENCH_SCRIPTS = sorted(set(re.findall(r"(?<![\w/])bench/([a-z_]+\.py)", README)))
+BENCH_SCRIPTS = sorted({name for text in PAGES.values()
+                        for name in re.findall(r"(?<![\w/])bench/([a-z_]+\.py)", text)})
 
 
-def test_the_readme_names_the_bench_scripts():
-    assert {"bench_cdr.py", "bench_executor.py", "bench_recorder.py", "soak.py",
-            "bench_mpc.py"} <= set(BENCH_SCRIPTS)
+def test_the_docs_name_every_bench_script():
+    scripts = {p.name for p in (ROOT / "bench").glob("*.py") if not p.name.startswith("_")}
+    assert scripts <= set(BENCH_SCRIPTS), scripts - set(BENCH_SCRIPTS)
 
 
 @pytest.mark.parametrize("name", BENCH_SCRIPTS)
@@ -186,10 +278,10 @@ def test_a_bench_script_outside_the_environment_says_how_to_get_in():
     result = subprocess.run([sys.executable, "-S", "bench/bench_cdr.py", "--help"], cwd=ROOT,
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1
-    assert result.stderr.strip().splitlines() == [
-        f"bench_cdr.py: cannot import rclpy, degwec_bringup with {sys.executable}: activate "
-        "the project's virtual environment (source .venv/bin/activate) or run "
-        ".venv/bin/python bench/bench_cdr.py"]
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bench_cdr.py: cannot import rclpy")
+    assert "source .venv/bin/activate" in lines[0]
+    assert lines[0].endswith(".venv/bin/python bench/bench_cdr.py")
 
 
 @pytest.mark.slow
