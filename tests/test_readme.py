@@ -104,12 +104,18 @@ def test_no_placeholder_is_left(placeholder):
 # ------------------------------------------------------------------------------------------
 
 def test_the_readme_quotes_the_scenario_defaults():
+    """The step, horizon and duration that the introduction quotes are the defaults."""
     from degwec_system.scenario import Scenario
 
     default = Scenario()
-    assert f"Every {default.step_s:g} s an MPC" in README
-    assert f"over a {default.horizon_s:g} s wave forecast" in README
-    assert f"for {default.duration_s:g} s of\nsimulated time" in README
+    intro = README.split("\n## ", 3)
+    intro = " ".join(" ".join(intro[:3]).split())  # up to "What you get", lines joined
+    step = re.search(r"[Ee]very ([\d.]+) s", intro)
+    horizon = re.search(r"([\d.]+) s (?:wave )?forecast", intro)
+    duration = re.search(r"([\d.]+) s of simulated time", intro)
+    assert step and float(step.group(1)) == default.step_s
+    assert horizon and float(horizon.group(1)) == default.horizon_s
+    assert duration and float(duration.group(1)) == default.duration_s
 
 
 def test_the_check_case_figures_are_the_reference_figures():
