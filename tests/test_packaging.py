@@ -27,8 +27,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / "src"
 WORKSPACE = REPO / "ros_ws"
-PACKAGES = ("degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl", "degwec_bag",
-            "degwec_system", "degwec_experiments", "degwec_cli", "degwec_bringup")
+PACKAGES = ("degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl", "degwec_estimator",
+            "degwec_bag", "degwec_system", "degwec_experiments", "degwec_cli", "degwec_bringup")
 #: packages that hold no Python module (launch files and configuration only)
 DATA_ONLY = {"degwec_bringup"}
 
@@ -38,6 +38,7 @@ CONSOLE_SCRIPTS = {
     "degwec-plant": "degwec_plant",
     "degwec-mpc": "degwec_mpc",
     "degwec-weight-ctrl": "degwec_weight_ctrl",
+    "degwec-estimator": "degwec_estimator",
     "degwec-recorder": "degwec_bag",
     "degwec-replay": "degwec_bag",
     "degwec": "degwec_cli",
@@ -245,13 +246,14 @@ LAYERS = {
     "degwec_plant": {"degwec_ros"},
     "degwec_mpc": {"degwec_ros", "degwec_plant"},
     "degwec_weight_ctrl": {"degwec_ros"},
+    "degwec_estimator": {"degwec_ros", "degwec_plant"},
     "degwec_bag": {"degwec_ros"},
     "degwec_system": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl",
-                      "degwec_bag"},
+                      "degwec_estimator", "degwec_bag"},
     "degwec_experiments": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl",
-                           "degwec_bag", "degwec_system"},
+                           "degwec_estimator", "degwec_bag", "degwec_system"},
     "degwec_cli": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl",
-                   "degwec_bag", "degwec_system", "degwec_experiments"},
+                   "degwec_estimator", "degwec_bag", "degwec_system", "degwec_experiments"},
     "degwec_bringup": {"degwec_system"},
 }
 #: core modules of degwec_ros (the rest of that package is ROS glue by definition)

@@ -12,6 +12,7 @@
   <exec_depend>degwec_mpc</exec_depend>
   <exec_depend>degwec_weight_ctrl</exec_depend>
   <exec_depend>degwec_bag</exec_depend>
+  <exec_depend>degwec_estimator</exec_depend>
   <exec_depend>degwec_system</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

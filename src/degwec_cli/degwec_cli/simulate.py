@@ -34,6 +34,11 @@ def add_option(group, option: Option, **overrides) -> None:
         kw["action"] = "store_true"
     elif option.kind == "choice":
         kw["choices"] = option.choices
+    elif option.kind == "pairs":
+        kw["action"] = "append"
+        kw["default"] = None
+    elif option.kind == "float_or_off":
+        kw["type"] = str
     else:
         kw["type"] = {"int": int, "str": str}.get(option.kind, float)
     if option.metavar and option.kind != "bool":

@@ -66,6 +66,8 @@ MAX_RELATIVE_STATE = 1e6
 #: Statuses of a solve stopped by ``MpcConfig.time_limit_s`` and of a call made while such a
 #: solve still runs in the background.
 TIME_LIMIT_STATUS = "Time_Limit_Exceeded"
+#: Status of a step without a solve because the state estimate is not valid (:meth:`hold`).
+ESTIMATE_INVALID_STATUS = "Estimate_Invalid"
 BUSY_STATUS = "Solver_Busy"
 
 
@@ -275,6 +277,16 @@ class MpcController:
                            iterations=stats["iter_count"], solve_time_s=elapsed,
                            objective=float(np.asarray(result["f"]).reshape(-1)[0]),
                            retried_cold=retried)
+
+    def hold(self, x0, u0: float, forecast, status: str) -> MpcSolution:
+        """The fallback plan of this step without a solve, reported with ``status`` (e.g.
+        ``Estimate_Invalid``: the state the solve would start from is not known); counted
+        like a step, not as a solver failure."""
+        self._calls += 1
+        x0, u0, forecast, _ = check_solve_inputs(x0, u0, forecast, (0.5, 0.5), self.n,
+                                                 self.params.u_max)
+        return self._fallback(x0, u0, forecast, {"return_status": status, "iter_count": 0},
+                              0.0, False)
 
     def _timed_call(self, solver, param: np.ndarray, guess: dict[str, Any],
                     deadline: float):

@@ -186,24 +186,37 @@ def discrete_step_function(p: ModelParams, dt: float, name: str = "F_rk4") -> ca
 
 
 def fine_step_function(p: ModelParams, dt: float, substeps: int,
-                       name: str = "F_fine") -> ca.Function:
+                       name: str = "F_fine", samples: int = 0) -> ca.Function:
     """``substeps`` RK4 sub-steps over one period ``dt`` with FOH input and sampled excitation.
 
     Signature ``F(xi[7], u0, u1, d[2*substeps+1]) -> xi_next[7]`` where ``d`` holds the
     excitation at the sub-step nodes and midpoints ``t + j dt / (2 substeps)``.  The input is
     linear between ``u0`` (at ``t``) and ``u1`` (at ``t + dt``), as a first-order hold.
+
+    ``samples > 0`` (a divisor of ``substeps``): a second output ``xi_samples[7, samples]``,
+    the state at ``t + (i + 1) dt / samples`` (what the sensors see; the last column is
+    ``xi_next``).  The sub-steps are the same, so ``xi_next`` is the same to the bit.
     """
     if substeps < 1:
         raise ValueError(f"substeps = {substeps!r}: expected an integer >= 1")
+    if samples < 0 or (samples and substeps % samples):
+        raise ValueError(f"samples = {samples!r}: expected a divisor of substeps "
+                         f"({substeps}), or 0 for none")
     xi = ca.SX.sym("xi", N_EXTENDED)
     u0, u1 = ca.SX.sym("u0"), ca.SX.sym("u1")
     d = ca.SX.sym("d", 2 * substeps + 1)
     h = dt / substeps
     state = xi
+    taken = []
     for j in range(substeps):
         ua = u0 + (u1 - u0) * (j / substeps)
         um = u0 + (u1 - u0) * ((j + 0.5) / substeps)
         ub = u0 + (u1 - u0) * ((j + 1) / substeps)
         state = rk4_stages(p, state, (ua, um, ub), (d[2 * j], d[2 * j + 1], d[2 * j + 2]), h)
+        if samples and (j + 1) % (substeps // samples) == 0:
+            taken.append(state)
+    if samples:
+        return ca.Function(name, [xi, u0, u1, d], [state, ca.horzcat(*taken)],
+                           ["xi", "u0", "u1", "d"], ["xi_next", "xi_samples"])
     return ca.Function(name, [xi, u0, u1, d], [state],
                        ["xi", "u0", "u1", "d"], ["xi_next"])

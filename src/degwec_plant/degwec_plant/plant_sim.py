@@ -48,13 +48,17 @@ class PlantSimulator:
         Initial flap state (default: ``params.initial_state``).
     t0 : float
         Initial time [s].
+    samples : int
+        ``"fine"`` mode: also keep the state at ``samples`` equally spaced times of each
+        period (the sensors' sample times, the last at the period's end) in
+        :attr:`samples`; 0: none.  A divisor of ``substeps``.
     u_max : float, optional
         Hard bound applied to every input the plant receives [kV^2] (default: params.u_max).
     """
 
     def __init__(self, params: ModelParams, step_s: float,
                  excitation: Callable[[np.ndarray], np.ndarray], *, mode: str = "fine",
-                 substeps: int = 10, x0=None, t0: float = 0.0) -> None:
+                 substeps: int = 10, x0=None, t0: float = 0.0, samples: int = 0) -> None:
         if mode not in PLANT_MODES:
             raise ValueError(f"plant mode = {mode!r}: expected one of {PLANT_MODES}")
         if not (np.isfinite(step_s) and step_s > 0):
@@ -66,11 +70,18 @@ class PlantSimulator:
         self.mode = mode
         self.substeps = int(substeps)
         self._excitation = excitation
+        if samples and mode != "fine":
+            raise ValueError(f"samples = {samples!r} with plant mode {mode!r}: expected the "
+                             "fine plant (the nominal one has no state inside a period)")
+        self._samples = int(samples)
+        self.samples = np.zeros((N_EXTENDED, 0))
+        """States at the sample times of the last period (``samples`` columns)."""
         if mode == "nominal":
             self._step = discrete_step_function(params, self.step_s)
             self._offsets = np.array([0.0, self.step_s])
         else:
-            self._step = fine_step_function(params, self.step_s, self.substeps)
+            self._step = fine_step_function(params, self.step_s, self.substeps,
+                                            samples=int(samples))
             self._offsets = np.arange(2 * self.substeps + 1) * (self.step_s / (2 * self.substeps))
         x0 = params.initial_state if x0 is None else np.asarray(x0, dtype=float)
         if x0.shape != (N_STATE,) or not np.all(np.isfinite(x0)):
@@ -129,6 +140,9 @@ class PlantSimulator:
         d = self._prepared[1]
         if self.mode == "nominal":
             nxt = self._step(self.xi, self.u, u1, d[0], d[1])
+        elif self._samples:
+            nxt, taken = self._step(self.xi, self.u, u1, d)
+            self.samples = np.asarray(taken, dtype=float).reshape(N_EXTENDED, self._samples)
         else:
             nxt = self._step(self.xi, self.u, u1, d)
         self.xi = np.asarray(nxt, dtype=float).reshape(N_EXTENDED)

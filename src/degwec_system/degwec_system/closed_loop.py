@@ -26,12 +26,15 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from degwec_estimator.estimator import StateEstimator
+from degwec_estimator.scoring import EstimationScore
 from degwec_mpc.config import MpcConfig
-from degwec_mpc.controller import MpcController
+from degwec_mpc.controller import ESTIMATE_INVALID_STATUS, MpcController
 from degwec_plant.forecast_skill import SkillTracker, band_edges_for
 from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
+from degwec_plant.sensors import SensorModel
 from degwec_plant.wave_spec import make_forecaster, make_wave_source, sea_height_at
 from degwec_system.scenario import Scenario
 from degwec_weight_ctrl.budget import SupervisorConfig, make_supervisor
@@ -195,8 +198,13 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
     base = mpc_config or MpcConfig()
     config = dataclasses.replace(base, horizon_s=scenario.horizon_s, step_s=scenario.step_s)
     source = make_wave_source(scenario.wave, params)
+    loop = Estimation(scenario, params) if scenario.estimator != "none" else None
     if forecaster is None:
-        forecaster = make_forecaster(scenario.wave, source, t_start_s=scenario.t0)
+        # with an estimator the causal forecast fits on the estimated excitation; the
+        # perfect and noisy ones stay idealised references that read the true sea
+        seen = loop.estimator.excitation_source() \
+            if loop is not None and scenario.wave.forecast == "ar" else source
+        forecaster = make_forecaster(scenario.wave, seen, t_start_s=scenario.t0)
     else:
         forecaster = forecaster(source, scenario)
     n_steps = scenario.n_steps
@@ -205,8 +213,11 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
     ahead = 0 if scenario.wave.forecast == "ar" else config.n_intervals - 1
     check_forecast_window(source, scenario.t0, scenario.step_s, n_steps + ahead)
     mpc = MpcController(params, config)
-    plant = PlantSimulator(params, scenario.step_s, source.excitation, mode=scenario.plant,
-                           substeps=scenario.substeps, t0=scenario.t0)
+    plant = PlantSimulator(scenario.plant_model(params), scenario.step_s, source.excitation,
+                           mode=scenario.plant, substeps=scenario.substeps, t0=scenario.t0,
+                           samples=loop.per_step if loop is not None else 0)
+    if loop is not None:
+        loop.start(plant)
     supervisor = make_weight_controller(scenario) if supervisor is None else supervisor(scenario)
     fixed = weights_for(scenario)
     skill = SkillTracker(scenario.step_s, config.n_intervals,
@@ -225,10 +236,18 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
             index, weights = 0, fixed
         forecast = forecaster.forecast(t_k, scenario.step_s, mpc.n)
         skill.update(k * scenario.step_s, forecast)  # on the step grid whatever t0 is
-        sol = mpc.solve(plant.x, plant.u, forecast, weights)
+        if loop is None:
+            sol = mpc.solve(plant.x, plant.u, forecast, weights)
+        elif loop.estimate.valid:
+            sol = mpc.solve(loop.estimate.x, plant.u, forecast, weights)
+        else:
+            sol = mpc.hold(loop.estimate.x, plant.u, forecast, ESTIMATE_INVALID_STATUS)
         if sol.fallback:
             fallbacks += 1
+        u_start = plant.u
         plant.advance(sol.u[1])
+        if loop is not None:
+            loop.period(k, plant, u_start, source)
         solve_ms.append(sol.solve_time_s * 1e3)
         rows.append(TraceRow(
             time_s=plant.t, u_kV2=plant.u, theta_rad=float(plant.xi[0]),
@@ -243,8 +262,55 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
         index_history=[r.weight_index for r in rows],
         wall_time_s=time.perf_counter() - wall_start,
         extra={"mpc_build_s": mpc.build_time_s, "wave": scenario.wave.label,
-               "forecast_skill": skill_summary(skill)})
+               "forecast_skill": skill_summary(skill),
+               **({"estimation": loop.summary()} if loop is not None else {})})
     return ClosedLoopResult(scenario=scenario, rows=rows, summary=summary)
+
+
+class Estimation:
+    """The device's side of a run from measurements: the sensors on the plant and the
+    estimator (:class:`degwec_estimator.estimator.StateEstimator` on the controller's
+    model ``params``), with the score of its estimates against the truth."""
+
+    def __init__(self, scenario: Scenario, params: ModelParams) -> None:
+        self.scenario = scenario
+        self.sensors = SensorModel(scenario.sensor_config, scenario.step_s)
+        self.per_step = self.sensors.per_step
+        self.estimator = StateEstimator(params, scenario.estimator_config,
+                                        scenario.sensor_config, scenario.step_s)
+        self.score = EstimationScore(scenario.t0)
+        self._fractions = np.arange(1, self.per_step + 1) / self.per_step
+
+    @property
+    def estimate(self):
+        return self.estimator.estimate
+
+    def start(self, plant: PlantSimulator) -> None:
+        """The first measurement, at the plant's start."""
+        first = self.sensors.initial(plant.t, float(plant.xi[0]), float(plant.xi[1]), plant.u)
+        self.estimator.start(plant.t, first[0] if first else None, plant.u)
+
+    def period(self, k: int, plant: PlantSimulator, u_start: float, source) -> None:
+        """The samples of period k (the plant has just integrated it) through the filter."""
+        t_start = plant.t - self.scenario.step_s
+        times = t_start + self.scenario.step_s * self._fractions
+        u = u_start + (plant.u - u_start) * self._fractions  # the first-order hold
+        samples = self.sensors.samples(k, times, plant.samples[0], plant.samples[1], u)
+        began = time.perf_counter()
+        estimate = self.estimator.period(k, samples, plant.u)
+        cost = time.perf_counter() - began
+        history = self.estimator.history[:, -self.per_step:]
+        self.score.add_excitation(history[0], history[1], source.excitation(history[0]))
+        self.score.add_state(estimate.t, estimate.x, plant.x, estimate.valid, cost)
+
+    def summary(self) -> dict[str, Any]:
+        counters = dict(self.estimator.counters, dropped=self.sensors.dropped)
+        out = self.score.summary(counters)
+        out["estimator"] = self.scenario.estimator_config.label()
+        out["sensors"] = self.scenario.sensor_config.label()
+        if self.estimator.last_restart:
+            out["last_restart"] = self.estimator.last_restart
+        return out
 
 
 def write_trace_csv(path: str | Path, rows: Iterable[TraceRow]) -> None:

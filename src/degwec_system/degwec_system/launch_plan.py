@@ -26,6 +26,7 @@ from typing import Mapping
 
 import yaml
 
+from degwec_plant.sensors import VELOCITY_OFF
 from degwec_system.node_params import (
     RESPAWNED,
     SUPERVISOR_STATE_FILE,
@@ -38,6 +39,8 @@ from degwec_system.options import (
     SCENARIO_OPTIONS,
     Option,
     option_defaults,
+    parse_plant_params,
+    parse_velocity_noise,
     run_options_from,
     scenario_from_options,
 )
@@ -132,6 +135,10 @@ def default_text(argument: Argument) -> str:
     value = option_defaults()[argument.dest]
     if isinstance(value, bool):
         return "true" if value else "false"
+    if argument.kind == "pairs":
+        return ",".join(f"{name}={factor:g}" for name, factor in value)
+    if argument.kind == "float_or_off" and value is None:
+        return VELOCITY_OFF
     return "" if value is None else str(value)
 
 
@@ -159,6 +166,16 @@ def parse_value(argument: Argument, text: str):
             raise LaunchArgumentError(f"{shown}: expected an integer") from None
     if kind == "float_or_empty" and not stripped:
         return None
+    if kind == "float_or_off":
+        try:
+            return parse_velocity_noise(stripped)
+        except ValueError as exc:
+            raise LaunchArgumentError(f"{shown}: {exc}") from None
+    if kind == "pairs":
+        try:
+            return parse_plant_params(stripped)
+        except ValueError as exc:
+            raise LaunchArgumentError(f"{shown}: {exc}") from None
     try:
         value = float(stripped)
     except ValueError:

@@ -16,14 +16,17 @@ import dataclasses
 import math
 from typing import Any, Mapping
 
-from degwec_plant.wave_spec import FORECASTS, WaveSpec
+from degwec_estimator.estimator import ESTIMATORS, MODELS
+from degwec_plant.sensors import VELOCITY_OFF
+from degwec_plant.wave_spec import FORECASTS, ScenarioError, WaveSpec
 from degwec_system.node_params import RunOptions
 from degwec_system.scenario import Scenario
 from degwec_weight_ctrl.budget import SUPERVISORS, SupervisorConfig
 
-__all__ = ["Option", "SCENARIO_OPTIONS", "FORECAST_OPTIONS", "RUN_OPTIONS", "option_defaults",
-           "scenario_from_options", "forecast_fields", "run_options_from",
-           "DEFAULT_ADAPTIVE_INDEX"]
+__all__ = ["Option", "SCENARIO_OPTIONS", "FORECAST_OPTIONS", "ESTIMATION_OPTIONS",
+           "RUN_OPTIONS", "option_defaults", "scenario_from_options", "forecast_fields",
+           "run_options_from", "DEFAULT_ADAPTIVE_INDEX", "parse_velocity_noise",
+           "parse_plant_params"]
 
 #: The initial weight index of ``adaptive`` when no index is given (the paper's start, the
 #: supervisor's default).
@@ -41,8 +44,9 @@ class Option:
 
     name: str
     kind: str
-    """``float``, ``int``, ``bool``, ``str``, ``choice`` or ``float_or_empty``
-    (a number, or empty/absent for None)."""
+    """``float``, ``int``, ``bool``, ``str``, ``choice``, ``float_or_empty`` (a number, or
+    empty/absent for None), ``float_or_off`` (a number, or ``off`` for None) or ``pairs``
+    (``NAME=FACTOR`` items: repeated on the command line, comma-separated in a launch)."""
     default: Any
     help: str
     """What it is; the command line appends its default where the text says
@@ -82,6 +86,29 @@ FORECAST_OPTIONS = (
        "multiple of this time [s] (default %(default)s)", "forecast", "S"),
     _o("ar_ridge", "float", _AR.ar_ridge, "ar: ridge term of the fit, relative (default "
        "%(default)s)", "forecast", "REL"),
+)
+
+#: Running from measurements: the estimator, the sensors, and a plant that differs from the
+#: controller's model.
+ESTIMATION_OPTIONS = (
+    _o("estimator", "choice", _SCENARIO.estimator, "none: the MPC starts from the plant's full "
+       "state (the paper's case); kf: from a Kalman filter that sees only the sensors (the "
+       "AR forecast then fits on its excitation estimate; default %(default)s)",
+       "estimation", choices=ESTIMATORS),
+    _o("estimator_model", "choice", _SCENARIO.estimator_model, "excitation model of the "
+       "filter: ho (bank of resonators) or rw (random walk; default %(default)s)",
+       "estimation", choices=MODELS),
+    _o("sensor_rate", "float", _SCENARIO.sensor_rate_hz, "sampling rate of the sensors [Hz] "
+       "(default %(default)s)", "estimation", "HZ"),
+    _o("angle_noise", "float", _SCENARIO.angle_noise_deg, "noise of the angle sensor [deg] "
+       "(default %(default)s)", "estimation", "DEG"),
+    _o("velocity_noise", "float_or_off", _SCENARIO.velocity_noise_deg_s, "noise of the "
+       f"velocity sensor [deg/s], or {VELOCITY_OFF} for none (default %(default)s)",
+       "estimation", "DEG_PER_S"),
+    _o("plant_param", "pairs", _SCENARIO.plant_params, "NAME=FACTOR: the plant's parameter "
+       "NAME is FACTOR times the controller's (model mismatch; repeatable; NAME one of "
+       "inertia, stiffness, damping, capacitance_C0, leakage_R0)", "estimation",
+       "NAME=FACTOR"),
 )
 
 #: Every option of one closed-loop scenario (``degwec simulate`` and ``degwec run``, the
@@ -126,6 +153,7 @@ SCENARIO_OPTIONS = (
        "[s] (default %(default)s)", "weights and supervisor", "S"),
     _o("n_weights", "int", _SCENARIO.n_weights, "number of weight pairs (default "
        "%(default)s)", "weights and supervisor"),
+    *ESTIMATION_OPTIONS,
 )
 
 #: How the node system runs (``degwec run``; the launch file takes those that make sense in
@@ -172,6 +200,42 @@ def forecast_fields(values: Mapping[str, Any]) -> dict[str, Any]:
             "ar_refit_interval_s": v["ar_refit_interval"], "ar_ridge": v["ar_ridge"]}
 
 
+def parse_velocity_noise(text: str) -> float | None:
+    """``off`` -> None (no velocity sensor), else the noise [deg/s]; ValueError naming the
+    text otherwise."""
+    if isinstance(text, (int, float)) or text is None:
+        return text
+    if text.strip().lower() == VELOCITY_OFF:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"velocity noise {text!r}: expected a number [deg/s] or "
+                         f"{VELOCITY_OFF!r}") from None
+
+
+def parse_plant_params(items) -> tuple[tuple[str, float], ...]:
+    """``["capacitance_C0=1.1", ...]`` (or one comma-separated text) -> the pairs of
+    :attr:`Scenario.plant_params`; ValueError naming the item otherwise."""
+    if isinstance(items, str):
+        items = [part for part in items.split(",") if part.strip()]
+    pairs = []
+    for item in items or ():
+        if isinstance(item, tuple):
+            pairs.append(item)
+            continue
+        name, sep, value = str(item).partition("=")
+        try:
+            factor = float(value)
+        except ValueError:
+            factor = math.nan
+        if not sep or not name.strip() or not math.isfinite(factor):
+            raise ValueError(f"plant parameter {item!r}: expected NAME=FACTOR, e.g. "
+                             "capacitance_C0=1.1")
+        pairs.append((name.strip(), factor))
+    return tuple(pairs)
+
+
 def scenario_from_options(values: Mapping[str, Any]) -> Scenario:
     """The scenario of option values by name (missing ones take their defaults; other names
     are ignored); raises :class:`~degwec_plant.wave_spec.ScenarioError` naming the field."""
@@ -186,7 +250,18 @@ def scenario_from_options(values: Mapping[str, Any]) -> Scenario:
         duration_s=v["duration"], horizon_s=v["horizon"], step_s=v["step"], plant=v["plant"],
         substeps=v["substeps"], t0=v["t0"], w2=v["w2"], index=index, adaptive=v["adaptive"],
         damage_target=v["damage_target"], target_time_s=v["target_time"],
-        eval_every_s=v["eval_every"], n_weights=v["n_weights"], supervisor=v["supervisor"])
+        eval_every_s=v["eval_every"], n_weights=v["n_weights"], supervisor=v["supervisor"],
+        estimator=v["estimator"], estimator_model=v["estimator_model"],
+        sensor_rate_hz=v["sensor_rate"], angle_noise_deg=v["angle_noise"],
+        velocity_noise_deg_s=_scenario_value(parse_velocity_noise, v["velocity_noise"]),
+        plant_params=_scenario_value(parse_plant_params, v["plant_param"]))
+
+
+def _scenario_value(parse, value):
+    try:
+        return parse(value)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def run_options_from(values: Mapping[str, Any], **fields: Any) -> RunOptions:

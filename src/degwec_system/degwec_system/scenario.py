@@ -13,14 +13,27 @@ import dataclasses
 import math
 from typing import Any, Mapping
 
+from degwec_estimator.estimator import (
+    ESTIMATORS,
+    MODELS,
+    EstimatorConfig,
+    EstimatorError,
+)
+from degwec_plant.params import ModelParams
+from degwec_plant.sensors import SensorConfig, SensorError
 from degwec_plant.wave_spec import ScenarioError, WaveSpec
 from degwec_ros.timegrid import DEFAULT_HORIZON_S, DEFAULT_STEP_S
 from degwec_weight_ctrl.budget import SUPERVISORS, SupervisorConfig
 
 __all__ = ["Scenario", "ScenarioError"]
 
+#: Model parameters that ``plant_params`` may scale (the scalar ones of the flap and the DEG).
+_SCALABLE = ("inertia", "stiffness", "damping", "capacitance_C0", "leakage_R0")
+
 #: The supervisor's defaults (J_d, t_bd, N_p, n_w, the rule): the scenario's are the same.
 _SUPERVISOR = SupervisorConfig()
+_SENSORS = SensorConfig()
+_ESTIMATOR = EstimatorConfig()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +70,23 @@ class Scenario:
     supervisor: str = _SUPERVISOR.supervisor
     """Rule of the adaptive supervisor: ``heuristic`` (the paper's) or ``budget`` (spends the
     remaining budget over the remaining time); only used when ``adaptive``."""
+    estimator: str = "none"
+    """``none``: the MPC starts from the plant's full state and the forecasts read the true
+    excitation (the paper's case); ``kf``: from the estimate of the Kalman filter of
+    :mod:`degwec_estimator`, which sees only the sensors, and the AR forecast fits on the
+    estimated excitation."""
+    estimator_model: str = _ESTIMATOR.model
+    """Excitation model of the filter: ``ho`` (bank of resonators) or ``rw`` (random walk)."""
+    sensor_rate_hz: float = _SENSORS.rate_hz
+    """Sampling rate of the sensors [Hz] (with an estimator)."""
+    angle_noise_deg: float = _SENSORS.angle_noise_deg
+    """Noise of the angle sensor [deg]."""
+    velocity_noise_deg_s: float | None = _SENSORS.velocity_noise_deg_s
+    """Noise of the velocity sensor [deg/s]; None: no velocity sensor."""
+    plant_params: tuple[tuple[str, float], ...] = ()
+    """Model parameters of the plant that differ from the controller's model, as
+    ``(name, factor)`` pairs (``(("capacitance_C0", 1.1),)``: the plant's C0 is 10 % larger
+    than the MPC and the estimator believe)."""
 
     def __post_init__(self) -> None:
         for name in ("duration_s", "horizon_s", "step_s", "target_time_s", "eval_every_s",
@@ -84,6 +114,54 @@ class Scenario:
                                 f"{', '.join(SUPERVISORS)}")
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ScenarioError(f"substeps = {self.substeps!r}: expected an integer >= 1")
+        if self.estimator not in ESTIMATORS:
+            raise ScenarioError(f"estimator = {self.estimator!r}: expected one of "
+                                f"{', '.join(ESTIMATORS)}")
+        if self.estimator_model not in MODELS:
+            raise ScenarioError(f"estimator model = {self.estimator_model!r}: expected one of "
+                                f"{', '.join(MODELS)}")
+        try:
+            sensors = self.sensor_config
+            _ = self.estimator_config
+            per_step = sensors.samples_per_step(self.step_s) if self.estimator != "none" else 1
+        except (SensorError, EstimatorError) as exc:
+            raise ScenarioError(str(exc)) from None
+        if self.estimator != "none":
+            if self.plant != "fine":
+                raise ScenarioError("estimator = 'kf' with plant = 'nominal': expected the fine "
+                                    "plant (the sensors sample the state inside a period)")
+            if self.substeps % per_step:
+                raise ScenarioError(
+                    f"substeps = {self.substeps!r} with {per_step} sensor samples per step "
+                    f"({sensors.rate_hz:g} Hz): expected a multiple of {per_step} (the plant "
+                    "integrates at least at the sensor rate)")
+        object.__setattr__(self, "plant_params", tuple(
+            (str(name), float(factor)) for name, factor in self.plant_params))
+        for name, factor in self.plant_params:
+            if name not in _SCALABLE:
+                raise ScenarioError(f"plant parameter {name!r}: expected one of "
+                                    f"{', '.join(sorted(_SCALABLE))}")
+            if not (math.isfinite(factor) and factor > 0):
+                raise ScenarioError(f"plant parameter {name}={factor!r}: expected a factor > 0")
+
+    @property
+    def sensor_config(self) -> SensorConfig:
+        """The sensors of the scenario (their noise seed is the sea's)."""
+        return SensorConfig(rate_hz=self.sensor_rate_hz, angle_noise_deg=self.angle_noise_deg,
+                            velocity_noise_deg_s=self.velocity_noise_deg_s,
+                            seed=self.wave.seed)
+
+    @property
+    def estimator_config(self) -> EstimatorConfig:
+        return EstimatorConfig(model=self.estimator_model)
+
+    def plant_model(self, params: ModelParams) -> ModelParams:
+        """The plant's parameters: the controller's ``params`` with :attr:`plant_params`
+        applied."""
+        if not self.plant_params:
+            return params
+        return params.replace(**{name: getattr(params, name) * factor
+                                 for name, factor in self.plant_params})
 
     @property
     def n_steps(self) -> int:
@@ -112,4 +190,6 @@ class Scenario:
         unknown = sorted(set(wave) - wave_names)
         if unknown:
             raise ScenarioError(f"unknown wave key(s) {unknown}: expected {sorted(wave_names)}")
+        if "plant_params" in data:
+            data["plant_params"] = tuple(tuple(pair) for pair in data["plant_params"])
         return cls(wave=WaveSpec(**wave), **data)
