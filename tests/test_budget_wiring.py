@@ -7,8 +7,8 @@ import pytest
 
 from degwec_experiments.sweep import closed_loop_case
 from degwec_experiments.weight_study import adaptive_cases
-from degwec_plant import scenario as scenario_module
 from degwec_plant.wave_spec import ScenarioError, WaveSpec
+from degwec_system import scenario as scenario_module
 from degwec_system.closed_loop import make_weight_controller
 from degwec_system.node_params import RunOptions, node_parameters
 from degwec_system.scenario import Scenario
