@@ -1,4 +1,5 @@
-"""``degwec forecast-study``: closed loops with perfect, noisy and AR forecasts.
+"""``degwec forecast-study``: closed loops with perfect, noisy and AR forecasts (the cases and
+rows are tested in ``src/degwec_experiments/test/test_forecast_cases.py``).
 
 Tiny runs on the shipped record excerpt from t0 = 100 s, with AR settings small enough that
 the AR model is fitted after a few seconds, on CasADi's virtual machine (no C compilation).
@@ -12,30 +13,14 @@ import math
 from pathlib import Path
 
 import pytest
+from helpers import run_degwec
 
-from degwec_experiments import sweep
-from degwec_experiments.forecast_study import (
-    FORECAST_MODELS,
-    forecast_cases,
-    run_skill,
-    skill_bands,
-    study_rows,
-)
-from degwec_experiments.sweep import EXECUTION_LOG, run_cases
-from degwec_plant.wave_spec import WaveSpec
+from degwec_experiments.forecast_study import FORECAST_MODELS, skill_bands
+from degwec_experiments.sweep import EXECUTION_LOG
 
 RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")
-WAVE = WaveSpec(record=RECORD, column="seed_1_Nm")
 T0 = 100.0
 AR = ["--ar-order", "2", "--ar-window", "10", "--ar-refit-interval", "2"]
-AR_OPTIONS = {"order": 2, "window_s": 10.0, "refit_interval_s": 2.0}
-VM = {"codegen": "none"}
-
-
-def _degwec(argv: list[str]) -> int:
-    from degwec_cli.main import main
-
-    return main(argv)
 
 
 def _executions(out: Path) -> list[str]:
@@ -44,10 +29,10 @@ def _executions(out: Path) -> list[str]:
 
 
 def _study(out: Path, *extra: str) -> int:
-    return _degwec(["forecast-study", "--wave-record", RECORD, "--wave-columns", "seed_1_Nm",
-                    "--t0", str(T0), "--duration", "8", "--step", "1", "--horizons", "3,5",
-                    "--forecast-error", "0.5", *AR, "--jobs", "1", "--mpc-option",
-                    "codegen=none", "--out", str(out), "--quiet", *extra])
+    return run_degwec(["forecast-study", "--wave-record", RECORD, "--wave-columns", "seed_1_Nm",
+                      "--t0", str(T0), "--duration", "8", "--step", "1", "--horizons", "3,5",
+                      "--forecast-error", "0.5", *AR, "--jobs", "1", "--mpc-option",
+                      "codegen=none", "--out", str(out), "--quiet", *extra])
 
 
 def _csv_rows(path: Path) -> list[dict[str, str]]:
@@ -134,51 +119,6 @@ def test_adaptive_study_tracks_damage_at_t_bd(tmp_path):
     assert (tmp_path / "plots" / "forecast_damage.png").stat().st_size > 0
 
 
-def test_case_keys_depend_only_on_the_settings_of_their_model():
-    def keys(**kw):
-        cases = forecast_cases([WAVE], [3.0], duration_s=4.0, t0=T0, step_s=1.0,
-                               mpc_options=VM, **kw)
-        return {m: c.key for (_, m, _), c in cases.items()}
-
-    base = keys()
-    assert set(base) == set(FORECAST_MODELS)
-    other_ar = keys(ar_options={"order": 8})
-    other_error = keys(forecast_error=0.2)
-    assert other_ar["perfect"] == base["perfect"] and other_ar["noisy"] == base["noisy"]
-    assert other_ar["ar"] != base["ar"]
-    assert other_error["perfect"] == base["perfect"] and other_error["ar"] == base["ar"]
-    assert other_error["noisy"] != base["noisy"]
-    assert set(keys(models=["noisy"])) == {"perfect", "noisy"}
-
-
-def test_rows_of_computed_cases_and_the_skill_of_the_forecasts_the_mpc_received(tmp_path):
-    cases = forecast_cases([WAVE], [3.0], ["perfect", "ar"], duration_s=12.0, t0=T0,
-                           step_s=1.0, w2=0.1, ar_options=AR_OPTIONS, mpc_options=VM)
-    results = run_cases(list(cases.values()), tmp_path, jobs=1)
-    rows = study_rows(cases, results, w2=0.1)
-    assert [r["forecast"] for r in rows] == ["perfect", "ar"]
-    for r in rows:
-        case = cases[(r["wave"], r["forecast"], 3.0)]
-        s = results[case.key]["result"]["summary"]
-        assert r["J1_MJ"] == s["J1_MJ"] and r["J2"] == s["J2"]
-        assert r["energy_MJ"] == -s["J1_MJ"]
-        assert r["objective"] == 0.9 * s["J1_MJ"] + 0.1 * s["J2"]
-        # Pooled like the loop's summary (the last N + 1 forecasts), the forecasts made again
-        # score exactly as those the MPC received; the rows pool the whole run.
-        scenario = sweep._scenario_of(case.config)
-        assert run_skill(scenario, window=4) == s["forecast_skill"]
-        assert r["skill_0-3s"] == run_skill(scenario)["0-3s"]
-    assert rows[0]["skill_0-3s"] == 1.0
-    ar = sweep._scenario_of(cases[(rows[1]["wave"], "ar", 3.0)].config)
-    assert 0.0 < rows[1]["skill_0-3s"] < 1.0
-    assert rows[1]["skill_0-3s"] != run_skill(ar, window=4)["0-3s"]
-    # 12 forecasts, those of k = 0..8 scored (N = 3); from 5 s on: k = 5..8, the last N + 1
-    # scored, which the summary pools
-    assert run_skill(ar, skill_from_s=5.0) == s["forecast_skill"]
-    later = study_rows(cases, results, w2=0.1, skill_from_s=5.0)
-    assert later[1]["skill_0-3s"] == s["forecast_skill"]["0-3s"]
-
-
 @pytest.mark.parametrize(("argv", "expected"), [
     (["--forecast-error", "-0.1"], "--forecast-error -0.1"),
     (["--horizons", "0,5"], "horizon 0.0"),
@@ -197,7 +137,7 @@ def test_bad_options_are_refused_in_one_line(tmp_path, capsys, argv, expected):
 
 def test_unknown_forecast_model_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as exc:
-        _degwec(["forecast-study", "--forecasts", "perfect,oracle"])
+        run_degwec(["forecast-study", "--forecasts", "perfect,oracle"])
     assert exc.value.code == 2
     assert "'perfect,oracle': expected comma-separated forecast models" in \
         capsys.readouterr().err

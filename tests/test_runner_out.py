@@ -1,11 +1,11 @@
 """``degwec run --out DIR``: a second run is refused with the way out, ``--overwrite``
-replaces only what a run writes; bad ``--realtime`` factors are refused before anything runs.
+replaces only what a run writes; bad ``--realtime`` factors and a namespace that would not hold
+the run are refused before anything runs.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 import subprocess
 import sys
@@ -14,8 +14,6 @@ from pathlib import Path
 import pytest
 
 from degwec_cli import main as cli
-from degwec_system.node_params import RunOptions, check_run
-from degwec_system.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,12 +41,6 @@ def test_a_realtime_factor_that_is_not_positive_is_refused_like_a_negative_one(
     assert code == 2
     assert f"--realtime = {float(factor)!r}: expected a factor > 0" in err
     assert not (tmp_path / "run").exists(), "nothing was started or written"
-
-
-@pytest.mark.parametrize("factor", [-1.0, math.nan])
-def test_the_runner_refuses_a_bad_realtime_factor_too(factor):
-    with pytest.raises(ValueError, match="expected a factor > 0"):
-        check_run(Scenario(duration_s=1.0), RunOptions(realtime_factor=factor))
 
 
 def test_an_out_directory_with_a_previous_run_is_refused_naming_it_and_the_way_out(
@@ -129,3 +121,13 @@ def test_the_readme_command_runs_a_second_time_and_keeps_other_files(tmp_path):
     again = subprocess.run([a for a in command if a != "--overwrite"], capture_output=True,
                            text=True, timeout=120)
     assert again.returncode == 2 and "holds a previous run" in again.stderr
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--namespace", "run1"], "namespace 'run1': expected an absolute ROS namespace"),
+    (["--namespace", "/run1", "--topic-prefix", "/degwec"],
+     "topic prefix '/degwec': expected the namespace '/run1'"),
+])
+def test_degwec_run_refuses_a_namespace_that_would_not_hold_the_run(args, message, capsys):
+    assert cli.main(["run", "--duration", "1", "--quiet", *args]) == 2
+    assert message in capsys.readouterr().err

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from degwec_experiments import sweep
 from degwec_plant.ar_forecast import ArForecaster
 from degwec_plant.excitation import OutOfRecordError
 from degwec_plant.forecast_skill import SkillTracker
@@ -17,7 +16,8 @@ from degwec_plant.wave_spec import WaveSpec, make_wave_source
 from degwec_system.closed_loop import run_closed_loop
 from degwec_system.scenario import Scenario
 
-EXCERPT = Path(__file__).resolve().parent / "data" / "wave_records_excerpt.csv"
+#: the published-record excerpt of the repository (``tests/data``; its source is stated there)
+EXCERPT = Path(__file__).resolve().parents[3] / "tests" / "data" / "wave_records_excerpt.csv"
 RECORD = WaveSpec(record=str(EXCERPT), column="seed_4_Nm")
 AR = WaveSpec(record=str(EXCERPT), column="seed_4_Nm", forecast="ar", ar_order=16,
               ar_refit_interval_s=10.0)
@@ -66,15 +66,3 @@ def test_the_causal_forecast_runs_a_record_to_its_end():
         run_closed_loop(_scenario(RECORD, duration_s=10.0, t0=670.0))
     result = run_closed_loop(_scenario(AR, duration_s=10.0, t0=670.0))
     assert result.summary["mpc_steps"] == 20 and np.isfinite(result.summary["J1_MJ"])
-
-
-def test_case_keys_of_perfect_and_noisy_cases_do_not_name_the_forecast_model():
-    plain = sweep.closed_loop_case(_scenario(RECORD, duration_s=5.0), "x")
-    noisy = sweep.closed_loop_case(_scenario(WaveSpec(forecast_error=0.1), duration_s=5.0), "x")
-    ar = sweep.closed_loop_case(_scenario(AR, duration_s=5.0), "x")
-    for case in (plain, noisy):
-        assert not {"forecast", "ar_order"} & set(case.config["scenario"]["wave"])
-    assert ar.config["scenario"]["wave"]["forecast"] == "ar"
-    assert ar.config["scenario"]["wave"]["ar_order"] == 16
-    assert sweep._scenario_of(ar.config).wave == AR
-    assert sweep._scenario_of(noisy.config).wave == WaveSpec(forecast_error=0.1)

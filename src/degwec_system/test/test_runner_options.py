@@ -1,4 +1,5 @@
-"""What the runner hands the nodes: the MPC's solve time limit per time mode."""
+"""What the runner hands the nodes: the MPC's solve time limit per time mode; a bad
+realtime factor is refused."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import math
 
 import pytest
 
-from degwec_system.node_params import RunOptions, node_commands
+from degwec_system.node_params import RunOptions, check_run, node_commands
 from degwec_system.scenario import Scenario
 
 
@@ -36,3 +37,9 @@ def test_an_explicit_limit_is_passed_on(options):
 def test_a_bad_limit_is_refused(limit, match):
     with pytest.raises(ValueError, match=match):
         node_commands(Scenario(duration_s=10.0), RunOptions(solve_time_limit_s=limit))
+
+
+@pytest.mark.parametrize("factor", [-1.0, math.nan])
+def test_the_runner_refuses_a_bad_realtime_factor_too(factor):
+    with pytest.raises(ValueError, match="expected a factor > 0"):
+        check_run(Scenario(duration_s=1.0), RunOptions(realtime_factor=factor))

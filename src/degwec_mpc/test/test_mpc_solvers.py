@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 import pytest
-from conftest import GatedSolver
 
 from degwec_mpc import codegen, transcription
 from degwec_mpc.bench import BenchScenario, run_configuration
@@ -23,6 +22,21 @@ from degwec_plant.seas import BretschneiderSea
 
 HORIZON_S = 10.0
 DURATION_S = 20.0
+
+
+class GatedSolver:
+    """A solver Function that does not start until the test opens the gate (a 'hang')."""
+
+    def __init__(self, solver, gate):
+        self.solver, self.gate, self.calls = solver, gate, 0
+
+    def __call__(self, **kwargs):
+        self.calls += 1
+        self.gate.wait()
+        return self.solver(**kwargs)
+
+    def stats(self):
+        return self.solver.stats()
 
 
 @pytest.fixture(scope="module")

@@ -126,15 +126,3 @@ def test_a_namespaced_run_puts_every_node_and_its_clock_in_the_namespace():
 def test_a_namespace_that_does_not_hold_the_whole_run_is_refused(options, message):
     with pytest.raises(ValueError, match=message):
         runner.check_run(SCENARIO, options)
-
-
-@pytest.mark.parametrize(("args", "message"), [
-    (["--namespace", "run1"], "namespace 'run1': expected an absolute ROS namespace"),
-    (["--namespace", "/run1", "--topic-prefix", "/degwec"],
-     "topic prefix '/degwec': expected the namespace '/run1'"),
-])
-def test_degwec_run_refuses_a_namespace_that_would_not_hold_the_run(args, message, capsys):
-    from degwec_cli import main as cli
-
-    assert cli.main(["run", "--duration", "1", "--quiet", *args]) == 2
-    assert message in capsys.readouterr().err
