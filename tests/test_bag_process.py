@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import spin_until
+from helpers import spin_until
 
 rclpy = pytest.importorskip("rclpy")
 

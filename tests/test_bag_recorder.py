@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 
 import pytest
-from conftest import spin_until
+from helpers import spin_until
 
 rclpy = pytest.importorskip("rclpy")
 

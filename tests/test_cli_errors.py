@@ -21,10 +21,10 @@ import io
 import os
 import struct
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from helpers import degwec_script_process
 
 from degwec_cli.main import BROKEN_PIPE_STATUS
 from degwec_cli.main import main as degwec_main
@@ -33,10 +33,6 @@ from degwec_plant.wave_records import RecordFormatError, WaveRecord
 
 ROOT = Path(__file__).resolve().parents[1]
 EXCERPT = ROOT / "tests" / "data" / "wave_records_excerpt.csv"
-#: The installed console script next to this interpreter (the venv's), else the module.
-DEGWEC = ([str(Path(sys.executable).with_name("degwec"))]
-          if Path(sys.executable).with_name("degwec").exists()
-          else [sys.executable, "-m", "degwec_cli.main"])
 #: A directory in which no process, root included, can create anything.
 NO_WRITE = Path("/sys")
 
@@ -287,8 +283,8 @@ def _into_closed_pipe(argv: list[str]) -> subprocess.CompletedProcess:
     read_end, write_end = os.pipe()
     os.close(read_end)
     try:
-        return subprocess.run([*DEGWEC, *argv], stdout=write_end, stderr=subprocess.PIPE,
-                              text=True, timeout=120, cwd=ROOT)
+        return subprocess.run(degwec_script_process(*argv), stdout=write_end,
+                              stderr=subprocess.PIPE, text=True, timeout=120, cwd=ROOT)
     finally:
         os.close(write_end)
 
@@ -350,7 +346,7 @@ def test_sweep_progress_never_shows_nan():
 # ------------------------------------------------------------------------------------------
 
 def _replay(bag: Path, *options: str) -> subprocess.CompletedProcess:
-    return subprocess.run([*DEGWEC, "replay", str(bag), "--no-progress", *options],
+    return subprocess.run(degwec_script_process("replay", str(bag), "--no-progress", *options),
                           capture_output=True, text=True, timeout=120, cwd=ROOT)
 
 

@@ -19,13 +19,13 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+from helpers import DEGWEC_SCRIPT
 
 from degwec_experiments import sweep
 from degwec_plant.wave_spec import WaveSpec
 from degwec_system.scenario import Scenario
 
 RECORD = str(Path(__file__).parent / "data" / "wave_records_excerpt.csv")
-DEGWEC = Path(sys.executable).with_name("degwec")
 # Two fixed weights over 30 s where the optimum actuates above the damage threshold, so the
 # front has two different points (J2 > 0 for the small weight); the CasADi VM, no compilation.
 PARETO = ["pareto", "--wave-record", RECORD, "--wave-columns", "seed_1_Nm", "--t0", "100",
@@ -133,10 +133,11 @@ def cluster(tmp_path_factory):
         assert not any(left.values()), f"dask processes left running: {left}"
 
 
-def _degwec(argv: list[str]) -> subprocess.CompletedProcess:
-    assert DEGWEC.is_file(), f"{DEGWEC} is missing (run tools/bootstrap.sh --test)"
-    proc = subprocess.run([str(DEGWEC), *argv], stdin=subprocess.DEVNULL, capture_output=True,
-                          text=True, timeout=RUN_TIMEOUT_S)
+def _run_degwec_script(argv: list[str]) -> subprocess.CompletedProcess:
+    """Run the installed ``degwec`` script with ``argv``; it must succeed."""
+    assert DEGWEC_SCRIPT.is_file(), f"{DEGWEC_SCRIPT} is missing (run tools/bootstrap.sh --test)"
+    proc = subprocess.run([str(DEGWEC_SCRIPT), *argv], stdin=subprocess.DEVNULL,
+                          capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
     assert proc.returncode == 0, proc.stderr
     return proc
 
@@ -162,8 +163,8 @@ def _pid(where: str) -> int:
 # ------------------------------------------------------------------------------------------
 def test_pareto_on_the_cluster_equals_the_local_run(cluster, tmp_path):
     remote, local = tmp_path / "cluster", tmp_path / "local"
-    _degwec([*PARETO, "--out", str(remote), "--dask-scheduler", cluster.address])
-    _degwec([*PARETO, "--out", str(local), "--jobs", "1"])
+    _run_degwec_script([*PARETO, "--out", str(remote), "--dask-scheduler", cluster.address])
+    _run_degwec_script([*PARETO, "--out", str(local), "--jobs", "1"])
 
     front = {d: json.loads((d / "pareto_front.json").read_text()) for d in (remote, local)}
     for rows in front.values():
@@ -184,7 +185,7 @@ def test_pareto_on_the_cluster_equals_the_local_run(cluster, tmp_path):
     assert {_pid(line[2]) for line in logged} <= cluster.worker_pids
 
     # A rerun against the cluster reuses every stored case.
-    _degwec([*PARETO, "--out", str(remote), "--dask-scheduler", cluster.address])
+    _run_degwec_script([*PARETO, "--out", str(remote), "--dask-scheduler", cluster.address])
     assert len((remote / sweep.EXECUTION_LOG).read_text().splitlines()) == 2
 
 
@@ -195,9 +196,9 @@ def test_ros_cases_run_their_nodes_on_the_workers(cluster, tmp_path):
             "--no-plots", "--quiet"]
     ros, offline = tmp_path / "ros", tmp_path / "offline"
     # The cases run in the test's exported ROS_DOMAIN_ID, each in a namespace of its own.
-    _degwec([*argv, "--ros", "--out", str(ros),
-             "--dask-scheduler", cluster.address])
-    _degwec([*argv, "--out", str(offline), "--jobs", "1"])
+    _run_degwec_script([*argv, "--ros", "--out", str(ros),
+                        "--dask-scheduler", cluster.address])
+    _run_degwec_script([*argv, "--out", str(offline), "--jobs", "1"])
     by_w2 = {d: {doc["case"]["config"]["scenario"]["w2"]: doc for doc in _cases(d).values()}
              for d in (ros, offline)}
     assert sorted(by_w2[ros]) == sorted(by_w2[offline]) == [0.1, 0.5]

@@ -11,8 +11,8 @@ import itertools
 import os
 
 import pytest
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from helpers import spin_until
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import GatedSolver, spin_until
 from diagnostic_msgs.msg import DiagnosticArray
+from helpers import GatedSolver, spin_until
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter

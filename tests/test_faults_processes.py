@@ -26,13 +26,12 @@ import math
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
+from helpers import degwec_process, spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -284,10 +283,6 @@ def test_killed_mpc_gives_safe_input_then_a_new_mpc_resumes_and_the_bag_shows_th
                                 if "fallback" in v)
 
 
-def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_cli.main", *args]
-
-
 def _run_args(tag: str, duration: float, horizon: float = 10.0) -> list[str]:
     return ["run", "--horizon", str(horizon), "--duration", str(duration), "--plant",
             "nominal", "--topic-prefix", tag, "--domain-id", os.environ["ROS_DOMAIN_ID"],
@@ -362,8 +357,8 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
                 "--plant", "nominal"]
     # The domain is the exported ROS_DOMAIN_ID (conftest sets one per test process): no
     # --domain-id here.
-    command = _degwec("run", *scenario, "--namespace", tag, "--out", str(out), "--quiet",
-                      "--pause-at-step", str(K_KILL), "--respawn-delay", "1")
+    command = degwec_process("run", *scenario, "--namespace", tag, "--out", str(out), "--quiet",
+                             "--pause-at-step", str(K_KILL), "--respawn-delay", "1")
     # Lockstep: a plan timeout that no restart reaches, so the outage costs no step.
     command += ["--realtime", "10"] if mode == "realtime" else ["--plan-timeout", "60"]
     run = RunProcess(ros_context, executor, command, tag)
@@ -450,8 +445,8 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
     if node == "wave" and mode == "lockstep":
         # The restarted wave node serves the same forecasts: the result is that of the
         # offline loop, bit for bit.
-        sim = subprocess.run(_degwec("simulate", *scenario, "--quiet", "--trace",
-                                     str(tmp_path / "sim.csv")),
+        sim = subprocess.run(degwec_process("simulate", *scenario, "--quiet", "--trace",
+                                            str(tmp_path / "sim.csv")),
                              capture_output=True, text=True, timeout=300)
         assert sim.returncode == 0, sim.stderr
         column = lambda path: [line.split(",")[1]  # noqa: E731
@@ -464,7 +459,7 @@ def test_the_plants_death_and_any_death_without_respawn_end_the_run_with_its_sum
         ros_context, executor, tmp_path, node, options):
     tag = f"/pf_end_{node}_{os.getpid()}"
     out = tmp_path / "run"
-    run = RunProcess(ros_context, executor, _degwec(
+    run = RunProcess(ros_context, executor, degwec_process(
         *_isolated_run_args(tag, 20.0, horizon=5.0), "--out", str(out), "--pause-at-step", "8",
         *options), tag)
     try:
@@ -492,7 +487,7 @@ def test_recorder_killed_during_a_run_the_loop_goes_on_and_repair_recovers_the_b
     out = tmp_path / "run"
     steps = 80
     recorder = {}
-    run = RunProcess(ros_context, executor, _degwec(
+    run = RunProcess(ros_context, executor, degwec_process(
         *_isolated_run_args(tag, steps * STEP_S), "--out", str(out), "--pause-at-step", "40"),
         tag)
     run.probe.create_subscription(DiagnosticArray, itf.topic(tag, "recorder/status"),
@@ -517,8 +512,8 @@ def test_recorder_killed_during_a_run_the_loop_goes_on_and_repair_recovers_the_b
         "wave": 0, "mpc": 0, "weight_ctrl": 0}
     assert _processes_with(tag) == []
 
-    repaired = subprocess.run(_degwec("bag", "repair", str(out / "bag")), capture_output=True,
-                              text=True, timeout=120)
+    repaired = subprocess.run(degwec_process("bag", "repair", str(out / "bag")),
+                              capture_output=True, text=True, timeout=120)
     assert repaired.returncode == 0, repaired.stderr + repaired.stdout
     with BagReader(out / "bag") as reader:
         state_topic = itf.topic(tag, itf.TOPIC_STATE)
@@ -540,8 +535,8 @@ def test_full_disk_stops_the_recorder_with_a_clear_error_and_the_loop_goes_on(tm
     tag = f"/pf_full_{os.getpid()}"
     try:
         proc = subprocess.run(
-            _degwec(*_run_args(tag, 30.0), "--bag", str(tiny / "bag"), "--summary",
-                    str(tmp_path / "summary.json")),
+            degwec_process(*_run_args(tag, 30.0), "--bag", str(tiny / "bag"), "--summary",
+                           str(tmp_path / "summary.json")),
             capture_output=True, text=True, timeout=300, env=_env())
     finally:
         subprocess.run(["umount", str(tiny)], capture_output=True)

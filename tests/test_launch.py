@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import spin_until
+from helpers import spin_until
 
 from degwec_cli.run import add_arguments, run_options_from_args
 from degwec_cli.simulate import add_scenario_arguments, scenario_from_args

@@ -459,7 +459,7 @@ def test_colcon_workspace_environment_uses_installed_packages(colcon_install):
 def test_colcon_built_node_starts_and_stops_on_sigint(colcon_install, ros_context, executor):
     """The built weight_ctrl executable comes up, answers, and exits 0 on Ctrl-C."""
     import rclpy
-    from conftest import spin_until
+    from helpers import spin_until
     from rclpy.parameter_client import AsyncParameterClient
 
     exe = colcon_install / "degwec_weight_ctrl" / "lib" / "degwec_weight_ctrl" / \

@@ -15,7 +15,7 @@ import sys
 import time
 
 import pytest
-from conftest import spin_until
+from helpers import spin_until
 
 rclpy = pytest.importorskip("rclpy")
 

@@ -14,11 +14,11 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from helpers import degwec_process
 
 from degwec_cli.simulate import add_scenario_arguments, scenario_from_args
 from degwec_system.closed_loop import make_weight_controller, run_closed_loop
@@ -34,10 +34,6 @@ def _processes_with(tag: str) -> list[str]:
     return [line for line in out.splitlines() if tag in line and "ps -eo" not in line]
 
 
-def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_cli.main", *args]
-
-
 def _domain() -> str:
     return str(101 + os.getpid() % 100)
 
@@ -48,14 +44,14 @@ def test_degwec_run_as_processes_matches_simulate_and_leaves_no_process(tmp_path
               "nominal", "--horizon", "10", "--duration", "15", "--quiet"]
     run_summary = tmp_path / "run.json"
     proc = subprocess.run(
-        _degwec("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
-                "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
+        degwec_process("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
+                       "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
         capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     sim_summary = tmp_path / "sim.json"
     proc_sim = subprocess.run(
-        _degwec("simulate", *common, "--summary", str(sim_summary), "--trace",
-                str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=300)
+        degwec_process("simulate", *common, "--summary", str(sim_summary), "--trace",
+                       str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=300)
     assert proc_sim.returncode == 0, proc_sim.stderr
     run, sim = json.loads(run_summary.read_text()), json.loads(sim_summary.read_text())
     assert run["complete"] and run["mode"] == "lockstep" and run["mpc_steps"] == 30
@@ -79,14 +75,14 @@ def test_degwec_run_with_the_causal_forecast_matches_simulate(tmp_path):
               "nominal", "--horizon", "10", "--duration", "240", "--forecast", "ar", "--quiet"]
     run_summary = tmp_path / "run.json"
     proc = subprocess.run(
-        _degwec("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
-                "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
+        degwec_process("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
+                       "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
         capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     sim_summary = tmp_path / "sim.json"
     proc_sim = subprocess.run(
-        _degwec("simulate", *common, "--summary", str(sim_summary), "--trace",
-                str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=600)
+        degwec_process("simulate", *common, "--summary", str(sim_summary), "--trace",
+                       str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=600)
     assert proc_sim.returncode == 0, proc_sim.stderr
     run, sim = json.loads(run_summary.read_text()), json.loads(sim_summary.read_text())
     assert run["complete"] and run["mpc_steps"] == 480
@@ -110,13 +106,13 @@ def _run_and_simulate(tmp_path, tag: str, common: list[str]) -> tuple[dict, dict
     both summaries and both traces without the solve times (the only wall-clock column)."""
     run_summary, sim_summary = tmp_path / "run.json", tmp_path / "sim.json"
     proc = subprocess.run(
-        _degwec("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
-                "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
+        degwec_process("run", *common, "--topic-prefix", tag, "--domain-id", _domain(),
+                       "--summary", str(run_summary), "--trace", str(tmp_path / "run.csv")),
         capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     proc_sim = subprocess.run(
-        _degwec("simulate", *common, "--summary", str(sim_summary), "--trace",
-                str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=600)
+        degwec_process("simulate", *common, "--summary", str(sim_summary), "--trace",
+                       str(tmp_path / "sim.csv")), capture_output=True, text=True, timeout=600)
     assert proc_sim.returncode == 0, proc_sim.stderr
     traces = []
     for name in ("run.csv", "sim.csv"):
@@ -196,8 +192,8 @@ def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):
     tag = f"/e2e_int_{os.getpid()}"
     summary = tmp_path / "summary.json"
     proc = subprocess.Popen(
-        _degwec("run", "--horizon", "10", "--duration", "3000", "--topic-prefix", tag,
-                "--domain-id", _domain(), "--summary", str(summary)),
+        degwec_process("run", "--horizon", "10", "--duration", "3000", "--topic-prefix", tag,
+                       "--domain-id", _domain(), "--summary", str(summary)),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         # Wait until steps complete (progress lines on stderr), then press Ctrl-C.

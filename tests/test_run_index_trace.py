@@ -12,10 +12,10 @@ import csv
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from helpers import degwec_process
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -28,14 +28,10 @@ SCENARIO = ["--wave-record", str(EXCERPT), "--wave-column", "seed_4_Nm", "--plan
 RUNS = 3
 
 
-def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_cli.main", *args]
-
-
 def _trace_and_summary(tmp_path: Path, name: str, *args: str) -> tuple[list[str], dict]:
     trace, summary = tmp_path / f"{name}.csv", tmp_path / f"{name}.json"
-    proc = subprocess.run(_degwec(*args, *SCENARIO, "--trace", str(trace), "--summary",
-                                  str(summary)),
+    proc = subprocess.run(degwec_process(*args, *SCENARIO, "--trace", str(trace), "--summary",
+                                         str(summary)),
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     with trace.open(newline="") as f:

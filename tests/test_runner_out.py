@@ -8,18 +8,14 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from helpers import degwec_process
 
 from degwec_cli import main as cli
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _degwec(*args: str) -> list[str]:
-    return [sys.executable, "-m", "degwec_cli.main", *args]
 
 
 def _previous_run(out: Path) -> None:
@@ -106,9 +102,9 @@ def test_the_readme_command_runs_a_second_time_and_keeps_other_files(tmp_path):
     out.mkdir()
     (out / "notes.txt").write_text("mine\n")
     tag = f"/out_{os.getpid()}"
-    command = _degwec("run", "--out", str(out), "--overwrite", "--duration", "2",
-                      "--horizon", "5", "--plant", "nominal", "--topic-prefix", tag,
-                      "--quiet")
+    command = degwec_process("run", "--out", str(out), "--overwrite", "--duration", "2",
+                             "--horizon", "5", "--plant", "nominal", "--topic-prefix", tag,
+                             "--quiet")
     for _ in range(2):
         proc = subprocess.run(command, capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, proc.stderr

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
+from helpers import spin_until
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
