@@ -76,5 +76,5 @@ def test_case_keys_of_perfect_and_noisy_cases_do_not_name_the_forecast_model():
         assert not {"forecast", "ar_order"} & set(case.config["scenario"]["wave"])
     assert ar.config["scenario"]["wave"]["forecast"] == "ar"
     assert ar.config["scenario"]["wave"]["ar_order"] == 16
-    assert sweep._scenario_of(ar.config).wave == AR
-    assert sweep._scenario_of(noisy.config).wave == WaveSpec(forecast_error=0.1)
+    assert sweep.scenario_of(ar.config).wave == AR
+    assert sweep.scenario_of(noisy.config).wave == WaveSpec(forecast_error=0.1)

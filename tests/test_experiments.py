@@ -154,14 +154,14 @@ def test_a_sea_schedule_is_keyed_by_its_contents_and_a_stationary_case_keeps_its
     scheduled = Scenario(wave=WaveSpec(seed=2, sea_schedule=str(path)))
     case = sweep.closed_loop_case(scheduled, "x")
     assert case.key != stationary.key and case.config["scenario"]["wave"]["sea_schedule_sha256"]
-    assert sweep._scenario_of(case.config) == scheduled
-    assert sweep._scenario_of(stationary.config) == Scenario(wave=WaveSpec(seed=2))
+    assert sweep.scenario_of(case.config) == scheduled
+    assert sweep.scenario_of(stationary.config) == Scenario(wave=WaveSpec(seed=2))
     ocp = sweep.ocp_case(scheduled.wave, 0.0, 20.0, 0.5, (0.6, 0.4), "x")
     assert sweep._wave_spec_of(ocp.config["wave"]) == scheduled.wave
     path.write_text("t_s,Hs_m,Tp_s\n0,0.3,10\n100,0.5,12\n")  # other contents, same path
     assert sweep.closed_loop_case(scheduled, "x").key != case.key
     with pytest.raises(sweep.SweepError, match=r"sea schedule .*sea.csv.* has other contents"):
-        sweep._scenario_of(case.config)
+        sweep.scenario_of(case.config)
 
 
 def test_case_key_depends_on_the_whole_configuration():
@@ -171,11 +171,11 @@ def test_case_key_depends_on_the_whole_configuration():
     relabelled = sweep.Case(a.kind, "another label", a.config)
     assert relabelled.key == a.key  # the label is not part of the configuration
     other_solver = sweep.closed_loop_case(
-        sweep._scenario_of(a.config), "x", mpc_options={**VM, "tol": 1e-6})
+        sweep.scenario_of(a.config), "x", mpc_options={**VM, "tol": 1e-6})
     assert other_solver.key != a.key
     # Defaults are part of the key: naming the default explicitly is the same case, and a
     # change of a default (e.g. the solver) would give new keys instead of stale results.
-    scen = sweep._scenario_of(a.config)
+    scen = sweep.scenario_of(a.config)
     implicit = sweep.closed_loop_case(scen, "x")
     explicit = sweep.closed_loop_case(scen, "x", mpc_options={"solver": MpcConfig().solver})
     assert implicit.key == explicit.key and implicit.config["mpc"]["solver"] == MpcConfig().solver

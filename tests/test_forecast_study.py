@@ -165,11 +165,11 @@ def test_rows_of_computed_cases_and_the_skill_of_the_forecasts_the_mpc_received(
         assert r["objective"] == 0.9 * s["J1_MJ"] + 0.1 * s["J2"]
         # Pooled like the loop's summary (the last N + 1 forecasts), the forecasts made again
         # score exactly as those the MPC received; the rows pool the whole run.
-        scenario = sweep._scenario_of(case.config)
+        scenario = sweep.scenario_of(case.config)
         assert run_skill(scenario, window=4) == s["forecast_skill"]
         assert r["skill_0-3s"] == run_skill(scenario)["0-3s"]
     assert rows[0]["skill_0-3s"] == 1.0
-    ar = sweep._scenario_of(cases[(rows[1]["wave"], "ar", 3.0)].config)
+    ar = sweep.scenario_of(cases[(rows[1]["wave"], "ar", 3.0)].config)
     assert 0.0 < rows[1]["skill_0-3s"] < 1.0
     assert rows[1]["skill_0-3s"] != run_skill(ar, window=4)["0-3s"]
     # 12 forecasts, those of k = 0..8 scored (N = 3); from 5 s on: k = 5..8, the last N + 1

@@ -266,8 +266,9 @@ ROS_SIDE = {
         "monitor.py",            # the run's own node that watches the plant
     ),
     "degwec_experiments": (
-        "report.py",             # its topic names come from degwec_ros.topics (rclpy QoS)
-        "report_figures.py",     # the same, and it draws report.py's data
+        "report_data.py",        # its topic names come from degwec_ros.topics (rclpy QoS)
+        "report.py",             # the same (it writes report_data's summary and the figures)
+        "report_figures.py",     # the same, and it draws report_data's data
     ),
     "degwec_cli": (
         "",                      # the commands (degwec run, record, replay ...): all of it

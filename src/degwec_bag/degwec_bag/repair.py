@@ -27,7 +27,7 @@ from degwec_bag.metadata import (
 )
 from degwec_bag.qos import QosError, parse_profiles
 from degwec_bag.reader import scan_mcap
-from degwec_bag.writer import DEFAULT_CHUNK_SIZE, _McapFile
+from degwec_bag.writer import DEFAULT_CHUNK_SIZE, McapFile
 
 __all__ = ["RepairReport", "repair_bag"]
 
@@ -144,7 +144,7 @@ def _repair_file(path: Path, topics: dict[str, TopicInfo],
         if tmp.exists():
             tmp.unlink()
         try:
-            out = _McapFile(tmp, compression, fsync=True)
+            out = McapFile(tmp, compression, fsync=True)
             # old channel id -> id in the rewritten file (ids are given in declaration order)
             channel_ids: dict[int, int] = {}
             schema_ids: dict[int, int] = {}

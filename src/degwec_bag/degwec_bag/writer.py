@@ -47,7 +47,7 @@ from degwec_bag.errors import BagError, BagWriteError
 from degwec_bag.metadata import BagMetadata, FileInfo, TopicInfo, write_metadata
 from degwec_bag.qos import QosError, dump_profiles_yaml, parse_profiles
 
-__all__ = ["BagWriter", "COMPRESSIONS", "DEFAULT_CHUNK_SIZE", "DEFAULT_COMPRESSION",
+__all__ = ["BagWriter", "McapFile", "COMPRESSIONS", "DEFAULT_CHUNK_SIZE", "DEFAULT_COMPRESSION",
            "library_string"]
 
 #: Chunk size [bytes, uncompressed]: small enough that a killed recorder loses little.
@@ -95,7 +95,7 @@ def _check_compression(compression: str) -> None:
                            f"{module.split('.')[0]!r} package") from None
 
 
-class _McapFile:
+class McapFile:
     """One MCAP file being written through :class:`mcap.writer.Writer`.
 
     The object is also the library writer's output stream (``write``/``tell``/``flush``), so
@@ -271,7 +271,7 @@ class BagWriter:
         self._by_channel: dict[int, _Topic] = {}
         self._schemas: dict[str, tuple[int, bytes]] = {}
         self._files: list[FileInfo] = []
-        self._file: _McapFile | None = None
+        self._file: McapFile | None = None
         self._last_log_time = 0
         self._persisted_in_closed_files = 0
         self.time_regressions = 0
@@ -306,7 +306,7 @@ class BagWriter:
 
     def _open_file(self) -> None:
         relative = f"{self.name}_{len(self._files)}.mcap"
-        self._file = _McapFile(self.path / relative, self._compression, self._fsync)
+        self._file = McapFile(self.path / relative, self._compression, self._fsync)
         self._files.append(FileInfo(path=relative))
         # Declared in the same order as in the first file: the ids stay the same.
         for type_name, (schema_id, data) in self._schemas.items():

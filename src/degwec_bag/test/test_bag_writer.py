@@ -208,7 +208,7 @@ def test_disk_full_is_a_clear_error(tmp_path, monkeypatch):
         raise OSError(28, "No space left on device")
 
     from degwec_bag import writer as writer_module
-    monkeypatch.setattr(writer_module._McapFile, "_write", no_space)
+    monkeypatch.setattr(writer_module.McapFile, "_write", no_space)
     with pytest.raises(BagWriteError, match="No space left"):
         for i in range(1000):
             writer.write_channel(1, int32_cdr(i), i)

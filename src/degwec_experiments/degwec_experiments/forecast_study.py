@@ -16,10 +16,11 @@ DEFAULT_HORIZONS_S, FORECAST_MODELS, REFERENCE_MODEL
 forecast_wave(wave, model, forecast_error, forecast_seed, ar_options) -> WaveSpec
 forecast_cases(waves, horizons, models, *, duration_s, ...) -> {(wave, model, horizon): Case}
 study_rows(cases, results, w2, adaptive=False, skill_from_s=0.0) -> list of row dicts
-skill_bands(rows) -> lead bands present, by their edges
+skill_bands(rows) -> lead bands present, by their edges (from :mod:`.skill_bands`)
 run_skill(scenario, window=None, skill_from_s=0.0) -> skill per lead band of the run's
     forecasts
-ROW_COLUMNS, ADAPTIVE_COLUMNS, skill_column(band), band_edges(band), columns_for(rows, adaptive)
+ROW_COLUMNS, ADAPTIVE_COLUMNS, columns_for(rows, adaptive)
+skill_column(band), band_edges(band) (from :mod:`.skill_bands`)
 best_horizon(rows, wave, model) -> the horizon with the most energy
 """
 
@@ -29,8 +30,12 @@ import dataclasses
 import math
 from typing import Any, Mapping, Sequence
 
-from degwec_experiments.sweep import Case, _scenario_of, closed_loop_case, wave_name
-from degwec_plant.wave_spec import WaveSpec
+from degwec_experiments.skill_bands import band_edges, skill_bands, skill_column
+from degwec_experiments.sweep import Case, closed_loop_case, scenario_of, wave_name
+from degwec_plant.ar_forecast import ArConfig
+from degwec_plant.forecast_skill import SkillTracker, band_edges_for
+from degwec_plant.params import default_params
+from degwec_plant.wave_spec import AR_FIELDS, WaveSpec, make_forecaster, make_wave_source
 from degwec_system.scenario import Scenario
 
 __all__ = ["DEFAULT_HORIZONS_S", "FORECAST_MODELS", "REFERENCE_MODEL", "forecast_wave",
@@ -69,9 +74,6 @@ def forecast_wave(wave: WaveSpec, model: str, forecast_error: float = 0.1,
 
 def _ar_fields(options: Mapping[str, Any]) -> dict[str, Any]:
     """ArConfig fields (``order``, ``window_s`` ...) as WaveSpec fields, defaults filled in."""
-    from degwec_plant.ar_forecast import ArConfig
-    from degwec_plant.wave_spec import AR_FIELDS
-
     config = ArConfig(**dict(options))
     return {field: getattr(config, name) for name, field in AR_FIELDS.items()}
 
@@ -130,23 +132,6 @@ def _models(models: Sequence[str]) -> list[str]:
     return [m for m in FORECAST_MODELS if m in chosen]
 
 
-def band_edges(band: str) -> tuple[float, float]:
-    """``"5-15s"`` (or ``"5-15 s"``) -> ``(5.0, 15.0)``."""
-    lo, _, hi = band.removesuffix("s").strip().partition("-")
-    return float(lo), float(hi)
-
-
-def skill_column(band: str) -> str:
-    """Table column of a lead band: ``"5-15s"`` -> ``"skill_5-15s"``."""
-    return "skill_" + band.replace(" ", "")
-
-
-def skill_bands(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    """The lead bands (``"5-15s"``) of the rows' ``skill_*`` columns, by their edges."""
-    bands = {c.removeprefix("skill_") for r in rows for c in r if c.startswith("skill_")}
-    return sorted(bands, key=band_edges)
-
-
 def run_skill(scenario: Scenario, window: int | None = None,
               skill_from_s: float = 0.0) -> dict[str, float]:
     """Skill per lead band (``{"0-5s": 0.93, ...}``, NaN where nothing was scored) of the
@@ -159,10 +144,6 @@ def run_skill(scenario: Scenario, window: int | None = None,
     settings and the time (not on the control), so the forecasts are made again here, exactly
     as in the loop; ``window`` (forecasts pooled) = N + 1 gives the summary's figure.
     """
-    from degwec_plant.forecast_skill import SkillTracker, band_edges_for
-    from degwec_plant.params import default_params
-    from degwec_plant.wave_spec import make_forecaster, make_wave_source
-
     n = int(round(scenario.horizon_s / scenario.step_s))
     source = make_wave_source(scenario.wave, default_params())
     forecaster = make_forecaster(scenario.wave, source, t_start_s=scenario.t0)
@@ -221,7 +202,7 @@ def study_rows(cases: Mapping[tuple[str, str, float], Case],
             "objective": (1.0 - w2) * s["J1_MJ"] + w2 * s["J2"],
             "solve_ms_median": s["solve_ms"]["median"], "fallbacks": s.get("fallbacks", 0),
             "duration_s": s["duration_s"]}
-        skills.append(run_skill(_scenario_of(case.config), skill_from_s=skill_from_s))
+        skills.append(run_skill(scenario_of(case.config), skill_from_s=skill_from_s))
         if adaptive:
             scen = case.config["scenario"]
             target, t_bd = scen["damage_target"], scen["target_time_s"]

@@ -36,11 +36,13 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from degwec_experiments.plots import plot_ground_truth
 from degwec_mpc.config import MpcConfig
 from degwec_mpc.controller import MpcController
 from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.model import storage
 from degwec_plant.params import N_STATE, ModelParams, default_params
+from degwec_plant.plant_sim import PlantSimulator
 from degwec_plant.wave_spec import WaveSpec, make_forecaster, make_wave_source
 
 __all__ = ["GroundTruth", "solve_ground_truth", "shrinking_horizon_inputs",
@@ -180,8 +182,6 @@ def shrinking_horizon_inputs(wave: WaveSpec, t0: float, window_s: float, step_s:
     extended state at the window end.  One controller is built per remaining length, so keep
     the window short (this is a verification tool, not an experiment).
     """
-    from degwec_plant.plant_sim import PlantSimulator
-
     params = params or default_params()
     n = _n_intervals(window_s, step_s)
     spec = wave.perfect()
@@ -218,8 +218,6 @@ def write_ground_truth(gt: GroundTruth, out_dir: str | Path, stem: str = "ocp",
                 gt.time_s[k], gt.u[k], *gt.xi[k, :N_STATE + 2], gt.excitation[k])])
     Path(paths["json"]).write_text(json.dumps(gt.summary(), indent=2) + "\n")
     if plot:
-        from degwec_experiments.plots import plot_ground_truth
-
         paths["png"] = str(out / f"{stem}.png")
         plot_ground_truth(gt, paths["png"], sea=sea)
     return paths

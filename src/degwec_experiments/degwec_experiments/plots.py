@@ -23,10 +23,13 @@ forecast_damage_figure(traces, targets, title="") /
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+
+from degwec_experiments.skill_bands import band_edges, skill_bands, skill_column
 
 __all__ = ["sea_title", "seas_title", "ground_truth_figure", "plot_ground_truth",
            "horizon_study_figure", "plot_horizon_study", "horizon_comparison_figure",
@@ -60,8 +63,6 @@ def _save(fig, path: str | Path) -> str:
 
 def _suptitle(fig, text: str, fontsize: float = 10.0) -> None:
     """Figure title, each line wrapped to the figure's width (so that it never runs off)."""
-    import textwrap
-
     width = max(20, int(fig.get_figwidth() * 72.0 / (0.6 * fontsize)))
     lines = [part for line in text.splitlines() for part in textwrap.wrap(line, width) or [""]]
     fig.suptitle("\n".join(lines), fontsize=fontsize)
@@ -422,7 +423,6 @@ def forecast_skill_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
     """Forecast skill ``1 - RMSE/RMS`` per lead band of the forecasts the MPC received, one
     line per model at the longest horizon, a column per sea."""
     plt = _pyplot()
-    from degwec_experiments.forecast_study import band_edges, skill_bands, skill_column
 
     waves = sorted({r["wave"] for r in rows})
     longest = max(r["horizon_s"] for r in rows)

@@ -5,8 +5,8 @@
 ``wave/status``, else from the schedule the run's summary names), J2 with the damage target,
 the weight index where it changes and the MPC solve time; :func:`plot_run` writes it and the
 solve-time histogram as PNG files; :func:`run_title` says in one or two lines what run it was
-(from :func:`degwec_experiments.report.describe_run`).  The data side (loading a bag, the summary,
-the run description) is :mod:`degwec_experiments.report`.
+(from :func:`degwec_experiments.report_data.describe_run`).  The data side (loading a bag,
+the summary, the run description) is :mod:`degwec_experiments.report_data`.
 
 Public API: :func:`run_title`, :func:`overview_figure`, :func:`plot_run`.
 """
@@ -14,18 +14,20 @@ Public API: :func:`run_title`, :func:`overview_figure`, :func:`plot_run`.
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from degwec_experiments.report import (
+from degwec_experiments.report_data import (
     DAMAGE_THRESHOLD_KV2,
     TopicData,
-    _changes,
-    _series,
+    changes,
     describe_run,
+    topic_series,
 )
+from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule
 from degwec_ros import topics as interfaces
 
 __all__ = ["run_title", "overview_figure", "plot_run"]
@@ -45,8 +47,6 @@ def _sea_state_series(series: dict[str, tuple[np.ndarray, np.ndarray]],
     clock = series.get("J2") or series.get("theta_rad")
     if not schedule_path or clock is None or not clock[0].size:
         return None
-    from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule
-
     try:
         schedule = load_sea_schedule(schedule_path)
     except SeaScheduleError:
@@ -126,8 +126,6 @@ def run_title(info: dict[str, Any], bag: str | Path | None = None) -> str:
 def _wrapped(text: str, fig, fontsize: float) -> str:
     """``text`` with each line wrapped to the figure's width (a title never runs off), at
     its "; " separators where possible."""
-    import textwrap
-
     width = max(20, int(fig.get_figwidth() * 72.0 / (0.6 * fontsize)))
     out: list[str] = []
     for line in text.splitlines():
@@ -170,16 +168,16 @@ def overview_figure(data: dict[str, TopicData],
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    series = _series(data, namespace)
+    series = topic_series(data, namespace)
     info = describe_run(data, namespace) if info is None else info
     u_applied = "u_applied_kV2" if "u_applied_kV2" in series else None
     if u_applied is None and "u_plan_kV2" in series:
         u_applied = "u_plan_kV2"  # each plan's first sample is the input applied then
     index_key = next((k for k in ("weight_index", "w2")
-                      if k in series and _changes(series[k][1])), None)
+                      if k in series and changes(series[k][1])), None)
     sea_state = _sea_state_series(series, info)
-    if sea_state is not None and not (info.get("sea_schedule") or _changes(sea_state[1])
-                                      or _changes(sea_state[2])):
+    if sea_state is not None and not (info.get("sea_schedule") or changes(sea_state[1])
+                                      or changes(sea_state[2])):
         sea_state = None  # a stationary sea: nothing to show
     panels = [name for name, present in (
         ("theta", "theta_rad" in series),
@@ -299,7 +297,7 @@ def plot_run(data: dict[str, TopicData], out_dir: str | Path,
     fig.savefig(path, dpi=110)
     plt.close(fig)
     written.append(path)
-    series = _series(data, namespace)
+    series = topic_series(data, namespace)
     if "solve_ms" in series:
         values = series["solve_ms"][1]
         values = values[np.isfinite(values)]

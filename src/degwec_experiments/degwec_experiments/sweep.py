@@ -25,6 +25,8 @@ closed_loop_case(scenario, label, mpc_options=None, ros=False)
 ocp_case(wave, t0, window_s, step_s, weights, label, x0=None, u0=0.0, mpc_options=None)
 wave_name(wave)
     Short name of a sea (record column or generator seed).
+scenario_of(config) -> Scenario
+    The scenario a closed-loop case was made from (its files checked).
 run_cases(cases, out_dir, jobs=None, dask_scheduler="", progress=None, domain_id=None)
     -> dict[str, dict]
 execute_case(case, runtime) -> dict
@@ -43,20 +45,35 @@ import concurrent.futures
 import dataclasses
 import functools
 import hashlib
+import importlib
 import json
 import multiprocessing
 import os
+import shutil
 import socket
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
+import numpy as np
+
+from degwec_experiments.ground_truth import solve_ground_truth
+from degwec_mpc.config import MpcConfig
+from degwec_plant.params import default_params
+from degwec_plant.wave_spec import AR_FIELDS, WaveSpec
+from degwec_system.closed_loop import run_closed_loop
+from degwec_system.node_params import RunOptions
+from degwec_system.scenario import Scenario
+from degwec_weight_ctrl.budget import SupervisorConfig
+
 __all__ = [
     "Case",
     "wave_name",
     "closed_loop_case",
+    "scenario_of",
     "ocp_case",
     "run_cases",
     "execute_case",
@@ -91,8 +108,6 @@ def _canonical(data: Any) -> str:
 
 
 def _json_default(value: Any) -> Any:
-    import numpy as np
-
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, (np.floating, np.integer)):
@@ -103,8 +118,6 @@ def _json_default(value: Any) -> Any:
 @functools.lru_cache(maxsize=1)
 def params_digest() -> str:
     """Hash of the packaged model parameters (part of every case key)."""
-    from degwec_plant.params import default_params
-
     return hashlib.sha256(_canonical(default_params().as_dict()).encode()).hexdigest()[:16]
 
 
@@ -165,8 +178,6 @@ def _wave_config(wave) -> dict[str, Any]:
     if wave.forecast != "ar":
         # Implied by forecast_error (and the AR options are then the defaults): without them
         # a perfect or noisy case keeps the key it had before the AR forecast existed.
-        from degwec_plant.wave_spec import AR_FIELDS
-
         for name in ("forecast", *AR_FIELDS.values()):
             data.pop(name)
     data["record_sha256"] = record_digest(wave.record)
@@ -183,8 +194,6 @@ def effective_mpc_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
     The case key hashes these, so a change of a default (e.g. the solver) invalidates the
     stored results instead of silently reusing results of the old configuration.
     """
-    from degwec_mpc.config import MpcConfig
-
     config = dataclasses.asdict(MpcConfig(**dict(options or {})))
     config.pop("horizon_s")
     config.pop("step_s")
@@ -223,8 +232,6 @@ def closed_loop_case(scenario, label: str, mpc_options: Mapping[str, Any] | None
 def supervisor_settings() -> dict[str, Any]:
     """The budget rule's default gains (``budget_*`` of
     :class:`~degwec_weight_ctrl.budget.SupervisorConfig`), part of a budget case's key."""
-    from degwec_weight_ctrl.budget import SupervisorConfig
-
     return {k: v for k, v in dataclasses.asdict(SupervisorConfig()).items()
             if k.startswith("budget_")}
 
@@ -272,9 +279,10 @@ def _check_file(kind: str, path: str, expected: str) -> None:
                          "every worker needs the same file at the same path")
 
 
-def _scenario_of(config: Mapping[str, Any]):
-    from degwec_system.scenario import Scenario
-
+def scenario_of(config: Mapping[str, Any]) -> Scenario:
+    """The :class:`~degwec_system.scenario.Scenario` of a closed-loop case's ``config``
+    (:attr:`Case.config`), after checking that its record and sea-schedule files are the ones
+    the case was made from."""
     scen = json.loads(json.dumps(config["scenario"]))
     _check_record(scen["wave"])
     scen["wave"].pop("record_sha256", None)
@@ -283,8 +291,6 @@ def _scenario_of(config: Mapping[str, Any]):
 
 
 def _wave_spec_of(data: Mapping[str, Any]):
-    from degwec_plant.wave_spec import WaveSpec
-
     _check_record(data)
     data = dict(data)
     data.pop("record_sha256", None)
@@ -297,19 +303,13 @@ def _trace_columns(rows) -> dict[str, list]:
 
 
 def _run_closed_loop_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, Any]:
-    from degwec_mpc.config import MpcConfig
-    from degwec_system.closed_loop import run_closed_loop
-
-    scenario = _scenario_of(case.config)
+    scenario = scenario_of(case.config)
     if case.config["backend"] == "ros":
-        from degwec_system.node_params import RunOptions
         from degwec_system.processes import run_system
 
         out_dir = Path(runtime["out_dir"])
         bag = out_dir / "bags" / case.key
         if bag.exists():  # a bag of an interrupted attempt: start over
-            import shutil
-
             shutil.rmtree(bag)
         bag.parent.mkdir(parents=True, exist_ok=True)
         # Cases that run at the same time share the domain; each one's nodes, topics and
@@ -341,8 +341,6 @@ def _optional_module(name: str, why: str):
     """Import a module that only some features need (by name: degwec_bringup depends on this
     package, so a static import would make the package dependencies circular; the
     distributed engine is an optional extra)."""
-    import importlib
-
     try:
         return importlib.import_module(name)
     except ImportError as exc:
@@ -350,8 +348,6 @@ def _optional_module(name: str, why: str):
 
 
 def _run_ocp_case(case: Case, runtime: Mapping[str, Any]) -> dict[str, Any]:
-    from degwec_experiments.ground_truth import solve_ground_truth
-
     c = case.config
     gt = solve_ground_truth(_wave_spec_of(c["wave"]), t0=c["t0"], window_s=c["window_s"],
                             step_s=c["step_s"], weights=tuple(c["weights"]), x0=c["x0"],
@@ -388,8 +384,6 @@ def execute_case_isolated(case: Case, runtime: Mapping[str, Any] | None = None
     environment variables (``ROS_DOMAIN_ID``), so on a cluster each ROS case gets a process of
     its own.  The document comes back through a JSON file, the format it is stored in anyway.
     """
-    import subprocess
-
     with tempfile.TemporaryDirectory(prefix="degwec_case_") as tmp:
         request, answer = Path(tmp) / "case.json", Path(tmp) / "result.json"
         request.write_text(_canonical({"case": case.to_dict(), "runtime": dict(runtime or {})}))

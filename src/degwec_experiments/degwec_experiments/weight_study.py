@@ -29,7 +29,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from degwec_experiments.sweep import Case, closed_loop_case, wave_name
-from degwec_plant.wave_spec import WaveSpec
+from degwec_plant.params import default_params
+from degwec_plant.wave_spec import WaveSpec, make_wave_source
 from degwec_system.scenario import Scenario
 
 __all__ = ["adaptive_cases", "adaptive_rows", "supervisor_summary",
@@ -173,9 +174,6 @@ def sea_state_series(wave: WaveSpec, t0: float, duration_s: float,
     known)."""
     if wave.record:
         return None
-    from degwec_plant.params import default_params
-    from degwec_plant.wave_spec import make_wave_source
-
     t = np.linspace(t0, t0 + duration_s, points)
     hs, tp = make_wave_source(wave, default_params()).sea_state(t)
     return {"time_s": t, "Hs_m": np.asarray(hs, dtype=float),

@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from degwec_plant.excitation import WaveError, as_times, readonly
+from degwec_plant.sea_config import BretschneiderConfig
 
 __all__ = [
     "MAX_OUTSIDE_VARIANCE",
@@ -124,8 +125,6 @@ def peak_period_range(config=None) -> tuple[float, float]:
     config : BretschneiderConfig, optional
         The grid of harmonics (default: the paper's).
     """
-    from degwec_plant.seas import BretschneiderConfig
-
     cfg = BretschneiderConfig() if config is None else config
     w_lo = cfg.omega_0_rad_s
     w_hi = cfg.omega_0_rad_s + cfg.delta_omega_rad_s * (cfg.n_frequencies - 1)
@@ -208,6 +207,16 @@ class SeaSchedule:
     def times_s(self) -> np.ndarray:
         """Times of the points [s], read-only."""
         return self._t
+
+    @property
+    def hs_m(self) -> np.ndarray:
+        """Significant wave heights of the points [m], read-only."""
+        return self._hs
+
+    @property
+    def tp_s(self) -> np.ndarray:
+        """Peak periods of the points [s], read-only."""
+        return self._tp
 
     @property
     def t_first_s(self) -> float:

@@ -62,15 +62,15 @@ harmonics with a base frequency of 0.1 Hz, A_B = 0.0032, B_B = 0.1054":
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from degwec_plant.excitation import WaveError, as_times, check_int, check_real, readonly
+from degwec_plant.excitation import WaveError, as_times, check_int, readonly
 from degwec_plant.params import ModelParams, default_params
+from degwec_plant.sea_config import GAMMA_MODELS, BretschneiderConfig
+from degwec_plant.sea_schedule import SeaSchedule, peak_period_range, sea_state_of
 
 __all__ = [
     "GAMMA_MODELS",
@@ -110,7 +110,6 @@ def bretschneider_spectrum(omega_rad_s: Any, A_B: float, B_B: float) -> np.ndarr
     return out
 
 
-GAMMA_MODELS = ("linear_fit", "table")
 
 
 def excitation_coefficient(params: ModelParams, omega_rad_s: Any,
@@ -142,90 +141,6 @@ def excitation_coefficient(params: ModelParams, omega_rad_s: Any,
     if model != "table":
         raise WaveError(f"gamma model = {model!r}: expected one of {list(GAMMA_MODELS)}")
     return np.interp(w, params.gamma_omega, params.gamma_values)
-
-
-@dataclasses.dataclass(frozen=True)
-class BretschneiderConfig:
-    """Settings of the synthetic sea: spectrum, harmonics, amplitude scale and phase drift.
-
-    Defaults are the paper's (50 harmonics from 0.1 Hz, A_B = 0.0032, B_B = 0.1054) plus the
-    project's choices for what the paper leaves open (``delta_omega_rad_s`` and the drift).
-    """
-
-    n_frequencies: int = 50
-    """n_f, number of harmonics."""
-    omega_0_rad_s: float = 0.05
-    """w_0, frequency of the first harmonic [rad/s] (published generator)."""
-    delta_omega_rad_s: float = (3.0 * 2.0 * math.pi * 0.1 - 0.05) / 49.0
-    """dw, spacing of the harmonics [rad/s]: 50 lines up to 3 x the 0.1 Hz base frequency."""
-    amplitude_delta_omega_rad_s: float = math.pi / 20.0
-    """dw_A in ``A_i = sqrt(2 S_B(w_i) dw_A)`` [rad/s]; 0 means dw_A = dw."""
-    gamma_model: str = "linear_fit"
-    """Gamma_F(w): ``"linear_fit"`` (line through the table) or ``"table"`` (interpolated)."""
-    A_B: float = 0.0032
-    """Bretschneider scale A_B [m^2 rad^4 / s^4]."""
-    B_B: float = 0.1054
-    """Bretschneider shape B_B [rad^4 / s^4]."""
-    scale: float = 1.0
-    """Factor applied to the torque (like the public example's excitation factor) [-]."""
-    phase_drift_rad: float = 2.0
-    """Amplitude a of each slow phase term [rad]; 0 gives fixed phases (a periodic sea)."""
-    phase_drift_terms: int = 3
-    """J, number of slow sinusoidal terms in each phase phi_i(t)."""
-    phase_drift_period_min_s: float = 300.0
-    """Shortest period of a phase-drift term [s]."""
-    phase_drift_period_max_s: float = 3000.0
-    """Longest period of a phase-drift term [s]."""
-
-    def __post_init__(self) -> None:
-        check_int("n_frequencies", self.n_frequencies, low=1)
-        check_real("omega_0_rad_s", self.omega_0_rad_s, low=0.0, strict=True)
-        check_real("delta_omega_rad_s", self.delta_omega_rad_s, low=0.0, strict=True)
-        check_real("amplitude_delta_omega_rad_s", self.amplitude_delta_omega_rad_s, low=0.0,
-                    strict=False)
-        if self.gamma_model not in GAMMA_MODELS:
-            raise WaveError(f"gamma_model = {self.gamma_model!r}: expected one of "
-                            f"{list(GAMMA_MODELS)}")
-        check_real("A_B", self.A_B, low=0.0, strict=True)
-        check_real("B_B", self.B_B, low=0.0, strict=True)
-        check_real("scale", self.scale, low=0.0, strict=False)
-        check_real("phase_drift_rad", self.phase_drift_rad, low=0.0, strict=False)
-        check_int("phase_drift_terms", self.phase_drift_terms, low=1)
-        check_real("phase_drift_period_min_s", self.phase_drift_period_min_s, low=0.0,
-                    strict=True)
-        check_real("phase_drift_period_max_s", self.phase_drift_period_max_s, low=0.0,
-                    strict=True)
-        if self.phase_drift_period_max_s < self.phase_drift_period_min_s:
-            raise WaveError(
-                f"phase_drift_period_max_s = {self.phase_drift_period_max_s!r}: expected >= "
-                f"phase_drift_period_min_s ({self.phase_drift_period_min_s!r})")
-
-    @property
-    def amplitude_increment_rad_s(self) -> float:
-        """dw_A actually used in the amplitudes [rad/s]."""
-        return self.amplitude_delta_omega_rad_s or self.delta_omega_rad_s
-
-    @property
-    def omegas_rad_s(self) -> np.ndarray:
-        """Harmonic frequencies ``w_i = w_0 + i dw``, i = 0 .. n_f - 1 [rad/s]."""
-        return self.omega_0_rad_s + self.delta_omega_rad_s * np.arange(self.n_frequencies)
-
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any]) -> BretschneiderConfig:
-        """Build a configuration from a mapping (e.g. parsed YAML); unknown keys are refused.
-
-        Parameters
-        ----------
-        data : Mapping
-            Field names as keys; missing fields keep their defaults.
-        """
-        if not isinstance(data, Mapping):
-            raise WaveError(f"wave configuration = {data!r}: expected a mapping")
-        names = [field.name for field in dataclasses.fields(cls)]
-        unknown = sorted(set(data) - set(names))
-        if unknown:
-            raise WaveError(f"unknown wave configuration key(s) {unknown}: expected {names}")
-        return cls(**dict(data))
 
 
 class BretschneiderSea:
@@ -355,8 +270,6 @@ class BretschneiderSea:
     def sea_state(self, t: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(Hs, Tp)`` [m, s] of the spectrum at times ``t`` [s]: constant for this sea
         (:func:`degwec_plant.sea_schedule.sea_state_of` of the configuration's A_B, B_B)."""
-        from degwec_plant.sea_schedule import sea_state_of
-
         arr = as_times(t)
         hs, tp = sea_state_of(self._config.A_B, self._config.B_B)
         return np.full(arr.shape, hs), np.full(arr.shape, tp)
@@ -467,8 +380,6 @@ class ScheduledBretschneiderSea(BretschneiderSea):
 
     def __init__(self, schedule, config: BretschneiderConfig | None = None,
                  params: ModelParams | None = None, seed: int = 0) -> None:
-        from degwec_plant.sea_schedule import SeaSchedule, peak_period_range
-
         if not isinstance(schedule, SeaSchedule):
             raise WaveError(f"schedule = {schedule!r}: expected a SeaSchedule")
         super().__init__(config, params, seed)
@@ -522,8 +433,8 @@ class ScheduledBretschneiderSea(BretschneiderSea):
     def _amplitudes_flat(self, tb: np.ndarray) -> np.ndarray:
         # spectrum_parameters of the schedule's state, inline (times already checked)
         sched = self._schedule
-        hs = np.interp(tb, sched.times_s, sched._hs)
-        B_B = 1.25 * (2.0 * math.pi / np.interp(tb, sched.times_s, sched._tp)) ** 4
+        hs = np.interp(tb, sched.times_s, sched.hs_m)
+        B_B = 1.25 * (2.0 * math.pi / np.interp(tb, sched.times_s, sched.tp_s)) ** 4
         A_B = hs ** 2 * B_B / 4.0
         S = A_B[:, None] * self._w_pow5[None, :] * np.exp(-B_B[:, None] * self._w_pow4[None, :])
         return np.sqrt(2.0 * S * self._config.amplitude_increment_rad_s)

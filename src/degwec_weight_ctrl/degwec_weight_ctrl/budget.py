@@ -134,8 +134,8 @@ from degwec_weight_ctrl.heuristic import (
     Decision,
     WeightController,
     WeightControllerConfig,
-    _is_int,
-    _is_real,
+    is_integer,
+    is_real,
 )
 from degwec_weight_ctrl.heuristic import load_config as _load_config
 
@@ -190,7 +190,7 @@ class SupervisorConfig(WeightControllerConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        real, whole = _is_real, _is_int
+        real, whole = is_real, is_integer
         checks = (
             ("supervisor", self.supervisor in SUPERVISORS,
              f"one of {', '.join(SUPERVISORS)}"),

@@ -94,11 +94,11 @@ ACTION_DECREASE = "decrease"
 ACTION_INCREASE = "increase"
 
 
-def _is_int(value: Any) -> bool:
+def is_integer(value: Any) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
-def _is_real(value: Any) -> bool:
+def is_real(value: Any) -> bool:
     return (isinstance(value, (int, float, np.integer, np.floating))
             and not isinstance(value, (bool, np.bool_)) and math.isfinite(float(value)))
 
@@ -137,9 +137,9 @@ class WeightSet:
         ValueError
             If ``n_weights < 2`` or not ``0 < w_min < w_max < 1``.
         """
-        if not _is_int(n_weights) or n_weights < 2:
+        if not is_integer(n_weights) or n_weights < 2:
             raise ValueError(f"n_weights must be an integer >= 2, got {n_weights!r}")
-        if not (_is_real(w_min) and _is_real(w_max) and 0.0 < w_min < w_max < 1.0):
+        if not (is_real(w_min) and is_real(w_max) and 0.0 < w_min < w_max < 1.0):
             raise ValueError(
                 f"weights need 0 < w_min < w_max < 1, got w_min={w_min!r}, w_max={w_max!r}")
         return cls(tuple(np.linspace(float(w_min), float(w_max), int(n_weights)).tolist()))
@@ -164,7 +164,7 @@ class WeightSet:
 
     def check_index(self, index: int) -> int:
         """Return ``index`` as int if it is a valid 1-based index, else raise ValueError."""
-        if not _is_int(index) or not 1 <= index <= self.n_weights:
+        if not is_integer(index) or not 1 <= index <= self.n_weights:
             raise ValueError(
                 f"weight index must be an integer in 1..{self.n_weights}, got {index!r}")
         return int(index)
@@ -210,26 +210,26 @@ class WeightControllerConfig:
 
     def __post_init__(self) -> None:
         WeightSet.linspace(self.n_weights, self.w_min, self.w_max)  # validates the set
-        if not _is_int(self.initial_index) or not 1 <= self.initial_index <= self.n_weights:
+        if not is_integer(self.initial_index) or not 1 <= self.initial_index <= self.n_weights:
             raise ValueError(f"initial_index must be an integer in 1..{self.n_weights} "
                              f"(n_weights), got {self.initial_index!r}")
-        if not _is_int(self.eval_interval_steps) or self.eval_interval_steps < 1:
+        if not is_integer(self.eval_interval_steps) or self.eval_interval_steps < 1:
             raise ValueError(
                 f"eval_interval_steps must be an integer >= 1, got {self.eval_interval_steps!r}")
-        if not _is_real(self.step_s) or self.step_s <= 0.0:
+        if not is_real(self.step_s) or self.step_s <= 0.0:
             raise ValueError(f"step_s must be a finite number > 0 [s], got {self.step_s!r}")
-        if not _is_real(self.damage_target) or self.damage_target <= 0.0:
+        if not is_real(self.damage_target) or self.damage_target <= 0.0:
             raise ValueError(
                 f"damage_target must be a finite number > 0, got {self.damage_target!r}")
-        if not _is_real(self.target_time_s) or self.target_time_s <= 0.0:
+        if not is_real(self.target_time_s) or self.target_time_s <= 0.0:
             raise ValueError(
                 f"target_time_s must be a finite number > 0 [s], got {self.target_time_s!r}")
-        if not _is_real(self.c_d) or not 0.0 <= self.c_d <= 1.0:
+        if not is_real(self.c_d) or not 0.0 <= self.c_d <= 1.0:
             raise ValueError(f"c_d must be a number in [0, 1], got {self.c_d!r}")
-        if not _is_real(self.activity_threshold_kV2) or self.activity_threshold_kV2 < 0.0:
+        if not is_real(self.activity_threshold_kV2) or self.activity_threshold_kV2 < 0.0:
             raise ValueError("activity_threshold_kV2 must be a finite number >= 0 [kV^2], "
                              f"got {self.activity_threshold_kV2!r}")
-        if (not _is_int(self.increase_every_evaluations)
+        if (not is_integer(self.increase_every_evaluations)
                 or self.increase_every_evaluations < 1):
             raise ValueError("increase_every_evaluations must be an integer >= 1, "
                              f"got {self.increase_every_evaluations!r}")
@@ -511,16 +511,16 @@ class WeightController:
             For a negative or non-increasing ``step_index`` or a non-finite value; the
             controller state is unchanged then.
         """
-        if not _is_int(step_index) or step_index < 0:
+        if not is_integer(step_index) or step_index < 0:
             raise ValueError(f"step_index must be an integer >= 0, got {step_index!r}")
         last = self.last_step_index
         if last is not None and step_index <= last:
             raise ValueError(
                 f"step_index must increase, got {step_index} after {last}")
         for name, value in (("time_s", time_s), ("damage", damage), ("u_applied", u_applied)):
-            if not _is_real(value):
+            if not is_real(value):
                 raise ValueError(f"{name} must be a finite number, got {value!r}")
-        if not _is_real(sea_hs_m) or sea_hs_m < 0.0:
+        if not is_real(sea_hs_m) or sea_hs_m < 0.0:
             raise ValueError(f"sea_hs_m must be a finite number >= 0 [m] (0 = not known), "
                              f"got {sea_hs_m!r}")
         sample = DamageSample(int(step_index), float(time_s), float(damage), float(u_applied),

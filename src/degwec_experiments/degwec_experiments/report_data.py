@@ -1,0 +1,504 @@
+"""A recorded run as numpy arrays: the bag's topics, the summary and the run description.
+
+:func:`load_bag` decodes every message with the ``ros2msg`` schema stored in the bag
+(mcap-ros2-support's decoder: no rclpy deserializer, no installed message package needed) and
+turns each topic into a :class:`TopicData` with per-type numeric fields (layouts in
+:mod:`degwec_ros.topics`).
+:func:`topic_series` picks the time series a report shows, :func:`summarize` condenses a run
+into a JSON-able dict and :func:`describe_run` says what run it was (sea, weights, J_d and
+t_bd, duration; from the bag's status topics, else from the ``summary.json`` of
+``degwec run --out`` next to the bag).  Both the report (:mod:`degwec_experiments.report`)
+and its figures (:mod:`degwec_experiments.report_figures`) build on this module.
+
+Public API: :class:`TopicData`, :func:`load_bag`, :func:`topic_series`, :func:`changes`,
+:func:`summarize`, :func:`describe_run`, :data:`DAMAGE_THRESHOLD_KV2`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from degwec_bag import BagReader
+from degwec_ros import topics as interfaces
+
+__all__ = ["TopicData", "load_bag", "topic_series", "changes", "summarize", "describe_run",
+           "DAMAGE_THRESHOLD_KV2"]
+
+#: Input above which the DEG accumulates damage [kV^2] (22 kV squared).
+DAMAGE_THRESHOLD_KV2 = 484.0
+_NS = 1e-9
+
+
+@dataclass
+class TopicData:
+    """One topic of a bag as arrays.
+
+    Attributes
+    ----------
+    topic, type
+        Topic name and ``pkg/msg/Type``.
+    log_time
+        Receive time on the recording clock [s], shape (n,).
+    stamp
+        Header stamp [s] (NaN where the type has no header), shape (n,).
+    names
+        Joint names / diagnostic keys of the first message.
+    fields
+        Per-type arrays, rows = messages, NaN-padded: JointState ``position``, ``velocity``,
+        ``effort`` (n, joints); JointTrajectory ``first_positions``, ``first_effort``,
+        ``second_positions`` (n, joints), ``n_points``, ``second_time_from_start``,
+        ``last_time_from_start`` [s] (n,); WrenchStamped ``force``, ``torque`` (n, 3);
+        DiagnosticArray ``level`` (n,) and one (n,) array per numeric key of the first
+        status; ``data`` for std_msgs scalars; ``clock`` [s] for rosgraph_msgs/Clock.
+    text
+        Non-numeric diagnostic values per key (lists of strings).
+    """
+
+    topic: str
+    type: str
+    log_time: np.ndarray
+    stamp: np.ndarray
+    names: list[str] = field(default_factory=list)
+    fields: dict[str, np.ndarray] = field(default_factory=dict)
+    text: dict[str, list[str]] = field(default_factory=dict)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Best time axis [s]: the header stamp where every message has one, else log time."""
+        if self.stamp.size and np.all(np.isfinite(self.stamp)) and np.any(self.stamp != 0):
+            return self.stamp
+        return self.log_time
+
+    def __len__(self) -> int:
+        return int(self.log_time.size)
+
+
+def _matrix(rows: list[Iterable[float]]) -> np.ndarray:
+    rows = [np.asarray(r, dtype=float).ravel() for r in rows]
+    width = max((r.size for r in rows), default=0)
+    out = np.full((len(rows), width), np.nan)
+    for i, r in enumerate(rows):
+        out[i, :r.size] = r
+    return out
+
+
+def _stamp(msg: Any) -> float:
+    header = getattr(msg, "header", None)
+    if header is None:
+        return math.nan
+    return header.stamp.sec + header.stamp.nanosec * _NS
+
+
+def _seconds(duration: Any) -> float:
+    return duration.sec + duration.nanosec * _NS
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        if str(text).strip().lower() in ("true", "false"):
+            return 1.0 if str(text).strip().lower() == "true" else 0.0
+        return math.nan
+
+
+def _extract(type_name: str, msgs: list[Any], data: TopicData) -> None:
+    if not msgs:
+        return
+    if type_name == "sensor_msgs/msg/JointState":
+        data.names = list(msgs[0].name)
+        for key in ("position", "velocity", "effort"):
+            data.fields[key] = _matrix([getattr(m, key) for m in msgs])
+    elif type_name == "trajectory_msgs/msg/JointTrajectory":
+        data.names = list(msgs[0].joint_names)
+        data.fields["first_positions"] = _matrix(
+            [m.points[0].positions if m.points else [] for m in msgs])
+        data.fields["first_effort"] = _matrix(
+            [m.points[0].effort if m.points else [] for m in msgs])
+        data.fields["n_points"] = np.array([len(m.points) for m in msgs], dtype=float)
+        # The second point: what a plan asks for at the next instant (the first is the input
+        # already applied at its stamp).
+        data.fields["second_positions"] = _matrix(
+            [m.points[1].positions if len(m.points) > 1 else [] for m in msgs])
+        data.fields["second_time_from_start"] = np.array(
+            [_seconds(m.points[1].time_from_start) if len(m.points) > 1 else math.nan
+             for m in msgs])
+        data.fields["last_time_from_start"] = np.array(
+            [_seconds(m.points[-1].time_from_start) if m.points else math.nan for m in msgs])
+    elif type_name == "geometry_msgs/msg/WrenchStamped":
+        data.fields["force"] = _matrix(
+            [(m.wrench.force.x, m.wrench.force.y, m.wrench.force.z) for m in msgs])
+        data.fields["torque"] = _matrix(
+            [(m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z) for m in msgs])
+    elif type_name == "diagnostic_msgs/msg/DiagnosticArray":
+        keys: list[str] = []
+        for m in msgs:
+            for status in m.status[:1]:
+                for kv in status.values:
+                    if kv.key not in keys:
+                        keys.append(kv.key)
+        data.names = keys
+        data.fields["level"] = np.array(
+            [float(int.from_bytes(m.status[0].level, "little")) if m.status
+             and isinstance(m.status[0].level, bytes) else
+             (float(m.status[0].level) if m.status else math.nan) for m in msgs])
+        for key in keys:
+            values = []
+            for m in msgs:
+                found = None
+                if m.status:
+                    for kv in m.status[0].values:
+                        if kv.key == key:
+                            found = kv.value
+                            break
+                values.append(found)
+            numeric = np.array([_number(v) if v is not None else math.nan for v in values])
+            if np.any(np.isfinite(numeric)):
+                data.fields[key] = numeric
+            else:
+                data.text[key] = ["" if v is None else str(v) for v in values]
+    elif type_name == "rosgraph_msgs/msg/Clock":
+        data.fields["clock"] = np.array([m.clock.sec + m.clock.nanosec * _NS for m in msgs])
+    elif hasattr(msgs[0], "data") and isinstance(msgs[0].data, (int, float, bool)):
+        data.fields["data"] = np.array([float(m.data) for m in msgs])
+
+
+class _Decoders:
+    """CDR decoders of a bag's schema records (mcap-ros2-support), one per schema text."""
+
+    def __init__(self) -> None:
+        self._by_text: dict[tuple[str, bytes], Any] = {}
+        self._by_record: dict[int, tuple[Any, Any]] = {}  # id(record) -> (record, decoder)
+
+    def get(self, schema: Any) -> Any:
+        """Decoder of ``schema``; ``None`` if there is none or it cannot be parsed."""
+        if schema is None:
+            return None
+        known = self._by_record.get(id(schema))
+        if known is not None and known[0] is schema:
+            return known[1]
+        key = (schema.name, bytes(schema.data))
+        if key not in self._by_text:
+            from mcap_ros2.decoder import DecoderFactory
+
+            try:
+                # a factory per schema: its cache is keyed by schema id, which is per file
+                self._by_text[key] = DecoderFactory().decoder_for("cdr", schema)
+            except Exception:  # noqa: BLE001 - an unparsable schema: times only
+                self._by_text[key] = None
+        self._by_record[id(schema)] = (schema, self._by_text[key])
+        return self._by_text[key]
+
+
+def load_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, TopicData]:
+    """Load a bag into one :class:`TopicData` per topic (only ``topics`` if given).
+
+    Messages that fail to decode are skipped (counted in ``TopicData.text['_dropped']``
+    length); a topic whose schema is missing or cannot be parsed gets times only.
+
+    Raises
+    ------
+    BagError
+        If the bag cannot be opened (malformed, truncated: see ``degwec bag repair``).
+    """
+    with BagReader(path) as reader:
+        wanted = None if topics is None else list(topics)
+        types = {t.name: t.type for t in reader.topics}
+        decoders = _Decoders()
+        decoded: dict[str, list[Any]] = {}
+        log_times: dict[str, list[int]] = {}
+        dropped: dict[str, int] = {}
+        for name in types:
+            if wanted is not None and name not in wanted:
+                continue
+            decoded[name], log_times[name], dropped[name] = [], [], 0
+        for message in reader.messages(topics=list(decoded)):
+            decode = decoders.get(message.schema)
+            if decode is None:
+                log_times[message.topic].append(message.log_time_ns)
+                continue
+            try:
+                msg = decode(message.data)
+            except Exception:  # noqa: BLE001 - a malformed message is dropped, not fatal
+                dropped[message.topic] += 1
+                continue
+            decoded[message.topic].append(msg)
+            log_times[message.topic].append(message.log_time_ns)
+    result: dict[str, TopicData] = {}
+    for name, msgs in decoded.items():
+        data = TopicData(
+            topic=name, type=types[name],
+            log_time=np.asarray(log_times[name], dtype=float) * _NS,
+            stamp=np.array([_stamp(m) for m in msgs]) if msgs else np.full(
+                len(log_times[name]), np.nan))
+        _extract(types[name], msgs, data)
+        if dropped[name]:
+            data.text["_dropped"] = [""] * dropped[name]
+        result[name] = data
+    return result
+
+
+# -- run quantities --------------------------------------------------------------------
+def topic_series(data: dict[str, TopicData], namespace: str) -> dict[str, tuple[np.ndarray,
+                                                                          np.ndarray]]:
+    """Named (time [s], value) series of the run, for whatever topics are present."""
+    def get(name: str) -> TopicData | None:
+        item = data.get(interfaces.topic(namespace, name))
+        return item if item is not None and len(item) else None
+
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    state = get(interfaces.TOPIC_STATE) or get(interfaces.TOPIC_JOINT_STATES)
+    if state is not None and state.fields.get("position") is not None \
+            and state.fields["position"].shape[1] >= 1:
+        out["theta_rad"] = (state.t, state.fields["position"][:, 0])
+    plan = get(interfaces.TOPIC_PLAN)
+    if plan is not None and plan.fields["first_positions"].shape[1] >= 1:
+        out["u_plan_kV2"] = (plan.t, plan.fields["first_positions"][:, 0])
+        # What each plan asks for at the next instant, at that instant: in a healthy
+        # lockstep run it is what the plant applies there.
+        second = plan.fields["second_positions"]
+        if second.shape[1] >= 1 and np.any(np.isfinite(second[:, 0])):
+            out["u_planned_kV2"] = (plan.t + plan.fields["second_time_from_start"],
+                                    second[:, 0])
+    costs = get(interfaces.TOPIC_COSTS)
+    if costs is not None:
+        pos = costs.fields["position"]
+        for col, key in enumerate(("J1_MJ", "J1_with_storage_MJ", "J2", "u_applied_kV2")):
+            if pos.shape[1] > col:
+                out[key] = (costs.t, pos[:, col])
+    excitation = get(interfaces.TOPIC_EXCITATION)
+    if excitation is not None:
+        torque = excitation.fields["torque"]
+        spread = np.nanstd(torque, axis=0) if torque.size else np.zeros(3)
+        axis = int(np.nanargmax(spread)) if np.any(np.isfinite(spread)) else 0
+        out["excitation_Nm"] = (excitation.t, torque[:, axis])
+    index = get(interfaces.TOPIC_WEIGHT_INDEX)
+    if index is not None and "data" in index.fields:
+        out["weight_index"] = (index.t, index.fields["data"])
+    weights = get(interfaces.TOPIC_WEIGHTS)
+    if weights is not None and weights.fields["position"].shape[1] >= 2:
+        out["w2"] = (weights.t, weights.fields["position"][:, 1])
+    wave = get(interfaces.TOPIC_WAVE_STATUS)
+    if wave is not None:  # the generated sea's state at each status (NaN: a record)
+        for key in ("Hs_m", "Tp_s"):
+            if key in wave.fields and np.any(np.isfinite(wave.fields[key])):
+                out[key] = (wave.t, wave.fields[key])
+    status = get(interfaces.TOPIC_MPC_STATUS)
+    if status is not None:
+        for key in ("solve_ms", "iterations"):
+            if key in status.fields:
+                out[key] = (status.t, status.fields[key])
+    return out
+
+
+def _stats(values: np.ndarray) -> dict[str, float]:
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return {}
+    return {"mean": float(np.mean(values)), "median": float(np.median(values)),
+            "p95": float(np.percentile(values, 95)), "max": float(np.max(values)),
+            "min": float(np.min(values))}
+
+
+def summarize(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT_NAMESPACE,
+              bag: str | Path | None = None) -> dict[str, Any]:
+    """JSON-able summary: topic counts and rates, final costs, input, flap, MPC, weights."""
+    series = topic_series(data, namespace)
+    times = [d.log_time for d in data.values() if len(d)]
+    start = min((float(t[0]) for t in times), default=0.0)
+    end = max((float(t[-1]) for t in times), default=0.0)
+    summary: dict[str, Any] = {
+        "bag": str(bag) if bag is not None else None,
+        "duration_s": end - start,
+        "message_count": int(sum(len(d) for d in data.values())),
+        "topics": {name: {"type": d.type, "count": len(d),
+                          "rate_hz": (len(d) - 1) / (d.log_time[-1] - d.log_time[0])
+                          if len(d) > 1 and d.log_time[-1] > d.log_time[0] else None}
+                   for name, d in sorted(data.items())},
+    }
+    final = {k: float(series[k][1][-1]) for k in ("J1_MJ", "J1_with_storage_MJ", "J2")
+             if k in series and series[k][1].size}
+    if final:
+        summary["final_costs"] = final
+    u_key = "u_applied_kV2" if "u_applied_kV2" in series else (
+        "u_plan_kV2" if "u_plan_kV2" in series else None)
+    if u_key is not None:
+        u = series[u_key][1]
+        finite = u[np.isfinite(u)]
+        summary["input"] = {
+            "source": u_key, **_stats(u),
+            "fraction_above_damage_threshold": float(np.mean(finite > DAMAGE_THRESHOLD_KV2))
+            if finite.size else None}
+    if "theta_rad" in series:
+        summary["flap"] = {"theta_max_abs_rad": float(np.nanmax(np.abs(series["theta_rad"][1])))}
+    if "solve_ms" in series or "iterations" in series:
+        mpc: dict[str, Any] = {}
+        if "solve_ms" in series:
+            mpc["solve_ms"] = _stats(series["solve_ms"][1])
+        if "iterations" in series:
+            mpc["iterations"] = _stats(series["iterations"][1])
+        status = data.get(interfaces.topic(namespace, interfaces.TOPIC_MPC_STATUS))
+        if status is not None and "status" in status.text:
+            counts: dict[str, int] = {}
+            for value in status.text["status"]:
+                counts[value] = counts.get(value, 0) + 1
+            mpc["status_counts"] = counts
+        summary["mpc"] = mpc
+    if "weight_index" in series:
+        idx = series["weight_index"][1]
+        summary["weight_index"] = {"initial": float(idx[0]), "final": float(idx[-1]),
+                                   "changes": int(np.count_nonzero(np.diff(idx)))}
+    return summary
+
+
+# -- what the run was ------------------------------------------------------------------
+def _run_summary(bag: Path | None) -> dict[str, Any] | None:
+    """The ``summary.json`` that ``degwec run --out DIR`` writes next to ``DIR/bag``, if it
+    belongs to ``bag`` (its ``bag`` entry names the same directory); else None."""
+    if bag is None:
+        return None
+    path = bag.parent / "summary.json"
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(stored, dict) or not isinstance(stored.get("scenario"), dict):
+        return None
+    if Path(str(stored.get("bag") or "")).name != bag.name:
+        return None
+    return stored
+
+
+def _last(item: TopicData | None, key: str) -> float | None:
+    """Last finite value of a numeric status key, or None."""
+    if item is None or key not in item.fields:
+        return None
+    values = item.fields[key][np.isfinite(item.fields[key])]
+    return float(values[-1]) if values.size else None
+
+
+def changes(values: np.ndarray) -> bool:
+    """Whether the finite values of a series take more than one value (a weight, a sea state
+    that moved during the run)."""
+    values = values[np.isfinite(values)]
+    return bool(values.size > 1 and np.any(values != values[0]))
+
+
+def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT_NAMESPACE,
+                 bag: str | Path | None = None) -> dict[str, Any]:
+    """What run a recording holds: sea, forecast, weights, duration, step and horizon.
+
+    Read from the bag's own topics (``wave/status`` names the sea and the forecast model,
+    ``weight_ctrl/status`` the supervisor's mode, J_d and t_bd, ``mpc/status`` the weights,
+    ``plant/costs`` the
+    time axis, ``mpc/plan`` the horizon); what they lack is taken from the ``summary.json``
+    that ``degwec run --out DIR`` writes next to ``DIR/bag``.  Keys that neither tells are
+    left out.  ``weights`` is ``fixed`` (with ``w2``), ``index`` (a fixed weight index, with
+    ``index`` and ``w2``), ``adaptive`` (with ``initial_index``, ``damage_target``,
+    ``target_time_s``) or ``varying`` (the weights change, controller unknown).
+    """
+    def get(name: str) -> TopicData | None:
+        item = data.get(interfaces.topic(namespace, name))
+        return item if item is not None and len(item) else None
+
+    info: dict[str, Any] = {}
+    sources: list[str] = []
+    wave = get(interfaces.TOPIC_WAVE_STATUS)
+    seas = [v for v in (wave.text.get("sea", []) if wave is not None else []) if v]
+    if seas:
+        info["sea"] = seas[-1]
+    models = [v for v in (wave.text.get("forecast", []) if wave is not None else []) if v]
+    if models:
+        info["forecast"] = models[-1]
+    series = topic_series(data, namespace)
+    clock = series.get("J2") or series.get("theta_rad")
+    if clock is not None and clock[0].size > 1:
+        t = clock[0]
+        steps = np.diff(t)
+        steps = steps[steps > 0]
+        if steps.size:
+            info["step_s"] = float(np.round(np.median(steps), 9))
+        info["t_start_s"] = float(t[0])
+        info["duration_s"] = float(t[-1] - t[0])
+    plan = get(interfaces.TOPIC_PLAN)
+    if plan is not None:
+        horizon = plan.fields["last_time_from_start"]
+        horizon = horizon[np.isfinite(horizon)]
+        if horizon.size:
+            info["horizon_s"] = float(np.median(horizon))
+    ctrl = get(interfaces.TOPIC_WEIGHT_STATUS)
+    mpc = get(interfaces.TOPIC_MPC_STATUS)
+    w2 = series.get("w2")
+    w2_values = w2[1] if w2 is not None else (
+        mpc.fields["w2"] if mpc is not None and "w2" in mpc.fields else np.zeros(0))
+    w2_values = w2_values[np.isfinite(w2_values)]
+    index = series.get("weight_index")
+    if ctrl is not None and _last(ctrl, "adaptive") is not None:
+        first_index = (float(index[1][0]) if index is not None
+                       else ctrl.fields.get("index", np.full(1, np.nan))[0])
+        if _last(ctrl, "adaptive") == 1.0:
+            info["weights"] = "adaptive"
+            if np.isfinite(first_index):
+                info["initial_index"] = int(first_index)
+            for key in ("damage_target", "target_time_s"):
+                value = _last(ctrl, key)
+                if value is not None:
+                    info[key] = value
+            rules = [v for v in ctrl.text.get("supervisor", []) if v]
+            if rules:
+                info["supervisor"] = rules[-1]
+        elif np.isfinite(first_index) and first_index >= 1:
+            info["weights"], info["index"] = "index", int(first_index)
+        else:
+            info["weights"] = "fixed"
+    elif w2_values.size:
+        info["weights"] = "varying" if changes(w2_values) else "fixed"
+    if info.get("weights") in ("fixed", "index") and w2_values.size:
+        info["w2"] = float(w2_values[-1])
+    if info:
+        sources.append("bag")
+    stored = _run_summary(Path(bag) if bag is not None else None)
+    if stored is not None:
+        scenario = stored["scenario"]
+        wave_spec = scenario.get("wave") or {}
+        known = {"sea": _sea_label(wave_spec),
+                 "sea_schedule": wave_spec.get("sea_schedule") or None,
+                 "duration_s": scenario.get("duration_s"),
+                 "step_s": scenario.get("step_s"), "horizon_s": scenario.get("horizon_s"),
+                 "plant": scenario.get("plant"),
+                 "wave_scale": wave_spec.get("scale"),
+                 "forecast": wave_spec.get("forecast"),
+                 "forecast_error": wave_spec.get("forecast_error")}
+        if scenario.get("adaptive"):
+            known.update(weights="adaptive", initial_index=scenario.get("index"),
+                         damage_target=scenario.get("damage_target"),
+                         target_time_s=scenario.get("target_time_s"),
+                         eval_every_s=scenario.get("eval_every_s"))
+        elif scenario.get("index"):
+            known.update(weights="index", index=scenario.get("index"))
+        else:
+            known.update(weights="fixed", w2=scenario.get("w2"))
+        added = {k: v for k, v in known.items() if v is not None and k not in info}
+        if added:
+            info.update(added)
+            sources.append("summary.json")
+    if info:
+        info["sources"] = sources
+    return info
+
+
+def _sea_label(wave: dict[str, Any]) -> str | None:
+    """``WaveSpec.label`` of a stored wave specification."""
+    if wave.get("record"):
+        return f"{wave['record']}:{wave.get('column', '')}"
+    if "seed" in wave:
+        schedule = wave.get("sea_schedule") or ""
+        return f"bretschneider seed {wave['seed']}" + (
+            f", schedule {Path(schedule).name}" if schedule else "")
+    return None
