@@ -314,10 +314,10 @@ class _Terminal(io.StringIO):
 
 
 def test_progress_never_shows_nan_and_ends_lines_off_a_terminal():
-    from degwec_cli.simulate import _Progress
+    from degwec_cli.simulate import Progress
 
     log = io.StringIO()
-    progress = _Progress(log)
+    progress = Progress(log)
     for done in (0, 1, 10):
         progress(done, 10)
     lines = log.getvalue().splitlines()
@@ -327,7 +327,7 @@ def test_progress_never_shows_nan_and_ends_lines_off_a_terminal():
     assert log.getvalue().endswith("\n") and "\r" not in log.getvalue()
 
     terminal = _Terminal()
-    progress = _Progress(terminal)
+    progress = Progress(terminal)
     progress(0, 4)
     progress(4, 4)
     assert "nan" not in terminal.getvalue().lower()

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from degwec_bag import BagError, BagReader, repair_bag
+
 __all__ = ["add_arguments", "main"]
 
 
@@ -20,8 +22,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _info(path: str) -> int:
-    from degwec_bag import BagReader
-
     with BagReader(path) as reader:
         meta = reader.metadata
         print(f"bag:        {reader.path}")
@@ -40,8 +40,6 @@ def _info(path: str) -> int:
 
 
 def main(args: argparse.Namespace) -> int:
-    from degwec_bag import BagError, repair_bag
-
     try:
         if args.verb == "info":
             return _info(args.bag)

@@ -8,6 +8,7 @@ iterations, failures, closed-loop J1 and J2, and each median's ratio to the base
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -26,6 +27,8 @@ from degwec_mpc.bench import (
 from degwec_mpc.codegen import cache_dir
 from degwec_mpc.config import CONFIGURATIONS
 from degwec_plant.params import default_params
+from degwec_plant.seas import BretschneiderSea
+from degwec_plant.wave_records import WaveRecord
 
 __all__ = ["add_arguments", "main"]
 
@@ -66,9 +69,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _excitation(args):
-    from degwec_plant.seas import BretschneiderSea
-    from degwec_plant.wave_records import WaveRecord
-
     if args.wave_record:
         column = args.wave_column or None
         if column is not None and column.isdigit():
@@ -127,7 +127,6 @@ def main(args: argparse.Namespace) -> int:
     if args.horizons:
         target = next((n for n in names if n != BASELINE), "default")
         horizons = [float(h) for h in args.horizons.split(",") if h.strip()]
-        import dataclasses
         rows = horizon_study(target, dataclasses.replace(scenario,
                                                          duration_s=args.horizons_duration),
                              horizons, params)

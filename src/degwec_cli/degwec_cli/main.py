@@ -17,6 +17,8 @@ import importlib
 import os
 import sys
 
+from degwec_cli.paths import OutputError
+
 __all__ = ["main", "COMMANDS", "BROKEN_PIPE_STATUS"]
 
 #: Exit status when the reader of standard output went away (128 + SIGPIPE, as the shell
@@ -85,8 +87,6 @@ def _run(argv: list[str]) -> int:
     if not getattr(args, "_module", None):
         parser.print_help()
         return 2
-    from degwec_cli.paths import OutputError
-
     try:
         return int(args._module.main(args) or 0)
     except OutputError as exc:

@@ -9,12 +9,21 @@ from __future__ import annotations
 
 import argparse
 
+from degwec_cli.paths import FAILURE_STATUS, check_dir, writing_into
+from degwec_cli.study_options import (
+    add_wave_arguments,
+    error,
+    mpc_options_from_args,
+    parse_floats,
+    waves_from_args,
+)
+from degwec_experiments.ground_truth import solve_ground_truth, write_ground_truth
+from degwec_experiments.plots import sea_title
+
 __all__ = ["add_arguments", "main"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from degwec_cli.study_options import add_wave_arguments, parse_floats
-
     add_wave_arguments(parser, multiple=False, forecast=False)
     g = parser.add_argument_group("optimal control problem")
     g.add_argument("--t0", type=float, default=0.0, metavar="S",
@@ -36,11 +45,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from degwec_cli.paths import check_dir, writing_into
-    from degwec_cli.study_options import error, mpc_options_from_args, waves_from_args
-    from degwec_experiments.ground_truth import solve_ground_truth, write_ground_truth
-    from degwec_experiments.plots import sea_title
-
     try:
         if not 0.0 <= args.w2 <= 1.0:
             raise ValueError(f"--w2 {args.w2!r}: expected a number in [0, 1]")
@@ -50,8 +54,10 @@ def main(args: argparse.Namespace) -> int:
         gt = solve_ground_truth(wave, t0=args.t0, window_s=args.window, step_s=args.step,
                                 weights=(1.0 - args.w2, args.w2), x0=args.x0, u0=args.u0,
                                 mpc_options=options)
-    except (ValueError, OSError) as exc:
+    except ValueError as exc:
         return error("ocp", exc)
+    except OSError as exc:  # checked paths, so a failure while working
+        return error("ocp", exc, FAILURE_STATUS)
     with writing_into(args.out, "--out"):
         paths = write_ground_truth(gt, args.out, plot=not args.no_plots,
                                    sea=sea_title(wave))

@@ -28,7 +28,8 @@ import os
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["OutputError", "check_file", "check_dir", "replacing", "writing_into", "reason"]
+__all__ = ["OutputError", "check_file", "check_dir", "replacing", "writing_into", "reason",
+           "USAGE_STATUS", "FAILURE_STATUS"]
 
 #: Exit status of a path refused before the work (a usage error, like argparse's).
 USAGE_STATUS = 2

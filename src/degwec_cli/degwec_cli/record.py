@@ -13,6 +13,7 @@ from degwec_bag.writer import (
     DEFAULT_CHUNK_SIZE,
     DEFAULT_COMPRESSION,
 )
+from degwec_cli.paths import check_dir
 from degwec_ros import topics as interfaces
 
 __all__ = ["add_arguments", "main"]
@@ -46,8 +47,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     if args.output:
-        from degwec_cli.paths import check_dir
-
         check_dir(args.output, "-o")  # before ROS starts: a bad path is refused at once
     from rclpy.parameter import Parameter
 

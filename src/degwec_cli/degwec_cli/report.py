@@ -5,7 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
+from degwec_bag import BagError
+from degwec_cli.paths import check_dir, writing_into
+from degwec_experiments.report import write_report
 from degwec_ros import topics as interfaces
 
 __all__ = ["add_arguments", "main"]
@@ -21,12 +25,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from degwec_bag import BagError
-    from degwec_cli.paths import check_dir, writing_into
-    from degwec_experiments.report import write_report
-
     if args.out:
         check_dir(args.out, "-o")
     out = args.out or str(Path(args.bag) / "report")

@@ -8,8 +8,9 @@ import shutil
 import sys
 from pathlib import Path
 
+from degwec_cli.paths import FAILURE_STATUS, USAGE_STATUS
 from degwec_cli.simulate import (
-    _Progress,
+    Progress,
     add_option,
     add_output_arguments,
     add_scenario_arguments,
@@ -18,7 +19,14 @@ from degwec_cli.simulate import (
     scenario_from_args,
     write_summary,
 )
+from degwec_plant.excitation import WaveError
+from degwec_plant.params import ParameterError
+from degwec_plant.wave_spec import ScenarioError
+from degwec_system.closed_loop import write_trace_csv
+from degwec_system.node_params import check_run
 from degwec_system.options import RUN_OPTIONS, run_options_from
+from degwec_system.processes import run_system
+from degwec_system.summary import print_run_figures
 
 __all__ = ["add_arguments", "main", "RUN_OUTPUTS", "run_options_from_args"]
 
@@ -89,9 +97,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_output_arguments(parser)
 
 
-def _fail(text: str) -> int:
+def _fail(text: str, status: int = USAGE_STATUS) -> int:
+    """Print ``degwec run: error: TEXT`` and return ``status`` (default: a bad option)."""
     print(f"degwec run: error: {text}", file=sys.stderr)
-    return 2
+    return status
 
 
 def _previous_run(out: Path) -> list[str]:
@@ -156,14 +165,6 @@ def run_options_from_args(args: argparse.Namespace):
 
 
 def main(args: argparse.Namespace) -> int:
-    from degwec_plant.excitation import WaveError
-    from degwec_plant.params import ParameterError
-    from degwec_plant.wave_spec import ScenarioError
-    from degwec_system.closed_loop import write_trace_csv
-    from degwec_system.node_params import check_run
-    from degwec_system.processes import run_system
-    from degwec_system.summary import print_run_figures
-
     replace: list[Path] = []
     if args.out:
         out = Path(args.out)
@@ -185,17 +186,23 @@ def main(args: argparse.Namespace) -> int:
         check_run(scenario, options)  # before anything of a previous run is removed
         replace = list(dict.fromkeys(replace))
         refused = _check_removable(replace, args.bag)
-        if refused:
-            return _fail(refused)
+    except (ScenarioError, WaveError, ParameterError, ValueError, OSError) as exc:
+        return _fail(str(exc))
+    if refused:
+        return _fail(refused)
+    try:
         for path in replace:
             _remove(path)
+    except OSError as exc:
+        return _fail(f"cannot replace the previous run: {exc}", FAILURE_STATUS)
+    try:
         summary = run_system(scenario, options,
-                             progress=None if args.quiet else _Progress(),
+                             progress=None if args.quiet else Progress(),
                              notify=_notifier(args.quiet))
     except (ScenarioError, WaveError, ParameterError, ValueError) as exc:
         return _fail(str(exc))
     except OSError as exc:
-        return _fail(f"cannot replace the previous run: {exc}")
+        return _fail(str(exc), FAILURE_STATUS)
     rows = summary.pop("rows")
     if args.summary:
         write_summary(args.summary, summary)

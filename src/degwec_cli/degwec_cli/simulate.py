@@ -10,8 +10,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 
+from degwec_cli.paths import check_dir, check_file, replacing
+from degwec_plant.excitation import WaveError
+from degwec_plant.params import ParameterError
 from degwec_plant.wave_spec import ScenarioError
+from degwec_system.closed_loop import run_closed_loop, write_trace_csv
 from degwec_system.options import (
     FORECAST_OPTIONS,
     SCENARIO_OPTIONS,
@@ -23,7 +28,7 @@ from degwec_system.scenario import Scenario
 
 __all__ = ["add_arguments", "main", "add_scenario_arguments", "scenario_from_args", "add_option",
            "print_summary", "write_summary", "check_output_arguments",
-           "add_forecast_arguments", "forecast_from_args"]
+           "add_forecast_arguments", "forecast_from_args", "Progress"]
 
 
 def add_option(group, option: Option, **overrides) -> None:
@@ -94,8 +99,6 @@ def check_output_arguments(args: argparse.Namespace) -> None:
     ``--bag`` and ``--log-dir`` (directories); raises
     :class:`~degwec_cli.paths.OutputError`.
     """
-    from degwec_cli.paths import check_dir, check_file
-
     for option, attr, check in (("--out", "out", check_dir),
                                 ("--summary", "summary", check_file),
                                 ("--trace", "trace", check_file),
@@ -108,8 +111,6 @@ def check_output_arguments(args: argparse.Namespace) -> None:
 
 def write_summary(path: str, summary: dict, option: str = "--summary") -> None:
     """Write the summary JSON in one piece (see :func:`~degwec_cli.paths.replacing`)."""
-    from degwec_cli.paths import replacing
-
     with replacing(path, option) as tmp:
         tmp.write_text(json.dumps(summary, indent=2) + "\n")
 
@@ -133,7 +134,7 @@ def print_summary(summary: dict, stream=None) -> None:
               file=stream)
 
 
-class _Progress:
+class Progress:
     """Progress of a closed loop (steps done, elapsed, time left) on standard error.
 
     On a terminal one line rewritten in place at most twice a second; otherwise (a pipe, a
@@ -141,8 +142,6 @@ class _Progress:
     """
 
     def __init__(self, stream=None) -> None:
-        import time
-
         self._time = time.monotonic
         self._start = self._time()
         self._last: float | None = None
@@ -163,15 +162,10 @@ class _Progress:
 
 
 def main(args: argparse.Namespace) -> int:
-    from degwec_cli.paths import replacing
-    from degwec_plant.excitation import WaveError
-    from degwec_plant.params import ParameterError
-    from degwec_system.closed_loop import run_closed_loop, write_trace_csv
-
     try:
         scenario = scenario_from_args(args)
         check_output_arguments(args)
-        result = run_closed_loop(scenario, progress=None if args.quiet else _Progress())
+        result = run_closed_loop(scenario, progress=None if args.quiet else Progress())
     except (ScenarioError, WaveError, ParameterError, ValueError) as exc:
         print(f"degwec simulate: error: {exc}", file=sys.stderr)
         return 2

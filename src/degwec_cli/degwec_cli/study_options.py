@@ -22,7 +22,13 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from degwec_plant.wave_spec import WaveSpec
+from degwec_cli.paths import USAGE_STATUS
+from degwec_cli.simulate import add_forecast_arguments, forecast_from_args
+from degwec_experiments.sweep import SweepProgress, run_cases
+from degwec_mpc.config import MpcConfig
+from degwec_plant.params import default_params
+from degwec_plant.wave_records import WaveRecord
+from degwec_plant.wave_spec import WaveSpec, make_wave_source
 
 __all__ = ["add_sweep_arguments", "add_wave_arguments", "add_loop_arguments",
            "waves_from_args", "mpc_options_from_args", "fit_duration", "run_sweep",
@@ -107,8 +113,6 @@ def add_wave_arguments(parser: argparse.ArgumentParser, multiple: bool,
                    help="YAML or CSV of sea states (t_s, Hs_m, Tp_s) the generated sea "
                         "follows; default: the stationary sea")
     if forecast:
-        from degwec_cli.simulate import add_forecast_arguments
-
         add_forecast_arguments(parser.add_argument_group("forecast"))
 
 
@@ -134,8 +138,6 @@ def add_loop_arguments(parser: argparse.ArgumentParser, duration: float,
 def _record_columns(path: str) -> list[str]:
     """Torque columns of a wave record (read and checked by the record loader, whose errors
     name the file and the line)."""
-    from degwec_plant.wave_records import WaveRecord
-
     return list(WaveRecord.from_csv(path).columns)
 
 
@@ -144,8 +146,6 @@ def waves_from_args(args: argparse.Namespace, default_count: int) -> list[WaveSp
     scale = args.wave_scale
     forecast = {}
     if hasattr(args, "forecast"):
-        from degwec_cli.simulate import forecast_from_args
-
         forecast = forecast_from_args(args)
     if args.wave_record:
         if not Path(args.wave_record).is_file():
@@ -166,8 +166,6 @@ def waves_from_args(args: argparse.Namespace, default_count: int) -> list[WaveSp
 
 def mpc_options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """``--mpc-option FIELD=VALUE`` as typed MpcConfig fields (validated)."""
-    from degwec_mpc.config import MpcConfig
-
     fields = {f.name: f for f in dataclasses.fields(MpcConfig)}
     defaults = MpcConfig()
     out: dict[str, Any] = {}
@@ -208,9 +206,6 @@ def fit_duration(waves: Sequence[WaveSpec], t0: float, duration_s: float, horizo
     2940.5 s, which is rounded down to whole seconds (2940 s).  The generated sea has no end.
     Returns ``(duration, note)`` with an empty note when nothing changed.
     """
-    from degwec_plant.params import default_params
-    from degwec_plant.wave_spec import make_wave_source
-
     params = default_params()
     limit = duration_s
     for wave in waves:
@@ -231,8 +226,6 @@ def fit_duration(waves: Sequence[WaveSpec], t0: float, duration_s: float, horizo
 
 def run_sweep(cases, args: argparse.Namespace) -> dict[str, dict]:
     """Run ``cases`` with the sweep options of ``args``."""
-    from degwec_experiments.sweep import SweepProgress, run_cases
-
     return run_cases(cases, args.out, jobs=args.jobs, dask_scheduler=args.dask_scheduler,
                      progress=None if args.quiet else SweepProgress(),
                      domain_id=args.domain_id)
@@ -265,6 +258,7 @@ def format_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> s
     return "\n".join(lines)
 
 
-def error(command: str, exc: BaseException) -> int:
+def error(command: str, exc: BaseException, status: int = USAGE_STATUS) -> int:
+    """Print ``degwec COMMAND: error: EXC`` and return ``status`` (default: a bad option)."""
     print(f"degwec {command}: error: {exc}", file=sys.stderr)
-    return 2
+    return status

@@ -1,0 +1,106 @@
+"""The skeleton the experiment commands share (``horizon-study``, ``pareto``, ``weight-study``,
+``forecast-study``).
+
+Every study runs the same steps: check its options and name its seas, check the output
+directory, fit the duration to the wave records, make the cases, run the sweep, write the
+tables and plots into the output directory, print the results and the name of the main table.
+:class:`Study` runs them in that order; a command subclasses it, declares its arguments and
+supplies its seas, cases, outputs and printed lines.
+
+Exit status (:mod:`degwec_cli.main`): 2 for a bad option or input found before the sweep
+starts (nothing is run or written), 1 for a failure while working (a case that failed, a
+write that failed).
+
+Public API: :class:`Study`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from degwec_cli.paths import FAILURE_STATUS, USAGE_STATUS, check_dir, writing_into
+from degwec_cli.study_options import fit_duration, run_sweep
+from degwec_experiments.sweep import Case, SweepError
+from degwec_plant.wave_spec import WaveSpec
+
+__all__ = ["Study"]
+
+
+class Study:
+    """One experiment command; :meth:`main` is its ``degwec`` entry point.
+
+    A subclass sets :attr:`command` and :attr:`table` and implements :meth:`add_arguments`,
+    :meth:`seas`, :meth:`cases`, :meth:`write` and :meth:`report`; the steps of one run share
+    the instance (``self.waves``, ``self.duration`` and whatever the hooks keep), so a command
+    makes a new instance per run.
+    """
+
+    #: The command's name in messages (``degwec NAME: error: ...``).
+    command = ""
+    #: The main table in the output directory, named in the last printed line.
+    table = ""
+    #: Whether ``--duration`` is shortened to what the wave records allow (:meth:`horizon_s`).
+    fits_duration = True
+
+    def __init__(self) -> None:
+        self.waves: list[WaveSpec] = []
+        self.duration: float = 0.0
+
+    # ---- the command's parts -------------------------------------------------------------
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        """Declare the command's options."""
+        raise NotImplementedError
+
+    def seas(self, args: argparse.Namespace) -> list[WaveSpec]:
+        """Check the command's own options and return its seas (ValueError: a bad one)."""
+        raise NotImplementedError
+
+    def horizon_s(self, args: argparse.Namespace) -> float:
+        """The longest MPC horizon of the study [s], which the records must cover."""
+        return args.horizon
+
+    def cases(self, args: argparse.Namespace) -> Sequence[Case]:
+        """The sweep's cases (ValueError: a bad option); ``self.waves`` and ``self.duration``
+        are set."""
+        raise NotImplementedError
+
+    def write(self, args: argparse.Namespace, out: Path, results: dict[str, Any]) -> None:
+        """Write the tables and, unless ``--no-plots``, the plots into ``out``."""
+        raise NotImplementedError
+
+    def report(self, args: argparse.Namespace) -> None:
+        """Print the results (after :meth:`write`)."""
+        raise NotImplementedError
+
+    # ---- the skeleton --------------------------------------------------------------------
+    def error(self, exc: BaseException, status: int) -> int:
+        """Print ``degwec COMMAND: error: EXC`` and return ``status``."""
+        print(f"degwec {self.command}: error: {exc}", file=sys.stderr)
+        return status
+
+    def main(self, args: argparse.Namespace) -> int:
+        """Run the study: 0 done, 2 a bad option or input, 1 a failed case or write."""
+        try:
+            self.waves = self.seas(args)
+            check_dir(args.out, "--out")
+            self.duration = getattr(args, "duration", 0.0)
+            if self.fits_duration:
+                self.duration, note = fit_duration(self.waves, args.t0, args.duration,
+                                                   self.horizon_s(args), args.step)
+                if note:
+                    print(note, file=sys.stderr)
+            cases = list(self.cases(args))
+        except (ValueError, OSError) as exc:
+            return self.error(exc, USAGE_STATUS)
+        try:
+            results = run_sweep(cases, args)
+        except (SweepError, OSError) as exc:
+            return self.error(exc, FAILURE_STATUS)
+        with writing_into(args.out, "--out") as out:
+            self.write(args, out, results)
+        self.report(args)
+        print(f"wrote {out / self.table} (+ .json, .png)")
+        return 0
