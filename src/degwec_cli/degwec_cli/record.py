@@ -14,7 +14,7 @@ from degwec_bag.writer import (
     DEFAULT_COMPRESSION,
 )
 from degwec_cli.paths import check_dir
-from degwec_ros import topics as interfaces
+from degwec_ros import topics as itf
 
 __all__ = ["add_arguments", "main"]
 
@@ -22,7 +22,7 @@ __all__ = ["add_arguments", "main"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", default="",
                         help="bag directory to create (default degwec_<date-time>)")
-    parser.add_argument("--namespace", default=interfaces.DEFAULT_NAMESPACE,
+    parser.add_argument("--namespace", default=itf.DEFAULT_NAMESPACE,
                         help="record every topic under this prefix (default %(default)s)")
     parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC",
                         help="record only these absolute topic names")

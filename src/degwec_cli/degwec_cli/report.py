@@ -10,7 +10,7 @@ from pathlib import Path
 from degwec_bag import BagError
 from degwec_cli.paths import check_dir, writing_into
 from degwec_experiments.report import write_report
-from degwec_ros import topics as interfaces
+from degwec_ros import topics as itf
 
 __all__ = ["add_arguments", "main"]
 
@@ -19,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="bag directory")
     parser.add_argument("-o", "--out", default=None,
                         help="output directory (default: <bag>_report next to the bag)")
-    parser.add_argument("--namespace", default=interfaces.DEFAULT_NAMESPACE,
+    parser.add_argument("--namespace", default=itf.DEFAULT_NAMESPACE,
                         help="topic prefix of the run (default %(default)s)")
     parser.add_argument("--no-plots", action="store_true", help="summary JSON only")
 

@@ -35,7 +35,7 @@ from degwec_experiments.report_data import (
     summarize,
 )
 from degwec_experiments.report_figures import plot_run, run_title
-from degwec_ros import topics as interfaces
+from degwec_ros import topics as itf
 
 __all__ = ["TopicData", "load_bag", "summarize", "describe_run", "default_report_dir",
            "write_report", "DAMAGE_THRESHOLD_KV2"]
@@ -51,7 +51,7 @@ def default_report_dir(bag: str | Path) -> Path:
 
 
 def write_report(bag: str | Path, out_dir: str | Path | None = None,
-                 namespace: str = interfaces.DEFAULT_NAMESPACE,
+                 namespace: str = itf.DEFAULT_NAMESPACE,
                  plots: bool = True) -> dict[str, Any]:
     """Load ``bag``, write ``summary.json`` and the plots into ``out_dir`` (default
     :func:`default_report_dir`: ``<bag>_report`` next to the bag); returns the summary (with

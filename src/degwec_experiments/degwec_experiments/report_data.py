@@ -25,7 +25,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from degwec_bag import BagReader
-from degwec_ros import topics as interfaces
+from degwec_ros import topics as itf
 
 __all__ = ["TopicData", "load_bag", "topic_series", "changes", "summarize", "describe_run",
            "DAMAGE_THRESHOLD_KV2"]
@@ -249,15 +249,15 @@ def topic_series(data: dict[str, TopicData], namespace: str) -> dict[str, tuple[
                                                                           np.ndarray]]:
     """Named (time [s], value) series of the run, for whatever topics are present."""
     def get(name: str) -> TopicData | None:
-        item = data.get(interfaces.topic(namespace, name))
+        item = data.get(itf.topic(namespace, name))
         return item if item is not None and len(item) else None
 
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    state = get(interfaces.TOPIC_STATE) or get(interfaces.TOPIC_JOINT_STATES)
+    state = get(itf.TOPIC_STATE) or get(itf.TOPIC_JOINT_STATES)
     if state is not None and state.fields.get("position") is not None \
             and state.fields["position"].shape[1] >= 1:
         out["theta_rad"] = (state.t, state.fields["position"][:, 0])
-    plan = get(interfaces.TOPIC_PLAN)
+    plan = get(itf.TOPIC_PLAN)
     if plan is not None and plan.fields["first_positions"].shape[1] >= 1:
         out["u_plan_kV2"] = (plan.t, plan.fields["first_positions"][:, 0])
         # What each plan asks for at the next instant, at that instant: in a healthy
@@ -266,30 +266,30 @@ def topic_series(data: dict[str, TopicData], namespace: str) -> dict[str, tuple[
         if second.shape[1] >= 1 and np.any(np.isfinite(second[:, 0])):
             out["u_planned_kV2"] = (plan.t + plan.fields["second_time_from_start"],
                                     second[:, 0])
-    costs = get(interfaces.TOPIC_COSTS)
+    costs = get(itf.TOPIC_COSTS)
     if costs is not None:
         pos = costs.fields["position"]
         for col, key in enumerate(("J1_MJ", "J1_with_storage_MJ", "J2", "u_applied_kV2")):
             if pos.shape[1] > col:
                 out[key] = (costs.t, pos[:, col])
-    excitation = get(interfaces.TOPIC_EXCITATION)
+    excitation = get(itf.TOPIC_EXCITATION)
     if excitation is not None:
         torque = excitation.fields["torque"]
         spread = np.nanstd(torque, axis=0) if torque.size else np.zeros(3)
         axis = int(np.nanargmax(spread)) if np.any(np.isfinite(spread)) else 0
         out["excitation_Nm"] = (excitation.t, torque[:, axis])
-    index = get(interfaces.TOPIC_WEIGHT_INDEX)
+    index = get(itf.TOPIC_WEIGHT_INDEX)
     if index is not None and "data" in index.fields:
         out["weight_index"] = (index.t, index.fields["data"])
-    weights = get(interfaces.TOPIC_WEIGHTS)
+    weights = get(itf.TOPIC_WEIGHTS)
     if weights is not None and weights.fields["position"].shape[1] >= 2:
         out["w2"] = (weights.t, weights.fields["position"][:, 1])
-    wave = get(interfaces.TOPIC_WAVE_STATUS)
+    wave = get(itf.TOPIC_WAVE_STATUS)
     if wave is not None:  # the generated sea's state at each status (NaN: a record)
         for key in ("Hs_m", "Tp_s"):
             if key in wave.fields and np.any(np.isfinite(wave.fields[key])):
                 out[key] = (wave.t, wave.fields[key])
-    status = get(interfaces.TOPIC_MPC_STATUS)
+    status = get(itf.TOPIC_MPC_STATUS)
     if status is not None:
         for key in ("solve_ms", "iterations"):
             if key in status.fields:
@@ -306,7 +306,7 @@ def _stats(values: np.ndarray) -> dict[str, float]:
             "min": float(np.min(values))}
 
 
-def summarize(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT_NAMESPACE,
+def summarize(data: dict[str, TopicData], namespace: str = itf.DEFAULT_NAMESPACE,
               bag: str | Path | None = None) -> dict[str, Any]:
     """JSON-able summary: topic counts and rates, final costs, input, flap, MPC, weights."""
     series = topic_series(data, namespace)
@@ -343,7 +343,7 @@ def summarize(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT_NA
             mpc["solve_ms"] = _stats(series["solve_ms"][1])
         if "iterations" in series:
             mpc["iterations"] = _stats(series["iterations"][1])
-        status = data.get(interfaces.topic(namespace, interfaces.TOPIC_MPC_STATUS))
+        status = data.get(itf.topic(namespace, itf.TOPIC_MPC_STATUS))
         if status is not None and "status" in status.text:
             counts: dict[str, int] = {}
             for value in status.text["status"]:
@@ -390,7 +390,7 @@ def changes(values: np.ndarray) -> bool:
     return bool(values.size > 1 and np.any(values != values[0]))
 
 
-def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT_NAMESPACE,
+def describe_run(data: dict[str, TopicData], namespace: str = itf.DEFAULT_NAMESPACE,
                  bag: str | Path | None = None) -> dict[str, Any]:
     """What run a recording holds: sea, forecast, weights, duration, step and horizon.
 
@@ -404,12 +404,12 @@ def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT
     ``target_time_s``) or ``varying`` (the weights change, controller unknown).
     """
     def get(name: str) -> TopicData | None:
-        item = data.get(interfaces.topic(namespace, name))
+        item = data.get(itf.topic(namespace, name))
         return item if item is not None and len(item) else None
 
     info: dict[str, Any] = {}
     sources: list[str] = []
-    wave = get(interfaces.TOPIC_WAVE_STATUS)
+    wave = get(itf.TOPIC_WAVE_STATUS)
     seas = [v for v in (wave.text.get("sea", []) if wave is not None else []) if v]
     if seas:
         info["sea"] = seas[-1]
@@ -426,14 +426,14 @@ def describe_run(data: dict[str, TopicData], namespace: str = interfaces.DEFAULT
             info["step_s"] = float(np.round(np.median(steps), 9))
         info["t_start_s"] = float(t[0])
         info["duration_s"] = float(t[-1] - t[0])
-    plan = get(interfaces.TOPIC_PLAN)
+    plan = get(itf.TOPIC_PLAN)
     if plan is not None:
         horizon = plan.fields["last_time_from_start"]
         horizon = horizon[np.isfinite(horizon)]
         if horizon.size:
             info["horizon_s"] = float(np.median(horizon))
-    ctrl = get(interfaces.TOPIC_WEIGHT_STATUS)
-    mpc = get(interfaces.TOPIC_MPC_STATUS)
+    ctrl = get(itf.TOPIC_WEIGHT_STATUS)
+    mpc = get(itf.TOPIC_MPC_STATUS)
     w2 = series.get("w2")
     w2_values = w2[1] if w2 is not None else (
         mpc.fields["w2"] if mpc is not None and "w2" in mpc.fields else np.zeros(0))

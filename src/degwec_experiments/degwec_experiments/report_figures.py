@@ -28,7 +28,7 @@ from degwec_experiments.report_data import (
     topic_series,
 )
 from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule
-from degwec_ros import topics as interfaces
+from degwec_ros import topics as itf
 
 __all__ = ["run_title", "overview_figure", "plot_run"]
 
@@ -152,7 +152,7 @@ def _time_axis(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[float,
 
 
 def overview_figure(data: dict[str, TopicData],
-                    namespace: str = interfaces.DEFAULT_NAMESPACE,
+                    namespace: str = itf.DEFAULT_NAMESPACE,
                     info: dict[str, Any] | None = None, title: str = ""):
     """The overview as a matplotlib figure (None if the bag holds nothing to plot).
 
@@ -277,7 +277,7 @@ def overview_figure(data: dict[str, TopicData],
 
 
 def plot_run(data: dict[str, TopicData], out_dir: str | Path,
-             namespace: str = interfaces.DEFAULT_NAMESPACE, title: str = "",
+             namespace: str = itf.DEFAULT_NAMESPACE, title: str = "",
              info: dict[str, Any] | None = None) -> list[Path]:
     """Write ``overview.png`` (:func:`overview_figure`) and, if the MPC status is present,
     ``mpc_solve_time.png`` (histogram); returns the written paths."""

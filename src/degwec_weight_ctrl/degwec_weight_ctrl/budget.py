@@ -35,63 +35,13 @@ At an evaluation at ``t_k`` with accumulated damage ``J2``, aim ``a`` (``budget_
    clipped to ``+-s`` and to ``1..n_w``; no damage at all in the window (``r = 0``) moves it
    up by ``s``.
 
-Why: on a stationary sea a constant weight (a constant Lagrange multiplier of the damage
-budget) is optimal when the future is known, so the rule should settle on one index and stay
-there, and only move when the sea's damage rate is really different from what the budget
-allows.  ``r*`` re-plans the whole remaining budget at every evaluation (an overspend or an
-underspend so far is spread over the time that is left, which makes the law integrate its
-error).  The damage comes in bursts (wave groups, and more of them at a high index), so a
-rate over one interval says little: the default window is 1000 s (2000 steps), and
-the conversion by ``g`` makes such a long window usable (without it the window would answer
-an index change for as long as the old index is in it).  Rounding gives a dead band of
-``+-0.5 / K`` in ``ln(r* / r)``.  With ``K = 1 / g`` (about 2.2) one evaluation would correct
-a rate error fully; ``K = 1.5`` corrects about two thirds, which averages the noise of the
-estimate.  The aim ``a = 0.97`` keeps the end in the middle of the accepted band
-``[0.9, 1.03] J_d``.
-
 Gains (defaults): ``a = 0.97``, ``K = 1.5``, ``s = 2``, ``W = 2000`` steps, ``g = 0.45``,
-``q = 8``, ``T_min = 300`` s.
-``g`` is measured: fixed-index runs on the generated sea of seed 1 (3000 s, nominal plant)
-give J2 = 0.134 at index 8 and 0.456 at index 11, ``ln(0.456 / 0.134) / 3 = 0.41``; the
-fixed-weight front of the published record of seed 1 gives 0.43-0.57 per index step.  The
-window, the clip and the gain were tuned on the generated seas of seeds 1 and 2 only (J_d
-0.3 and 0.5, t_bd = 3000 s, evaluation every 25 s, initial index 6): a window of 200 steps
-ended at 0.97-1.08 J_d, 2000 steps at 0.97-1.00, 6000 steps at 0.96-0.99; with
-``T_min = 300`` s (found on seed 3, where the rule rushed an underspent budget into a late
-storm: 1.45 J_d) 2000 steps end at 0.97-0.99 and 6000 steps at 0.94-0.98, and on seed 4
-(not used for tuning) 2000 steps end at 0.98-1.01, 6000 steps at 0.79-0.86 (an early storm
-that the whole-run window remembers).  A prior that pretends the initial index spends the
-budget evenly (tried against the quick climb of the first minutes) made the end worse
-(0.96-1.04) and was dropped.
-
-``q`` is measured as well: fixed-index runs (indices 8 and 11, 1500 s, seed 2, nominal
-plant) on seven constant sea states with Hs 0.25-0.5 m and Tp 9.5-12.5 s give
-``ln J2 = c + 0.42 i + 8.1 ln Hs + 0.7 ln Tp`` (residuals within +-0.43) for the six states
-with noticeable damage; the peak period adds little there, so only Hs is used.  The damage
-is steep in Hs (at Tp 11.66 s: 0.0017, 0.048 and 0.29 at index 8 for Hs 0.25, 0.35 and
-0.45 m), so without the conversion a window that holds a calm spell reports a rate far below
-that of a sea that has risen since, and one that holds a rough spell a rate far above that
-of a sea that has calmed.  The seventh state, a short-period calm (Hs 0.25 m, Tp 9.5 s), has
-600 times less damage than the same height at 11.66 s, far below the fit: converted from
-such a calm, a rate is still too low, one reason for ``i_max`` below.  On seed 1 with the
-schedules of ``bench/seas/`` and ``config/seas/`` (``i_max`` = 15) the conversion moved the
-end from 0.64/0.60 to 0.76/0.71 J_d after a drop of the sea (J_d 0.3/0.5) and from
-0.96 to 0.99-1.00 with two rough spells, kept the storm and the rising sea in the band, and
-did not change the climb below.  The sea state is an input of the rule, the significant wave
-height of the sea state at each step (a wave buoy's reading; the simulated plant reports its
-sea's, see ``plant/costs``).
-
-``i_max`` keeps the rule off the largest energy weight, where the damage comes in bursts
-that no rate measured over a window foresees: on the paper's sea (the fixed-weight fronts of
-the generated seeds 1 and 3) the largest damage within one 25 s evaluation interval is
-0.29-0.30 at index 15, 0.19-0.20 at 14, 0.12-0.16 at 13 and 0.08-0.10 at 12, while index 15
-harvests 0.6 % more than 14 for 1.6 times the damage.  A calm sea (no damage) raises the
-index to the top, and a sea that then rises meets the device there: on a calm of 1200 s
-that climbs to Hs 0.45 m (``bench/seas/check_climb.csv``) one interval at index 15 cost
-0.34, and the run ended at 1.18 J_d for J_d = 0.3.  ``i_max`` = 12, 13 and 14 were compared
-on those schedules and on the stationary seeds 1-5 (docs/experiments.md): 12 underspends
-where the budget can only be spent at a high index between rough spells (0.63-0.84 J_d),
-14 ended every one of those runs at or below 1.03 J_d.
+``q = 8``, ``T_min = 300`` s.  ``i_max`` (``budget_max_index``) keeps the rule off the largest
+energy weights, where the damage comes in bursts that no rate measured over a window
+foresees.  The sea state is an input of the rule: the significant wave height of the sea state
+at each step (a wave buoy's reading; the simulated plant reports its sea's, see
+``plant/costs``).  Why the law has this form, and the measurements and runs the gains come
+from, are in ``docs/tuning_log.md``.
 
 The settings are those of :class:`~.heuristic.WeightControllerConfig` plus ``supervisor``,
 ``t_start_s`` and the ``budget_*`` gains: :class:`SupervisorConfig` (the heuristic ignores the

@@ -70,7 +70,7 @@ from degwec_bag.ros_glue import (
     select_topics,
 )
 from degwec_bag.schema import SchemaError
-from degwec_ros import topics as interfaces
+from degwec_ros import topics as itf
 from degwec_ros.diagnostics import NO_HARDWARE, NodeDiagnostics
 from degwec_ros.node_main import Lifecycle, run_node, spin_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
@@ -84,7 +84,7 @@ __all__ = ["STATUS_TOPIC", "PARAMS", "RecorderNode", "StopRequest", "default_bag
 PARAMS = (
     ParamSpec("bag_path", "", "bag directory to create (default degwec_<date-time> in the "
               "working directory)", read_only=True),
-    ParamSpec("namespace", interfaces.DEFAULT_NAMESPACE,
+    ParamSpec("namespace", itf.DEFAULT_NAMESPACE,
               "prefix of the topics recorded by default", read_only=True),
     ParamSpec("topics", Parameter.Type.STRING_ARRAY,
               "explicit list of absolute topic names (unset: the whole namespace)",
@@ -155,7 +155,7 @@ class RecorderNode(Node):
             p[name] = list(p[name] or [])  # an unset string array reads as None
         self._check(p)
         self.namespace_prefix = "/" + str(p["namespace"]).strip("/")
-        self.status_topic = interfaces.topic(self.namespace_prefix, STATUS_TOPIC)
+        self.status_topic = itf.topic(self.namespace_prefix, STATUS_TOPIC)
         self._topics = list(p["topics"])
         self._regex = str(p["topic_regex"])
         self._exclude = str(p["exclude_regex"])
@@ -171,7 +171,7 @@ class RecorderNode(Node):
         self._manual_group = PolledGroup()
         self._clock_channel: int | None = None
         # /clock as this node sees it (a run in a namespace remaps it into that)
-        self._clock_topic = self.resolve_topic_name(interfaces.TOPIC_CLOCK)
+        self._clock_topic = self.resolve_topic_name(itf.TOPIC_CLOCK)
         self._sim_time_ns: int | None = None
         self._types: dict[str, str] = {}
         self._warned_types: set[str] = set()
@@ -187,7 +187,7 @@ class RecorderNode(Node):
                          "use_sim_time": str(use_sim_time).lower()})
         self.bag_path = self.writer.path
         self._status_pub = self.create_publisher(DiagnosticArray, self.status_topic,
-                                                 interfaces.LATCHED)
+                                                 itf.LATCHED)
         # Graph polling and chunk flushing run on the steady clock: with use_sim_time they
         # must keep working while sim time stands still (before the first /clock, or when
         # the plant waits).

@@ -46,7 +46,7 @@ from degwec_bag.qos import (
 )
 from degwec_bag.ros_glue import message_class, profile_to_rclpy, select_topics
 from degwec_bag.schema import SchemaError
-from degwec_ros import topics as interfaces
+from degwec_ros import topics as itf
 from degwec_ros.node_main import Lifecycle, run_node, spin_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
 from degwec_ros.params import values as parameter_values
@@ -158,8 +158,8 @@ class BagPlayer(Node):
             self.reader.close()
             raise ValueError(f"nothing to replay: no selected topic of {p['bag_path']} has a "
                              f"known message type (selected: {sorted(chosen)})")
-        self._clock_pub = (self.create_publisher(Clock, interfaces.TOPIC_CLOCK,
-                                                 interfaces.CLOCK)
+        self._clock_pub = (self.create_publisher(Clock, itf.TOPIC_CLOCK,
+                                                 itf.CLOCK)
                            if self.clock_hz > 0 else None)
         #: Completed with the number of published messages when playback ends.
         self.done = Future()
