@@ -36,6 +36,8 @@ from pathlib import Path
 
 import _env  # noqa: F401 - first: a clear message outside the project's environment
 
+from degwec_bag import read_metadata
+
 #: Module names of the run's processes, as they appear on their command lines.
 PROCESS_NAMES = {
     "degwec_plant.nodes.plant_node": "plant",
@@ -157,8 +159,6 @@ PUBLISHED_COUNTERS = {
 
 def bag_counts(bag: Path, prefix: str) -> dict[str, int]:
     """Per-topic message counts of a closed (or repaired) bag, relative names."""
-    from degwec_bag import read_metadata
-
     meta = read_metadata(bag)
     out = {}
     for topic in meta.topics:

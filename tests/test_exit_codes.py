@@ -161,11 +161,13 @@ def test_sigint_to_simulate_ends_it_with_status_130(tmp_path):
                     break
                 seen += chunk
         assert b"step " in seen, seen.decode(errors="replace")
+        time.sleep(1.0)  # inside the loop's steps, past the start-up
         proc.send_signal(signal.SIGINT)
         _, rest = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 130, (seen + rest).decode(errors="replace")
+    assert proc.returncode == 130, f"status {proc.returncode}: " + (seen + rest).decode(
+        errors="replace")
     assert (seen + rest).decode().strip().endswith("degwec simulate: interrupted")

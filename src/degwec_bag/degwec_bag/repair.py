@@ -23,6 +23,7 @@ from degwec_bag.metadata import (
     BagMetadata,
     FileInfo,
     TopicInfo,
+    read_metadata,
     write_metadata,
 )
 from degwec_bag.qos import QosError, parse_profiles
@@ -105,7 +106,6 @@ def repair_bag(bag_dir: str | Path, keep_backup: bool = False) -> RepairReport:
     old = bag / METADATA_FILENAME
     if old.is_file():
         try:
-            from degwec_bag.metadata import read_metadata
             custom = read_metadata(bag).custom_data
         except BagFormatError:
             custom = {}

@@ -58,6 +58,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from degwec_plant.excitation import WaveError, as_times, readonly
 from degwec_plant.sea_config import BretschneiderConfig
@@ -281,8 +282,6 @@ def _read_csv(path: Path, text: str) -> tuple[list, str]:
 
 
 def _read_yaml(path: Path, text: str) -> tuple[list, str]:
-    import yaml
-
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

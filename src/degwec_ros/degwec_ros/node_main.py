@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import sys
+import time
+from pathlib import Path
 from typing import Any, Callable, ContextManager, Iterable, Sequence
 
 from degwec_ros.params import ParamSpec, command_line_help
@@ -170,12 +173,9 @@ def _start_profiler():
     ``DEGWEC_PROFILE_CLOCK=cpu`` measures the main thread's CPU time instead of wall time
     (a wall-clock profile counts time spent blocked in the executor's wait as cost).
     """
-    import os
-
     if not os.environ.get("DEGWEC_PROFILE_DIR"):
         return None
     import cProfile
-    import time
 
     if os.environ.get("DEGWEC_PROFILE_CLOCK", "wall") == "cpu":
         profiler = cProfile.Profile(time.thread_time)
@@ -189,9 +189,6 @@ def _stop_profiler(profiler, label: str) -> None:
     """Write the profile to ``$DEGWEC_PROFILE_DIR/<label>-<pid>.prof``."""
     if profiler is None:
         return
-    import os
-    from pathlib import Path
-
     profiler.disable()
     out = Path(os.environ["DEGWEC_PROFILE_DIR"])
     out.mkdir(parents=True, exist_ok=True)

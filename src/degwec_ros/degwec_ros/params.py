@@ -17,6 +17,7 @@ import re
 import textwrap
 from typing import Any, Iterable
 
+import yaml
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -147,8 +148,6 @@ def format_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        import yaml
-
         try:
             plain = yaml.safe_load(value) == value
         except yaml.YAMLError:

@@ -28,6 +28,7 @@ import dataclasses
 import math
 import sys
 
+from degwec_system.closed_loop import summarize
 from degwec_system.node_params import RunOptions
 from degwec_system.scenario import Scenario
 
@@ -65,8 +66,6 @@ def run_summary(scenario: Scenario, options: RunOptions, monitor,
                 outcome: RunOutcome) -> dict:
     """The summary dictionary of a run; ``rows`` holds its trace (a list of
     :class:`~degwec_system.closed_loop.TraceRow`)."""
-    from degwec_system.closed_loop import summarize
-
     rows = monitor.rows()
     figures, by_process = node_figures(monitor.node_status, monitor.previous_status)
     plant, mpc = figures.get("plant", {}), figures.get("mpc", {})
