@@ -373,7 +373,14 @@ class MpcController:
         for name, index, size in slots_out:
             result[name] = np.empty(size)
             buffer.set_res(index, memoryview(result[name]))
-        evaluate()
+        try:
+            evaluate()
+        except SystemError as exc:
+            # Ctrl-C inside the compiled solver: the call returns with the interrupt pending,
+            # which Python reports as a SystemError caused by it; pass the interrupt on.
+            if isinstance(exc.__cause__, KeyboardInterrupt):
+                raise KeyboardInterrupt from None
+            raise
         return result, buffer.stats()
 
     def _unpack_u(self, z: np.ndarray) -> np.ndarray:
