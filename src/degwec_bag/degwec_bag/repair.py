@@ -23,11 +23,12 @@ from degwec_bag.metadata import (
     BagMetadata,
     FileInfo,
     TopicInfo,
+    read_metadata,
     write_metadata,
 )
 from degwec_bag.qos import QosError, parse_profiles
 from degwec_bag.reader import scan_mcap
-from degwec_bag.writer import DEFAULT_CHUNK_SIZE, _McapFile
+from degwec_bag.writer import DEFAULT_CHUNK_SIZE, McapFile
 
 __all__ = ["RepairReport", "repair_bag"]
 
@@ -105,7 +106,6 @@ def repair_bag(bag_dir: str | Path, keep_backup: bool = False) -> RepairReport:
     old = bag / METADATA_FILENAME
     if old.is_file():
         try:
-            from degwec_bag.metadata import read_metadata
             custom = read_metadata(bag).custom_data
         except BagFormatError:
             custom = {}
@@ -144,7 +144,7 @@ def _repair_file(path: Path, topics: dict[str, TopicInfo],
         if tmp.exists():
             tmp.unlink()
         try:
-            out = _McapFile(tmp, compression, fsync=True)
+            out = McapFile(tmp, compression, fsync=True)
             # old channel id -> id in the rewritten file (ids are given in declaration order)
             channel_ids: dict[int, int] = {}
             schema_ids: dict[int, int] = {}

@@ -5,8 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
-from degwec_ros import topics as interfaces
+from degwec_bag import BagError
+from degwec_cli.paths import check_dir, writing_into
+from degwec_experiments.report import write_report
+from degwec_ros import topics as itf
 
 __all__ = ["add_arguments", "main"]
 
@@ -15,18 +19,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="bag directory")
     parser.add_argument("-o", "--out", default=None,
                         help="output directory (default: <bag>_report next to the bag)")
-    parser.add_argument("--namespace", default=interfaces.DEFAULT_NAMESPACE,
+    parser.add_argument("--namespace", default=itf.DEFAULT_NAMESPACE,
                         help="topic prefix of the run (default %(default)s)")
     parser.add_argument("--no-plots", action="store_true", help="summary JSON only")
 
 
 def main(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from degwec_bag import BagError
-    from degwec_cli.paths import check_dir, writing_into
-    from degwec_experiments.report import write_report
-
     if args.out:
         check_dir(args.out, "-o")
     out = args.out or str(Path(args.bag) / "report")
