@@ -18,7 +18,7 @@ from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from degwec_bag import BagFormatError, BagReader, read_metadata, repair_bag  # noqa: E402
-from degwec_ros import topics as interfaces  # noqa: E402
+from degwec_ros import topics as itf  # noqa: E402
 
 NS = "/degwec_proc"
 STATE = f"{NS}/plant/state"
@@ -39,7 +39,7 @@ class Status:
 
     def __init__(self, node):
         self.values: dict[str, str] = {}
-        node.create_subscription(DiagnosticArray, STATUS, self._on, interfaces.LATCHED)
+        node.create_subscription(DiagnosticArray, STATUS, self._on, itf.LATCHED)
 
     def _on(self, msg):
         for status in msg.status:
@@ -52,7 +52,7 @@ class Status:
 @pytest.fixture
 def source(ros_context, executor):
     node = Node("proc_source", context=ros_context)
-    publisher = node.create_publisher(JointState, STATE, interfaces.STREAM)
+    publisher = node.create_publisher(JointState, STATE, itf.STREAM)
     status = Status(node)
     executor.add_node(node)
     yield node, publisher, status

@@ -18,7 +18,7 @@ from std_msgs.msg import Int32  # noqa: E402
 from degwec_bag import BagReader  # noqa: E402
 from degwec_bag.nodes.recorder_node import RecorderNode  # noqa: E402
 from degwec_bag.nodes.replay_node import BagPlayer  # noqa: E402
-from degwec_ros import topics as interfaces  # noqa: E402
+from degwec_ros import topics as itf  # noqa: E402
 
 NS = "/degwec_test"
 STATE = f"{NS}/plant/state"
@@ -40,15 +40,15 @@ def subscribed(node, topics):
 def test_record_read_back_and_independent_decode(ros_context, executor, tmp_path):
     bag = tmp_path / "rec"
     source = Node("source", context=ros_context)
-    latched = source.create_publisher(Int32, INDEX, interfaces.LATCHED)
+    latched = source.create_publisher(Int32, INDEX, itf.LATCHED)
     latched.publish(Int32(data=6))  # before the recorder exists: transient_local delivers it
-    state = source.create_publisher(JointState, STATE, interfaces.STREAM)
+    state = source.create_publisher(JointState, STATE, itf.STREAM)
     recorder = make_recorder(ros_context, bag, expected_topics=[STATE, INDEX],
                              include_clock=False)
     statuses = []
     listener = Node("listener", context=ros_context)
     listener.create_subscription(DiagnosticArray, recorder.status_topic,
-                                 statuses.append, interfaces.LATCHED)
+                                 statuses.append, itf.LATCHED)
     for node in (source, recorder, listener):
         executor.add_node(node)
     assert spin_until(executor, lambda: recorder.ready and subscribed(source, [state]))
@@ -57,7 +57,7 @@ def test_record_read_back_and_independent_decode(ros_context, executor, tmp_path
         for s in statuses for st in s.status for kv in st.values))
     sent = []
     for i in range(50):
-        msg = JointState(name=list(interfaces.STATE_JOINT_NAMES), position=[i * 0.1] * 5)
+        msg = JointState(name=list(itf.STATE_JOINT_NAMES), position=[i * 0.1] * 5)
         msg.header.stamp.sec = i
         state.publish(msg)
         sent.append(msg)
@@ -98,10 +98,10 @@ def test_late_topic_and_regex_selection(ros_context, executor, tmp_path):
     source = Node("source", context=ros_context)
     executor.add_node(recorder)
     executor.add_node(source)
-    other = source.create_publisher(Int32, INDEX, interfaces.LATCHED)  # not matched
+    other = source.create_publisher(Int32, INDEX, itf.LATCHED)  # not matched
     assert spin_until(executor, lambda: False, timeout_s=0.3) is False
     assert recorder.recorded_topics == []
-    late = source.create_publisher(JointState, STATE, interfaces.STREAM)
+    late = source.create_publisher(JointState, STATE, itf.STREAM)
     assert spin_until(executor, lambda: recorder.recorded_topics == [STATE]
                       and subscribed(source, [late]))
     other.publish(Int32(data=1))
@@ -123,8 +123,8 @@ def test_replay_into_recorder_gives_identical_payloads(ros_context, executor, tm
     # 1) record an original bag from live publishers
     original = tmp_path / "original"
     source = Node("source", context=ros_context)
-    latched = source.create_publisher(Int32, INDEX, interfaces.LATCHED)
-    state = source.create_publisher(JointState, STATE, interfaces.STREAM)
+    latched = source.create_publisher(Int32, INDEX, itf.LATCHED)
+    state = source.create_publisher(JointState, STATE, itf.STREAM)
     recorder = make_recorder(ros_context, original, expected_topics=[STATE, INDEX],
                              include_clock=False)
     executor.add_node(source)

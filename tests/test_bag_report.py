@@ -19,12 +19,12 @@ from degwec_experiments.report import (
     write_report,
 )
 from degwec_experiments.report_figures import overview_figure, run_title
-from degwec_ros import topics as interfaces
+from degwec_ros import topics as itf
 
 pytest.importorskip("rosbags")
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
-NS = interfaces.DEFAULT_NAMESPACE
+NS = itf.DEFAULT_NAMESPACE
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T = STORE.types
 
@@ -52,7 +52,7 @@ def plan(t, u, u_next, step=0.5):
             time_from_start=duration(sec=sec, nanosec=int(round((dt - sec) * 1e9))))
 
     return T["trajectory_msgs/msg/JointTrajectory"](
-        header=header(t), joint_names=[interfaces.INPUT_JOINT],
+        header=header(t), joint_names=[itf.INPUT_JOINT],
         points=[point(u, 0.0), point(u_next, step), point(0.0, 60.0)])
 
 
@@ -95,17 +95,17 @@ def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None, sea
     with BagWriter(bag) as writer:
         def put(name, type_name, msg, t):
             data = bytes(STORE.serialize_cdr(msg, type_name))
-            writer.write(interfaces.topic(NS, name), type_name, data, int(t * 1e9))
+            writer.write(itf.topic(NS, name), type_name, data, int(t * 1e9))
 
         for k in range(STEPS):
             t = 0.5 * k
             theta = 0.1 * np.sin(0.5 * t)
             u = u_of(k)
             if k in (0, 60) and (adaptive or k == 0):
-                put(interfaces.TOPIC_WEIGHT_INDEX, "std_msgs/msg/Int32",
+                put(itf.TOPIC_WEIGHT_INDEX, "std_msgs/msg/Int32",
                     T["std_msgs/msg/Int32"](data=(6 if k == 0 else 5) if adaptive else 0), t)
             if k % 20 == 0:
-                put(interfaces.TOPIC_WAVE_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
+                put(itf.TOPIC_WAVE_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
                     diagnostic(t, "wave", {"forecasts_published": str(k), "sea": sea,
                                            **({"forecast": forecast} if forecast else {}),
                                            **({"Hs_m": f"{sea_state(t)[0]:g}",
@@ -113,24 +113,24 @@ def write_run(bag, adaptive=True, sea="bretschneider seed 3", forecast=None, sea
                                               if sea_state else {})}),
                     t)
                 index = (6 if k < 60 else 5) if adaptive else 0
-                put(interfaces.TOPIC_WEIGHT_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
+                put(itf.TOPIC_WEIGHT_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
                     diagnostic(t, "weight_ctrl: weight index", {
                         "index": str(index), "adaptive": "true" if adaptive else "false",
                         "damage_target": "0.05", "target_time_s": "50",
                         **({"supervisor": supervisor} if supervisor else {})}), t)
-            put(interfaces.TOPIC_EXCITATION, "geometry_msgs/msg/WrenchStamped",
+            put(itf.TOPIC_EXCITATION, "geometry_msgs/msg/WrenchStamped",
                 excitation(t, 1e6 * np.cos(0.5 * t)), t)
-            put(interfaces.TOPIC_STATE, "sensor_msgs/msg/JointState",
-                joint_state(t, interfaces.STATE_JOINT_NAMES,
+            put(itf.TOPIC_STATE, "sensor_msgs/msg/JointState",
+                joint_state(t, itf.STATE_JOINT_NAMES,
                             [theta, 0.0, 0.0, 0.0, 0.0, u]), t)
-            put(interfaces.TOPIC_PLAN, "trajectory_msgs/msg/JointTrajectory",
+            put(itf.TOPIC_PLAN, "trajectory_msgs/msg/JointTrajectory",
                 plan(t, u, 600.0 if (k + 1) % 4 == 0 else 100.0), t)
-            put(interfaces.TOPIC_COSTS, "sensor_msgs/msg/JointState",
-                joint_state(t, interfaces.COST_JOINT_NAMES,
+            put(itf.TOPIC_COSTS, "sensor_msgs/msg/JointState",
+                joint_state(t, itf.COST_JOINT_NAMES,
                             [-0.01 * k, -0.01 * k + 0.001, 1e-3 * k, u, u * (k + 1), 0.35]),
                 t)
             w2 = (0.4 if k < 60 else 0.35) if adaptive else 0.4
-            put(interfaces.TOPIC_MPC_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
+            put(itf.TOPIC_MPC_STATUS, "diagnostic_msgs/msg/DiagnosticArray",
                 status(t, 20.0 + k % 5, 10 + k % 3, "Solve_Succeeded", w2), t)
     return bag
 
@@ -143,17 +143,17 @@ def synthetic_bag(tmp_path):
 def test_load_bag_gives_arrays_per_topic(synthetic_bag):
     bag, steps = synthetic_bag
     data = load_bag(bag)
-    costs = data[interfaces.topic(NS, interfaces.TOPIC_COSTS)]
-    assert costs.names == list(interfaces.COST_JOINT_NAMES)
+    costs = data[itf.topic(NS, itf.TOPIC_COSTS)]
+    assert costs.names == list(itf.COST_JOINT_NAMES)
     assert costs.fields["position"].shape == (steps, 6)
     np.testing.assert_allclose(costs.t, 0.5 * np.arange(steps))
     assert costs.fields["position"][-1, 2] == pytest.approx(1e-3 * (steps - 1))
-    status = data[interfaces.topic(NS, interfaces.TOPIC_MPC_STATUS)]
+    status = data[itf.topic(NS, itf.TOPIC_MPC_STATUS)]
     assert status.fields["solve_ms"][:5].tolist() == [20.0, 21.0, 22.0, 23.0, 24.0]
     assert status.text["status"][0] == "Solve_Succeeded"
-    excitation = data[interfaces.topic(NS, interfaces.TOPIC_EXCITATION)]
+    excitation = data[itf.topic(NS, itf.TOPIC_EXCITATION)]
     assert excitation.fields["torque"][0, 1] == pytest.approx(1e6)
-    plan = data[interfaces.topic(NS, interfaces.TOPIC_PLAN)]
+    plan = data[itf.topic(NS, itf.TOPIC_PLAN)]
     assert plan.fields["first_positions"][:4, 0].tolist() == [600.0, 100.0, 100.0, 100.0]
 
 
@@ -178,7 +178,7 @@ def test_report_tolerates_missing_topics(tmp_path):
     bag = tmp_path / "sparse"
     with BagWriter(bag) as writer:
         msg = T["std_msgs/msg/Int32"](data=3)
-        writer.write(interfaces.topic(NS, interfaces.TOPIC_WEIGHT_INDEX), "std_msgs/msg/Int32",
+        writer.write(itf.topic(NS, itf.TOPIC_WEIGHT_INDEX), "std_msgs/msg/Int32",
                      bytes(STORE.serialize_cdr(msg, "std_msgs/msg/Int32")), 0)
     summary = summarize(load_bag(bag))
     assert "final_costs" not in summary and summary["weight_index"]["final"] == 3.0
@@ -188,8 +188,8 @@ def test_report_tolerates_missing_topics(tmp_path):
     assert (tmp_path / "out" / "summary.json").is_file()
     with BagWriter(tmp_path / "costs_only") as writer:
         for k in range(3):
-            msg = joint_state(0.5 * k, interfaces.COST_JOINT_NAMES, [-0.1 * k, 0.0, 0.01 * k])
-            writer.write(interfaces.topic(NS, interfaces.TOPIC_COSTS),
+            msg = joint_state(0.5 * k, itf.COST_JOINT_NAMES, [-0.1 * k, 0.0, 0.01 * k])
+            writer.write(itf.topic(NS, itf.TOPIC_COSTS),
                          "sensor_msgs/msg/JointState",
                          bytes(STORE.serialize_cdr(msg, "sensor_msgs/msg/JointState")),
                          int(0.5e9 * k))

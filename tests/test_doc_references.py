@@ -83,7 +83,7 @@ def _references():
             continue
         text = source.read_text(encoding="utf-8")
         rel = source.relative_to(ROOT)
-        in_tests = rel.parts[0] == "tests"
+        in_tests = rel.parts[0] == "tests" or (rel.parts[0] == "src" and "test" in rel.parts)
         for m in PATH_RE.finditer(text):
             ref = m.group(1)
             if ref.startswith(FOREIGN) or "<" in ref or PLACEHOLDER.search(ref):

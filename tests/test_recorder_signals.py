@@ -28,7 +28,7 @@ from std_msgs.msg import Int32  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from degwec_bag import BagReader  # noqa: E402
-from degwec_ros import topics as interfaces  # noqa: E402
+from degwec_ros import topics as itf  # noqa: E402
 
 NS = "/degwec_sig"
 STATE = f"{NS}/plant/state"
@@ -67,7 +67,7 @@ class Source:
                            for topic, kind in TYPES.items()}
         self.sent = 0  # messages per topic so far, numbered 0 .. sent - 1
         self.status: dict[str, str] = {}
-        node.create_subscription(DiagnosticArray, STATUS, self._on_status, interfaces.LATCHED)
+        node.create_subscription(DiagnosticArray, STATUS, self._on_status, itf.LATCHED)
 
     def _on_status(self, msg) -> None:
         for status in msg.status:
