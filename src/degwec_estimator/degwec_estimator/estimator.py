@@ -211,6 +211,15 @@ class StateEstimator:
         for i, array in enumerate(self._out):
             buffer.set_res(i, memoryview(array.reshape(-1, order="F")))
         self._buffer = buffer  # the memoryviews above stay valid while it lives
+        # where the diagonal and the excitation's covariance sit in the triangle (by columns)
+        rows, cols = np.triu_indices(n)
+        order = np.lexsort((rows, cols))
+        rows, cols = rows[order], cols[order]
+        self._diag = np.flatnonzero(rows == cols)
+        self._tri_index = np.zeros((n, n), dtype=int)
+        self._tri_index[rows, cols] = np.arange(rows.size)
+        self._tri_index[cols, rows] = np.arange(rows.size)
+        self._u_ramp = np.arange(m + 1, dtype=float)
         sigma_v = sensors.velocity_sigma_rad_s
         self._in[5][0, :] = max(sensors.angle_sigma_rad, 1e-12)
         self._in[5][1, :] = max(sigma_v, 1e-12) if sigma_v is not None else 1.0
@@ -250,6 +259,8 @@ class StateEstimator:
                 x0[1] = m.delta
                 delta_sigma = max(s.velocity_sigma_rad_s, 1e-9)
         self.filter.reset(x0, theta_sigma=theta_sigma, delta_sigma=delta_sigma)
+        self._in[0][:] = self.filter.x
+        self._in[1][:] = triangle(self.filter.P)
         self._nis[:] = 0.0
         self._dof[:] = 0.0
         self._settle_until = self.t + self.config.settle_s
@@ -274,10 +285,14 @@ class StateEstimator:
         u = np.empty(m + 1)
         u[0] = self.u
         u[m] = u_end
-        known = [0] + [j + 1 for j in range(m) if slots[j] is not None] + [m]
-        values = [self.u] + [slots[j].u for j in range(m) if slots[j] is not None] + [u_end]
-        # the input is a ramp over the period: where a sample is lost, its line fills in
-        u[:] = np.interp(np.arange(m + 1), known, values)
+        if all(s is not None for s in slots):
+            u[1:m] = [s.u for s in slots[:-1]]
+        else:
+            known = [0] + [j + 1 for j in range(m) if slots[j] is not None] + [m]
+            values = [self.u] + [slots[j].u for j in range(m) if slots[j] is not None] \
+                + [u_end]
+            # the input is a ramp over the period: where a sample is lost, its line fills in
+            u[:] = np.interp(self._u_ramp, known, values)
         y, w = self._in[3], self._in[4]
         for j, sample in enumerate(slots):
             if sample is None:
@@ -296,12 +311,11 @@ class StateEstimator:
                 y[0, j] = 0.0
         self._in[2][0, :] = u[:-1]
         self._in[2][1, :] = u[1:]
-        self._in[0][:] = self.filter.x
-        self._in[1][:] = triangle(self.filter.P)
         self._evaluate()
         x_all, p_all, d, d_var, nis, dof = self._out
-        self.filter.x = x_all[:, -1].copy()
-        self.filter.P = from_triangle(p_all[:, -1], self.filter.n)
+        # the state of the filter lives in the kernel's input buffers between periods
+        self._in[0][:] = x_all[:, -1]
+        self._in[1][:] = p_all[:, -1]
         self._append_history(t_start + self.h * np.arange(1, m + 1), d[0, :] * TORQUE_SCALE,
                              d_var[0, :] * TORQUE_SCALE ** 2)
         for j in range(m):
@@ -311,15 +325,17 @@ class StateEstimator:
         self.counters["updates"] += int(np.count_nonzero(dof))
         self.t = t_start + self.step_s
         self.u = float(u_end)
-        last = next((s for s in reversed(slots) if s is not None), None)
-        if not np.all(np.isfinite(self.filter.x)) or self.mean_nis > self.config.divergence_nis:
+        finite = bool(np.all(np.isfinite(self._in[0])))
+        if not finite or self.mean_nis > self.config.divergence_nis:
+            last = next((s for s in reversed(slots) if s is not None), None)
             reason = (f"mean NIS {self.mean_nis:.3g} over the last "
                       f"{self.config.divergence_window_s:g} s (limit "
-                      f"{self.config.divergence_nis:g})" if np.all(np.isfinite(self.filter.x))
+                      f"{self.config.divergence_nis:g})" if finite
                       else "the state estimate is not finite")
             self._restart(last, reason=f"diverged at t = {self.t:g} s: {reason}")
             return self.estimate
-        self._record_estimate()
+        end = self.history[:, -1]
+        self._record_estimate(float(end[1]), math.sqrt(max(float(end[2]), 0.0)))
         return self.estimate
 
     @property
@@ -328,11 +344,25 @@ class StateEstimator:
         dof = float(self._dof.sum())
         return float(self._nis.sum()) / dof if dof > 0 else 0.0
 
-    def _record_estimate(self) -> None:
-        f = self.filter
-        x = f.flap_state
+    def _record_estimate(self, d: float | None = None, d_std: float | None = None) -> None:
+        """The estimate at :attr:`t`; ``d``, ``d_std``: the kernel's excitation output at
+        the period's end (so that the estimate and the history hold the same number)."""
+        x = self._in[0][:N_STATE].copy()
+        x_std = np.sqrt(np.maximum(self._in[1][self._diag[:N_STATE]], 0.0))
         valid = bool(self.t >= self._settle_until - 1e-9) and bool(np.all(np.isfinite(x)))
-        self.estimate = Estimate(self.t, x, f.flap_std, f.excitation, f.excitation_std, valid)
+        if d is None:
+            d, d_std = self.filter.excitation, self.filter.excitation_std
+        self.estimate = Estimate(self.t, x, x_std, d, d_std, valid)
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The filter's covariance now (``n`` x ``n``)."""
+        return from_triangle(self._in[1].copy(), self.filter.n)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The filter's augmented state now."""
+        return self._in[0].copy()
 
     # ------------------------------------------------------------------------- history
     def _append_history(self, t, d, var) -> None:

@@ -220,6 +220,13 @@ def closed_loop_case(scenario, label: str, mpc_options: Mapping[str, Any] | None
     scen["wave"] = _wave_config(scenario.wave)
     if scen.get("supervisor") == "heuristic":
         scen.pop("supervisor")  # the default: heuristic and fixed cases keep their keys
+    if scen.get("estimator") == "none":
+        # full information: the sensor and estimator fields do not enter the result, and
+        # the cases computed before the estimator existed keep their keys
+        for name in _ESTIMATION_FIELDS:
+            scen.pop(name, None)
+    if not scen.get("plant_params"):
+        scen.pop("plant_params", None)
     config = {"scenario": scen, "mpc": effective_mpc_options(options),
               "backend": "ros" if ros else "offline", "params": params_digest()}
     if scenario.adaptive and scenario.supervisor != "heuristic":
@@ -227,6 +234,11 @@ def closed_loop_case(scenario, label: str, mpc_options: Mapping[str, Any] | None
         # not reuse results computed with the old ones.
         config["supervisor_settings"] = supervisor_settings()
     return Case("closed_loop", label, config)
+
+
+#: Scenario fields of running from measurements (left out of a full-information case's key).
+_ESTIMATION_FIELDS = ("estimator", "estimator_model", "sensor_rate_hz", "angle_noise_deg",
+                      "velocity_noise_deg_s")
 
 
 def supervisor_settings() -> dict[str, Any]:

@@ -130,6 +130,12 @@ class Scenario:
             if self.plant != "fine":
                 raise ScenarioError("estimator = 'kf' with plant = 'nominal': expected the fine "
                                     "plant (the sensors sample the state inside a period)")
+            fit = self.wave.ar_fit_interval_s / self.step_s
+            if self.wave.forecast == "ar" and abs(fit - round(fit)) > 1e-9:
+                raise ScenarioError(
+                    f"ar_fit_interval_s = {self.wave.ar_fit_interval_s!r} with estimator = "
+                    f"'kf': expected a multiple of step_s ({self.step_s!r}), the instants at "
+                    "which the estimator publishes the excitation it has estimated")
             if self.substeps % per_step:
                 raise ScenarioError(
                     f"substeps = {self.substeps!r} with {per_step} sensor samples per step "
@@ -174,8 +180,10 @@ class Scenario:
         return int(round(self.eval_every_s / self.step_s))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain mapping (JSON/YAML friendly)."""
-        return dataclasses.asdict(self)
+        """Plain mapping (JSON/YAML friendly: lists, not tuples)."""
+        out = dataclasses.asdict(self)
+        out["plant_params"] = [list(pair) for pair in self.plant_params]
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
