@@ -29,6 +29,7 @@ from degwec_mpc.config import CONFIGURATIONS
 from degwec_plant.params import default_params
 from degwec_plant.seas import BretschneiderSea
 from degwec_plant.wave_records import WaveRecord
+from degwec_ros.timegrid import DEFAULT_HORIZON_S, DEFAULT_STEP_S
 
 __all__ = ["add_arguments", "main"]
 
@@ -41,9 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "default: %(default)s")
     parser.add_argument("--duration", type=float, default=600.0, metavar="S",
                         help="closed-loop duration [s] (default %(default)s, the check case)")
-    parser.add_argument("--horizon", type=float, default=60.0, metavar="S",
+    parser.add_argument("--horizon", type=float, default=DEFAULT_HORIZON_S, metavar="S",
                         help="MPC horizon [s] (default %(default)s)")
-    parser.add_argument("--step", type=float, default=0.5, metavar="S",
+    parser.add_argument("--step", type=float, default=DEFAULT_STEP_S, metavar="S",
                         help="MPC step [s] (default %(default)s)")
     parser.add_argument("--w2", type=float, default=0.4,
                         help="fixed damage weight, w1 = 1 - w2 (default %(default)s)")

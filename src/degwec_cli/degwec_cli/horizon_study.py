@@ -31,6 +31,7 @@ from degwec_experiments.horizon_study import (
 )
 from degwec_experiments.plots import plot_horizon_comparison, plot_horizon_study, sea_title
 from degwec_experiments.sweep import wave_name
+from degwec_ros.timegrid import DEFAULT_HORIZON_S, DEFAULT_STEP_S
 
 __all__ = ["add_arguments", "main", "HorizonStudy"]
 
@@ -55,11 +56,12 @@ class HorizonStudy(Study):
         g.add_argument("--t0", type=float, default=0.0, metavar="S",
                        help="start of the window on the wave's time axis [s] "
                             "(default %(default)s)")
-        g.add_argument("--step", type=float, default=0.5, metavar="S",
+        g.add_argument("--step", type=float, default=DEFAULT_STEP_S, metavar="S",
                        help="MPC step = sampling period [s] (default %(default)s)")
         g.add_argument("--w2", type=float, default=0.4,
                        help="damage weight of OCP and MPC, w1 = 1 - w2 (default %(default)s)")
-        g.add_argument("--compare", type=parse_floats, default=[12.0, 60.0], metavar="H1,H2",
+        g.add_argument("--compare", type=parse_floats, default=[12.0, DEFAULT_HORIZON_S],
+                       metavar="H1,H2",
                        help="horizons shown next to the ground truth (default 12,60)")
         add_sweep_arguments(parser, default_out="degwec_horizon_study")
 

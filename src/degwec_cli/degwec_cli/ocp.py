@@ -19,6 +19,7 @@ from degwec_cli.study_options import (
 )
 from degwec_experiments.ground_truth import solve_ground_truth, write_ground_truth
 from degwec_experiments.plots import sea_title
+from degwec_ros.timegrid import DEFAULT_STEP_S
 
 __all__ = ["add_arguments", "main"]
 
@@ -30,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="start of the window on the wave's time axis [s] (default %(default)s)")
     g.add_argument("--window", type=float, default=320.0, metavar="S",
                    help="length of the window = OCP horizon [s] (default %(default)s)")
-    g.add_argument("--step", type=float, default=0.5, metavar="S",
+    g.add_argument("--step", type=float, default=DEFAULT_STEP_S, metavar="S",
                    help="discretisation step [s] (default %(default)s)")
     g.add_argument("--w2", type=float, default=0.4,
                    help="damage weight, w1 = 1 - w2 (default %(default)s)")

@@ -29,6 +29,7 @@ from degwec_mpc.config import MpcConfig
 from degwec_plant.params import default_params
 from degwec_plant.wave_records import WaveRecord
 from degwec_plant.wave_spec import WaveSpec, make_wave_source
+from degwec_ros.timegrid import DEFAULT_HORIZON_S, DEFAULT_STEP_S
 
 __all__ = ["add_sweep_arguments", "add_wave_arguments", "add_loop_arguments",
            "waves_from_args", "mpc_options_from_args", "fit_duration", "run_sweep",
@@ -125,9 +126,9 @@ def add_loop_arguments(parser: argparse.ArgumentParser, duration: float,
                    help="simulated time [s] (default %(default)s; shortened to fit a record, "
                         "see the note printed)")
     if horizon:
-        g.add_argument("--horizon", type=float, default=60.0, metavar="S",
+        g.add_argument("--horizon", type=float, default=DEFAULT_HORIZON_S, metavar="S",
                        help="MPC prediction horizon [s] (default %(default)s)")
-    g.add_argument("--step", type=float, default=0.5, metavar="S",
+    g.add_argument("--step", type=float, default=DEFAULT_STEP_S, metavar="S",
                    help="MPC step = sampling period [s] (default %(default)s)")
     g.add_argument("--plant", choices=("nominal", "fine"), default="nominal",
                    help="plant (default %(default)s: the MPC's model, the paper's nominal MPC)")

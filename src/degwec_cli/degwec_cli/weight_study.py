@@ -100,7 +100,7 @@ class WeightStudy(Study):
         g = parser.add_argument_group("changing seas")
         g.add_argument("--sea-schedules", type=_paths, default=[], metavar="FILE,...",
                        help="add one generated sea per sea-state schedule (YAML or CSV, see the "
-                            "README), after the stationary seas")
+                            "docs/model.md), after the stationary seas")
         g.add_argument("--schedule-seed", type=int, default=1, metavar="S",
                        help="seed of the --sea-schedules seas (default %(default)s)")
         g = parser.add_argument_group("weight controller")

@@ -140,7 +140,7 @@ class MpcConfig:
 
 
 #: Configurations measured by the benchmark (overrides of ``MpcConfig()``; ``"default"`` is
-#: ``MpcConfig()`` itself).  See :mod:`degwec_mpc.bench` and the README for the figures.
+#: ``MpcConfig()`` itself).  See :mod:`degwec_mpc.bench` and docs/performance.md for the figures.
 CONFIGURATIONS: dict[str, dict[str, Any]] = {
     "default": {},
     "ipopt": {"solver": "ipopt"},

@@ -32,7 +32,7 @@ GAMMA_MODELS
 Choices that the paper leaves open (all configurable)
 -----------------------------------------------------
 The defaults reproduce the data generator behind the published wave records (the public
-example's ``FBMStochasticWave``; see the project README), which the paper summarises as "50
+example's ``FBMStochasticWave``; see docs/model.md), which the paper summarises as "50
 harmonics with a base frequency of 0.1 Hz, A_B = 0.0032, B_B = 0.1054":
 
 * The base frequency is the dominant-period parameter ``1 / T_wave`` = 0.1 Hz of that

@@ -5,8 +5,9 @@ range, read-only); :func:`declare_all` declares them with full descriptors so th
 ``ros2 param describe`` shows the ranges, :func:`check_change` refuses a live change of a
 read-only or out-of-range value with a reason (used in the on-set-parameters callback), and
 :func:`command_line_help` renders the same table for ``--help``
-(:mod:`degwec_ros.node_main`).  ``tools/param_tables.py`` renders it as the README's tables
-and as the node's shipped parameter file (:meth:`ParamSpec.facts` in each comment).
+(:mod:`degwec_ros.node_main`).  ``tools/param_tables.py`` renders it as the tables of
+docs/parameters.md and as the node's shipped parameter file (:meth:`ParamSpec.facts` in each
+comment).
 """
 
 from __future__ import annotations
