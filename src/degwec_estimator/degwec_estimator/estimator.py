@@ -54,7 +54,7 @@ from degwec_estimator.kalman import FlapKalmanFilter, from_triangle, period_kern
 from degwec_plant.compiled import compiled
 from degwec_plant.params import N_STATE, ModelParams
 from degwec_plant.sea_schedule import sea_state_of, spectrum_parameters
-from degwec_plant.seas import BretschneiderConfig, bretschneider_spectrum, excitation_coefficient
+from degwec_plant.seas import BretschneiderConfig, BretschneiderSea
 from degwec_plant.sensors import Measurement, SensorConfig
 
 __all__ = ["EstimatorConfig", "EstimatorError", "Estimate", "StateEstimator",
@@ -91,6 +91,10 @@ class EstimatorConfig:
     """``ho``: significant wave height of the design sea state [m] (the paper's)."""
     design_Tp_s: float = float(_PAPER_SEA[1])
     """``ho``: peak period of the design sea state [s] (the paper's)."""
+    prior_scale: float = 0.2
+    """``ho``: the excitation variance the filter assumes, as a fraction of the design sea's
+    [-] (below 1 the filter trusts its model of the flap more than its prior of the sea:
+    chosen by measurement, docs/experiments.md)."""
     rw_sigma: float = 1.0
     """``rw``: intensity of the random walk [TORQUE_SCALE N m / sqrt(s)]."""
     flap_noise: float = 1e-4
@@ -111,7 +115,8 @@ class EstimatorConfig:
             raise EstimatorError(f"resonators = {self.resonators!r}: expected an integer "
                                  "in 1..64")
         for name in ("damping", "omega_low_rad_s", "omega_high_rad_s", "design_Hs_m",
-                     "design_Tp_s", "rw_sigma", "divergence_window_s", "divergence_nis"):
+                     "design_Tp_s", "prior_scale", "rw_sigma", "divergence_window_s",
+                     "divergence_nis"):
             value = getattr(self, name)
             if not (_finite(value) and value > 0):
                 raise EstimatorError(f"{name} = {value!r}: expected a finite number > 0")
@@ -143,12 +148,16 @@ def design_model(config: EstimatorConfig, params: ModelParams) -> ExcitationMode
     edges = np.concatenate([[lo * lo / mids[0] if n > 1 else lo], mids,
                             [hi * hi / mids[-1] if n > 1 else hi]])
     A_B, B_B = spectrum_parameters(config.design_Hs_m, config.design_Tp_s)
+    sea = BretschneiderSea(dataclasses.replace(BretschneiderConfig(), A_B=float(A_B),
+                                               B_B=float(B_B)), params)
     grid = np.linspace(0.02, 2.0 * hi, 4000)
-    psd = excitation_coefficient(params, grid) ** 2 * bretschneider_spectrum(grid, A_B, B_B)
+    psd = sea.torque_spectrum(grid) / TORQUE_SCALE ** 2
     variance = np.array([np.trapezoid(psd[(grid >= a) & (grid < b)],
                                       grid[(grid >= a) & (grid < b)])
                          for a, b in zip(edges[:-1], edges[1:], strict=True)])
-    variance = np.maximum(variance / TORQUE_SCALE ** 2, 1e-4 * variance.max() / TORQUE_SCALE ** 2)
+    # the variance the filter assumes: a fraction of the design sea's (measured, see
+    # EstimatorConfig.prior_scale); no resonator without any
+    variance = config.prior_scale * np.maximum(variance, 1e-4 * variance.max())
     sigmas = np.sqrt(variance * 4.0 * config.damping * omegas ** 3)
     return harmonic_bank(omegas, config.damping, sigmas)
 
@@ -202,7 +211,8 @@ class StateEstimator:
         ntri = n * (n + 1) // 2
         self._in = [np.zeros(n), np.zeros(ntri), np.zeros((2, m), order="F"),
                     np.zeros((2, m), order="F"), np.zeros((2, m), order="F"),
-                    np.zeros((2, m), order="F")]
+                    np.zeros((2, m), order="F"), np.zeros((n, m), order="F")]
+        self._in[6][:, :] = self.filter.noise_diagonal[:, None]
         self._out = [np.zeros((n, m), order="F"), np.zeros((ntri, m), order="F"),
                      *(np.zeros((1, m), order="F") for _ in range(4))]
         buffer, self._evaluate = self._kernel.buffer()

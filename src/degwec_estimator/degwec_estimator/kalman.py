@@ -99,6 +99,9 @@ class FlapKalmanFilter:
         g[N_STATE:, :] = model.G
         qc += g @ model.Qc @ g.T
         qc[1, 1] += flap_noise * (TORQUE_SCALE * inv_i) ** 2
+        if np.count_nonzero(qc - np.diag(np.diag(qc))):
+            raise ValueError(f"the noise of excitation model {model.name!r} is not diagonal: "
+                             "expected independent noise on each state")
         self._qc = qc
         self._eye = np.eye(n)
         self._cache: tuple[float, float, float, np.ndarray, np.ndarray] | None = None
@@ -129,6 +132,11 @@ class FlapKalmanFilter:
         self.P[N_STATE:, N_STATE:] = self.model.P0
         self.nis = 0.0
         self.dof = 0
+
+    @property
+    def noise_diagonal(self) -> np.ndarray:
+        """Diagonal of the continuous noise intensity of the augmented state."""
+        return np.diag(self._qc).copy()
 
     @property
     def flap_state(self) -> np.ndarray:
@@ -237,11 +245,13 @@ def period_kernel(kf: FlapKalmanFilter, samples: int, h: float) -> ca.Function:
     over ``h`` [s] and an update, the loop generated once (``mapaccum``).
 
     Signature ``F(x[n], P[n(n+1)/2], u[2, samples], y[2, samples], w[2, samples],
-    sigma[2, samples]) -> (x[n, samples], P[., samples], d[1, samples], d_var[1, samples],
-    nis[1, samples], dof[1, samples])``: ``P`` is the upper triangle by columns
-    (:func:`triangle`); column i of ``u`` the input at the start and the end of interval i,
-    of ``y`` the measured angle and velocity at its end, of ``w`` 1 where a value was measured
-    and 0 where not; ``x`` and ``P`` after each update (the last column is the end of the
+    sigma[2, samples], q[n, samples]) -> (x[n, samples], P[., samples], d[1, samples],
+    d_var[1, samples], nis[1, samples], dof[1, samples])``: ``P`` is the upper triangle by
+    columns (:func:`triangle`); column i of ``u`` the input at the start and the end of
+    interval i, of ``y`` the measured angle and velocity at its end, of ``w`` 1 where a value
+    was measured and 0 where not, of ``q`` the diagonal of the continuous noise intensity
+    (:attr:`FlapKalmanFilter.noise_diagonal`: an input, so that the noise levels change
+    without new code); ``x`` and ``P`` after each update (the last column is the end of the
     period); ``d`` and ``d_var`` the excitation estimate and its variance
     [(TORQUE_SCALE N m)²].  The operations are those of :meth:`FlapKalmanFilter.predict` and
     ``update``, with the structural zeros of the model folded away.
@@ -252,6 +262,7 @@ def period_kernel(kf: FlapKalmanFilter, samples: int, h: float) -> ca.Function:
     ps = ca.SX.sym("P", ntri)
     us = ca.SX.sym("u", 2)
     y, w, sigma = ca.SX.sym("y", 2), ca.SX.sym("w", 2), ca.SX.sym("sigma", 2)
+    q = ca.SX.sym("q", n)
 
     def a_of_u(u):
         a = ca.SX(ca.DM(kf._a0))
@@ -259,7 +270,7 @@ def period_kernel(kf: FlapKalmanFilter, samples: int, h: float) -> ca.Function:
         return a
 
     phi = transition(a_of_u, us[0], us[1], float(h))
-    qc = ca.DM(kf._qc)
+    qc = ca.diag(q)
     qd = (0.5 * float(h)) * (phi @ qc @ phi.T + qc)
     x = phi @ xs
     P = phi @ from_triangle(ps, n) @ phi.T + qd
@@ -278,9 +289,9 @@ def period_kernel(kf: FlapKalmanFilter, samples: int, h: float) -> ca.Function:
     order = np.lexsort((rows, cols))
     tri = ca.vertcat(*[P[int(r), int(c)] for r, c in zip(rows[order], cols[order],
                                                             strict=True)])
-    step = ca.Function("kf_step", [xs, ps, us, y, w, sigma],
+    step = ca.Function("kf_step", [xs, ps, us, y, w, sigma, q],
                        [x, tri, ca.dot(H, x), ca.bilin(P, H, H), nis, dof],
-                       ["x", "P", "u", "y", "w", "sigma"],
+                       ["x", "P", "u", "y", "w", "sigma", "q"],
                        ["x_out", "P_out", "d", "d_var", "nis", "dof"])
     if samples == 0:
         return step
