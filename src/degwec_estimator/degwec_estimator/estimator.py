@@ -91,7 +91,7 @@ class EstimatorConfig:
     """``ho``: significant wave height of the design sea state [m] (the paper's)."""
     design_Tp_s: float = float(_PAPER_SEA[1])
     """``ho``: peak period of the design sea state [s] (the paper's)."""
-    prior_scale: float = 0.2
+    prior_scale: float = 0.5
     """``ho``: the excitation variance the filter assumes, as a fraction of the design sea's
     [-] (below 1 the filter trusts its model of the flap more than its prior of the sea:
     chosen by measurement, docs/experiments.md)."""
