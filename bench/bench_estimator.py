@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """What running from measurements costs: the estimator's time per MPC step against the solve's,
 and how well it estimates, in one offline closed loop per sensor set.
 
