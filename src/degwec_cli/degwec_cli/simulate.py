@@ -120,16 +120,39 @@ def write_summary(path: str, summary: dict, option: str = "--summary") -> None:
         tmp.write_text(json.dumps(summary, indent=2) + "\n")
 
 
+def weights_text(summary: dict) -> str:
+    """How the weights were set in a run: ``fixed weights w2 = 0.4``, ``fixed index 8`` or
+    ``final index 8 (3 changes)``."""
+    scenario = summary.get("scenario", {})
+    if not scenario.get("adaptive"):
+        index = scenario.get("index", 0)
+        return f"fixed index {index}" if index else f"fixed weights w2 = {scenario.get('w2', 0):g}"
+    return f"final index {summary['final_index']} ({summary['index_changes']} changes)"
+
+
+def energy_text(summary: dict) -> str:
+    """J1 with what it means: ``J1 = -3.665674 MJ: 3.665674 MJ harvested (...)``.
+
+    J1 is minus the energy harvested (< 0 when the DEG harvests).  J1 + ΔΨ adds the change
+    of the energy stored in the flap and in the DEG's charge, Ψ(t) − Ψ(0), which jumps with
+    every input pulse and is zero when nothing is harvested."""
+    j1 = summary["J1_MJ"]
+    harvested = f"{-j1:.6f} MJ harvested" if j1 < 0 else "none harvested"
+    return (f"J1 = {j1:.6f} MJ: {harvested} (J1 < 0 harvests; J1 + ΔΨ = "
+            f"{summary['J1_with_storage_MJ']:.6f} MJ counts the change of the energy stored "
+            "in the flap and the DEG's charge)")
+
+
 def print_summary(summary: dict, stream=None) -> None:
     stream = stream or sys.stdout  # looked up at call time (it may have been replaced)
     s = summary
-    print(f"J1 = {s['J1_MJ']:.6f} MJ (with storage {s['J1_with_storage_MJ']:.6f} MJ), "
-          f"J2 = {s['J2']:.6g}, {s['mpc_steps']} steps over {s['duration_s']:g} s", file=stream)
+    print(f"{energy_text(s)}, J2 = {s['J2']:.6g}, {s['mpc_steps']} steps over "
+          f"{s['duration_s']:g} s", file=stream)
     ms = s["solve_ms"]
     print(f"solve time median {ms['median']:.1f} ms, p95 {ms['p95']:.1f} ms, "
           f"max {ms['max']:.1f} ms; failures {s['solver_failures']}, fallbacks "
-          f"{s['fallbacks']}; final index {s['final_index']} ({s['index_changes']} changes); "
-          f"wall time {s['wall_time_s']:.1f} s", file=stream)
+          f"{s['fallbacks']}; {weights_text(s)}; wall time {s['wall_time_s']:.1f} s",
+          file=stream)
     skill = s.get("forecast_skill")
     forecast = s.get("scenario", {}).get("wave", {}).get("forecast", "perfect")
     if skill and forecast != "perfect":  # (the perfect forecast's is 1)
@@ -137,6 +160,18 @@ def print_summary(summary: dict, stream=None) -> None:
                           for band, value in skill.items())
         print(f"forecast {forecast}: skill by lead {bands}",
               file=stream)
+    estimation = s.get("estimation")
+    if estimation:
+        nrmse = estimation.get("excitation_nrmse")
+        cost = estimation.get("cost_ms") or {}
+        print(f"estimation ({estimation.get('estimator', 'kf')}; {estimation.get('sensors')}): "
+              f"excitation NRMSE {'n/a' if nrmse is None else f'{nrmse:.4f}'}, theta RMSE "
+              f"{_deg(estimation.get('theta_rmse_rad'))}, {cost.get('median', 0.0):.2f} ms a "
+              f"step, restarts {estimation.get('restarts', 0)}", file=stream)
+
+
+def _deg(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 180.0 / 3.141592653589793:.4f}°"
 
 
 class Progress:
