@@ -58,13 +58,16 @@ from degwec_plant.seas import BretschneiderConfig, bretschneider_spectrum, excit
 from degwec_plant.sensors import Measurement, SensorConfig
 
 __all__ = ["EstimatorConfig", "EstimatorError", "Estimate", "StateEstimator",
-           "EstimatedExcitation", "ESTIMATORS", "MODELS", "design_model"]
+           "EstimatedExcitation", "ESTIMATORS", "MODELS", "design_model", "SAMPLE_TOLERANCE"]
 
 #: The estimators a scenario can select: none (the full state, the paper's case) or the
 #: Kalman filter.
 ESTIMATORS = ("none", "kf")
 #: The excitation models of the filter.
 MODELS = MODEL_NAMES
+
+#: Relative tolerance (of a sample interval) within which a time is a sample's time.
+SAMPLE_TOLERANCE = 1e-6
 
 _PAPER_SEA = sea_state_of(BretschneiderConfig().A_B, BretschneiderConfig().B_B)
 
@@ -268,6 +271,12 @@ class StateEstimator:
             self.counters["restarts"] += 1
             self.last_restart = reason
         self._record_estimate()
+        if reason and self._history_n:
+            # the history's value at the restart is the restarted estimate's, so that the
+            # excitation the forecast fits on is the one the estimate says (as the node
+            # publishes it)
+            self._history[1, self._history_n - 1] = self.estimate.d
+            self._history[2, self._history_n - 1] = self.estimate.d_std ** 2
 
     # -------------------------------------------------------------------------- period
     def period(self, k: int, measurements: Sequence[Measurement], u_end: float) -> Estimate:
@@ -391,7 +400,9 @@ class StateEstimator:
 class EstimatedExcitation:
     """The estimator's excitation history as an excitation source: ``excitation(t)`` for
     times up to the last sample processed, linear between samples (what the causal AR
-    forecast fits on)."""
+    forecast fits on).  A time within :data:`SAMPLE_TOLERANCE` of a sample interval of a
+    sample's time gives exactly that sample's value (the AR grid's times, computed as
+    ``t0 + k step - i dt``, may differ from the samples' in the last bits)."""
 
     def __init__(self, estimator: StateEstimator) -> None:
         self._estimator = estimator
@@ -411,7 +422,14 @@ class EstimatedExcitation:
         times = np.asarray(t, dtype=float)
         if not history.shape[1]:
             return np.zeros_like(times)
-        return np.interp(times, history[0], history[1])
+        out = np.interp(times, history[0], history[1])
+        # the nearest sample of each time, and its value where the time is that sample's
+        right = np.minimum(np.searchsorted(history[0], times), history.shape[1] - 1)
+        left = np.maximum(right - 1, 0)
+        nearest = np.where(np.abs(history[0][right] - times)
+                           <= np.abs(history[0][left] - times), right, left)
+        hit = np.abs(history[0][nearest] - times) <= SAMPLE_TOLERANCE * self._estimator.h
+        return np.where(hit, history[1][nearest], out)
 
 
 def _finite(value) -> bool:

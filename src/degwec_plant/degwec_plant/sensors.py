@@ -17,7 +17,10 @@ Measurement
     One stamped sample: time, angle, velocity (NaN: not measured), applied input.
 SensorModel
     ``samples(k, t, theta, delta, u)``: the measurements of period k from the true values at
-    its sample times; ``initial(t0, theta, delta, u)``: the one of t0.
+    its sample times; ``initial(t0, theta, delta, u)``: the one of t0;
+    ``measure_start(plant)`` and ``measure_period(k, plant, u_start)``: the same from a
+    :class:`~degwec_plant.plant_sim.PlantSimulator` that keeps its sample states (what the
+    offline loop and the plant node both call, so that both give the same bits).
 VELOCITY_OFF
     The text that switches the velocity sensor off on the command line and in parameters.
 
@@ -164,6 +167,23 @@ class SensorModel:
         """The measurement at the start ``t0`` (empty if it is lost)."""
         rng = np.random.default_rng([self.config.seed, 2 ** 32 - 1])
         return self._measure(rng, [t0], [theta], [delta], [u])
+
+    def measure_start(self, plant) -> list[Measurement]:
+        """The measurement at the start of ``plant`` (a
+        :class:`~degwec_plant.plant_sim.PlantSimulator` before its first period)."""
+        return self.initial(plant.t, float(plant.xi[0]), float(plant.xi[1]), plant.u)
+
+    def measure_period(self, k: int, plant, u_start: float) -> list[Measurement]:
+        """The measurements of period k of ``plant``, which has just integrated it with
+        ``samples = per_step`` (its :attr:`~degwec_plant.plant_sim.PlantSimulator.samples`)
+        and the input ramping from ``u_start`` to ``plant.u`` (first-order hold).  The
+        sample at the period's end carries ``plant.u`` itself."""
+        fractions = np.arange(1, self.per_step + 1) / self.per_step
+        t_start = plant.t - self.step_s
+        times = t_start + self.step_s * fractions
+        u = u_start + (plant.u - u_start) * fractions  # the first-order hold
+        u[-1] = plant.u
+        return self.samples(k, times, plant.samples[0], plant.samples[1], u)
 
     def samples(self, k: int, t, theta, delta, u) -> list[Measurement]:
         """The measurements of period k (from t_k to t_(k+1), the end included), from the

@@ -15,6 +15,13 @@ message classes + rclpy's (de)serializer against these bytes; see that script):
 * :func:`encode_clock` (``rosgraph_msgs/Clock``, 5 times cheaper),
   :func:`encode_wrench_stamped` (the excitation, 4 times) and :func:`encode_joint_state`
   (the flap's joint state, 1.5 times; it also builds the named-values layout).
+* :func:`encode_timed_trajectory` and :func:`read_timed_trajectory`: trajectories whose
+  points carry their own times (the sensor samples of a period, ``plant/measurements``, and
+  the excitation estimate at the sensor rate, ``estimator/excitation``; a few points per
+  step, with lost samples left out), built like :func:`encode_trajectory`.
+* :func:`encode_values_with_std` and :func:`read_values_with_std`: a ``sensor_msgs/JointState``
+  with values in ``position`` and their standard deviations in ``effort``
+  (``estimator/state``, every step), the named-values layout with one sequence more.
 * :func:`read_header_stamp`: the stamp of a message that starts with a header (the wave
   node and the supervisor need only that of the state and the costs), 9 times cheaper than
   deserializing the message.
@@ -50,8 +57,9 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["TRAJECTORY_FIELDS", "encode_trajectory", "read_trajectory", "encode_named_values",
-           "read_named_values", "encode_joint_state", "Status", "encode_diagnostic_array",
+__all__ = ["TRAJECTORY_FIELDS", "encode_trajectory", "read_trajectory",
+           "encode_timed_trajectory", "read_timed_trajectory", "encode_named_values",
+           "read_named_values", "encode_values_with_std", "read_values_with_std", "encode_joint_state", "Status", "encode_diagnostic_array",
            "encode_clock", "encode_wrench_stamped", "read_header_stamp"]
 
 #: The float64 sequences of a JointTrajectoryPoint, in declaration order.
@@ -151,8 +159,10 @@ def _record(field_index: int, n_values: int) -> np.dtype:
                      "itemsize": end + 8})
 
 
-def _encoded_points(values: np.ndarray, field_index: int, step_ns: int, offset: int) -> bytes:
-    """The points of :func:`encode_trajectory`, starting ``offset`` bytes after the header.
+def _encoded_points(values: np.ndarray, field_index: int, step_ns: int, offset: int,
+                    times_ns: np.ndarray | None = None) -> bytes:
+    """The points of :func:`encode_trajectory`, starting ``offset`` bytes after the header
+    (point j at ``j * step_ns``, or at ``times_ns[j]`` when given).
 
     A point without padding is 4 * 4 (the four sequence counts) + 8 * n_values + 8 (the
     duration) bytes, a multiple of 8: only the first point may need 4 bytes of padding
@@ -165,7 +175,9 @@ def _encoded_points(values: np.ndarray, field_index: int, step_ns: int, offset: 
     points[f"count{field_index}"] = n_values
     if n_values:
         points["values"] = values
-    sec, nanosec = np.divmod(np.arange(n_points, dtype=np.int64) * step_ns, _NS_PER_S)
+    if times_ns is None:
+        times_ns = np.arange(n_points, dtype=np.int64) * step_ns
+    sec, nanosec = np.divmod(np.asarray(times_ns, dtype=np.int64), _NS_PER_S)
     points["sec"] = sec
     points["nanosec"] = nanosec
     data = points.tobytes()
@@ -241,8 +253,18 @@ class _TrajectoryTemplate:
 
     __slots__ = ("layout", "values_at", "shape", "stride")
 
+    def times(self, data: bytes) -> np.ndarray:
+        """``time_from_start`` of every point [ns] of bytes :meth:`read` accepted."""
+        n_points, width = self.shape
+        at = self.values_at + 8 * width
+        sec = np.ndarray((n_points,), dtype="<i4", buffer=data, offset=at,
+                         strides=(self.stride,))
+        nanosec = np.ndarray((n_points,), dtype="<u4", buffer=data, offset=at + 4,
+                             strides=(self.stride,))
+        return sec.astype(np.int64) * _NS_PER_S + nanosec.astype(np.int64)
+
     def __init__(self, names: tuple[str, ...], field: str, width: int, step_ns: int,
-                 n_points: int) -> None:
+                 n_points: int, timed: bool = False) -> None:
         w = _Writer()
         w.header(0, "")
         w.strings(names)
@@ -254,8 +276,9 @@ class _TrajectoryTemplate:
         self.values_at = at + pad
         self.shape = (n_points, width)
         variable = [(4, 12), *w.pads, (at, at + pad)]
-        variable += [(self.values_at + j * self.stride,
-                      self.values_at + j * self.stride + 8 * width)
+        # with ``timed`` the time of each point (after its doubles) is variable too
+        end = 8 * width + (8 if timed else 0)
+        variable += [(self.values_at + j * self.stride, self.values_at + j * self.stride + end)
                      for j in range(n_points if width else 0)]
         self.layout = _Layout(ref, variable)
 
@@ -313,6 +336,55 @@ def read_trajectory(data: bytes, joint_names: Sequence[str], field: str,
     if len(data) < count_at + 4 + pad + n_points * stride:
         return None  # (before a template of that many points is built)
     return _trajectory_template(names, field, width, int(step_ns), n_points).read(data)
+
+
+def encode_timed_trajectory(stamp_ns: int, joint_names: Sequence[str], times_ns,
+                            samples: np.ndarray, field: str = "positions") -> bytes:
+    """Serialized JointTrajectory (CDR little endian) with one point per row of ``samples``
+    at ``time_from_start = times_ns[j]`` [ns, >= 0] (empty frame id): the layout of
+    :func:`encode_trajectory` with times of the points' own."""
+    if field not in TRAJECTORY_FIELDS:
+        raise ValueError(f"field {field!r}: expected one of {TRAJECTORY_FIELDS}")
+    values = np.asarray(samples, dtype="<f8")
+    if values.ndim == 1:
+        values = values[:, None]
+    times = np.asarray(times_ns, dtype=np.int64).reshape(-1)
+    if values.ndim != 2 or times.shape != (values.shape[0],):
+        raise ValueError(f"samples of shape {values.shape} and {times.size} times: expected "
+                         "(n_points, n_joints) and one time per point")
+    if times.size and (times.min() < 0 or times.max() >= (1 << 31) * _NS_PER_S):
+        raise ValueError("point times outside [0, 2^31) s: expected durations of a Duration")
+    w = _Writer()
+    w.header(stamp_ns, "")
+    w.strings(joint_names)
+    w.count(values.shape[0])
+    w.out += _encoded_points(values, TRAJECTORY_FIELDS.index(field), 0, len(w.out) - 4,
+                             times_ns=times)
+    return bytes(w.out)
+
+
+def read_timed_trajectory(data: bytes, joint_names: Sequence[str],
+                          field: str) -> tuple[int, np.ndarray, np.ndarray] | None:
+    """``(stamp_ns, times_ns, samples)`` if ``data`` are exactly the bytes
+    :func:`encode_timed_trajectory` writes for these joints and field, else None.
+
+    Every byte but the stamp, the doubles and the points' times is compared with a
+    reference encoding (cached per number of points).
+    """
+    names = tuple(joint_names)
+    count_at = _trajectory_count_at(names)
+    if len(data) < count_at + 4 or data[:4] != _HEADER_LE or field not in TRAJECTORY_FIELDS:
+        return None
+    (n_points,) = struct.unpack_from("<I", data, count_at)
+    width = len(names)
+    _at, pad, stride = _points_geometry(count_at + 4, field, width, n_points)
+    if not width or len(data) < count_at + 4 + pad + n_points * stride:
+        return None
+    template = _trajectory_template(names, field, width, 0, n_points, True)
+    read = template.read(data)
+    if read is None:
+        return None
+    return read[0], template.times(data), read[1]
 
 
 def encode_joint_state(stamp_ns: int, names: Sequence[str], position=(), velocity=(),
@@ -379,6 +451,73 @@ def read_named_values(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarra
     Everything but the stamp and the doubles is compared with a reference encoding.
     """
     return _named_values_template(tuple(names)).read(data)
+
+
+class _ValuesWithStdTemplate:
+    """The bytes :func:`encode_joint_state` writes for fixed names with ``position`` and
+    ``effort`` (one value per name each, empty velocity and frame id)."""
+
+    __slots__ = ("layout", "position_at", "effort_at", "n", "head", "middle", "tail")
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.n = n = len(names)
+        reference = encode_joint_state(0, names, np.zeros(n), (), np.zeros(n))
+        w = _Writer()  # the same bytes again, to learn the offsets and the padding
+        w.header(0, "")
+        w.strings(names)
+        w.count(n)
+        if n:
+            w._align(8)
+        self.position_at = len(w.out)
+        w.out += bytes(8 * n)
+        w.count(0)
+        w.count(n)
+        if n:
+            w._align(8)
+        self.effort_at = len(w.out)
+        self.head = reference[12:self.position_at]
+        self.middle = reference[self.position_at + 8 * n:self.effort_at]
+        self.tail = reference[self.effort_at + 8 * n:]
+        self.layout = _Layout(reference, [(4, 12), *w.pads,
+                                          (self.position_at, self.position_at + 8 * n),
+                                          (self.effort_at, self.effort_at + 8 * n)])
+
+    def read(self, data: bytes) -> tuple[int, np.ndarray, np.ndarray] | None:
+        if not self.layout.matches(data):
+            return None
+        sec, nanosec = struct.unpack_from("<iI", data, 4)
+        position = np.frombuffer(data, dtype="<f8", count=self.n, offset=self.position_at)
+        effort = np.frombuffer(data, dtype="<f8", count=self.n, offset=self.effort_at)
+        return sec * _NS_PER_S + nanosec, position.astype(float), effort.astype(float)
+
+    def write(self, stamp_ns: int, values, stds) -> bytes:
+        position = np.asarray(values, dtype="<f8")
+        effort = np.asarray(stds, dtype="<f8")
+        if position.shape != (self.n,) or effort.shape != (self.n,):
+            raise ValueError(f"{position.size} values and {effort.size} deviations: expected "
+                             f"{self.n} of each, one per name")
+        # the padding before the effort depends on nothing but the names: the middle bytes
+        # are fixed
+        return b"".join((_HEADER_LE, _stamp(stamp_ns), self.head, position.tobytes(),
+                         self.middle, effort.tobytes(), self.tail))
+
+
+_values_with_std_template = functools.lru_cache(maxsize=8)(_ValuesWithStdTemplate)
+
+
+def encode_values_with_std(stamp_ns: int, names: Sequence[str], values: Sequence[float],
+                           stds: Sequence[float]) -> bytes:
+    """Serialized ``sensor_msgs/JointState`` with ``values`` in ``position`` and their
+    standard deviations ``stds`` in ``effort`` (velocity empty, empty frame id):
+    :func:`encode_joint_state` of these, from a template cached per names."""
+    return _values_with_std_template(tuple(names)).write(stamp_ns, values, stds)
+
+
+def read_values_with_std(data: bytes,
+                         names: Sequence[str]) -> tuple[int, np.ndarray, np.ndarray] | None:
+    """``(stamp_ns, position, effort)`` if ``data`` are exactly the bytes
+    :func:`encode_values_with_std` writes for these names, else None."""
+    return _values_with_std_template(tuple(names)).read(data)
 
 
 @dataclass(frozen=True)

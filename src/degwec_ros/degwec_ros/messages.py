@@ -27,10 +27,14 @@ from degwec_ros.cdr import (
     Status,
     encode_diagnostic_array,
     encode_named_values,
+    encode_timed_trajectory,
     encode_trajectory,
+    encode_values_with_std,
     read_header_stamp,
     read_named_values,
+    read_timed_trajectory,
     read_trajectory,
+    read_values_with_std,
 )
 from degwec_ros.timegrid import (
     GRID_TOLERANCE,
@@ -39,7 +43,12 @@ from degwec_ros.timegrid import (
     nanoseconds_from_stamp,
     seconds_from_nanoseconds,
 )
-from degwec_ros.topics import COST_JOINT_NAMES, STATE_JOINT_NAMES, WEIGHT_JOINT_NAMES
+from degwec_ros.topics import (
+    COST_JOINT_NAMES,
+    ESTIMATE_JOINT_NAMES,
+    STATE_JOINT_NAMES,
+    WEIGHT_JOINT_NAMES,
+)
 
 __all__ = [
     "MessageError",
@@ -56,6 +65,10 @@ __all__ = [
     "parse_trajectory",
     "trajectory_bytes",
     "parse_trajectory_bytes",
+    "timed_trajectory_bytes",
+    "parse_timed_trajectory_bytes",
+    "estimate_bytes",
+    "parse_estimate_bytes",
     "status_msg",
     "status_bytes",
     "status_values",
@@ -277,6 +290,83 @@ def parse_trajectory_bytes(data: bytes, joint_names: Sequence[str], step_s: floa
     msg = _deserialized(data, JointTrajectory)
     return (nanoseconds_from_stamp(msg.header.stamp),
             parse_trajectory(msg, joint_names, step_s, min_points, field))
+
+
+def timed_trajectory_bytes(stamp_ns: int, joint_names: Sequence[str], times_ns,
+                           samples: np.ndarray) -> bytes:
+    """A serialized JointTrajectory with one point per row of ``samples`` (positions) at
+    ``time_from_start = times_ns[j]`` [ns] (``plant/measurements``,
+    ``estimator/excitation``)."""
+    return encode_timed_trajectory(int(stamp_ns), joint_names, times_ns, samples)
+
+
+def parse_timed_trajectory_bytes(data: bytes, joint_names: Sequence[str],
+                                 nan_allowed: Sequence[int] = ()
+                                 ) -> tuple[int, np.ndarray, np.ndarray]:
+    """``(stamp_ns, times_ns, samples)`` of a serialized trajectory written by
+    :func:`timed_trajectory_bytes` (or any JointTrajectory with these joints and one
+    position per joint in every point).
+
+    Checks: the joints, one value per joint, point times increasing and >= 0, every value
+    finite except NaN in the columns ``nan_allowed`` (e.g. a velocity that is not measured).
+    MessageError otherwise.
+    """
+    fast = read_timed_trajectory(data, joint_names, "positions")
+    if fast is not None:
+        stamp_ns, times_ns, samples = fast
+    else:
+        msg = _deserialized(data, JointTrajectory)
+        if list(msg.joint_names) != list(joint_names):
+            raise MessageError(f"joints {list(msg.joint_names)!r}: expected "
+                               f"{list(joint_names)!r}")
+        width = len(joint_names)
+        bad = next((j for j, p in enumerate(msg.points) if len(p.positions) != width), None)
+        if bad is not None:
+            raise MessageError(f"point {bad} has {len(msg.points[bad].positions)} positions: "
+                               f"expected {width}")
+        stamp_ns = nanoseconds_from_stamp(msg.header.stamp)
+        times_ns = np.array([nanoseconds_from_stamp(p.time_from_start) for p in msg.points],
+                            dtype=np.int64)
+        samples = np.asarray([p.positions for p in msg.points],
+                             dtype=float).reshape(len(msg.points), width)
+    if times_ns.size and (times_ns[0] < 0 or np.any(np.diff(times_ns) <= 0)):
+        raise MessageError(f"point times {times_ns.tolist()!r} ns: expected increasing "
+                           "times >= 0")
+    checked = samples
+    if len(nan_allowed):
+        checked = samples.copy()
+        column = checked[:, list(nan_allowed)]
+        column[np.isnan(column)] = 0.0
+        checked[:, list(nan_allowed)] = column
+    if not _all_finite(checked):
+        raise MessageError("non-finite samples")
+    return stamp_ns, times_ns, samples
+
+
+def estimate_bytes(stamp_ns: int, values: Sequence[float], stds: Sequence[float]) -> bytes:
+    """Serialized ``estimator/state``: the estimate in ``position``, its standard deviations
+    in ``effort`` (layout: :data:`degwec_ros.topics.ESTIMATE_JOINT_NAMES`)."""
+    return encode_values_with_std(int(stamp_ns), ESTIMATE_JOINT_NAMES, values, stds)
+
+
+def parse_estimate_bytes(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
+    """``(stamp_ns, values, stds)`` of serialized ``estimator/state``; checks names, one
+    value and one deviation per name, finite values and ``valid`` in {0, 1}."""
+    fast = read_values_with_std(data, ESTIMATE_JOINT_NAMES)
+    if fast is not None:
+        stamp_ns, values, stds = fast
+    else:
+        msg = _deserialized(data, JointState)
+        values = parse_named_values(msg, ESTIMATE_JOINT_NAMES)
+        stds = np.asarray(msg.effort, dtype=float)
+        if stds.shape != values.shape:
+            raise MessageError(f"{stds.size} standard deviations: expected {values.size}")
+        stamp_ns = nanoseconds_from_stamp(msg.header.stamp)
+    if not _all_finite(values):
+        raise MessageError(f"non-finite values {values.tolist()!r}")
+    if values[-1] not in (0.0, 1.0):
+        raise MessageError(f"valid = {values[-1]!r}: expected 1.0 or 0.0")
+    return stamp_ns, values, stds
 
 
 def status_msg(stamp: Time, name: str, hardware_id: str, level: int, message: str,

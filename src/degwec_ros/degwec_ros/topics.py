@@ -22,6 +22,10 @@ topic (relative to prefix)     type                             QoS profile
 ``weight_ctrl/weights``        sensor_msgs/JointState           ``LATCHED``
 ``weight_ctrl/index``          std_msgs/Int32                   ``LATCHED``
 ``weight_ctrl/status``         diagnostic_msgs/DiagnosticArray  ``STATUS``
+``plant/measurements``         trajectory_msgs/JointTrajectory  ``STREAM``
+``estimator/state``            sensor_msgs/JointState           ``STREAM``
+``estimator/excitation``       trajectory_msgs/JointTrajectory  ``STREAM``
+``estimator/status``           diagnostic_msgs/DiagnosticArray  ``STATUS``
 ``/clock``                     rosgraph_msgs/Clock              ``CLOCK``
 ``/diagnostics``               diagnostic_msgs/DiagnosticArray  ``DIAGNOSTICS``
 =============================  ===============================  =======================
@@ -56,6 +60,10 @@ __all__ = [
     "TOPIC_WEIGHTS",
     "TOPIC_WEIGHT_INDEX",
     "TOPIC_WEIGHT_STATUS",
+    "TOPIC_MEASUREMENTS",
+    "TOPIC_ESTIMATE",
+    "TOPIC_ESTIMATED_EXCITATION",
+    "TOPIC_ESTIMATOR_STATUS",
     "TOPIC_CLOCK",
     "TOPIC_DIAGNOSTICS",
     "STATE_JOINT_NAMES",
@@ -65,6 +73,9 @@ __all__ = [
     "INPUT_JOINT",
     "EXCITATION_JOINT",
     "PREDICTION_JOINT_NAMES",
+    "MEASUREMENT_JOINT_NAMES",
+    "ESTIMATE_JOINT_NAMES",
+    "ESTIMATED_EXCITATION_JOINT_NAMES",
     "STREAM",
     "STATUS",
     "LATCHED",
@@ -90,6 +101,10 @@ TOPIC_MPC_STATUS = "mpc/status"
 TOPIC_WEIGHTS = "weight_ctrl/weights"
 TOPIC_WEIGHT_INDEX = "weight_ctrl/index"
 TOPIC_WEIGHT_STATUS = "weight_ctrl/status"
+TOPIC_MEASUREMENTS = "plant/measurements"
+TOPIC_ESTIMATE = "estimator/state"
+TOPIC_ESTIMATED_EXCITATION = "estimator/excitation"
+TOPIC_ESTIMATOR_STATUS = "estimator/status"
 TOPIC_CLOCK = "/clock"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 
@@ -116,6 +131,21 @@ INPUT_JOINT = "deg_input_u"
 EXCITATION_JOINT = "wave_excitation"
 #: ``mpc/prediction``: JointTrajectory positions = predicted extended state per sample.
 PREDICTION_JOINT_NAMES = ("theta", "delta", "z1", "z2", "z3", "J1_MJ", "J2")
+#: ``plant/measurements``: one JointTrajectory per sampling period (and one for the sample
+#: at the start), stamped with the period's start t_k (t0 for the first); one point per
+#: sample that was not lost, ``time_from_start`` = sample time - stamp, positions =
+#: [measured theta [rad], measured delta [rad/s] (NaN: no velocity sensor), applied u
+#: [kV^2]].
+MEASUREMENT_JOINT_NAMES = ("theta", "delta", "u")
+#: ``estimator/state``: JointState stamped t_k, position = the estimate (theta [rad],
+#: delta [rad/s], z1..z3, the applied u [kV^2] from the measurements, the excitation d
+#: [N m], valid 1.0 / 0.0), effort = their standard deviations (0 for u and valid).  The
+#: first six values have the layout of ``plant/state``.
+ESTIMATE_JOINT_NAMES = ("theta", "delta", "z1", "z2", "z3", "u", "d", "valid")
+#: ``estimator/excitation``: JointTrajectory per period, stamped t_k, one point per sensor
+#: sample of the period (``time_from_start`` = sample time - t_k), positions = [d estimate,
+#: its standard deviation] [N m].
+ESTIMATED_EXCITATION_JOINT_NAMES = ("d", "d_std")
 
 # Named QoS profiles.  Depths are sized for lockstep operation at up to a few hundred
 # messages per second; nothing here relies on history beyond the latest few samples.

@@ -279,7 +279,6 @@ class Estimation:
         self.estimator = StateEstimator(params, scenario.estimator_config,
                                         scenario.sensor_config, scenario.step_s)
         self.score = EstimationScore(scenario.t0)
-        self._fractions = np.arange(1, self.per_step + 1) / self.per_step
 
     @property
     def estimate(self):
@@ -287,15 +286,12 @@ class Estimation:
 
     def start(self, plant: PlantSimulator) -> None:
         """The first measurement, at the plant's start."""
-        first = self.sensors.initial(plant.t, float(plant.xi[0]), float(plant.xi[1]), plant.u)
+        first = self.sensors.measure_start(plant)
         self.estimator.start(plant.t, first[0] if first else None, plant.u)
 
     def period(self, k: int, plant: PlantSimulator, u_start: float, source) -> None:
         """The samples of period k (the plant has just integrated it) through the filter."""
-        t_start = plant.t - self.scenario.step_s
-        times = t_start + self.scenario.step_s * self._fractions
-        u = u_start + (plant.u - u_start) * self._fractions  # the first-order hold
-        samples = self.sensors.samples(k, times, plant.samples[0], plant.samples[1], u)
+        samples = self.sensors.measure_period(k, plant, u_start)  # as the plant node does
         began = time.perf_counter()
         estimate = self.estimator.period(k, samples, plant.u)
         cost = time.perf_counter() - began
