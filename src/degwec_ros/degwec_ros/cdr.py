@@ -251,12 +251,19 @@ class _TrajectoryTemplate:
     """The bytes :func:`encode_trajectory` writes for one layout, with the stamp and the
     doubles as the only variable parts (see :func:`read_trajectory`)."""
 
-    __slots__ = ("layout", "values_at", "shape", "stride")
+    __slots__ = ("layout", "values_at", "shape", "stride", "field")
+
+    def time_offset(self, field: str) -> int:
+        """Bytes from the start of a point's doubles to its ``time_from_start``."""
+        return 8 * self.shape[1] + 4 * (len(TRAJECTORY_FIELDS) - 1
+                                        - TRAJECTORY_FIELDS.index(field))
 
     def times(self, data: bytes) -> np.ndarray:
         """``time_from_start`` of every point [ns] of bytes :meth:`read` accepted."""
         n_points, width = self.shape
-        at = self.values_at + 8 * width
+        if not n_points:
+            return np.empty(0, dtype=np.int64)
+        at = self.values_at + self.time_offset(self.field)
         sec = np.ndarray((n_points,), dtype="<i4", buffer=data, offset=at,
                          strides=(self.stride,))
         nanosec = np.ndarray((n_points,), dtype="<u4", buffer=data, offset=at + 4,
@@ -275,11 +282,15 @@ class _TrajectoryTemplate:
         at, pad, self.stride = _points_geometry(len(w.out), field, width, n_points)
         self.values_at = at + pad
         self.shape = (n_points, width)
+        self.field = field
         variable = [(4, 12), *w.pads, (at, at + pad)]
-        # with ``timed`` the time of each point (after its doubles) is variable too
-        end = 8 * width + (8 if timed else 0)
-        variable += [(self.values_at + j * self.stride, self.values_at + j * self.stride + end)
+        variable += [(self.values_at + j * self.stride,
+                      self.values_at + j * self.stride + 8 * width)
                      for j in range(n_points if width else 0)]
+        if timed:  # the time of each point (after its doubles and later counts) too
+            variable += [(self.values_at + j * self.stride + self.time_offset(field),
+                          self.values_at + j * self.stride + self.time_offset(field) + 8)
+                         for j in range(n_points if width else 0)]
         self.layout = _Layout(ref, variable)
 
     def read(self, data: bytes) -> tuple[int, np.ndarray] | None:
