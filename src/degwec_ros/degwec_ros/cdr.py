@@ -59,8 +59,9 @@ import numpy as np
 
 __all__ = ["TRAJECTORY_FIELDS", "encode_trajectory", "read_trajectory",
            "encode_timed_trajectory", "read_timed_trajectory", "encode_named_values",
-           "read_named_values", "encode_values_with_std", "read_values_with_std", "encode_joint_state", "Status", "encode_diagnostic_array",
-           "encode_clock", "encode_wrench_stamped", "read_header_stamp"]
+           "read_named_values", "encode_values_with_std", "read_values_with_std",
+           "encode_joint_state", "Status", "encode_diagnostic_array", "encode_clock",
+           "encode_wrench_stamped", "read_header_stamp"]
 
 #: The float64 sequences of a JointTrajectoryPoint, in declaration order.
 TRAJECTORY_FIELDS = ("positions", "velocities", "accelerations", "effort")

@@ -14,6 +14,12 @@ positions = u [kV^2], j = 0..N, stamped ``t_k``), ``mpc/prediction`` (JointTraje
 predicted extended state), ``mpc/status`` (DiagnosticArray: solver status, iterations,
 solve time, fallbacks, ...).
 
+With an estimator (``state_topic`` = ``estimator/state``) the state is the estimate: its
+first six values are read as ``plant/state``'s, and an estimate that is not valid yet
+(``valid = 0``: the filter settles after a start or a restart) gets the fallback plan without
+a solve (:meth:`~degwec_mpc.controller.MpcController.hold`, status ``Estimate_Invalid``,
+counted as ``estimate_invalid``, not as a solver failure), as the offline loop does.
+
 A repeated state of an instant that was solved already (the plant resends a state whose plan
 it has not seen) is answered with the same plan, so a lost message never changes the result.
 
@@ -34,7 +40,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from degwec_mpc.config import MpcConfig
-from degwec_mpc.controller import MpcController
+from degwec_mpc.controller import ESTIMATE_INVALID_STATUS, MpcController
 from degwec_mpc.fallback import SHIFTED, fallback_plan
 from degwec_mpc.solution import MpcSolution
 from degwec_plant.params import load_params
@@ -45,6 +51,7 @@ from degwec_ros.messages import (
     OK,
     WARN,
     MessageError,
+    parse_estimate_bytes,
     parse_state_bytes,
     parse_trajectory_bytes,
     parse_weights_bytes,
@@ -80,6 +87,10 @@ PARAMS = (
     ParamSpec("t0", 0.0, "sim time of step 0 [s]", read_only=True),
     ParamSpec("params_file", "", "model parameter YAML (empty = packaged parameters)",
               read_only=True),
+    ParamSpec("state_topic", itf.TOPIC_STATE, "where the initial state of each solve comes "
+              f"from: {itf.TOPIC_STATE} (the plant's full state) or {itf.TOPIC_ESTIMATE} (the "
+              "estimator's; an estimate that is not valid gets the fallback plan)",
+              choices=(itf.TOPIC_STATE, itf.TOPIC_ESTIMATE), read_only=True),
     ParamSpec("wait_for_weights", True, "solve only once the weights stamped t_k arrived "
               "(lockstep with the supervisor); false: use the latest weights"),
     ParamSpec("weights_timeout_s", 2.0, "lockstep: wall time to wait for the weights of t_k "
@@ -132,7 +143,8 @@ class MpcNode(Node):
             JointTrajectory, itf.topic(prefix, itf.TOPIC_PREDICTION), itf.STREAM)
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_MPC_STATUS), itf.STATUS)
-        self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
+        self._estimated = get("state_topic") == itf.TOPIC_ESTIMATE
+        self.create_subscription(JointState, itf.topic(prefix, get("state_topic")),
                                  self._on_state, itf.STREAM, raw=True)
         self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST),
                                  self._on_forecast, itf.STREAM, raw=True)
@@ -150,7 +162,7 @@ class MpcNode(Node):
         self.counters = {"solves": 0, "failures": 0, "fallbacks": 0, "dropped_states": 0,
                          "dropped_forecasts": 0, "dropped_weights": 0, "repeated_states": 0,
                          "plans_published": 0, "stale_weight_solves": 0,
-                         "solver_exceptions": 0}
+                         "solver_exceptions": 0, "estimate_invalid": 0}
         # Waiting for the supervisor is timed on the steady clock (sim time stands still).
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._weights_wait_since_ns: int | None = None
@@ -182,7 +194,11 @@ class MpcNode(Node):
 
     def _on_state(self, data: bytes) -> None:
         try:
-            stamp_ns, state = parse_state_bytes(data)
+            if self._estimated:  # [theta, delta, z1, z2, z3, u] + [valid]
+                stamp_ns, values, _std = parse_estimate_bytes(data)
+                state = np.append(values[:6], values[-1])
+            else:
+                stamp_ns, state = parse_state_bytes(data)
             k = step_index(stamp_ns, self._t0, self._step)
         except (MessageError, OffGridError) as exc:
             self._drop("dropped_states", "state", exc)
@@ -285,8 +301,13 @@ class MpcNode(Node):
         self._weights_wait_since_ns = None
         del self._states[k]
         self._forecasts = {key: f for key, f in self._forecasts.items() if key > k}
+        invalid = self._estimated and state[6] == 0.0
         try:
-            sol = self._mpc.solve(state[:5], float(state[5]), forecast, self._weights)
+            if invalid:  # the estimate is not valid yet: the fallback plan, no solve
+                sol = self._mpc.hold(state[:5], float(state[5]), forecast,
+                                     ESTIMATE_INVALID_STATUS)
+            else:
+                sol = self._mpc.solve(state[:5], float(state[5]), forecast, self._weights)
         except Exception as exc:  # noqa: BLE001 - a raising solver must not stop the loop
             sol = self._exception_fallback(k, state, forecast, exc)
         self._last_solved_k = k
@@ -295,7 +316,9 @@ class MpcNode(Node):
         if stale:
             self.counters["stale_weight_solves"] += 1
         self.counters["solves"] += 1
-        if not sol.success:
+        if invalid:
+            self.counters["estimate_invalid"] += 1
+        elif not sol.success:
             self.counters["failures"] += 1
         if sol.fallback:
             self.counters["fallbacks"] += 1

@@ -27,11 +27,22 @@ real time the clock stops.
 A restarted node: when a new reader of ``plant/state`` or ``plant/costs`` matches while an
 instant is pending, the plant republishes that instant's state or costs (a node that comes
 back needs the instant the loop waits at), and arms the one state resend again.
+
+Sensors (``sensors``): the plant also measures what a device measures
+(:class:`degwec_plant.sensors.SensorModel`: the angle, perhaps the velocity, and the applied
+input at ``sensor_rate_hz``) and publishes the samples of each period on
+``plant/measurements`` once it has integrated the period, before the next instant's state,
+costs and clock (and the sample of the start before the first instant).  The true state and
+costs stay on their topics as ground truth.  A new reader of the measurements (a restarted
+estimator) gets the last period's samples again.  ``plant_params`` makes the plant's model
+differ from the controller's (``capacitance_C0=1.1``: a C0 10 % larger than the MPC and the
+estimator believe).
 """
 
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -45,8 +56,9 @@ from trajectory_msgs.msg import JointTrajectory
 
 from degwec_plant.model import pto_torque
 from degwec_plant.nodes.wave_params import WAVE_PARAMS, wave_spec_from
-from degwec_plant.params import load_params
+from degwec_plant.params import ModelParams, load_params
 from degwec_plant.plant_sim import PLANT_MODES, PlantSimulator
+from degwec_plant.sensors import SensorConfig, SensorModel
 from degwec_plant.wave_spec import make_wave_source, sea_height_at
 from degwec_ros import topics as itf
 from degwec_ros.cdr import encode_clock, encode_joint_state
@@ -58,6 +70,7 @@ from degwec_ros.messages import (
     named_values_bytes,
     parse_trajectory_bytes,
     status_bytes,
+    timed_trajectory_bytes,
 )
 from degwec_ros.node_main import run_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
@@ -69,12 +82,15 @@ from degwec_ros.timegrid import (
     step_index,
 )
 
-__all__ = ["PlantNode", "main", "PARAMS"]
+__all__ = ["PlantNode", "main", "PARAMS", "plant_model_from"]
 
 TIME_MODES = ("lockstep", "realtime")
 
 #: Period of the steady timer that watches timeouts, new readers and pauses [s].
 WATCH_PERIOD_S = 0.05
+
+#: The defaults of the sensor parameters.
+_SENSORS = SensorConfig()
 
 PARAMS = (
     ParamSpec("topic_prefix", itf.DEFAULT_NAMESPACE, "namespace prefix of all topics",
@@ -91,6 +107,23 @@ PARAMS = (
               read_only=True),
     ParamSpec("initial_state", [0.0], "[theta, delta, z1, z2, z3]; [0.0] = packaged default",
               read_only=True),
+    ParamSpec("plant_params", "", "model parameters of the plant that differ from the "
+              "controller's, as name=factor,... (e.g. capacitance_C0=1.1); empty = none",
+              read_only=True),
+    ParamSpec("sensors", False, "publish what the sensors measure on plant/measurements "
+              "(angle, velocity, applied input at sensor_rate_hz) for an estimator",
+              read_only=True),
+    ParamSpec("sensor_rate_hz", _SENSORS.rate_hz, "sampling rate of the sensors [Hz] (a "
+              "whole number of samples per step)", low=1e-3, high=1e5, read_only=True),
+    ParamSpec("angle_noise_deg", _SENSORS.angle_noise_deg, "standard deviation of the angle "
+              "sensor's noise [deg]", low=0.0, read_only=True),
+    ParamSpec("velocity_noise_deg_s", _SENSORS.velocity_noise_deg_s, "standard deviation of "
+              "the velocity sensor's noise [deg/s]; negative = no velocity sensor",
+              read_only=True),
+    ParamSpec("sensor_seed", _SENSORS.seed, "seed of the sensor noise", low=0,
+              read_only=True),
+    ParamSpec("min_measurements_subscribers", 0, "subscribers of plant/measurements to wait "
+              "for before the first step (the estimator)", low=0, high=100, read_only=True),
     *WAVE_PARAMS,
     ParamSpec("time_mode", "lockstep", "lockstep (wait for each plan) or realtime",
               choices=TIME_MODES, read_only=True),
@@ -150,9 +183,21 @@ class PlantNode(Node):
         self._t0 = float(get("t0"))
         source = make_wave_source(wave_spec_from(self), self._params)
         self._sea_hs = functools.partial(sea_height_at, source)
-        self._sim = PlantSimulator(self._params, self._step, source.excitation,
+        self._sensors: SensorModel | None = None
+        if get("sensors"):
+            noise = float(get("velocity_noise_deg_s"))
+            self._sensors = SensorModel(SensorConfig(
+                rate_hz=float(get("sensor_rate_hz")),
+                angle_noise_deg=float(get("angle_noise_deg")),
+                velocity_noise_deg_s=noise if noise >= 0 else None,
+                seed=int(get("sensor_seed"))), self._step)
+        # the plant's own model (its parameters may differ from the controller's); the
+        # controller's params stay in self._params (the PTO torque of the joint state)
+        self._sim = PlantSimulator(plant_model_from(self._params, get("plant_params")),
+                                   self._step, source.excitation,
                                    mode=get("plant_mode"), substeps=int(get("substeps")),
-                                   x0=x0, t0=self._t0)
+                                   x0=x0, t0=self._t0,
+                                   samples=self._sensors.per_step if self._sensors else 0)
         duration = float(get("duration_s"))
         self._n_steps = int(round(duration / self._step)) if duration > 0 else None
         self._time_mode = get("time_mode")
@@ -170,6 +215,11 @@ class PlantNode(Node):
             JointState, itf.topic(prefix, itf.TOPIC_JOINT_STATES), itf.STREAM)
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_PLANT_STATUS), itf.STATUS)
+        self._pub_measurements = self.create_publisher(
+            JointTrajectory, itf.topic(prefix, itf.TOPIC_MEASUREMENTS), itf.STREAM) \
+            if self._sensors is not None else None
+        self._last_measurements: bytes | None = None
+        self._measurement_readers = 0
         self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_PLAN),
                                  self._on_plan, itf.STREAM, raw=True)
 
@@ -188,6 +238,9 @@ class PlantNode(Node):
                          "plans_malformed": 0, "safe_input_steps": 0, "deadline_misses": 0,
                          "state_resends": 0, "costs_resends": 0, "pauses": 0,
                          "messages_published": 0}
+        if self._sensors is not None:
+            self.counters.update(measurements_published=0, samples_dropped=0,
+                                 measurements_resends=0)
         self._start_wall_ns = self._steady.now().nanoseconds
         self._last_event = "waiting"
         self._diagnostics = NodeDiagnostics(self, "simulation", system_hardware_id(prefix),
@@ -230,7 +283,24 @@ class PlantNode(Node):
                 and self._pub_clock.get_subscription_count() >= get("min_clock_subscribers")
                 and self._pub_status.get_subscription_count() >= get("min_status_subscribers")
                 and self._pub_joints.get_subscription_count()
-                >= get("min_joint_states_subscribers"))
+                >= get("min_joint_states_subscribers")
+                and (self._pub_measurements is None
+                     or self._pub_measurements.get_subscription_count()
+                     >= get("min_measurements_subscribers")))
+
+    def _publish_measurements(self, k: int, samples) -> None:
+        """The sensor samples of period k (stamped t_k; for the start: the sample at t0,
+        stamped t0), as :data:`~degwec_ros.topics.MEASUREMENT_JOINT_NAMES` points."""
+        t_k = self._t(k)
+        stamp_ns = nanoseconds_from_seconds(t_k)
+        times_ns = [max(nanoseconds_from_seconds(m.t) - stamp_ns, 0) for m in samples]
+        values = np.array([[m.theta, m.delta, m.u] for m in samples]).reshape(-1, 3)
+        self._last_measurements = timed_trajectory_bytes(
+            stamp_ns, itf.MEASUREMENT_JOINT_NAMES, times_ns, values)
+        self._pub_measurements.publish(self._last_measurements)
+        self.counters["measurements_published"] += 1
+        self.counters["samples_dropped"] = self._sensors.dropped
+        self.counters["messages_published"] += 1
 
     def _publish_instant(self) -> None:
         """Publish state, costs, clock and joint state of the current instant t_k.
@@ -254,7 +324,7 @@ class PlantNode(Node):
         if self._pub_joints.get_subscription_count():  # only for robot tools and recordings
             self._pub_joints.publish(encode_joint_state(
                 stamp_ns, [itf.FLAP_JOINT], [float(sim.xi[0])], [float(sim.xi[1])],
-                [float(pto_torque(self._params, sim.xi[0], sim.u))]))
+                [float(pto_torque(sim.params, sim.xi[0], sim.u))]))
             self.counters["messages_published"] += 1
         sim.prepare()  # the next period's excitation, while the MPC solves
 
@@ -288,8 +358,18 @@ class PlantNode(Node):
         new_state, new_costs = (count > before for count, before
                                 in zip(readers, self._readers, strict=True))
         self._readers = readers
+        new_measurements = False
+        if self._pub_measurements is not None:
+            count = self._pub_measurements.get_subscription_count()
+            new_measurements = count > self._measurement_readers
+            self._measurement_readers = count
         if not self._started or self._finished:
             return
+        if new_measurements and self._last_measurements is not None:
+            # a restarted estimator starts from the last period's samples
+            self._pub_measurements.publish(self._last_measurements)
+            self.counters["measurements_resends"] += 1
+            self.counters["messages_published"] += 1
         if new_state:
             self.get_logger().info(
                 f"a new reader of plant/state: republishing the state of t = "
@@ -299,7 +379,11 @@ class PlantNode(Node):
             self._republish_costs()
 
     def _advance(self, u_next: float, how: str) -> None:
+        u_start = self._sim.u
         self._sim.advance(u_next)
+        if self._sensors is not None:  # the period's samples, before the next instant
+            self._publish_measurements(
+                self._k, self._sensors.measure_period(self._k, self._sim, u_start))
         self._u_sum += self._sim.u
         self._k += 1
         self.counters["steps"] = self._k
@@ -402,7 +486,11 @@ class PlantNode(Node):
         self._started = True
         self._readers = (self._pub_state.get_subscription_count(),
                          self._pub_costs.get_subscription_count())
+        if self._pub_measurements is not None:
+            self._measurement_readers = self._pub_measurements.get_subscription_count()
         self.get_logger().info(f"starting at t = {self._t(0)} s")
+        if self._sensors is not None:
+            self._publish_measurements(0, self._sensors.measure_start(self._sim))
         self._publish_instant()
         self._publish_status("started")
         if self._pause_at == 0:
@@ -529,6 +617,32 @@ class PlantNode(Node):
                 self._advance(float(plan[1][j]), "stale")
                 return
         self._advance(0.0, "safe")
+
+
+def plant_model_from(params: ModelParams, text: str) -> ModelParams:
+    """The plant's parameters: ``params`` with the factors of ``text``
+    (``name=factor,...``, the ``plant_params`` parameter; empty: ``params`` itself), each
+    parameter multiplied by its factor as the offline loop's scenario does it."""
+    factors = []
+    for item in (part.strip() for part in text.split(",")):
+        if not item:
+            continue
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        try:
+            factor = float(value) if sep else math.nan
+        except ValueError:
+            factor = math.nan
+        current = getattr(params, name, None)
+        if not isinstance(current, float) or isinstance(current, bool):
+            raise ValueError(f"plant_params item {item!r}: expected NAME=FACTOR with NAME a "
+                             "scalar model parameter")
+        if not (math.isfinite(factor) and factor > 0):
+            raise ValueError(f"plant_params item {item!r}: expected a factor > 0")
+        factors.append((name, factor))
+    if not factors:
+        return params
+    return params.replace(**{name: getattr(params, name) * factor for name, factor in factors})
 
 
 def main(args=None) -> None:

@@ -8,12 +8,19 @@ stamped ``t_k``) and, while it has a subscriber (it only informs), ``wave/excita
 either the Bretschneider generator or a recorded CSV; the forecast is perfect or noisy
 (seeded, deterministic for each instant).  Reacting to the plant's instants keeps the
 forecast aligned with the state in lockstep and in real time alike.
+
+With an estimator (``state_topic`` = ``estimator/state``) the node answers the estimator's
+instants instead, and the causal ``ar`` forecast fits on the excitation the estimates carry
+(:class:`ReceivedExcitation`: the estimate of each instant, exactly, as the offline loop's
+forecast reads the estimator's history); ``wave/excitation`` stays the true sea's.  The
+perfect and noisy forecasts read the true sea whatever answers (idealised references).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
@@ -39,6 +46,7 @@ from degwec_ros.messages import (
     OK,
     MessageError,
     header_stamp_ns,
+    parse_estimate_bytes,
     status_bytes,
     trajectory_bytes,
 )
@@ -52,7 +60,7 @@ from degwec_ros.timegrid import (
     step_index,
 )
 
-__all__ = ["WaveNode", "main", "PARAMS", "skill_values"]
+__all__ = ["WaveNode", "main", "PARAMS", "skill_values", "ReceivedExcitation"]
 
 _AR = WaveSpec(forecast="ar")  # the AR defaults
 
@@ -92,6 +100,10 @@ PARAMS = (
               "message hop per step in lockstep); the content is the same either way.  Not "
               "with forecast ar: a causal forecast of t_(k+1) needs d(t_(k+1)), so the state "
               "of t_k is answered with the forecast of t_k only", read_only=True),
+    ParamSpec("state_topic", itf.TOPIC_STATE, f"the instants to answer: {itf.TOPIC_STATE} "
+              f"(the plant's) or {itf.TOPIC_ESTIMATE} (the estimator's; the ar forecast then "
+              "fits on the estimated excitation)",
+              choices=(itf.TOPIC_STATE, itf.TOPIC_ESTIMATE), read_only=True),
     ParamSpec("status_every", 20, "publish wave/status every this many instants", low=1),
     ParamSpec("min_forecast_subscribers", 0, "answer instants only once wave/forecast has "
               "this many matched subscribers (the MPC, a recorder; at most 10 s after the "
@@ -128,7 +140,13 @@ class WaveNode(Node):
                               forecast_seed=get("forecast_seed"),
                               **{field: get(field) for field in AR_FIELDS.values()})
         self._source = make_wave_source(spec, params)
-        self._forecaster = make_forecaster(spec, self._source, t_start_s=self._t0)
+        self._estimated = get("state_topic") == itf.TOPIC_ESTIMATE
+        # the estimated excitation, where the causal forecast fits on it
+        self._received = ReceivedExcitation(self._t0, self._step) \
+            if self._estimated and spec.forecast == "ar" else None
+        self._forecaster = make_forecaster(
+            spec, self._received if self._received is not None else self._source,
+            t_start_s=self._t0)
         self._forecast_model = spec.forecast
         # The forecasts published, scored once their truth is known (wave/status).
         self._skill = SkillTracker(self._step, self._n,
@@ -145,7 +163,7 @@ class WaveNode(Node):
             WrenchStamped, itf.topic(prefix, itf.TOPIC_EXCITATION), itf.STREAM)
         self._pub_status = self.create_publisher(
             DiagnosticArray, itf.topic(prefix, itf.TOPIC_WAVE_STATUS), itf.STATUS)
-        self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_STATE),
+        self.create_subscription(JointState, itf.topic(prefix, get("state_topic")),
                                  self._on_state, itf.STREAM, raw=True)
         self.counters = {"forecasts_published": 0, "excitations_published": 0,
                          "states_received": 0, "states_dropped": 0, "out_of_record": 0}
@@ -180,7 +198,12 @@ class WaveNode(Node):
         # Only the instant matters here: the stamp is read without decoding the state.
         self.counters["states_received"] += 1
         try:
-            k = step_index(header_stamp_ns(data, JointState), self._t0, self._step)
+            if self._received is not None:  # the estimate of t_k carries d(t_k)
+                stamp_ns, values, _std = parse_estimate_bytes(data)
+                k = step_index(stamp_ns, self._t0, self._step)
+                self._received.add(k, float(values[6]))
+            else:
+                k = step_index(header_stamp_ns(data, JointState), self._t0, self._step)
         except (MessageError, OffGridError) as exc:
             self.counters["states_dropped"] += 1
             self.get_logger().warning(f"ignored state: {exc}", throttle_duration_sec=5.0)
@@ -241,12 +264,18 @@ class WaveNode(Node):
         if self._pub_excitation.get_subscription_count():  # it only informs
             self._pub_excitation.publish(encode_wrench_stamped(
                 stamp_ns, itf.FLAP_JOINT,
-                torque=(0.0, self._forecaster.true_excitation(t_k), 0.0)))
+                torque=(0.0, self._true_excitation(t_k), 0.0)))
             self.counters["excitations_published"] += 1
         if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
             self._status_t = t_k
             self._publish_status(stamp_ns)
         self._last_k = k
+
+    def _true_excitation(self, t_k: float) -> float:
+        """d(t_k) of the sea (not the estimate the forecast may fit on)."""
+        if self._received is not None:
+            return float(np.asarray(self._source.excitation(np.array([t_k])))[0])
+        return self._forecaster.true_excitation(t_k)
 
     def _status_report(self):
         values = {**self.counters, "sea": self._sea, "forecast": self._forecast_model,
@@ -286,6 +315,55 @@ class WaveNode(Node):
         self._sent.add(k)
         self._sent.difference_update([j for j in self._sent if j < k - 4])
         return True
+
+
+class ReceivedExcitation:
+    """The excitation estimates received with the estimator's instants, as an excitation
+    source (what the causal forecast fits on when an estimator runs).
+
+    ``excitation(t)`` is exactly the estimate received for the instant t is on (within the
+    time grid's tolerance of ``t0 + k step``), linear between received instants elsewhere,
+    and 0 before any was received.  The AR fit grid lies on the MPC instants with an
+    estimator (the scenario refuses otherwise), so the forecast reads only received values,
+    the same numbers the offline loop's forecast reads from the estimator's history.
+    """
+
+    #: Relative tolerance (of a step) within which a time is an instant's.
+    TOLERANCE = 1e-6
+
+    def __init__(self, t0: float, step_s: float) -> None:
+        self.t0, self.step_s = float(t0), float(step_s)
+        self._values: dict[int, float] = {}
+        self._k = np.empty(0, dtype=np.int64)
+        self._d = np.empty(0)
+
+    def add(self, k: int, d: float) -> None:
+        """The estimate d [N m] of instant k (a repeated instant keeps its first value)."""
+        if k in self._values:
+            return
+        self._values[k] = d
+        keys = np.array(sorted(self._values), dtype=np.int64)
+        self._k, self._d = keys, np.array([self._values[int(j)] for j in keys])
+
+    @property
+    def t_start(self) -> float:
+        return self.t0
+
+    @property
+    def t_end(self) -> float:
+        """The latest instant received [s]."""
+        return self.t0 + int(self._k[-1]) * self.step_s if self._k.size else self.t0
+
+    def excitation(self, t) -> np.ndarray:
+        times = np.asarray(t, dtype=float)
+        if not self._k.size:
+            return np.zeros_like(times)
+        position = (times - self.t0) / self.step_s
+        nearest = np.rint(position).astype(np.int64)
+        out = np.interp(times, self.t0 + self._k * self.step_s, self._d)
+        at = np.minimum(np.searchsorted(self._k, nearest), self._k.size - 1)
+        hit = (self._k[at] == nearest) & (np.abs(position - nearest) <= self.TOLERANCE)
+        return np.where(hit, self._d[at], out)
 
 
 def skill_values(tracker: SkillTracker) -> dict[str, str]:
