@@ -23,6 +23,11 @@ local (:data:`~degwec_ros.topics.STATUS`) and read transient local here, and eve
 node publishes a status when it starts: that status arrives only over a made match, so once
 the monitor has it from every node, every later status reaches it too (reliable).  The
 plant waits for its own readers (``min_*_subscribers``).
+
+With an estimator (``estimation``) the monitor also keeps every ``estimator/state`` and
+``estimator/excitation`` message by step index and the estimator's status, so that the
+summary scores the estimates against the truth (``plant/state`` and the sea) as the offline
+loop does.
 """
 
 from __future__ import annotations
@@ -34,17 +39,20 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from degwec_ros import topics as itf
 from degwec_ros.messages import (
     MessageError,
     parse_costs_bytes,
+    parse_estimate_bytes,
     parse_state_bytes,
+    parse_timed_trajectory_bytes,
     status_values,
     status_values_bytes,
 )
 from degwec_ros.polling import PolledGroup, never_called, take_all
-from degwec_ros.timegrid import OffGridError, step_index
+from degwec_ros.timegrid import NS_PER_S, OffGridError, step_index
 from degwec_system.closed_loop import TraceRow
 
 __all__ = ["RunMonitor", "MONITOR_QOS", "MONITOR_STATUS_QOS", "STARTUP_STATUS_TOPICS"]
@@ -89,10 +97,13 @@ class RunMonitor(Node):
         Period of the steady timer that takes the queued samples [s].
     namespace : str
         Node namespace (that of the run's nodes).
+    estimation : bool
+        An estimator runs: keep its estimates and its status too.
     """
 
     def __init__(self, prefix: str, t0: float, step_s: float, expect_recorder: bool = False,
-                 poll_period_s: float = 0.05, namespace: str = "", **kwargs) -> None:
+                 poll_period_s: float = 0.05, namespace: str = "", estimation: bool = False,
+                 **kwargs) -> None:
         if namespace:
             kwargs["namespace"] = namespace
         super().__init__("degwec_run_monitor", **kwargs)
@@ -108,6 +119,15 @@ class RunMonitor(Node):
         self.plant_paused = False
         self.plant_step = 0  # the plant's instant in its last status
         self.malformed = 0
+        self.estimation = bool(estimation)
+        #: step index -> (estimate, standard deviations) of ``estimator/state``
+        self.estimates: dict[int, tuple[tuple, tuple]] = {}
+        #: step index of the period's start -> (offsets of the samples from t_k [s], d̂,
+        #: standard deviations [N m]) of ``estimator/excitation``
+        self.excitation: dict[int, tuple] = {}
+        #: the status topics whose start-up status the monitor waits for
+        self.startup_status_topics = STARTUP_STATUS_TOPICS + (
+            (itf.TOPIC_ESTIMATOR_STATUS,) if self.estimation else ())
         t = lambda name: itf.topic(self.prefix, name)  # noqa: E731
         group = PolledGroup()
         self._polled = []  # (subscription, handler), polled in this order
@@ -119,8 +139,14 @@ class RunMonitor(Node):
 
         polled(JointState, itf.TOPIC_COSTS, self._on_costs, raw=True)
         polled(JointState, itf.TOPIC_STATE, self._on_state, raw=True)
-        for name in (itf.TOPIC_MPC_STATUS, itf.TOPIC_WEIGHT_STATUS, itf.TOPIC_PLANT_STATUS,
-                     itf.TOPIC_WAVE_STATUS):
+        status_topics = [itf.TOPIC_MPC_STATUS, itf.TOPIC_WEIGHT_STATUS,
+                         itf.TOPIC_PLANT_STATUS, itf.TOPIC_WAVE_STATUS]
+        if self.estimation:
+            polled(JointState, itf.TOPIC_ESTIMATE, self._on_estimate, raw=True)
+            polled(JointTrajectory, itf.TOPIC_ESTIMATED_EXCITATION, self._on_excitation,
+                   raw=True)
+            status_topics.append(itf.TOPIC_ESTIMATOR_STATUS)
+        for name in status_topics:
             polled(DiagnosticArray, name, self._status_callback(name), MONITOR_STATUS_QOS,
                    raw=True)
         self.create_subscription(DiagnosticArray, t(RECORDER_STATUS_TOPIC),
@@ -150,7 +176,8 @@ class RunMonitor(Node):
     def heard_every_node(self) -> bool:
         """True once a status of every node of :data:`STARTUP_STATUS_TOPICS` has been taken:
         their status publishers have matched this monitor."""
-        return all(name.split("/")[0] in self.node_status for name in STARTUP_STATUS_TOPICS)
+        return all(name.split("/")[0] in self.node_status
+                   for name in self.startup_status_topics)
 
     def _on_recorder_status(self, msg: DiagnosticArray) -> None:
         self.recorder_status = status_values(msg)
@@ -186,6 +213,26 @@ class RunMonitor(Node):
         entry = self._step(stamp_ns)
         if entry is not None:
             entry.state = tuple(values.tolist())
+
+    def _on_estimate(self, data: bytes) -> None:
+        try:
+            stamp_ns, values, stds = parse_estimate_bytes(data)
+            k = step_index(stamp_ns, self.t0, self.step_s)
+        except (MessageError, OffGridError):
+            self.malformed += 1
+            return
+        self.estimates.setdefault(k, (tuple(values.tolist()), tuple(stds.tolist())))
+
+    def _on_excitation(self, data: bytes) -> None:
+        try:
+            stamp_ns, times_ns, values = parse_timed_trajectory_bytes(
+                data, itf.ESTIMATED_EXCITATION_JOINT_NAMES)
+            k = step_index(stamp_ns, self.t0, self.step_s)
+        except (MessageError, OffGridError):
+            self.malformed += 1
+            return
+        self.excitation.setdefault(k, (times_ns / NS_PER_S, values[:, 0].copy(),
+                                       values[:, 1].copy()))
 
     def _on_status(self, topic_name: str, stamp_ns: int, values: dict[str, str]) -> None:
         node = topic_name.split("/")[0]
