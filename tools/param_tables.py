@@ -52,6 +52,11 @@ NODES = {
                      "the plant drives /clock"),
     "mpc": NodeFile("degwec_mpc", "degwec_mpc.nodes.mpc_node", "degwec-mpc", True,
                     "the plant drives /clock"),
+    "estimator": NodeFile(
+        "degwec_estimator", "degwec_estimator.nodes.estimator_node", "degwec-estimator",
+        False, "it works on the stamps of the measurements, not on a clock",
+        ("degwec run and the launch file start it with --estimator kf (estimator:=kf) and "
+         "set the sensor parameters from the scenario, as for the plant.",)),
     "weight_ctrl": NodeFile(
         "degwec_weight_ctrl", "degwec_weight_ctrl.nodes.weight_ctrl_node", "degwec-weight-ctrl",
         True, "the plant drives /clock",

@@ -5,16 +5,20 @@
         wave_column:=seed_4_Nm plant:=nominal w2:=0.4 record:=true bag_path:=runs/wec1
     ros2 launch degwec_bringup degwec.launch.py adaptive:=true damage_target:=0.2 realtime:=10
     ros2 launch degwec_bringup degwec.launch.py adaptive:=true supervisor:=budget
+    ros2 launch degwec_bringup degwec.launch.py estimator:=kf forecast:=ar velocity_noise:=off
     ros2 launch degwec_bringup degwec.launch.py --show-args      # every argument
 
 Starts ``wave`` and ``plant`` (degwec_plant), ``mpc`` (degwec_mpc), ``weight_ctrl``
-(degwec_weight_ctrl) and, with ``record:=true``, ``recorder`` (degwec_bag).  The
+(degwec_weight_ctrl), with ``estimator:=kf`` ``estimator`` (degwec_estimator: the system
+then runs from the plant's measurements) and, with ``record:=true``, ``recorder``
+(degwec_bag).  The
 scenario arguments are the scenario options of ``degwec run`` (``--wave-record`` ->
 ``wave_record:=``); :mod:`degwec_system.launch_plan` turns them into the same node
 parameters as ``degwec run`` and checks them before anything starts.  Each node reads its
 parameter file ``share/<package>/config/<node>.yaml`` (``<node>_params:=FILE`` for another)
 and then the parameters the arguments give (written to ``<launch log dir>/degwec/``), which
-override the file.  ``wave``, ``mpc`` and ``weight_ctrl`` are started again when they die
+override the file.  ``wave``, ``mpc``, ``weight_ctrl`` and ``estimator`` are started again
+when they die
 (after ``respawn_delay``; the supervisor resumes from its ``state_file``); the launch ends
 when the plant has finished the scenario and exited, and every node is then stopped.
 
@@ -55,6 +59,9 @@ NODES = (
     ("mpc", "degwec_mpc", "degwec-mpc"),
     ("weight_ctrl", "degwec_weight_ctrl", "degwec-weight-ctrl"),
 )
+#: the optional estimator (estimator:=kf); parameters in
+#: share/degwec_estimator/config/estimator.yaml
+ESTIMATOR = ("estimator", "degwec_estimator", "degwec-estimator")
 #: the optional recorder (its parameters are given here; its shipped file is not loaded)
 RECORDER = ("recorder", "degwec_bag", "degwec-recorder")
 #: the node that publishes /clock and ends the launch when it exits
@@ -73,7 +80,7 @@ def generate_launch_description() -> LaunchDescription:
             description += f" ({' | '.join(argument.choices)})"
         actions.append(DeclareLaunchArgument(
             argument.name, default_value=default_text(argument), description=description))
-    for name, package, _ in NODES:
+    for name, package, _ in NODES + (ESTIMATOR,):
         actions.append(DeclareLaunchArgument(
             f"{name}_params",
             default_value=PathJoinSubstitution(
@@ -90,7 +97,9 @@ def start_nodes(context):
     plan = launch_plan(values, run_dir=run_dir)  # a ValueError names the bad argument
     files = write_parameter_files(plan.parameters, run_dir / "degwec")
     nodes = {}
-    for name, package, executable in NODES + ((RECORDER,) if plan.recording else ()):
+    optional = ((ESTIMATOR,) if ESTIMATOR[0] in plan.parameters else ()) \
+        + ((RECORDER,) if plan.recording else ())
+    for name, package, executable in NODES + optional:
         own_file = [] if name == RECORDER[0] else [LaunchConfiguration(f"{name}_params")]
         respawn = name in RESPAWN
         nodes[name] = Node(

@@ -19,6 +19,10 @@
     t0: 0.0
     # model parameter YAML (empty = packaged parameters) (string, read-only)
     params_file: ''
+    # where the initial state of each solve comes from: plant/state (the plant's full state) or
+    # estimator/state (the estimator's; an estimate that is not valid gets the fallback plan)
+    # (string, one of plant/state, estimator/state, read-only)
+    state_topic: plant/state
     # solve only once the weights stamped t_k arrived (lockstep with the supervisor); false: use
     # the latest weights (bool, live)
     wait_for_weights: true

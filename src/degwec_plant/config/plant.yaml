@@ -24,6 +24,25 @@
     params_file: ''
     # [theta, delta, z1, z2, z3]; [0.0] = packaged default (double[], read-only)
     initial_state: [0.0]
+    # model parameters of the plant that differ from the controller's, as name=factor,... (e.g.
+    # capacitance_C0=1.1); empty = none (string, read-only)
+    plant_params: ''
+    # publish what the sensors measure on plant/measurements (angle, velocity, applied input at
+    # sensor_rate_hz) for an estimator (bool, read-only)
+    sensors: false
+    # sampling rate of the sensors [Hz] (a whole number of samples per step) (double,
+    # 0.001 .. 100000, read-only)
+    sensor_rate_hz: 20.0
+    # standard deviation of the angle sensor's noise [deg] (double, >= 0, read-only)
+    angle_noise_deg: 0.01
+    # standard deviation of the velocity sensor's noise [deg/s]; negative = no velocity sensor
+    # (double, read-only)
+    velocity_noise_deg_s: 0.05
+    # seed of the sensor noise (integer, >= 0, read-only)
+    sensor_seed: 0
+    # subscribers of plant/measurements to wait for before the first step (the estimator) (integer,
+    # 0 .. 100, read-only)
+    min_measurements_subscribers: 0
     # CSV of recorded excitation (time + torque columns); empty = Bretschneider generator (string,
     # read-only)
     wave_record: ''

@@ -55,6 +55,10 @@
     # either way.  Not with forecast ar: a causal forecast of t_(k+1) needs d(t_(k+1)), so the
     # state of t_k is answered with the forecast of t_k only (bool, read-only)
     publish_ahead: true
+    # the instants to answer: plant/state (the plant's) or estimator/state (the estimator's; the ar
+    # forecast then fits on the estimated excitation) (string, one of plant/state, estimator/state,
+    # read-only)
+    state_topic: plant/state
     # publish wave/status every this many instants (integer, >= 1, live)
     status_every: 20
     # answer instants only once wave/forecast has this many matched subscribers (the MPC, a

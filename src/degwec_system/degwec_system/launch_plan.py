@@ -207,6 +207,9 @@ class LaunchPlan:
         weights = (f"adaptive weights from index {s.index} ({s.supervisor} supervisor)"
                    if s.adaptive
                    else f"fixed index {s.index}" if s.index else f"fixed w2 = {s.w2:g}")
+        if s.estimator != "none":
+            weights += (f", from measurements ({s.estimator_config.label()}; sensors "
+                        f"{s.sensor_config.label()})")
         text = (f"{s.duration_s:g} s of {s.wave.label}, {weights}, "
                 f"{f'real time x{factor:g}' if factor > 0 else 'lockstep'}, "
                 f"supervisor state {self.state_file}")

@@ -21,11 +21,11 @@ from degwec_system.scenario import Scenario
 
 __all__ = ["RunOptions", "check_run", "RESPAWNED", "SUPERVISOR_STATE_FILE", "node_parameters",
            "node_commands", "solve_time_limit", "STATUS_EVERY", "PEER_TOPICS", "NODE_MODULES",
-           "peer_topic"]
+           "peer_topic", "ESTIMATOR_TOPICS", "peer_topics"]
 
 #: Status interval [steps] of the wave node and the supervisor in a run (they report at
 #: least at every multiple of it; the runner waits for the last one before it stops).
-STATUS_EVERY = {"wave": 20, "weight_ctrl": 20}
+STATUS_EVERY = {"wave": 20, "weight_ctrl": 20, "estimator": 20}
 
 #: Topics whose publishers must be visible (and, with a bag, subscribed by the recorder)
 #: before the plant starts: every topic of the non-plant nodes, so that the recording misses
@@ -33,6 +33,8 @@ STATUS_EVERY = {"wave": 20, "weight_ctrl": 20}
 PEER_TOPICS = ("mpc/status", "weight_ctrl/status", "wave/status", "mpc/plan",
                "mpc/prediction", "wave/forecast", "wave/excitation", "weight_ctrl/weights",
                "weight_ctrl/index")
+#: The estimator's topics, among the peer topics when it runs.
+ESTIMATOR_TOPICS = ("estimator/status", "estimator/state", "estimator/excitation")
 
 #: Python module of each node process (``python -m MODULE``).
 NODE_MODULES = {
@@ -40,13 +42,16 @@ NODE_MODULES = {
     "wave": "degwec_plant.nodes.wave_node",
     "mpc": "degwec_mpc.nodes.mpc_node",
     "weight_ctrl": "degwec_weight_ctrl.nodes.weight_ctrl_node",
+    "estimator": "degwec_estimator.nodes.estimator_node",
     "recorder": "degwec_bag.nodes.recorder_node",
 }
 
 
 #: Nodes that ``degwec run`` and the launch file start again when they die (the plant is the
-#: clock; the recorder's death is reported as ``recorder_error`` and the loop goes on).
-RESPAWNED = ("wave", "mpc", "weight_ctrl")
+#: clock; the recorder's death is reported as ``recorder_error`` and the loop goes on).  A
+#: restarted estimator starts its filter again from the last period's samples (the plant
+#: republishes them to a new reader).
+RESPAWNED = ("wave", "mpc", "weight_ctrl", "estimator")
 
 #: Name of the supervisor's state file: in the run's log directory for ``degwec run``
 #: (removed at the start of a run, so that only a restart within the run restores it), in
@@ -107,6 +112,20 @@ def peer_topic(prefix: str, name: str) -> str:
     return f"{ns}/{name}"
 
 
+def peer_topics(scenario: Scenario) -> tuple[str, ...]:
+    """:data:`PEER_TOPICS`, and :data:`ESTIMATOR_TOPICS` when the scenario has an estimator."""
+    return PEER_TOPICS + (ESTIMATOR_TOPICS if scenario.estimator != "none" else ())
+
+
+def _sensor_parameters(scenario: Scenario) -> dict[str, object]:
+    """The sensors of the scenario as the plant and the estimator take them (no velocity
+    sensor: a negative noise)."""
+    noise = scenario.velocity_noise_deg_s
+    return {"sensor_rate_hz": float(scenario.sensor_rate_hz),
+            "angle_noise_deg": float(scenario.angle_noise_deg),
+            "velocity_noise_deg_s": -1.0 if noise is None else float(noise)}
+
+
 def solve_time_limit(options: RunOptions) -> dict[str, float]:
     """The ``solve_time_limit_s`` parameter of the MPC ({} = the node's default)."""
     limit = options.solve_time_limit_s
@@ -139,18 +158,31 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
            "t0": float(scenario.t0)}
     recording = 1 if options.bag else 0
     monitor = 1 if monitored else 0
+    estimated = scenario.estimator != "none"
+    # with an estimator the MPC reads the estimate, and so does the wave node for the
+    # causal forecast (it fits on the estimated excitation); the others read the truth
+    ar_estimated = estimated and wave.forecast == "ar"
+    state_readers = (0 if estimated else 1) + (0 if ar_estimated else 1)
+    sensors = {"sensors": True, **_sensor_parameters(scenario),
+               "sensor_seed": scenario.sensor_config.seed,
+               "min_measurements_subscribers": 1 + recording} if estimated else {}
+    plant_params = {"plant_params": ",".join(f"{name}={factor!r}" for name, factor
+                                             in scenario.plant_params)} \
+        if scenario.plant_params else {}
     params: dict[str, dict[str, object]] = {
         "plant": {
             "topic_prefix": prefix, "step_s": scenario.step_s,
             "duration_s": float(scenario.duration_s), "plant_mode": scenario.plant,
-            "substeps": scenario.substeps, **sea,
+            "substeps": scenario.substeps, **sea, **plant_params, **sensors,
             "time_mode": "realtime" if options.realtime_factor > 0 else "lockstep",
             "realtime_factor": float(options.realtime_factor or 1.0),
             "plan_timeout_s": float(options.plan_timeout_s),
             # Start only when every reader is matched, so nothing of step 0 is lost:
-            # wave + mpc (+ monitor, + recorder) on the state, weight_ctrl (+ monitor,
-            # + recorder) on the costs, wave + mpc + weight_ctrl (use_sim_time) on /clock.
-            "min_state_subscribers": 2 + monitor + recording,
+            # wave + mpc (+ monitor, + recorder) on the state (with an estimator the MPC,
+            # and with the ar forecast the wave node, read the estimate instead; the
+            # estimator then reads the measurements), weight_ctrl (+ monitor, + recorder)
+            # on the costs, wave + mpc + weight_ctrl (use_sim_time) on /clock.
+            "min_state_subscribers": state_readers + monitor + recording,
             "min_costs_subscribers": 1 + monitor + recording,
             "min_clock_subscribers": 3 + recording,
             "min_status_subscribers": monitor + recording,
@@ -163,6 +195,7 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
             "horizon_s": float(scenario.horizon_s), **sea,
             "forecast": wave.forecast, "forecast_error": float(wave.forecast_error),
             "forecast_seed": wave.forecast_seed,
+            **({"state_topic": "estimator/state"} if ar_estimated else {}),
             **({"ar_order": wave.ar_order, "ar_window_s": float(wave.ar_window_s),
                 "ar_fit_interval_s": float(wave.ar_fit_interval_s),
                 "ar_refit_interval_s": float(wave.ar_refit_interval_s),
@@ -173,6 +206,7 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
         "mpc": {
             "topic_prefix": prefix, "horizon_s": float(scenario.horizon_s),
             "step_s": scenario.step_s, "t0": float(scenario.t0),
+            **({"state_topic": "estimator/state"} if estimated else {}),
             "wait_for_weights": options.realtime_factor <= 0,
             **solve_time_limit(options),
             "min_plan_subscribers": 1 + recording,
@@ -189,10 +223,18 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
             **({"state_file": options.supervisor_state_file}
                if options.supervisor_state_file else {})},
     }
+    if estimated:
+        # readers of the estimate it waits for: the MPC (+ the wave node with the ar
+        # forecast, + monitor, + recorder)
+        params["estimator"] = {
+            "topic_prefix": prefix, "step_s": scenario.step_s, "t0": float(scenario.t0),
+            "model": scenario.estimator_model, **_sensor_parameters(scenario),
+            "status_every": STATUS_EVERY["estimator"],
+            "min_state_subscribers": 1 + int(ar_estimated) + monitor + recording}
     if options.bag:
         params["recorder"] = {
             "bag_path": options.bag, "namespace": prefix, "use_sim_time": True,
-            "expected_topics": [peer_topic(prefix, name) for name in PEER_TOPICS]}
+            "expected_topics": [peer_topic(prefix, name) for name in peer_topics(scenario)]}
         if options.namespace:
             # The run's clock is NAMESPACE/clock, under the recorded prefix; a global /clock
             # in the domain belongs to someone else.

@@ -42,7 +42,6 @@ from pathlib import Path
 from typing import Callable
 
 from degwec_system.node_params import (
-    PEER_TOPICS,
     RESPAWNED,
     STATUS_EVERY,
     SUPERVISOR_STATE_FILE,
@@ -50,6 +49,7 @@ from degwec_system.node_params import (
     check_run,
     node_commands,
     peer_topic,
+    peer_topics,
 )
 from degwec_system.ros_env import (
     PROFILE_VARIABLES,
@@ -63,7 +63,7 @@ from degwec_system.summary import RunOutcome, run_summary
 
 __all__ = ["SystemRun", "run_system", "RunError"]
 
-STOP_ORDER = ("plant", "wave", "mpc", "weight_ctrl", "recorder")
+STOP_ORDER = ("plant", "wave", "estimator", "mpc", "weight_ctrl", "recorder")
 
 #: Wall time after which the release of the plant is requested again [s].
 RELEASE_RETRY_S = 1.0
@@ -311,7 +311,8 @@ class _Run:
                            signal_handler_options=SignalHandlerOptions.NO)
                 monitor = RunMonitor(options.topic_prefix, scenario.t0, scenario.step_s,
                                      expect_recorder=bool(options.bag), context=context,
-                                     namespace=options.namespace)
+                                     namespace=options.namespace,
+                                     estimation=scenario.estimator != "none")
             finally:
                 for name, value in saved.items():
                     if value is None:
@@ -321,7 +322,8 @@ class _Run:
             executor = make_executor(context)
             executor.add_node(monitor)
             try:
-                self.error = _wait_for_peers(monitor, executor, system, options, self.stop)
+                self.error = _wait_for_peers(monitor, executor, system, options, self.stop,
+                                             peer_topics(scenario))
                 if not self.error and not self.stop.is_set():
                     self.error = _release_plant(monitor, executor, system, options,
                                                 self.stop)
@@ -471,11 +473,11 @@ def _died_during_startup(system: SystemRun) -> str:
 
 
 def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions,
-                    stop: threading.Event) -> str:
+                    stop: threading.Event, names) -> str:
     """Spin until the other nodes' topics are discovered and their start-up statuses have
     reached the monitor (so their publishers have matched it); an error text or ""."""
     deadline = time.monotonic() + options.startup_timeout_s
-    topics = [peer_topic(options.topic_prefix, name) for name in PEER_TOPICS]
+    topics = [peer_topic(options.topic_prefix, name) for name in names]
     while time.monotonic() < deadline and not stop.is_set():
         executor.spin_once(timeout_sec=0.05)
         died = _died_during_startup(system)
@@ -541,5 +543,6 @@ def _final_statuses_in(monitor, n: int) -> bool:
     if not monitor.plant_finished:  # the plant's final figures
         return False
     return all(monitor.status_step.get(node, -1) >= n - n % every
-               for node, every in STATUS_EVERY.items())
+               for node, every in STATUS_EVERY.items()
+               if node != "estimator" or monitor.estimation)
 

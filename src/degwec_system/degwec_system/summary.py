@@ -6,7 +6,10 @@ plus those of a run of node processes: the mode, the error and the recorder's, t
 ``restarts`` and ``restart_events`` (node, exit code, step of the death, step of the restart),
 ``outage_steps`` (steps without a plan in time), ``nodes`` (the counters of every node over
 the run, :data:`NODE_COUNTERS`) and ``node_processes`` (those of each process of a restarted
-node).
+node).  With an estimator it has the ``estimation`` block of ``degwec simulate`` too
+(:func:`estimation_summary`): the estimates the monitor received scored against the plant's
+true state and the scenario's sea, the counters and the cost per period from the estimator's
+status.
 
 Public API
 ----------
@@ -18,6 +21,8 @@ node_figures(node_status, previous) -> (totals, by_process)
     The counters of every node, summed over its processes.
 wave_skill(values) -> dict
     The forecast skill per lead band of the wave node's status (``forecast_skill``).
+estimation_summary(scenario, monitor) -> dict
+    The ``estimation`` block of a run with an estimator.
 print_run_figures(summary, stream=None)
     The per-node figures and the restarts, as ``degwec run`` prints them after the summary.
 """
@@ -28,12 +33,17 @@ import dataclasses
 import math
 import sys
 
+import numpy as np
+
+from degwec_estimator.scoring import EstimationScore
+from degwec_plant.params import N_STATE, default_params
+from degwec_plant.wave_spec import make_wave_source
 from degwec_system.closed_loop import summarize
 from degwec_system.node_params import RunOptions
 from degwec_system.scenario import Scenario
 
 __all__ = ["RunOutcome", "run_summary", "node_figures", "print_run_figures",
-           "NODE_COUNTERS", "CARRIED_OVER", "wave_skill"]
+           "NODE_COUNTERS", "CARRIED_OVER", "wave_skill", "estimation_summary"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,9 +116,57 @@ def run_summary(scenario: Scenario, options: RunOptions, monitor,
             "node_processes": by_process,
             "wave": scenario.wave.label,
             "forecast_skill": wave_skill(monitor.node_status.get("wave", {})),
+            **({"estimation": estimation_summary(scenario, monitor, len(rows))}
+               if scenario.estimator != "none" else {}),
         })
     summary["rows"] = rows
     return summary
+
+
+def estimation_summary(scenario: Scenario, monitor, n_steps: int | None = None) -> dict:
+    """The ``estimation`` block of a run with an estimator, as the offline loop's
+    (:class:`~degwec_system.closed_loop.Estimation`): the excitation estimates of every
+    period against the sea's excitation at their sample times, the state estimate of every
+    instant after the start against the plant's state, the estimator's counters and its cost
+    per period (``cost_ms``, from its status: the median, p95 and maximum over its last
+    process).  ``n_steps``: the periods to score (default: every completed one)."""
+    n = monitor.completed_steps() if n_steps is None else int(n_steps)
+    score = EstimationScore(scenario.t0)
+    source = make_wave_source(scenario.wave, default_params())
+    h = scenario.step_s / scenario.sensor_config.samples_per_step(scenario.step_s)
+    for k in range(n):
+        entry = monitor.excitation.get(k)
+        if entry is not None:
+            offsets, d_hat, _std = entry
+            # the sample times as the estimator has them (the stamps are rounded to 1 ns)
+            t = scenario.t0 + k * scenario.step_s + h * np.rint(offsets / h)
+            score.add_excitation(t, d_hat, np.asarray(source.excitation(t), dtype=float))
+    for k in range(1, n + 1):
+        estimate, end = monitor.estimates.get(k), monitor.steps.get(k)
+        if estimate is None or end is None or end.state is None:
+            continue
+        values = estimate[0]
+        score.add_state(scenario.t0 + k * scenario.step_s, np.array(values[:N_STATE]),
+                        np.array(end.state[:N_STATE]), values[-1] == 1.0, 0.0)
+    status = monitor.node_status.get("estimator", {})
+    plant = monitor.node_status.get("plant", {})
+    counters = {"samples": _number(status.get("samples", "0")),
+                "missing": _number(status.get("missing_samples", "0")),
+                "restarts": _number(status.get("restarts", "0")),
+                "updates": _number(status.get("updates", "0")),
+                "dropped": _number(plant.get("samples_dropped", "0"))}
+    out = score.summary(counters)
+    costs = {key: _number(status.get(f"cost_ms_{key}", "nan"))
+             for key in ("median", "p95", "max")}
+    out["cost_ms"] = costs if all(isinstance(v, float) and math.isfinite(v)
+                                  for v in costs.values()) else None
+    out["estimator"] = scenario.estimator_config.label()
+    out["sensors"] = scenario.sensor_config.label()
+    last = status.get("last_restart", "none")
+    if last and last != "none":
+        out["last_restart"] = last
+    out["estimates_received"] = len(monitor.estimates)
+    return out
 
 
 def wave_skill(values: dict[str, str]) -> dict[str, float | None]:
@@ -136,14 +194,21 @@ def _final_with_storage(monitor, fallback: float) -> float:
 NODE_COUNTERS = {
     "plant": ("steps", "messages_published", "plans_received", "plans_used", "plans_late",
               "plans_malformed", "safe_input_steps", "deadline_misses", "state_resends",
-              "costs_resends", "pauses"),
+              "costs_resends", "pauses", "measurements_published", "samples_dropped",
+              "measurements_resends"),
     "mpc": ("solves", "failures", "fallbacks", "plans_published", "dropped_states",
             "dropped_forecasts", "dropped_weights", "repeated_states", "stale_weight_solves",
-            "time_limit_hits"),
+            "time_limit_hits", "estimate_invalid"),
     "weight_ctrl": ("index", "evaluations", "changes", "dropped_messages"),
     "wave": ("forecasts_published", "excitations_published", "states_received",
              "states_dropped", "out_of_record", "forecasts_scored"),
+    "estimator": ("periods", "messages_received", "dropped_messages", "dropped_old",
+                  "missing_periods", "estimates_published", "restarts"),
 }
+
+#: Nodes that run only in some runs (the estimator: with ``--estimator kf``); their figures
+#: are in the summary when they ran.
+OPTIONAL_NODES = ("estimator",)
 
 #: Figures a restarted node carries over itself (the supervisor restores them from its state
 #: file): the last process's value is the run's, not the sum over the processes.
@@ -163,6 +228,8 @@ def node_figures(node_status: dict[str, dict[str, str]],
     totals: dict[str, dict] = {}
     by_process: dict[str, list[dict]] = {}
     for node, keys in NODE_COUNTERS.items():
+        if node in OPTIONAL_NODES and node not in node_status and node not in previous:
+            continue  # not part of this run
         processes = [*previous.get(node, []), node_status.get(node, {})]
         figures = [{k: _number(values[k]) for k in keys if k in values}
                    for values in processes]
