@@ -226,3 +226,50 @@ def test_ctrl_c_stops_every_process_and_still_writes_the_summary(tmp_path):
     while _processes_with(tag) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert _processes_with(tag) == []
+
+
+def test_degwec_run_from_measurements_matches_simulate(tmp_path):
+    # 90 s from the sensors through the estimator node, with a plant whose DEG capacitance
+    # differs from the controller's model: the MPC holds its fallback plan while the
+    # estimate settles (5 s), then solves from the estimate; the last 30 s are scored.
+    run, sim, run_trace, sim_trace = _run_and_simulate(
+        tmp_path, f"/e2e_kf_{os.getpid()}",
+        ["--wave-record", str(EXCERPT), "--wave-column", "seed_4_Nm", "--horizon", "10",
+         "--duration", "90", "--estimator", "kf", "--plant-param", "capacitance_C0=1.1",
+         "--quiet"])
+    assert run["complete"] and run["mpc_steps"] == 180
+    for key in ("J1_MJ", "J1_with_storage_MJ", "J2"):
+        assert run[key] == sim[key], key
+    assert len(run_trace) == 181 and run_trace == sim_trace
+    status = sim_trace[0].index("solver_status")
+    assert {row[status] for row in sim_trace[1:11]} == {"Estimate_Invalid"}
+    estimation, offline = run["estimation"], sim["estimation"]
+    for key in ("excitation_nrmse", "theta_rmse_rad", "delta_rmse_rad_s"):
+        assert estimation[key] == pytest.approx(offline[key], rel=1e-6), key
+    assert estimation["z_nrmse"] == pytest.approx(offline["z_nrmse"], rel=1e-6)
+    for key in ("invalid_steps", "samples", "missing", "restarts", "updates", "dropped"):
+        assert estimation[key] == offline[key], key
+    assert set(estimation["cost_ms"]) == {"median", "p95", "max"}
+    figures = run["nodes"]
+    assert figures["estimator"]["periods"] == 180
+    assert figures["estimator"]["dropped_messages"] == 0
+    assert figures["mpc"]["estimate_invalid"] == 10
+    assert set(run["exit_codes"]) == {"plant", "wave", "mpc", "weight_ctrl", "estimator"}
+
+
+def test_degwec_run_from_measurements_with_the_causal_forecast_matches_simulate(tmp_path):
+    # 150 s: the AR model fits on the estimated excitation from 90 s on; the wave node
+    # answers the estimator's instants.
+    run, sim, run_trace, sim_trace = _run_and_simulate(
+        tmp_path, f"/e2e_kf_ar_{os.getpid()}",
+        ["--wave-record", str(EXCERPT), "--wave-column", "seed_4_Nm", "--horizon", "10",
+         "--duration", "150", "--estimator", "kf", "--forecast", "ar", "--velocity-noise",
+         "off", "--quiet"])
+    assert run["complete"] and run["mpc_steps"] == 300
+    assert run["scenario"]["wave"]["forecast"] == "ar"
+    for key in ("J1_MJ", "J1_with_storage_MJ", "J2"):
+        assert run[key] == sim[key], key
+    assert len(run_trace) == 301 and run_trace == sim_trace
+    assert run["estimation"]["excitation_nrmse"] == \
+        pytest.approx(sim["estimation"]["excitation_nrmse"], rel=1e-6)
+    assert run["nodes"]["wave"]["states_received"] >= 300
