@@ -48,7 +48,9 @@ EXPECTED_NODES = {
 }
 RECORDER = ("recorder", "degwec_bag", "degwec-recorder")
 CLOCK_SOURCE = "plant"  # publishes /clock, never on sim time itself; its exit ends the launch
-RESPAWN = {"wave", "mpc", "weight_ctrl"}
+RESPAWN = {"wave", "mpc", "weight_ctrl", "estimator"}
+#: the optional estimator (estimator:=kf)
+ESTIMATOR = ("estimator", "degwec_estimator", "degwec-estimator")
 #: arguments the launch file had before the scenario arguments; they keep working
 EARLIER_ARGUMENTS = {"topic_prefix", "use_sim_time", "record", "bag_path"}
 
@@ -159,7 +161,8 @@ def test_every_scenario_option_of_degwec_run_is_a_launch_argument_with_its_defau
     defaults = _run_parser().parse_args([])
     # Left out, degwec run's --realtime means lockstep and --topic-prefix /degwec; a launch
     # argument always has a value: realtime:=0 and topic_prefix:=/degwec say the same.
-    spelled_out = {"realtime": 0.0, "topic_prefix": "/degwec"}
+    # plant_param:= (empty) says what no --plant-param says: no factors
+    spelled_out = {"realtime": 0.0, "topic_prefix": "/degwec", "plant_param": ()}
     for dest, argument in by_dest.items():
         assert argument.name == dest  # --wave-record -> wave_record:=
         value = launch_args.parse_value(argument, launch_args.default_text(argument))
@@ -213,6 +216,14 @@ EQUIVALENT = {
         ["--forecast", "ar", "--ar-order", "24", "--ar-window", "120", "--ar-fit-interval",
          "1", "--ar-refit-interval", "10", "--ar-ridge", "1e-8", "--wave-record", RECORD,
          "--wave-column", "seed_1_Nm", "--duration", "200"]),
+    "from measurements": (
+        {"estimator": "kf", "estimator_model": "rw", "sensor_rate": "10", "angle_noise": "0.02",
+         "velocity_noise": "off", "plant_param": "capacitance_C0=1.1,inertia=0.95",
+         "forecast": "ar", "duration": "120"},
+        ["--estimator", "kf", "--estimator-model", "rw", "--sensor-rate", "10",
+         "--angle-noise", "0.02", "--velocity-noise", "off", "--plant-param",
+         "capacitance_C0=1.1", "--plant-param", "inertia=0.95", "--forecast", "ar",
+         "--duration", "120"]),
     "scheduled sea": (
         {"sea_schedule": SEA_SCHEDULE, "seed": "4", "duration": "120"},
         ["--sea-schedule", SEA_SCHEDULE, "--seed", "4", "--duration", "120"]),
@@ -234,7 +245,8 @@ def test_launch_gives_each_node_the_parameters_of_degwec_run(case, tmp_path):
     assert plan.parameters == _expected_from_degwec_run(argv, plan)
     assert plan.recording == ("--bag" in argv)
     assert set(plan.parameters) == set(EXPECTED_NODES) | ({"recorder"} if plan.recording
-                                                          else set())
+                                                          else set()) \
+        | ({"estimator"} if "--estimator" in argv else set())
 
 
 def test_the_launch_differs_from_degwec_run_only_by_the_monitor_and_the_documented_keys(
@@ -456,7 +468,8 @@ def test_launch_description_actions(record, tmp_path, monkeypatch):
 
     module, description = _load_description()
     arguments = {e.name: e for e in description.entities if isinstance(e, DeclareLaunchArgument)}
-    assert set(arguments) == {a.name for a in ARGUMENTS} | {f"{n}_params" for n in EXPECTED_NODES}
+    assert set(arguments) == {a.name for a in ARGUMENTS} | \
+        {f"{n}_params" for n in [*EXPECTED_NODES, ESTIMATOR[0]]}
     (opaque,) = [e for e in description.entities if isinstance(e, OpaqueFunction)]
 
     # Argument defaults, except the parameter files: those look the packages up in the ament

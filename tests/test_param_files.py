@@ -16,6 +16,7 @@ from rclpy.parameter import Parameter
 
 from degwec_bag.nodes.recorder_node import RecorderNode
 from degwec_bag.nodes.replay_node import BagPlayer
+from degwec_estimator.nodes.estimator_node import EstimatorNode
 from degwec_mpc.nodes.mpc_node import MpcNode
 from degwec_plant.nodes.plant_node import PlantNode
 from degwec_plant.nodes.wave_node import WaveNode
@@ -29,10 +30,12 @@ tables = sys.modules.setdefault("param_tables", importlib.util.module_from_spec(
 _spec.loader.exec_module(tables)
 
 NODE_CLASSES = {"plant": PlantNode, "wave": WaveNode, "mpc": MpcNode,
-                "weight_ctrl": WeightCtrlNode, "recorder": RecorderNode, "replay": BagPlayer}
+                "estimator": EstimatorNode, "weight_ctrl": WeightCtrlNode,
+                "recorder": RecorderNode, "replay": BagPlayer}
 #: per node: a parameter and a value other than its default, to see that the file is read
 CHANGED = {"plant": ("plan_timeout_s", 7.5), "wave": ("status_every", 3),
-           "mpc": ("default_w2", 0.25), "weight_ctrl": ("c_d", 0.5),
+           "mpc": ("default_w2", 0.25), "estimator": ("status_every", 7),
+           "weight_ctrl": ("c_d", 0.5),
            "recorder": ("qos_depth", 10), "replay": ("rate", 4.0)}
 
 
