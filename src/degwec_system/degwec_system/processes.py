@@ -1,22 +1,23 @@
 """``degwec run``: the whole ROS 2 system as separate processes, like a launch file would.
 
-The runner starts ``wave``, ``plant``, ``mpc``, ``weight_ctrl`` (and with a bag the recorder)
-as child processes with parameters derived from one :class:`~degwec_system.scenario.Scenario`,
-spins a :class:`~degwec_system.monitor.RunMonitor` in its own process, waits for the
-plant to report that the scenario has ended, stops everything cleanly and returns the summary
+The runner starts ``wave``, ``plant``, ``mpc``, ``weight_ctrl`` (with an estimator
+``estimator``, and with a bag the recorder) as child processes with parameters derived from
+one :class:`~degwec_system.scenario.Scenario`, spins a
+:class:`~degwec_system.monitor.RunMonitor` in its own process, waits for the plant to report
+that the scenario has ended, stops everything cleanly and returns the summary
 (:mod:`.summary`: the same keys as ``degwec simulate`` plus per-node figures).  The node
 parameters and command lines come from :mod:`.node_params`.
 
-Supervision, like a launch file with respawn: a wave node, MPC or supervisor process that
-dies after the start is started again after ``respawn_delay_s`` (at most ``max_restarts``
-times per node; its log goes on in the same file); the plant is the clock, and its death ends
-the run with an error and the summary of what was gathered.  A restarted supervisor resumes
-from its state file in the run's log directory.  The summary counts the restarts per node
-and the steps without a plan in time (``outage_steps``); a node's counters are summed over
-its processes.  ``respawn=False`` keeps the fail-fast behaviour: any death ends the run.
-A node that dies during the start-up always ends the run (a restart would not mend a bad
-configuration).  The plant's ``hold``/``pause_at_step`` pause the loop at a known step; the
-stall watchdog does not count a paused plant.
+Supervision, like a launch file with respawn: a wave node, MPC, estimator or supervisor
+process that dies after the start is started again after ``respawn_delay_s`` (at most
+``max_restarts`` times per node; its log goes on in the same file); the plant is the clock,
+and its death ends the run with an error and the summary of what was gathered.  A restarted
+supervisor resumes from its state file in the run's log directory.  The summary counts the
+restarts per node and the steps without a plan in time (``outage_steps``); a node's counters
+are summed over its processes.  ``respawn=False`` keeps the fail-fast behaviour: any death
+ends the run.  A node that dies during the start-up always ends the run (a restart would not
+mend a bad configuration).  The plant's ``hold``/``pause_at_step`` pause the loop at a known
+step; the stall watchdog does not count a paused plant.
 
 Process hygiene: every child runs in its own process group and is asked to die with the
 runner (``PR_SET_PDEATHSIG`` on Linux); on any exit path (end of scenario, Ctrl-C, SIGTERM,
