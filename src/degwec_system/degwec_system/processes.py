@@ -1,22 +1,23 @@
 """``degwec run``: the whole ROS 2 system as separate processes, like a launch file would.
 
-The runner starts ``wave``, ``plant``, ``mpc``, ``weight_ctrl`` (and with a bag the recorder)
-as child processes with parameters derived from one :class:`~degwec_system.scenario.Scenario`,
-spins a :class:`~degwec_system.monitor.RunMonitor` in its own process, waits for the
-plant to report that the scenario has ended, stops everything cleanly and returns the summary
+The runner starts ``wave``, ``plant``, ``mpc``, ``weight_ctrl`` (with an estimator
+``estimator``, and with a bag the recorder) as child processes with parameters derived from
+one :class:`~degwec_system.scenario.Scenario`, spins a
+:class:`~degwec_system.monitor.RunMonitor` in its own process, waits for the plant to report
+that the scenario has ended, stops everything cleanly and returns the summary
 (:mod:`.summary`: the same keys as ``degwec simulate`` plus per-node figures).  The node
 parameters and command lines come from :mod:`.node_params`.
 
-Supervision, like a launch file with respawn: a wave node, MPC or supervisor process that
-dies after the start is started again after ``respawn_delay_s`` (at most ``max_restarts``
-times per node; its log goes on in the same file); the plant is the clock, and its death ends
-the run with an error and the summary of what was gathered.  A restarted supervisor resumes
-from its state file in the run's log directory.  The summary counts the restarts per node
-and the steps without a plan in time (``outage_steps``); a node's counters are summed over
-its processes.  ``respawn=False`` keeps the fail-fast behaviour: any death ends the run.
-A node that dies during the start-up always ends the run (a restart would not mend a bad
-configuration).  The plant's ``hold``/``pause_at_step`` pause the loop at a known step; the
-stall watchdog does not count a paused plant.
+Supervision, like a launch file with respawn: a wave node, MPC, estimator or supervisor
+process that dies after the start is started again after ``respawn_delay_s`` (at most
+``max_restarts`` times per node; its log goes on in the same file); the plant is the clock,
+and its death ends the run with an error and the summary of what was gathered.  A restarted
+supervisor resumes from its state file in the run's log directory.  The summary counts the
+restarts per node and the steps without a plan in time (``outage_steps``); a node's counters
+are summed over its processes.  ``respawn=False`` keeps the fail-fast behaviour: any death
+ends the run.  A node that dies during the start-up always ends the run (a restart would not
+mend a bad configuration).  The plant's ``hold``/``pause_at_step`` pause the loop at a known
+step; the stall watchdog does not count a paused plant.
 
 Process hygiene: every child runs in its own process group and is asked to die with the
 runner (``PR_SET_PDEATHSIG`` on Linux); on any exit path (end of scenario, Ctrl-C, SIGTERM,
@@ -42,7 +43,6 @@ from pathlib import Path
 from typing import Callable
 
 from degwec_system.node_params import (
-    PEER_TOPICS,
     RESPAWNED,
     STATUS_EVERY,
     SUPERVISOR_STATE_FILE,
@@ -50,6 +50,7 @@ from degwec_system.node_params import (
     check_run,
     node_commands,
     peer_topic,
+    peer_topics,
 )
 from degwec_system.ros_env import (
     PROFILE_VARIABLES,
@@ -63,7 +64,7 @@ from degwec_system.summary import RunOutcome, run_summary
 
 __all__ = ["SystemRun", "run_system", "RunError"]
 
-STOP_ORDER = ("plant", "wave", "mpc", "weight_ctrl", "recorder")
+STOP_ORDER = ("plant", "wave", "estimator", "mpc", "weight_ctrl", "recorder")
 
 #: Wall time after which the release of the plant is requested again [s].
 RELEASE_RETRY_S = 1.0
@@ -311,7 +312,8 @@ class _Run:
                            signal_handler_options=SignalHandlerOptions.NO)
                 monitor = RunMonitor(options.topic_prefix, scenario.t0, scenario.step_s,
                                      expect_recorder=bool(options.bag), context=context,
-                                     namespace=options.namespace)
+                                     namespace=options.namespace,
+                                     estimation=scenario.estimator != "none")
             finally:
                 for name, value in saved.items():
                     if value is None:
@@ -321,7 +323,8 @@ class _Run:
             executor = make_executor(context)
             executor.add_node(monitor)
             try:
-                self.error = _wait_for_peers(monitor, executor, system, options, self.stop)
+                self.error = _wait_for_peers(monitor, executor, system, options, self.stop,
+                                             peer_topics(scenario))
                 if not self.error and not self.stop.is_set():
                     self.error = _release_plant(monitor, executor, system, options,
                                                 self.stop)
@@ -471,11 +474,11 @@ def _died_during_startup(system: SystemRun) -> str:
 
 
 def _wait_for_peers(monitor, executor, system: SystemRun, options: RunOptions,
-                    stop: threading.Event) -> str:
+                    stop: threading.Event, names) -> str:
     """Spin until the other nodes' topics are discovered and their start-up statuses have
     reached the monitor (so their publishers have matched it); an error text or ""."""
     deadline = time.monotonic() + options.startup_timeout_s
-    topics = [peer_topic(options.topic_prefix, name) for name in PEER_TOPICS]
+    topics = [peer_topic(options.topic_prefix, name) for name in names]
     while time.monotonic() < deadline and not stop.is_set():
         executor.spin_once(timeout_sec=0.05)
         died = _died_during_startup(system)
@@ -541,5 +544,6 @@ def _final_statuses_in(monitor, n: int) -> bool:
     if not monitor.plant_finished:  # the plant's final figures
         return False
     return all(monitor.status_step.get(node, -1) >= n - n % every
-               for node, every in STATUS_EVERY.items())
+               for node, every in STATUS_EVERY.items()
+               if node != "estimator" or monitor.estimation)
 
