@@ -3,7 +3,7 @@
 and how well it estimates, in one offline closed loop per sensor set.
 
     python bench/bench_estimator.py                                  # generated sea, 300 s
-    python bench/bench_estimator.py --wave-record path/to/wave_records.csv --wave-column seed_1_Nm
+    python bench/bench_estimator.py --wave-record RECORDS/wave_records.csv --wave-column seed_1_Nm
 
 Both times are measured in the same loop, so their ratio holds on a busy machine; the
 figures are those of the summary's ``estimation`` block (see docs/performance.md).
@@ -11,10 +11,10 @@ figures are those of the summary's ``estimation`` block (see docs/performance.md
 
 from __future__ import annotations
 
-import _env  # noqa: F401  (says how to get into the project's environment)
-
 import argparse
 import sys
+
+import _env  # noqa: F401  (says how to get into the project's environment)
 
 from degwec_plant.wave_spec import WaveSpec
 from degwec_system.closed_loop import run_closed_loop

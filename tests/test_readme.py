@@ -174,7 +174,10 @@ def _commands(block: str) -> list[str]:
 
 
 def _degwec_argv(command: str) -> list[str] | None:
-    """``degwec ...`` (also ``.venv/bin/degwec``, after ``VAR=value``) -> its arguments."""
+    """``degwec ...`` (also ``.venv/bin/degwec``, after ``VAR=value``) -> its arguments; None
+    for any other line (an output line of a console block need not be shell syntax)."""
+    if not re.match(r"(?:[A-Z_]+=\S*\s+)*(?:\.venv/bin/)?degwec(?:\s|$)", command):
+        return None
     words = shlex.split(command)
     while words and re.fullmatch(r"[A-Z_]+=\S*", words[0]):
         words = words[1:]

@@ -175,7 +175,7 @@ class SensorModel:
 
     def measure_period(self, k: int, plant, u_start: float) -> list[Measurement]:
         """The measurements of period k of ``plant``, which has just integrated it with
-        ``samples = per_step`` (its :attr:`~degwec_plant.plant_sim.PlantSimulator.samples`)
+        ``samples = per_step`` (its ``samples``: the states at the sample times)
         and the input ramping from ``u_start`` to ``plant.u`` (first-order hold).  The
         sample at the period's end carries ``plant.u`` itself."""
         fractions = np.arange(1, self.per_step + 1) / self.per_step
