@@ -19,8 +19,10 @@ parameter file ``share/<package>/config/<node>.yaml`` (``<node>_params:=FILE`` f
 and then the parameters the arguments give (written to ``<launch log dir>/degwec/``), which
 override the file.  ``wave``, ``mpc``, ``weight_ctrl`` and ``estimator`` are started again
 when they die
-(after ``respawn_delay``; the supervisor resumes from its ``state_file``); the launch ends
-when the plant has finished the scenario and exited, and every node is then stopped.
+(after ``respawn_delay``, at most ``max_restarts`` times each; the supervisor resumes from its
+``state_file``).  The launch ends when the plant has finished the scenario and exited, when a
+node has used up its restarts, or on Ctrl-C; every node is then stopped, and the last line
+says which of these ended it.  The nodes get degwec run's quick-discovery Fast DDS profile.
 
 Without ``ros2 launch`` (pip/venv installs) the same system starts with ``degwec run``.
 """
@@ -36,7 +38,7 @@ from launch.actions import (
     OpaqueFunction,
     RegisterEventHandler,
 )
-from launch.event_handlers import OnProcessExit
+from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
@@ -45,9 +47,9 @@ from launch_ros.substitutions import FindPackageShare
 from degwec_system.launch_plan import (
     ARGUMENTS,
     RESPAWNED,
+    LaunchEnding,
     default_text,
     launch_plan,
-    shutdown_reason,
     write_parameter_files,
 )
 
@@ -91,7 +93,7 @@ def generate_launch_description() -> LaunchDescription:
 
 
 def start_nodes(context):
-    """The node actions and the end-of-run handler for the arguments' values."""
+    """The node actions and the end-of-run handlers for the arguments' values."""
     values = {a.name: LaunchConfiguration(a.name).perform(context) for a in ARGUMENTS}
     run_dir = Path(launch.logging.launch_config.log_dir)
     plan = launch_plan(values, run_dir=run_dir)  # a ValueError names the bad argument
@@ -104,18 +106,33 @@ def start_nodes(context):
         respawn = name in RESPAWN
         nodes[name] = Node(
             package=package, executable=executable, name=name, output="screen",
-            parameters=[*own_file, str(files[name])],
-            respawn=respawn, respawn_delay=plan.respawn_delay_s if respawn else None)
+            parameters=[*own_file, str(files[name])], additional_env=plan.environment,
+            respawn=respawn, respawn_delay=plan.respawn_delay_s if respawn else None,
+            # launch stops starting it again after max_restarts; ending() then ends the run
+            respawn_max_retries=plan.max_restarts if respawn else -1)
+    ending = LaunchEnding(nodes, respawning=[n for n in nodes if n in RESPAWN],
+                          max_restarts=plan.max_restarts, clock_source=CLOCK_SOURCE)
+    names = {id(action): name for name, action in nodes.items()}
+
+    def exited(event, context):
+        name = names[id(event.action)]
+        reason = ending.exited(name, event.returncode, context.is_shutdown)
+        actions = []
+        if reason is not None:
+            ending.shutdown(reason)
+            actions = [LogInfo(msg=f"degwec: {reason}: stopping the nodes"),
+                       EmitEvent(event=Shutdown(reason=reason))]
+        if context.is_shutdown and ending.done:
+            actions.append(LogInfo(msg=ending.last_line))
+        return actions
+
+    def shutting_down(event, context):
+        ending.shutdown(event.reason)
+
     return [
         LogInfo(msg=f"degwec: {plan.describe()}; parameters in {run_dir / 'degwec'}"),
         *nodes.values(),
-        RegisterEventHandler(OnProcessExit(target_action=nodes[CLOCK_SOURCE],
-                                           on_exit=end_of_run)),
+        *(RegisterEventHandler(OnProcessExit(target_action=node, on_exit=exited))
+          for node in nodes.values()),
+        RegisterEventHandler(OnShutdown(on_shutdown=shutting_down)),
     ]
-
-
-def end_of_run(event, context):
-    """The plant has exited: end the launch (every node is stopped, none respawned)."""
-    reason = shutdown_reason(event.returncode)
-    return [LogInfo(msg=f"degwec: {reason}: stopping the nodes"),
-            EmitEvent(event=Shutdown(reason=reason))]

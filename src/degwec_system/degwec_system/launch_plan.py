@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import math
+import os
 import re
 from pathlib import Path
 from typing import Mapping
@@ -44,11 +45,13 @@ from degwec_system.options import (
     run_options_from,
     scenario_from_options,
 )
+from degwec_system.ros_env import PROFILE_VARIABLES, discovery_profile
 from degwec_system.scenario import Scenario
 
 __all__ = ["Argument", "ARGUMENTS", "SCENARIO_ARGUMENTS", "SYSTEM_ARGUMENTS",
            "LaunchArgumentError", "LaunchPlan", "launch_plan", "parse_value", "default_text",
            "default_bag_path", "write_parameter_files", "shutdown_reason", "STATE_FILE_NAME",
+           "LaunchEnding", "discovery_environment",
            "RESPAWNED"]
 
 #: Default name of the supervisor's state file in the launch's own directory.
@@ -118,8 +121,10 @@ SYSTEM_ARGUMENTS = (
              default="false"),
     Argument("bag_path", "str", "bag directory of the recorder (a new one; default: "
              "degwec_<date-time>)", default=""),
-    Argument("respawn_delay", "float", "wall time before a dead wave, mpc or weight_ctrl "
-             "node is started again [s]", default="1.0"),
+    Argument("respawn_delay", "float", "wall time before a dead wave, mpc, weight_ctrl or "
+             "estimator node is started again [s]", default="1.0"),
+    _argument(_RUN["max_restarts"], description="restarts per node; one more death ends the "
+              "launch (as degwec run --max-restarts)"),
     Argument("state_file", "str", "the supervisor's state file (a respawned supervisor "
              "resumes from it); default: beside the bag (<bag_path>_weight_ctrl_state.json) "
              "when recording, else in the launch's log directory", default=""),
@@ -196,6 +201,12 @@ class LaunchPlan:
     respawn_delay_s: float
     state_file: str
     """The supervisor's state file."""
+    environment: dict[str, str] = dataclasses.field(default_factory=dict)
+    """Environment variables every node gets (the quick-discovery profile of degwec run)."""
+
+    @property
+    def max_restarts(self) -> int:
+        return self.options.max_restarts
 
     @property
     def recording(self) -> bool:
@@ -278,12 +289,25 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
     # A respawned supervisor resumes from the state its predecessor saved.
     parameters["weight_ctrl"]["state_file"] = state_file
     if not typed["use_sim_time"]:
-        for name in ("wave", "mpc", "weight_ctrl", "recorder"):
+        for name in ("wave", "mpc", "weight_ctrl", "estimator", "recorder"):
             if name in parameters:
                 parameters[name]["use_sim_time"] = False
         # Only a recorder subscribes to /clock then.
         parameters["plant"]["min_clock_subscribers"] = 1 if bag else 0
-    return LaunchPlan(scenario, options, parameters, float(delay), state_file)
+    return LaunchPlan(scenario, options, parameters, float(delay), state_file,
+                      discovery_environment(run_dir))
+
+
+def discovery_environment(run_dir: str | Path, environ: Mapping[str, str] | None = None
+                          ) -> dict[str, str]:
+    """The variables that give a launch's nodes degwec run's quick-discovery Fast DDS
+    profile (:func:`degwec_system.ros_env.discovery_profile`, written into ``run_dir``);
+    empty when the environment names a profile already or another middleware."""
+    env = dict(os.environ if environ is None else environ)
+    Path(run_dir).mkdir(parents=True, exist_ok=True)
+    if not discovery_profile(env, Path(run_dir)):
+        return {}
+    return {name: env[name] for name in PROFILE_VARIABLES}
 
 
 def write_parameter_files(parameters: Mapping[str, Mapping[str, object]],
@@ -311,7 +335,70 @@ def _plain(value):
 
 
 def shutdown_reason(returncode: int | None) -> str:
-    """Why the launch ends when the plant's process has exited."""
+    """Why the launch ends when the plant's process has exited by itself."""
     if returncode == 0:
         return "the plant has ended (end of the scenario)"
     return f"the plant exited with code {returncode} (the scenario was not finished)"
+
+
+class LaunchEnding:
+    """How a launch ends, from the exits of its node processes (no ``launch`` import: the
+    launch file feeds it the events, the tests feed it by hand).
+
+    The plant's own exit ends the run: 0 is the end of the scenario, anything else a failed
+    plant.  A respawning node that dies more than ``max_restarts`` times (``launch`` does not
+    start it again: ``respawn_max_retries``) ends it too, as ``degwec run`` does.  A shutdown
+    that none of these asked for (Ctrl-C, SIGTERM) is an interruption.  :attr:`last_line`
+    says which, once every node has exited.
+    """
+
+    def __init__(self, nodes, *, respawning, max_restarts: int, clock_source: str) -> None:
+        self.running = set(nodes)
+        self.respawning = set(respawning)
+        self.max_restarts = int(max_restarts)
+        self.clock_source = clock_source
+        self.deaths = {name: 0 for name in self.respawning}
+        self.outcome = ""
+        self.failed = False
+
+    def exited(self, name: str, returncode: int | None, shutting_down: bool) -> str | None:
+        """A node's process exited; returns the reason to end the launch with, if this exit
+        ends it (None: it goes on, or it is ending already)."""
+        if shutting_down:
+            self.running.discard(name)
+            return None
+        if name == self.clock_source:
+            self.running.discard(name)
+            self.outcome = ("the scenario finished" if returncode == 0 else
+                            f"the plant failed: exit code {returncode} before the end of the "
+                            "scenario")
+            self.failed = returncode != 0
+            return shutdown_reason(returncode)
+        if name in self.respawning:
+            self.deaths[name] += 1
+            if self.deaths[name] > self.max_restarts:
+                self.running.discard(name)
+                self.outcome = (f"the {name} node died {self.deaths[name]} times, its "
+                                f"{self.max_restarts} restarts (max_restarts) used up "
+                                f"(last exit code {returncode}): the scenario was not "
+                                "finished")
+                self.failed = True
+                return self.outcome
+            return None  # launch starts it again
+        self.running.discard(name)
+        return None
+
+    def shutdown(self, reason: str) -> None:
+        """The launch is shutting down for ``reason``; an end nobody here asked for is an
+        interruption."""
+        if not self.outcome:
+            self.outcome = f"interrupted ({reason}) before the end of the scenario"
+
+    @property
+    def done(self) -> bool:
+        """Every node has exited."""
+        return not self.running
+
+    @property
+    def last_line(self) -> str:
+        return f"degwec: {self.outcome or 'ended'}"
