@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["BagError", "BagWriteError", "BagFormatError"]
+__all__ = ["BagError", "BagWriteError", "BagFormatError", "BagDamageWarning"]
 
 
 class BagError(Exception):
@@ -15,3 +15,8 @@ class BagWriteError(BagError):
 
 class BagFormatError(BagError):
     """A bag is malformed or truncated (the message says which file and what is wrong)."""
+
+
+class BagDamageWarning(UserWarning):
+    """A bag was read past damaged chunks: what it yields lacks their messages (the message
+    names the file and the first damaged chunk)."""

@@ -1,11 +1,14 @@
-"""Recover a bag whose recorder was killed: rebuild MCAP summaries and ``metadata.yaml``.
+"""Recover a damaged bag or one whose recorder was killed: rebuild MCAP files and metadata.
 
 A recorder killed with SIGKILL (or a power cut) leaves ``<bag>_N.mcap`` files without summary
-and footer, possibly ending in half a chunk, and no ``metadata.yaml``.  :func:`repair_bag`
-reads each file front to back (:func:`~degwec_bag.reader.scan_mcap`), keeps every
-complete chunk, rewrites the file with index, statistics and footer, and writes
-``metadata.yaml`` from the channels' metadata (type, offered QoS, type hash) and the
-recovered messages.  Complete files are left untouched.
+and footer, possibly ending in half a chunk, and no ``metadata.yaml``; a damaged disk or copy
+leaves chunks that do not read.  :func:`repair_bag` reads each file front to back
+(:func:`~degwec_bag.reader.scan_mcap`), keeps every intact chunk (a damaged one is skipped,
+and past broken framing the scan resynchronises at the next valid chunk), rewrites the file
+with index, statistics and footer, and writes ``metadata.yaml`` from the channels' metadata
+(type, offered QoS, type hash) and the recovered messages.  The report says what was lost:
+chunks, time span, message count and topics where the file tells them.  Complete files
+without damage are left untouched.
 
 Public API: :func:`repair_bag`, :class:`RepairReport`.
 """
@@ -27,7 +30,7 @@ from degwec_bag.metadata import (
     write_metadata,
 )
 from degwec_bag.qos import QosError, parse_profiles
-from degwec_bag.reader import scan_mcap
+from degwec_bag.reader import ScanResult, scan_mcap
 from degwec_bag.writer import DEFAULT_CHUNK_SIZE, McapFile
 
 __all__ = ["RepairReport", "repair_bag"]
@@ -44,15 +47,27 @@ class RepairReport:
     repaired: list[str] = field(default_factory=list)
     messages: int = 0
     problems: dict[str, str] = field(default_factory=dict)
+    losses: dict[str, list[str]] = field(default_factory=dict)
+    """Per file, one line per damaged stretch skipped (:meth:`ChunkLoss.describe`)."""
+    lost_messages: int | None = 0
+    """Messages lost to damage, where every loss tells its count (``None``: unknown)."""
+    lost_topics: list[str] = field(default_factory=list)
+    """Topics with lost messages (as far as the message indexes tell)."""
 
     def summary(self) -> str:
-        """Human-readable account of what was done."""
+        """Human-readable account of what was done and what was lost."""
         lines = [f"bag {self.bag}: {len(self.files)} file(s), {self.messages} messages"]
         for name in self.files:
             if name in self.repaired:
                 lines.append(f"  {name}: repaired ({self.problems.get(name, '')})")
+                lines.extend(f"    lost: {line}" for line in self.losses.get(name, []))
             else:
                 lines.append(f"  {name}: complete, unchanged")
+        if any(self.losses.values()):
+            count = "an unknown number of" if self.lost_messages is None else \
+                str(self.lost_messages)
+            topics = f" on {', '.join(self.lost_topics)}" if self.lost_topics else ""
+            lines.append(f"lost to damage: {count} messages{topics}")
         return "\n".join(lines)
 
 
@@ -88,12 +103,18 @@ def repair_bag(bag_dir: str | Path, keep_backup: bool = False) -> RepairReport:
     topics: dict[str, TopicInfo] = {}
     file_infos: list[FileInfo] = []
     first, last, total = None, None, 0
+    lost_topics: set[str] = set()
     for path in files:
-        info, scan_error = _repair_file(path, topics, keep_backup)
+        info, outcome = _repair_file(path, topics, keep_backup)
         report.files.append(path.name)
-        if scan_error is not None:
+        if outcome is not None:
+            problem, losses, lost, names = outcome
             report.repaired.append(path.name)
-            report.problems[path.name] = scan_error or "summary rebuilt"
+            report.problems[path.name] = problem
+            report.losses[path.name] = losses
+            report.lost_messages = None if lost is None or report.lost_messages is None \
+                else report.lost_messages + lost
+            lost_topics.update(names)
         file_infos.append(info)
         if info.message_count:
             first = info.starting_time_ns if first is None else min(first,
@@ -102,6 +123,7 @@ def repair_bag(bag_dir: str | Path, keep_backup: bool = False) -> RepairReport:
             last = end if last is None else max(last, end)
             total += info.message_count
     report.messages = total
+    report.lost_topics = sorted(lost_topics)
     custom: dict[str, str] = {}
     old = bag / METADATA_FILENAME
     if old.is_file():
@@ -119,14 +141,16 @@ def repair_bag(bag_dir: str | Path, keep_backup: bool = False) -> RepairReport:
     return report
 
 
-def _repair_file(path: Path, topics: dict[str, TopicInfo],
-                 keep_backup: bool) -> tuple[FileInfo, str | None]:
-    """Scan (and if needed rewrite) one file; returns its FileInfo and the scan error
-    (``None`` if the file was complete and is left as it is)."""
+def _repair_file(path: Path, topics: dict[str, TopicInfo], keep_backup: bool
+                 ) -> tuple[FileInfo, tuple[str, list[str], int | None, list[str]] | None]:
+    """Scan (and if needed rewrite) one file; returns its FileInfo and, for a rewritten file,
+    (what was wrong, one line per loss, messages lost or ``None``, topics with losses);
+    ``None`` if the file was complete and intact and is left as it is."""
     probe = scan_mcap(path, on_message=lambda message: None)
     tmp = path.with_name(path.name + ".repair")
     counts: dict[int, int] = {}
     times: list[int] = []
+    orphans = [0]  # messages of channels whose declaration was lost
 
     def count(message) -> None:
         counts[message.channel_id] = counts.get(message.channel_id, 0) + 1
@@ -136,9 +160,9 @@ def _repair_file(path: Path, topics: dict[str, TopicInfo],
             times[0] = min(times[0], message.log_time)
             times[1] = max(times[1], message.log_time)
 
-    if probe.complete:
+    if probe.intact:
         scan = scan_mcap(path, on_message=count)
-        rewritten = None
+        outcome = None
     else:
         compression = probe.chunk_compression or "none"
         if tmp.exists():
@@ -158,6 +182,7 @@ def _repair_file(path: Path, topics: dict[str, TopicInfo],
             def copy(message) -> None:
                 new_id = channel_ids.get(message.channel_id)
                 if new_id is None:
+                    orphans[0] += 1
                     return  # message of a channel whose declaration was lost
                 count(message)
                 out.add_message(new_id, message.sequence, message.log_time,
@@ -173,7 +198,7 @@ def _repair_file(path: Path, topics: dict[str, TopicInfo],
         except OSError as exc:
             tmp.unlink(missing_ok=True)  # no half-written copy left next to the bag's files
             raise BagWriteError(f"cannot rewrite {path}: {exc}") from exc
-        rewritten = probe.error
+        outcome = _outcome(probe, orphans[0])
     for channel_id, channel in sorted(scan.channels.items()):
         schema = scan.schemas.get(channel.schema_id)
         msg_type = schema.name if schema is not None else ""
@@ -191,4 +216,26 @@ def _repair_file(path: Path, topics: dict[str, TopicInfo],
     start, end = (times[0], times[1]) if times else (0, 0)
     info = FileInfo(path=path.name, starting_time_ns=start, duration_ns=end - start,
                     message_count=sum(counts.values()))
-    return info, rewritten
+    return info, outcome
+
+
+def _outcome(probe: ScanResult, orphans: int
+             ) -> tuple[str, list[str], int | None, list[str]]:
+    """What was wrong with a rewritten file and what it lost."""
+    parts = []
+    if probe.losses:
+        n = len(probe.losses)
+        parts.append(f"{n} damaged stretch{'es' if n > 1 else ''} skipped, {probe.chunks} "
+                     "intact chunks kept")
+    if probe.summary_damage:
+        parts.append(f"damaged summary: {probe.summary_damage}")
+    if probe.error:
+        parts.append(probe.error)
+    lines = [loss.describe(probe.channels) for loss in probe.losses]
+    if orphans:
+        lines.append(f"{orphans} messages of intact chunks on channels whose declaration was "
+                     "in a lost chunk")
+    counts = [loss.messages for loss in probe.losses]
+    lost = None if any(c is None for c in counts) else sum(counts) + orphans
+    names = sorted({name for loss in probe.losses for name in loss.topics(probe.channels)})
+    return "; ".join(parts) or "summary rebuilt", lines, lost, names
