@@ -26,7 +26,17 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, ChunkIndex, Footer, Header, Message, MessageIndex, Schema
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    Footer,
+    Header,
+    Message,
+    MessageIndex,
+    Schema,
+    Statistics,
+)
 from mcap.stream_reader import breakup_chunk
 
 from degwec_bag.errors import BagDamageWarning, BagFormatError
@@ -275,6 +285,19 @@ class ScanResult:
     """Why a record of the summary section could not be read (empty if none was damaged)."""
     chunk_indexes: list[ChunkIndex] = field(default_factory=list)
     """The summary's chunk index records, where the summary could be read."""
+    statistics: Statistics | None = None
+    """The summary's statistics record, where it could be read."""
+    channel_counts: dict[int, int] = field(default_factory=dict)
+    """Messages read per channel id."""
+
+    def lost_per_channel(self) -> dict[int, int] | None:
+        """Messages lost per channel id (the summary's counts less those read), ``None``
+        without the summary's statistics."""
+        if self.statistics is None:
+            return None
+        lost = {channel_id: count - self.channel_counts.get(channel_id, 0)
+                for channel_id, count in self.statistics.channel_message_counts.items()}
+        return {channel_id: count for channel_id, count in lost.items() if count > 0}
 
     @property
     def intact(self) -> bool:
@@ -502,6 +525,7 @@ class _Scanner:
                         elif isinstance(record, Channel):
                             result.channels[record.id] = record
                         elif isinstance(record, Message):
+                            self._count(record)
                             yield record
             elif opcode == Opcode.MESSAGE_INDEX:
                 if lost_chunk is not None:
@@ -534,9 +558,12 @@ class _Scanner:
                     elif isinstance(record, Channel):
                         result.channels[record.id] = record
                     elif isinstance(record, Message):
+                        self._count(record)
                         yield record
                     elif isinstance(record, ChunkIndex):
                         result.chunk_indexes.append(record)
+                    elif isinstance(record, Statistics):
+                        result.statistics = record
             pos = result.valid_bytes = end
             if opcode == Opcode.FOOTER:
                 if bytes(buf[end:end + len(MCAP_MAGIC)]) == MCAP_MAGIC:
@@ -544,6 +571,10 @@ class _Scanner:
                 else:
                     result.error = "file ends after the footer without the closing magic"
                 return
+
+    def _count(self, message: Message) -> None:
+        counts = self.result.channel_counts
+        counts[message.channel_id] = counts.get(message.channel_id, 0) + 1
 
     def _refine(self, buf, size: int) -> None:
         """Describe the losses of broken framing with the summary's chunk index, where the
@@ -575,6 +606,14 @@ class _Scanner:
             if indexes and count is not None:
                 loss.messages = count
             loss.channel_ids = tuple(sorted(channels))
+        lost = result.lost_per_channel()
+        unknown = [loss for loss in result.losses if loss.messages is None]
+        if lost is not None and len(unknown) == 1:
+            # the summary's statistics tell the total: the one loss without a count has the rest
+            known = sum(loss.messages for loss in result.losses if loss.messages is not None)
+            unknown[0].messages = max(0, sum(lost.values()) - known)
+            if len(result.losses) == 1:
+                unknown[0].channel_ids = tuple(sorted(lost))
 
 
 def _reason(exc: BaseException) -> str:
@@ -596,6 +635,8 @@ def _other_record(opcode: int, body: bytes):
         return Message.read(data, len(body))
     if opcode == Opcode.CHUNK_INDEX:
         return ChunkIndex.read(data)
+    if opcode == Opcode.STATISTICS:
+        return Statistics.read(data)
     if opcode == Opcode.FOOTER:
         return Footer.read(data)
     return None

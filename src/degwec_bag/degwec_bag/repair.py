@@ -30,7 +30,7 @@ from degwec_bag.metadata import (
     write_metadata,
 )
 from degwec_bag.qos import QosError, parse_profiles
-from degwec_bag.reader import ScanResult, scan_mcap
+from degwec_bag.reader import ChunkLoss, ScanResult, scan_mcap
 from degwec_bag.writer import DEFAULT_CHUNK_SIZE, McapFile
 
 __all__ = ["RepairReport", "repair_bag"]
@@ -235,7 +235,14 @@ def _outcome(probe: ScanResult, orphans: int
     if orphans:
         lines.append(f"{orphans} messages of intact chunks on channels whose declaration was "
                      "in a lost chunk")
-    counts = [loss.messages for loss in probe.losses]
-    lost = None if any(c is None for c in counts) else sum(counts) + orphans
-    names = sorted({name for loss in probe.losses for name in loss.topics(probe.channels)})
+    per_channel = probe.lost_per_channel()
+    if per_channel is not None:
+        # the summary's statistics less what was read: exact, whatever the losses tell
+        lost = sum(per_channel.values()) + orphans
+        names = sorted(ChunkLoss(0, 0, "", channel_ids=tuple(per_channel)).topics(
+            probe.channels))
+    else:
+        counts = [loss.messages for loss in probe.losses]
+        lost = None if any(c is None for c in counts) else sum(counts) + orphans
+        names = sorted({name for loss in probe.losses for name in loss.topics(probe.channels)})
     return "; ".join(parts) or "summary rebuilt", lines, lost, names

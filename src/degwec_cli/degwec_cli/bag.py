@@ -1,27 +1,66 @@
-"""``degwec bag {info,repair} DIR``: inspect a bag, or recover one left by a killed recorder."""
+"""``degwec bag {info,repair} DIR``: inspect a bag, or recover a damaged one or one left by a
+killed recorder.  DIR is a bag directory or a run directory holding ``bag/``
+(:func:`find_bag`, shared with ``degwec report``)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from degwec_bag import BagError, BagReader, repair_bag
+from degwec_cli.paths import USAGE_STATUS
 
-__all__ = ["add_arguments", "main"]
+__all__ = ["add_arguments", "main", "find_bag", "NotABag"]
+
+_EXPECTED = "expected a bag directory (metadata.yaml, .mcap files) or a run directory holding bag/"
+
+
+class NotABag(Exception):
+    """A path that is neither a bag nor a run directory holding one; ``str()`` is the
+    one-line message (a bad input: exit status 2)."""
+
+
+def _holds_bag(path: Path) -> bool:
+    return path.is_dir() and ((path / "metadata.yaml").is_file()
+                              or any(p.is_file() for p in path.glob("*.mcap")))
+
+
+def find_bag(path: str | Path) -> Path:
+    """The bag that ``path`` names: ``path`` itself if it holds ``metadata.yaml`` or ``.mcap``
+    files, else ``path/bag`` if that does (the output directory of ``degwec run --out``).
+
+    Raises
+    ------
+    NotABag
+        If ``path`` does not exist, is a file, or holds no bag (the message says what was
+        expected).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise NotABag(f"{path}: no such directory: {_EXPECTED}")
+    if not path.is_dir():
+        raise NotABag(f"{path}: is a file: {_EXPECTED}")
+    if _holds_bag(path):
+        return path
+    if _holds_bag(path / "bag"):
+        return path / "bag"
+    raise NotABag(f"{path} holds no bag: {_EXPECTED}")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     verbs = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
     info = verbs.add_parser("info", help="topics, types, counts, duration of a bag")
-    info.add_argument("bag", help="bag directory")
+    info.add_argument("bag", help="bag directory (or a run directory holding bag/)")
     repair = verbs.add_parser(
-        "repair", help="rebuild MCAP index/summary and metadata.yaml after a crash")
-    repair.add_argument("bag", help="bag directory")
+        "repair", help="rebuild MCAP index/summary and metadata.yaml after a crash, keeping "
+        "every intact chunk of a damaged file")
+    repair.add_argument("bag", help="bag directory (or a run directory holding bag/)")
     repair.add_argument("--keep-backup", action="store_true",
                         help="keep each rewritten file as <file>.mcap.orig")
 
 
-def _info(path: str) -> int:
+def _info(path: Path) -> int:
     with BagReader(path) as reader:
         meta = reader.metadata
         print(f"bag:        {reader.path}")
@@ -41,9 +80,14 @@ def _info(path: str) -> int:
 
 def main(args: argparse.Namespace) -> int:
     try:
+        bag = find_bag(args.bag)
+    except NotABag as exc:
+        print(f"degwec bag {args.verb}: error: {exc}", file=sys.stderr)
+        return USAGE_STATUS
+    try:
         if args.verb == "info":
-            return _info(args.bag)
-        report = repair_bag(args.bag, keep_backup=args.keep_backup)
+            return _info(bag)
+        report = repair_bag(bag, keep_backup=args.keep_backup)
         print(report.summary())
         return 0
     except BagError as exc:
