@@ -237,6 +237,9 @@ class ChunkLoss:
 
     def describe(self, channels: dict[int, Channel] | None = None) -> str:
         """One-line account: where, how much, which time span, how many messages, topics."""
+        if self.chunks == 0 and self.messages == 0:
+            return (f"records outside chunks at byte {self.offset} ({self.length} bytes), no "
+                    f"message lost: {self.reason}")
         if self.chunks is None:
             what = "unknown number of chunks"
         else:
@@ -252,8 +255,10 @@ class ChunkLoss:
         text += (", messages unknown" if self.messages is None
                  else f", {self.messages} message{'' if self.messages == 1 else 's'}")
         names = self.topics(channels or {})
-        if names:
+        if 0 < len(names) <= 4:
             text += f" on {', '.join(names)}"
+        elif names:
+            text += f" on {len(names)} topics"
         return f"{text}: {self.reason}"
 
     def topics(self, channels: dict[int, Channel]) -> list[str]:
@@ -445,9 +450,11 @@ class _Scanner:
         """Offset of the next valid chunk (one that decodes) or data-end record at or after
         ``start``; ``None`` if there is none."""
         pos = start
+        end_at = -2  # next data-end candidate (-2: not searched yet, -1: none)
         while True:
             chunk_at = buf.find(b"\x06", pos)
-            end_at = buf.find(b"\x0f\x04\x00\x00\x00\x00\x00\x00\x00", pos)
+            if end_at != -1 and end_at < pos:
+                end_at = buf.find(b"\x0f\x04\x00\x00\x00\x00\x00\x00\x00", pos)
             candidates = [p for p in (chunk_at, end_at) if p >= 0]
             if not candidates:
                 return None
@@ -586,6 +593,8 @@ class _Scanner:
             if loss.chunks == 0 or (loss.chunks is not None and loss.messages is not None):
                 continue
             if loss.chunks is None and not indexes:
+                if result.chunk_indexes:  # the summary knows every chunk: none was here
+                    loss.chunks, loss.messages, loss.exact = 0, 0, True
                 continue
             if loss.chunks is None:
                 loss.chunks = len(indexes)

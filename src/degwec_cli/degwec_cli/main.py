@@ -19,7 +19,7 @@ import sys
 
 from degwec_cli.paths import OutputError
 
-__all__ = ["main", "COMMANDS", "BROKEN_PIPE_STATUS"]
+__all__ = ["main", "COMMANDS", "BROKEN_PIPE_STATUS", "Parser"]
 
 #: Exit status when the reader of standard output went away (128 + SIGPIPE, as the shell
 #: reports for a tool that a closed pipe ended).
@@ -47,6 +47,17 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class Parser(argparse.ArgumentParser):
+    """The parser of ``degwec`` and of every verb: a usage error is two lines on standard
+    error, ``degwec <verb>: error: ...`` and ``see 'degwec <verb> --help'``, with exit status
+    2 (argparse prints the whole usage block first).  Sub-parsers are of this class too."""
+
+    def error(self, message: str):
+        """Print the two lines and exit with status 2."""
+        sys.stdout.flush()
+        self.exit(2, f"{self.prog}: error: {message}\nsee '{self.prog} --help'\n")
+
+
 def _register(name: str, module: str, help_text: str, subparsers) -> None:
     parser = subparsers.add_parser(name, help=help_text, description=help_text)
     mod = importlib.import_module(module)
@@ -55,7 +66,7 @@ def _register(name: str, module: str, help_text: str, subparsers) -> None:
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="degwec",
         description="Multi-objective MPC of a dielectric-elastomer wave energy converter.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
