@@ -27,13 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.out:
+        check_dir(args.out, "-o")
     try:
         bag = find_bag(args.bag)
     except NotABag as exc:
         print(f"degwec report: error: {exc}", file=sys.stderr)
         return USAGE_STATUS
-    if args.out:
-        check_dir(args.out, "-o")
     out = args.out or str(default_report_dir(bag))
     try:
         with writing_into(out, "-o" if args.out else ""), \
