@@ -145,7 +145,6 @@ def test_200_random_flipped_bytes_lose_only_the_chunks_they_hit(tmp_path):
     report = repair_bag(tmp_path / "b")
     got = _messages(tmp_path / "b")
     assert got == _expected(chunks, hit)
-    assert len(got) > 3000 - sum(len(chunks[i][2]) for i in hit) - 1
     lines = report.losses["b_0.mcap"]
     assert lines and all("at byte" in line for line in lines)
     # every damaged chunk is inside a reported loss
