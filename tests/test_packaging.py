@@ -28,7 +28,8 @@ REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / "src"
 WORKSPACE = REPO / "ros_ws"
 PACKAGES = ("degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl", "degwec_estimator",
-            "degwec_bag", "degwec_system", "degwec_experiments", "degwec_cli", "degwec_bringup")
+            "degwec_bag", "degwec_foxglove", "degwec_system", "degwec_experiments", "degwec_cli",
+            "degwec_bringup")
 #: packages that hold no Python module (launch files and configuration only)
 DATA_ONLY = {"degwec_bringup"}
 
@@ -41,6 +42,7 @@ CONSOLE_SCRIPTS = {
     "degwec-estimator": "degwec_estimator",
     "degwec-recorder": "degwec_bag",
     "degwec-replay": "degwec_bag",
+    "degwec-foxglove": "degwec_foxglove",
     "degwec": "degwec_cli",
 }
 
@@ -65,6 +67,7 @@ THIRD_PARTY = {
     "mcap_ros2": ("mcap-ros2-support", None),
     "zstandard": ("zstandard", None),
     "lz4": ("lz4", None),
+    "foxglove": ("foxglove-sdk", None),
 }
 
 
@@ -248,12 +251,14 @@ LAYERS = {
     "degwec_weight_ctrl": {"degwec_ros"},
     "degwec_estimator": {"degwec_ros", "degwec_plant"},
     "degwec_bag": {"degwec_ros"},
+    "degwec_foxglove": {"degwec_ros", "degwec_bag"},
     "degwec_system": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl",
-                      "degwec_estimator", "degwec_bag"},
+                      "degwec_estimator", "degwec_bag", "degwec_foxglove"},
     "degwec_experiments": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl",
-                           "degwec_estimator", "degwec_bag", "degwec_system"},
+                           "degwec_estimator", "degwec_bag", "degwec_foxglove", "degwec_system"},
     "degwec_cli": {"degwec_ros", "degwec_plant", "degwec_mpc", "degwec_weight_ctrl",
-                   "degwec_estimator", "degwec_bag", "degwec_system", "degwec_experiments"},
+                   "degwec_estimator", "degwec_bag", "degwec_foxglove", "degwec_system",
+                   "degwec_experiments"},
     "degwec_bringup": {"degwec_system"},
 }
 #: core modules of degwec_ros (the rest of that package is ROS glue by definition)

@@ -3,7 +3,7 @@
 #
 # Creates .venv/ with Python >= 3.11 (if it is missing), installs the pinned dependencies
 # (requirements.txt, or requirements-test.txt with --test; versions from constraints.txt)
-# and the ten packages in editable mode.  Running it again is cheap: when neither the
+# and the eleven packages in editable mode.  Running it again is cheap: when neither the
 # requirements nor the packaging files changed since the last successful run, it does nothing.
 #
 #   ./tools/bootstrap.sh            run time: .venv/bin/degwec and the node executables
@@ -14,7 +14,7 @@
 set -euo pipefail
 
 MIN_PY_MINOR=11 # the pinned numpy/scipy need CPython >= 3.11
-PACKAGES=(degwec_ros degwec_plant degwec_mpc degwec_weight_ctrl degwec_estimator degwec_bag degwec_system degwec_experiments degwec_cli degwec_bringup)
+PACKAGES=(degwec_ros degwec_plant degwec_mpc degwec_weight_ctrl degwec_estimator degwec_bag degwec_foxglove degwec_system degwec_experiments degwec_cli degwec_bringup)
 
 usage() {
     sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'
@@ -154,8 +154,8 @@ pip_install -r "$requirements" "${editable[@]}" || fail_install "pip install -r 
 
 # A short check that the main pieces import (rclpy loads its C libraries here).
 check="import rclpy, std_msgs.msg, casadi, mcap, yaml, degwec_plant, degwec_mpc"
-check+=", degwec_weight_ctrl, degwec_estimator, degwec_bag, degwec_system, degwec_experiments, degwec_cli"
-[[ $mode == test ]] && check+=", pytest, rosbags, colcon_core, distributed"
+check+=", degwec_weight_ctrl, degwec_estimator, degwec_bag, degwec_foxglove, foxglove, degwec_system, degwec_experiments, degwec_cli"
+[[ $mode == test ]] && check+=", pytest, rosbags, colcon_core, distributed, websockets"
 if ! "$python" -c "$check" >>"$log" 2>&1; then
     fail_install "the import check ($check)"
 fi
