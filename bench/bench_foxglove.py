@@ -182,8 +182,9 @@ def main() -> int:
         print(f"bridge CPU, {args.steps} steps of {source.per_step} messages at "
               f"{args.rate:g} steps/s:")
         for phase, wall, cpu, received, messages in rows:
-            line = (f"  {phase:34s} {cpu:6.2f} s CPU over {wall:5.1f} s = "
-                    f"{1e3 * cpu / args.steps:6.3f} ms per step")
+            line = (f"  {phase:34s} {cpu:6.2f} s CPU over {wall:5.1f} s "
+                    f"({100 * cpu / wall:4.1f} % of a core) = {1e3 * cpu / args.steps:6.3f} ms "
+                    "per step")
             if received:
                 line += (f", {1e3 * cpu / received:6.3f} s per 1000 forwarded messages "
                          f"(client received {received} of {messages})")

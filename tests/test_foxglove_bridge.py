@@ -1,6 +1,7 @@
 """The Foxglove bridge (degwec-foxglove) in-process, spoken to by a real WebSocket client.
 
-The client (``websockets``) connects with the subprotocol ``foxglove.websocket.v1``, reads
+The client (``websockets``) connects offering the subprotocols ``foxglove.websocket.v1`` and
+``foxglove.sdk.v1`` (as the Foxglove app does; the SDK's server takes the second), reads
 ``serverInfo`` and the ``advertise`` of the channels, subscribes, and decodes the payload of
 a binary message-data frame with the advertised schema's type. A second test connects and
 leaves while messages flow: the node keeps serving. The executor spins in a thread of its
@@ -23,6 +24,7 @@ websockets_sync = pytest.importorskip("websockets.sync.client")
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Int32  # noqa: E402
 
@@ -30,6 +32,7 @@ from degwec_bag.ros_glue import message_class  # noqa: E402
 from degwec_bag.schema import message_definition  # noqa: E402
 from degwec_foxglove import SUBPROTOCOL, load_layout  # noqa: E402
 from degwec_foxglove.nodes.foxglove_node import FoxgloveNode  # noqa: E402
+from degwec_foxglove.server import LEGACY_SUBPROTOCOL  # noqa: E402
 from degwec_ros import topics as itf  # noqa: E402
 
 NS = f"/degwec_fox_{os.getpid()}"
@@ -120,7 +123,8 @@ def message_frames(ws, count_by_sub: dict[int, int], timeout_s: float = 20.0):
 
 def connect(bridge):
     return websockets_sync.connect(f"ws://127.0.0.1:{bridge.server.port}",
-                                   subprotocols=[SUBPROTOCOL], open_timeout=20.0)
+                                   subprotocols=[LEGACY_SUBPROTOCOL, SUBPROTOCOL],
+                                   open_timeout=20.0)
 
 
 def test_client_gets_channels_subscribes_and_decodes_with_the_advertised_schema(
@@ -187,6 +191,43 @@ def test_clients_connect_and_leave_while_messages_flow(ros_context, executor):
         executor.spin_once(timeout_sec=0.05)
     assert bridge.subscribed_topics == []
     assert set(bridge.served_topics) >= {STATE, INDEX}
+
+
+def test_with_sim_time_messages_are_stamped_with_the_latest_clock(ros_context, executor):
+    """With ``use_sim_time`` a message's log time is the latest /clock received before it
+    (here /clock is remapped into the test's namespace, away from other runs)."""
+    clock_topic = f"{NS}/clock"
+    source = Node("fox_clock_source", context=ros_context)
+    clock = source.create_publisher(Clock, clock_topic, itf.CLOCK)
+    state = source.create_publisher(JointState, STATE, itf.STREAM)
+    counter = {"k": 0}
+    t0_ns = 1_000 * 1_000_000_000
+
+    def tick():
+        k = counter["k"] = counter["k"] + 1
+        stamp = t0_ns + k * 500_000_000
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(stamp, 1_000_000_000)
+        clock.publish(msg)
+        state.publish(JointState(name=["theta"], position=[float(k)]))
+
+    source.create_timer(0.02, tick)
+    bridge = FoxgloveNode(context=ros_context, cli_args=[
+        "--ros-args", "-r", f"/clock:={clock_topic}", "-p", "use_sim_time:=true",
+        "-p", "port:=0", "-p", f"topic_prefix:={NS}", "-p", "discovery_period_s:=0.05",
+        "-p", "poll_period_s:=0.01"])
+    for node in (source, bridge):
+        executor.add_node(node)
+    with Spinner(executor), connect(bridge) as ws:
+        assert "time" in receive_json(ws, "serverInfo")["capabilities"]
+        channels = advertised_channels(ws, [STATE, clock_topic])
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+            {"id": 1, "channelId": channels[STATE]["id"]}]}))
+        got = message_frames(ws, {1: 5})
+    for stamp, payload in got[1][1:]:  # (the first may precede the first /clock taken)
+        k = deserialize_message(payload, JointState).position[0]
+        # the clock of the same tick was published just before, a later one not yet
+        assert t0_ns < stamp <= t0_ns + k * 500_000_000, (stamp, k)
 
 
 def test_layout_reads_topics_of_the_system():

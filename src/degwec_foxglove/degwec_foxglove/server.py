@@ -1,14 +1,14 @@
 """A Foxglove WebSocket server that forwards serialized messages as they are, without rclpy.
 
-:class:`FoxgloveServer` wraps the Foxglove SDK's WebSocket server (``foxglove-sdk``, protocol
-``foxglove.websocket.v1``) on a context of its own. Each ROS topic becomes a channel
-(:class:`~degwec_foxglove.channels.ChannelSpec`); :meth:`FoxgloveServer.send` hands a
-message's CDR bytes with their log time to the SDK, which queues them per client and sends
-them from its own threads. Nothing here waits for a client: a slow client loses its oldest
-queued messages (``backlog`` per client), and clients connecting and leaving only change what
-:meth:`FoxgloveServer.subscribed` answers.
+:class:`FoxgloveServer` wraps the Foxglove SDK's WebSocket server (``foxglove-sdk``: the
+Foxglove WebSocket protocol, subprotocol :data:`SUBPROTOCOL`) on a context of its own. Each ROS
+topic becomes a channel (:class:`~degwec_foxglove.channels.ChannelSpec`);
+:meth:`FoxgloveServer.send` hands a message's CDR bytes with their log time to the SDK, which
+queues them per client and sends them from its own threads. Nothing here waits for a client:
+a slow client loses its oldest queued messages (``backlog`` per client), and clients
+connecting and leaving only change what :meth:`FoxgloveServer.subscribed` answers.
 
-Public API: :class:`FoxgloveServer`, :data:`SUBPROTOCOL`.
+Public API: :class:`FoxgloveServer`, :data:`SUBPROTOCOL`, :data:`LEGACY_SUBPROTOCOL`.
 """
 
 from __future__ import annotations
@@ -21,10 +21,14 @@ from foxglove.websocket import Capability
 
 from degwec_foxglove.channels import ChannelSpec
 
-__all__ = ["DEFAULT_BACKLOG", "SUBPROTOCOL", "FoxgloveServer"]
+__all__ = ["DEFAULT_BACKLOG", "LEGACY_SUBPROTOCOL", "SUBPROTOCOL", "FoxgloveServer"]
 
-#: WebSocket subprotocol of the Foxglove WebSocket protocol.
-SUBPROTOCOL = "foxglove.websocket.v1"
+#: WebSocket subprotocol the server speaks: the Foxglove WebSocket protocol under the name the
+#: Foxglove SDK gives it (every release of foxglove-sdk accepts only this name; the messages
+#: are those of ``foxglove.websocket.v1``, and the Foxglove app offers both names).
+SUBPROTOCOL = "foxglove.sdk.v1"
+#: The protocol's former name (foxglove_bridge of a ROS install), refused by the SDK's server.
+LEGACY_SUBPROTOCOL = "foxglove.websocket.v1"
 #: Messages queued per client before the oldest is dropped (the SDK's default).
 DEFAULT_BACKLOG = 1024
 

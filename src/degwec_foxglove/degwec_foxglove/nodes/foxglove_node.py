@@ -1,8 +1,9 @@
 """``degwec-foxglove``: serve every topic of the system to Foxglove over its WebSocket protocol.
 
-The node runs a Foxglove WebSocket server (:class:`~degwec_foxglove.server.FoxgloveServer`,
-subprotocol ``foxglove.websocket.v1``) on ``host``:``port`` and logs its address on its first
-lines (``Foxglove: ws://127.0.0.1:8765 ...``; with ``port`` 0 the port the system gave).
+The node runs a Foxglove WebSocket server (:class:`~degwec_foxglove.server.FoxgloveServer`:
+the Foxglove WebSocket protocol, formerly named ``foxglove.websocket.v1``, as subprotocol
+``foxglove.sdk.v1``) on ``host``:``port`` and logs its address on its first lines
+(``Foxglove: ws://127.0.0.1:8765 ...``; with ``port`` 0 the port the system gave).
 Every topic under ``topic_prefix``, ``/clock`` and ``/diagnostics`` is advertised as a channel
 with its ``ros2msg`` schema (:func:`~degwec_foxglove.channels.channel_spec`) as soon as the
 ROS graph shows a publisher of it (the graph is polled every ``discovery_period_s``).
@@ -92,7 +93,7 @@ class FoxgloveNode(Node):
         self._types: dict[str, str] = {}
         self._latched: set[str] = set()
         self._warned: set[str] = set()
-        self._subscriptions: dict[str, Any] = {}
+        self._ros_subscriptions: dict[str, Any] = {}
         self._group = PolledGroup()
         self._sim_time_ns: int | None = None
         #: Messages forwarded so far.
@@ -138,10 +139,10 @@ class FoxgloveNode(Node):
         fresh = server.take_new_subscriptions()
         for name in self._types:
             wanted = server.subscribed(name) or (self._use_sim_time and name == self._clock_topic)
-            if name in self._subscriptions and (not wanted or (name in fresh
+            if name in self._ros_subscriptions and (not wanted or (name in fresh
                                                                and name in self._latched)):
-                self.destroy_subscription(self._subscriptions.pop(name))
-            if wanted and name not in self._subscriptions:
+                self.destroy_subscription(self._ros_subscriptions.pop(name))
+            if wanted and name not in self._ros_subscriptions:
                 self._subscribe(name)
 
     def _subscribe(self, name: str) -> None:
@@ -156,7 +157,7 @@ class FoxgloveNode(Node):
             msg_type = message_class(self._types[name])
         except SchemaError:
             return
-        self._subscriptions[name] = self.create_subscription(
+        self._ros_subscriptions[name] = self.create_subscription(
             msg_type, name, never_called, profile_to_rclpy(request), raw=True,
             callback_group=self._group)
 
@@ -168,7 +169,7 @@ class FoxgloveNode(Node):
     @property
     def subscribed_topics(self) -> list[str]:
         """Topics currently subscribed on the ROS side."""
-        return sorted(self._subscriptions)
+        return sorted(self._ros_subscriptions)
 
     # -- forwarding ---------------------------------------------------------------------
     def _forward(self) -> None:
@@ -179,10 +180,10 @@ class FoxgloveNode(Node):
         node's clock at this poll until a /clock has been received).
         """
         server = self.server
-        if server is None or not self._subscriptions:
+        if server is None or not self._ros_subscriptions:
             return
         batch: list[tuple[int, str, bytes]] = []
-        for name, subscription in self._subscriptions.items():
+        for name, subscription in self._ros_subscriptions.items():
             batch.extend((info["received_timestamp"], name, data)
                          for data, info in take_all(subscription, raw=True))
         if not batch:
