@@ -12,7 +12,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import signal
+import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
 
@@ -241,3 +246,41 @@ def test_layout_reads_topics_of_the_system():
         for series in panel["paths"]:
             topic = series["value"].split(".")[0]
             assert topic in known or topic.startswith("/studio_script/"), series["value"]
+
+
+def _bridge_process(*params: str) -> subprocess.Popen:
+    args = [a for p in params for a in ("-p", p)]
+    return subprocess.Popen(
+        [sys.executable, "-m", "degwec_foxglove.nodes.foxglove_node", "--ros-args", *args],
+        stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env={**os.environ, "RCUTILS_LOGGING_BUFFERED_STREAM": "0"})
+
+
+def test_process_says_its_address_first_and_ends_on_sigint():
+    proc = _bridge_process("port:=0", f"topic_prefix:={NS}_proc")
+    try:
+        first = proc.stdout.readline()
+        match = re.search(r"Foxglove: ws://127\.0\.0\.1:(\d+) \(subprotocol foxglove\.sdk\.v1\)",
+                          first)
+        assert match and int(match.group(1)) > 0, first
+        with websockets_sync.connect(f"ws://127.0.0.1:{match.group(1)}",
+                                     subprotocols=[SUBPROTOCOL], open_timeout=20.0) as ws:
+            assert receive_json(ws, "serverInfo")["name"] == f"degwec {NS}_proc"
+        proc.send_signal(signal.SIGINT)
+        rest = proc.communicate(timeout=60)[0]
+        assert proc.returncode == 0, first + rest
+        assert "Traceback" not in rest, rest
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
+def test_process_on_a_taken_port_ends_with_one_line():
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        proc = _bridge_process(f"port:={taken.getsockname()[1]}", f"topic_prefix:={NS}_taken")
+        out = proc.communicate(timeout=60)[0]
+    assert proc.returncode == 1, out
+    assert "cannot serve Foxglove on 127.0.0.1:" in out and "Traceback" not in out, out
