@@ -114,13 +114,63 @@ def test_launch_file_wires_respawn_parameters_and_the_end_of_the_run():
     keywords = _keywords(node)
     assert keywords["respawn"] == "respawn"
     assert keywords["respawn_delay"] == "plan.respawn_delay_s if respawn else None"
+    assert keywords["respawn_max_retries"] == "plan.max_restarts if respawn else -1"
     assert keywords["parameters"] == "[*own_file, str(files[name])]"  # the arguments win
-    (handler,) = _calls("OnProcessExit")
-    assert _keywords(handler) == {"target_action": "nodes[CLOCK_SOURCE]",
-                                  "on_exit": "end_of_run"}
+    assert keywords["additional_env"] == "plan.environment"  # degwec run's discovery profile
+    (handler,) = _calls("OnProcessExit")  # one per node, in a generator
+    assert _keywords(handler) == {"target_action": "node", "on_exit": "exited"}
+    (shutdown,) = _calls("OnShutdown")
+    assert _keywords(shutdown) == {"on_shutdown": "shutting_down"}
     (emit,) = _calls("EmitEvent")
     assert ast.unparse(emit.keywords[0].value).startswith("Shutdown(reason=")
-    assert _calls("OpaqueFunction") and _calls("launch_plan")
+    assert _calls("OpaqueFunction") and _calls("launch_plan") and _calls("LaunchEnding")
+
+
+def _ending(max_restarts=2):
+    return launch_args.LaunchEnding(["plant", "wave", "mpc", "weight_ctrl"],
+                                    respawning=["wave", "mpc", "weight_ctrl"],
+                                    max_restarts=max_restarts, clock_source="plant")
+
+
+def test_the_end_of_the_scenario_ends_the_launch_and_the_last_line_says_so():
+    ending = _ending()
+    assert ending.exited("mpc", -9, shutting_down=False) is None  # launch restarts it
+    reason = ending.exited("plant", 0, shutting_down=False)
+    assert reason == "the plant has ended (end of the scenario)"
+    ending.shutdown(reason)
+    for name in ("wave", "mpc", "weight_ctrl"):
+        assert not ending.done
+        ending.exited(name, 0, shutting_down=True)
+    assert ending.done and ending.last_line == "degwec: the scenario finished"
+
+
+def test_a_node_that_used_up_its_restarts_ends_the_launch_naming_it():
+    ending = _ending(max_restarts=2)
+    assert ending.exited("mpc", -9, False) is None
+    assert ending.exited("mpc", -9, False) is None
+    reason = ending.exited("mpc", -9, False)
+    assert reason.startswith("the mpc node died 3 times, its 2 restarts (max_restarts) used up")
+    ending.shutdown(reason)
+    assert ending.failed and "mpc node died 3 times" in ending.last_line
+
+
+def test_ctrl_c_is_an_interruption_and_a_failed_plant_a_failure():
+    ending = _ending()
+    ending.shutdown("ctrl-c (SIGINT)")
+    assert ending.exited("plant", 0, shutting_down=True) is None  # not "end of the scenario"
+    assert ending.last_line == ("degwec: interrupted (ctrl-c (SIGINT)) before the end of the "
+                                "scenario")
+    failed = _ending()
+    assert "exited with code 1" in failed.exited("plant", 1, False)
+    assert failed.failed and "the plant failed: exit code 1" in failed.last_line
+
+
+def test_the_nodes_get_the_quick_discovery_profile(tmp_path):
+    env = launch_args.discovery_environment(tmp_path, environ={})
+    assert set(env) == {"FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"}
+    assert "degwec_quick_discovery" in Path(env["FASTDDS_DEFAULT_PROFILES_FILE"]).read_text()
+    assert launch_args.discovery_environment(tmp_path, environ={
+        "FASTDDS_DEFAULT_PROFILES_FILE": "own.xml"}) == {}
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED_NODES))

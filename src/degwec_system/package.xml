@@ -13,6 +13,7 @@
   <exec_depend>degwec_mpc</exec_depend>
   <exec_depend>degwec_weight_ctrl</exec_depend>
   <exec_depend>degwec_bag</exec_depend>
+  <exec_depend>degwec_foxglove</exec_depend>
   <exec_depend>degwec_estimator</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

@@ -66,6 +66,8 @@ NODES = (
 ESTIMATOR = ("estimator", "degwec_estimator", "degwec-estimator")
 #: the optional recorder (its parameters are given here; its shipped file is not loaded)
 RECORDER = ("recorder", "degwec_bag", "degwec-recorder")
+#: the optional live view (foxglove:=true; its parameters are given here)
+FOXGLOVE = ("foxglove", "degwec_foxglove", "degwec-foxglove")
 #: the node that publishes /clock and ends the launch when it exits
 CLOCK_SOURCE = "plant"
 #: the nodes started again when they die (the plant is the run; a new recorder would need
@@ -99,10 +101,11 @@ def start_nodes(context):
     plan = launch_plan(values, run_dir=run_dir)  # a ValueError names the bad argument
     files = write_parameter_files(plan.parameters, run_dir / "degwec")
     nodes = {}
-    optional = ((ESTIMATOR,) if ESTIMATOR[0] in plan.parameters else ()) \
-        + ((RECORDER,) if plan.recording else ())
+    optional = tuple(node for node in (ESTIMATOR, RECORDER, FOXGLOVE)
+                     if node[0] in plan.parameters)
     for name, package, executable in NODES + optional:
-        own_file = [] if name == RECORDER[0] else [LaunchConfiguration(f"{name}_params")]
+        own_file = [] if name in (RECORDER[0], FOXGLOVE[0]) \
+            else [LaunchConfiguration(f"{name}_params")]
         respawn = name in RESPAWN
         nodes[name] = Node(
             package=package, executable=executable, name=name, output="screen",
@@ -110,7 +113,9 @@ def start_nodes(context):
             respawn=respawn, respawn_delay=plan.respawn_delay_s if respawn else None,
             # launch stops starting it again after max_restarts; ending() then ends the run
             respawn_max_retries=plan.max_restarts if respawn else -1)
-    ending = LaunchEnding(nodes, respawning=[n for n in nodes if n in RESPAWN],
+    # the live view is not the run: its exit ends nothing
+    ending = LaunchEnding([n for n in nodes if n != FOXGLOVE[0]],
+                          respawning=[n for n in nodes if n in RESPAWN],
                           max_restarts=plan.max_restarts, clock_source=CLOCK_SOURCE)
     names = {id(action): name for name, action in nodes.items()}
 

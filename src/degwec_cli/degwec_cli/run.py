@@ -32,6 +32,9 @@ __all__ = ["add_arguments", "main", "RUN_OUTPUTS", "run_options_from_args"]
 
 RUN = {option.name: option for option in RUN_OPTIONS}
 
+#: The Foxglove WebSocket port of ``--foxglove`` without a value (foxglove_bridge's default).
+FOXGLOVE_PORT = 8765
+
 #: What a run writes into its ``--out`` directory, and the report of its bag that
 #: ``degwec report DIR/bag`` writes next to it (all that ``--overwrite`` removes: a report of
 #: the replaced bag must not stand next to the new one).
@@ -94,6 +97,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              help="debugging: the plant pauses once instant K is published; "
                                   "resume with 'ros2 param set /plant hold false' (the "
                                   "command is printed; NS/plant with --namespace)")
+    system.add_argument("--foxglove", type=int, nargs="?", const=FOXGLOVE_PORT, default=None,
+                        metavar="PORT",
+                        help="also serve every topic to Foxglove (degwec-foxglove) on "
+                             f"ws://127.0.0.1:PORT (default {FOXGLOVE_PORT}; 0: any free "
+                             "port); the address is printed on the first lines")
     add_output_arguments(parser)
 
 
@@ -161,7 +169,7 @@ def run_options_from_args(args: argparse.Namespace):
     return run_options_from(vars(args), bag=args.bag, domain_id=args.domain_id,
                             network=args.network, namespace=args.namespace,
                             log_dir=args.log_dir, respawn=not args.no_respawn,
-                            pause_at_step=args.pause_at_step)
+                            pause_at_step=args.pause_at_step, foxglove_port=args.foxglove)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -214,6 +222,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"recording: {summary['bag']}")
     if summary.get("recorder_error"):
         print(f"degwec run: recording failed: {summary['recorder_error']}", file=sys.stderr)
+    if summary.get("foxglove", {}).get("error"):
+        print(f"degwec run: live view: {summary['foxglove']['error']}", file=sys.stderr)
     if summary.get("recorder_note"):
         print(f"degwec run: note: {summary['recorder_note']}", file=sys.stderr)
     if summary["error"]:

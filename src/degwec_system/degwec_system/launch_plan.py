@@ -121,6 +121,10 @@ SYSTEM_ARGUMENTS = (
              default="false"),
     Argument("bag_path", "str", "bag directory of the recorder (a new one; default: "
              "degwec_<date-time>)", default=""),
+    Argument("foxglove", "bool", "also serve every topic to Foxglove (degwec-foxglove, "
+             "ws://127.0.0.1:foxglove_port)", default="false"),
+    Argument("foxglove_port", "int", "TCP port of the Foxglove bridge (0: any free port)",
+             default="8765"),
     Argument("respawn_delay", "float", "wall time before a dead wave, mpc, weight_ctrl or "
              "estimator node is started again [s]", default="1.0"),
     _argument(_RUN["max_restarts"], description="restarts per node; one more death ends the "
@@ -280,7 +284,9 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
 
     # degwec run's options from the same values: lockstep is --realtime left out there.
     options_values["realtime"] = typed["realtime"] or None
-    options = run_options_from(options_values, bag=bag)
+    options = run_options_from(options_values, bag=bag,
+                               foxglove_port=typed["foxglove_port"] if typed["foxglove"]
+                               else None)
     check_run(scenario, options)  # what degwec run refuses before it starts anything
     parameters = node_parameters(scenario, options, monitored=False)
     # What only a launch adds: nobody stops the plant, so it ends the launch by exiting.
@@ -289,7 +295,7 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
     # A respawned supervisor resumes from the state its predecessor saved.
     parameters["weight_ctrl"]["state_file"] = state_file
     if not typed["use_sim_time"]:
-        for name in ("wave", "mpc", "weight_ctrl", "estimator", "recorder"):
+        for name in ("wave", "mpc", "weight_ctrl", "estimator", "recorder", "foxglove"):
             if name in parameters:
                 parameters[name]["use_sim_time"] = False
         # Only a recorder subscribes to /clock then.

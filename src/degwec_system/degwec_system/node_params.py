@@ -44,6 +44,7 @@ NODE_MODULES = {
     "weight_ctrl": "degwec_weight_ctrl.nodes.weight_ctrl_node",
     "estimator": "degwec_estimator.nodes.estimator_node",
     "recorder": "degwec_bag.nodes.recorder_node",
+    "foxglove": "degwec_foxglove.nodes.foxglove_node",
 }
 
 
@@ -99,6 +100,9 @@ class RunOptions:
     """Restarts allowed per node; one more death ends the run with an error."""
     pause_at_step: int = -1
     """The plant pauses once instant k = ``pause_at_step`` is published (-1: never)."""
+    foxglove_port: int | None = None
+    """Serve every topic to Foxglove on this port of 127.0.0.1 (``degwec-foxglove``; 0: any
+    free port); None: no bridge."""
     supervisor_state_file: str = ""
     """The supervisor's ``state_file`` (empty: none).  The runner sets it in the run's log
     directory when it respawns nodes, so that a restarted supervisor resumes."""
@@ -239,6 +243,10 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
             # The run's clock is NAMESPACE/clock, under the recorded prefix; a global /clock
             # in the domain belongs to someone else.
             params["recorder"]["include_clock"] = False
+    if options.foxglove_port is not None:
+        # the live view: stamps on the run's clock, as in a recording of it
+        params["foxglove"] = {"port": int(options.foxglove_port), "topic_prefix": prefix,
+                              "use_sim_time": True}
     return params
 
 
@@ -284,6 +292,10 @@ def check_run(scenario: Scenario, options: RunOptions) -> None:
         raise ValueError(f"realtime factor {factor!r}: expected a factor > 0 (0 = lockstep)")
     solve_time_limit(options)
     domain_id(options)
+    port = options.foxglove_port
+    if port is not None and not (isinstance(port, int) and 0 <= port <= 65535):
+        raise ValueError(f"foxglove port {port!r}: expected a TCP port 0..65535 (0: any free "
+                         "one)")
     if options.namespace:
         if not _NAMESPACE.match(options.namespace):
             raise ValueError(f"namespace {options.namespace!r}: expected an absolute ROS "

@@ -34,6 +34,7 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import os
+import re
 import signal
 import subprocess
 import tempfile
@@ -42,6 +43,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from degwec_foxglove.layouts import layout_path
 from degwec_system.node_params import (
     RESPAWNED,
     STATUS_EVERY,
@@ -65,6 +67,10 @@ from degwec_system.summary import RunOutcome, run_summary
 __all__ = ["SystemRun", "run_system", "RunError"]
 
 STOP_ORDER = ("plant", "wave", "estimator", "mpc", "weight_ctrl", "recorder")
+
+#: How the Foxglove bridge names its address in its log, and how long the runner looks for it.
+FOXGLOVE_ADDRESS = re.compile(r"Foxglove: (ws://\S+:\d+)")
+FOXGLOVE_WAIT_S = 20.0
 
 #: Wall time after which the release of the plant is requested again [s].
 RELEASE_RETRY_S = 1.0
@@ -154,6 +160,13 @@ class SystemRun:
     def dead(self) -> dict[str, int]:
         """Children that have exited, with their exit codes."""
         return {name: p.returncode for name, p in self.procs.items() if p.poll() is not None}
+
+    def log_text(self, name: str) -> str:
+        """What a child has written to its log so far ("" before it has written)."""
+        try:
+            return (self.log_dir / f"{name}.log").read_text(errors="replace")
+        except OSError:
+            return ""
 
     def log_tail(self, name: str, lines: int = 15) -> str:
         path = self.log_dir / f"{name}.log"
@@ -281,6 +294,8 @@ class _Run:
         self.error = ""
         self.recorder_error = ""
         self.recorder_note = ""
+        self.foxglove_error = ""
+        self.foxglove_url = ""
 
     def execute(self, wall_start: float) -> dict:
         import rclpy
@@ -325,6 +340,8 @@ class _Run:
             try:
                 self.error = _wait_for_peers(monitor, executor, system, options, self.stop,
                                              peer_topics(scenario))
+                if not self.error and options.foxglove_port is not None:
+                    self._say_foxglove(executor)
                 if not self.error and not self.stop.is_set():
                     self.error = _release_plant(monitor, executor, system, options,
                                                 self.stop)
@@ -362,7 +379,8 @@ class _Run:
             error=self.error, recorder_error=self.recorder_error,
             recorder_note=self.recorder_note, domain_id=self.domain,
             log_dir=str(system.log_dir), exit_codes=exit_codes, restarts=self.restarts,
-            restart_events=self.events))
+            restart_events=self.events, foxglove_url=self.foxglove_url,
+            foxglove_error=self.foxglove_error))
 
     # -- the loop ------------------------------------------------------------------------
     def _supervise(self, monitor, executor) -> None:
@@ -394,10 +412,39 @@ class _Run:
                               f"node logs in {system.log_dir}")
                 return
 
+    def _say_foxglove(self, executor) -> None:
+        """The address the Foxglove bridge serves on, from its log (it names it on its first
+        lines once its port is bound)."""
+        deadline = time.monotonic() + FOXGLOVE_WAIT_S
+        while time.monotonic() < deadline and not self.stop.is_set():
+            match = FOXGLOVE_ADDRESS.search(self.system.log_text("foxglove"))
+            if match:
+                self.foxglove_url = match.group(1)
+                try:
+                    layout = f"; layout {layout_path()}"
+                except FileNotFoundError:
+                    layout = ""
+                self.notify("start", f"Foxglove: {self.foxglove_url} (in Foxglove: Open "
+                            f"connection, Foxglove WebSocket{layout})")
+                return
+            if "foxglove" in self.system.dead():
+                break
+            executor.spin_once(timeout_sec=0.05)
+        self.foxglove_error = ("the Foxglove bridge did not start (no address in its log); "
+                               "the control loop goes on; last lines of its log:\n"
+                               f"{self.system.log_tail('foxglove')}")
+        self.notify("start", self.foxglove_error)
+
     def _handle_exits(self, monitor, done: int) -> str:
         """Note dead children, restart those that are due; an error text or ""."""
         options, system = self.options, self.system
         dead = system.dead()
+        if "foxglove" in dead and not self.foxglove_error:
+            # The live view is not the run: losing it is reported, the loop goes on.
+            self.foxglove_error = (f"the Foxglove bridge exited with code {dead['foxglove']} "
+                                   f"at step {done}; the control loop went on; last lines of "
+                                   f"its log:\n{system.log_tail('foxglove')}")
+        dead.pop("foxglove", None)
         if "recorder" in dead and not self.recorder_error:
             # Losing the recording must not stop the control loop.
             self.recorder_error = (

@@ -70,6 +70,10 @@ class RunOutcome:
     """Restarts per respawned node."""
     restart_events: list
     """One entry per death of a respawned node: node, exit_code, step, restarted_at_step."""
+    foxglove_url: str = ""
+    """Where the Foxglove bridge served the run ("" without one)."""
+    foxglove_error: str = ""
+    """How the Foxglove bridge failed ("" if it did not, or there was none)."""
 
 
 def run_summary(scenario: Scenario, options: RunOptions, monitor,
@@ -118,6 +122,8 @@ def run_summary(scenario: Scenario, options: RunOptions, monitor,
             "forecast_skill": wave_skill(monitor.node_status.get("wave", {})),
             **({"estimation": estimation_summary(scenario, monitor, len(rows))}
                if scenario.estimator != "none" else {}),
+            **({"foxglove": {"url": outcome.foxglove_url, "error": outcome.foxglove_error}}
+               if options.foxglove_port is not None else {}),
         })
     summary["rows"] = rows
     return summary
@@ -261,7 +267,15 @@ def print_run_figures(summary: dict, stream=None) -> None:
     """The counters of every node, one line each, and one line on the restarts and what the
     outage cost (none without a restart), to ``stream`` (default: stdout)."""
     stream = stream or sys.stdout
+    scenario = summary.get("scenario", {})
     for node, figures in summary["nodes"].items():
+        if node == "weight_ctrl" and not scenario.get("adaptive"):
+            # the supervisor holds the weights; its index and evaluations say nothing here
+            fixed = (f"fixed index {scenario['index']}" if scenario.get("index")
+                     else f"fixed weights w2 = {scenario.get('w2', 0):g}")
+            print(f"  {node}: {fixed}, dropped_messages "
+                  f"{figures.get('dropped_messages', 0)}", file=stream)
+            continue
         print(f"  {node}: " + ", ".join(f"{k} {v}" for k, v in figures.items()), file=stream)
     events = summary.get("restart_events") or []
     if not events:

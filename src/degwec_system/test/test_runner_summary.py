@@ -16,6 +16,7 @@ from degwec_system.scenario import Scenario
 from degwec_system.summary import (
     CARRIED_OVER,
     NODE_COUNTERS,
+    OPTIONAL_NODES,
     RunOutcome,
     node_figures,
     print_run_figures,
@@ -61,7 +62,8 @@ def test_node_figures_sum_over_processes_except_carried_over():
     assert totals["weight_ctrl"] == {"index": 5, "evaluations": 4, "dropped_messages": 3}
     assert totals["plant"] == {"steps": 2, "safe_input_steps": 1.5}
     assert totals["mpc"] == {"solves": "two"}  # not a number: the last value as reported
-    assert set(totals) == set(NODE_COUNTERS)
+    # every node's counters, but an optional node's only when it ran
+    assert set(totals) == set(NODE_COUNTERS) - set(OPTIONAL_NODES)
     assert by_process == {"wave": [{"forecasts_published": 10, "out_of_record": 1},
                                    {"forecasts_published": 5, "out_of_record": 0}],
                           "weight_ctrl": [{"index": 4, "evaluations": 3, "dropped_messages": 2},
