@@ -43,7 +43,7 @@ from degwec_system.node_params import RunOptions
 from degwec_system.scenario import Scenario
 
 __all__ = ["RunOutcome", "run_summary", "node_figures", "print_run_figures",
-           "NODE_COUNTERS", "CARRIED_OVER", "wave_skill", "estimation_summary"]
+           "NODE_COUNTERS", "CARRIED_OVER", "OPTIONAL_NODES", "wave_skill", "estimation_summary"]
 
 
 @dataclasses.dataclass(frozen=True)
