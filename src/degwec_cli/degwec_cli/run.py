@@ -95,8 +95,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              help="fail fast: the death of any node ends the run (exit 1)")
     supervision.add_argument("--pause-at-step", type=int, default=-1, metavar="K",
                              help="debugging: the plant pauses once instant K is published; "
-                                  "resume with 'ros2 param set /plant hold false' (the "
-                                  "command is printed; NS/plant with --namespace)")
+                                  "resume with 'ros2 param set /plant hold false' (NS/plant "
+                                  "with --namespace), Enter on this terminal or SIGUSR1 to "
+                                  "this process (the ways are printed)")
     system.add_argument("--foxglove", type=int, nargs="?", const=FOXGLOVE_PORT, default=None,
                         metavar="PORT",
                         help="also serve every topic to Foxglove (degwec-foxglove) on "

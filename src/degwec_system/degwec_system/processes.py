@@ -35,8 +35,10 @@ import ctypes
 import dataclasses
 import os
 import re
+import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -252,7 +254,10 @@ def run_system(scenario: Scenario, options: RunOptions,
         where = f", namespace {options.namespace}" if options.namespace else ""
         notify("start", f"ROS domain {domain if domain is not None else 0}{source}, "
                f"discovery {range_ or 'SUBNET (the ROS default)'}{where}; inspect the "
-               f"running system with: {inspect_command(domain, range_)}")
+               f"running system with: {inspect_command(domain, range_)}"
+               + ("" if shutil.which("ros2") else
+                  " (no ros2 command here: ./tools/bootstrap.sh --ros2cli adds it; "
+                  "--foxglove serves the system to Foxglove)"))
 
     wall_start = time.perf_counter()
     commands = node_commands(scenario, options)
@@ -263,6 +268,10 @@ def run_system(scenario: Scenario, options: RunOptions,
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
+    # A paused plant is resumed from here too, without the ros2 command: SIGUSR1, or Enter on
+    # the terminal the run was started from.
+    resume = threading.Event()
+    previous[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, lambda *_: resume.set())
     try:
         with system:
             # Every process at once (their start-up overlaps, and this process sets up its
@@ -271,7 +280,7 @@ def run_system(scenario: Scenario, options: RunOptions,
             # readers match.
             system.start(list(commands))
             run = _Run(scenario, options, system, stop, progress, notify,
-                       domain=domain, range_=range_, profile=profile)
+                       domain=domain, range_=range_, profile=profile, resume=resume)
             return run.execute(wall_start)
     finally:
         for sig, handler in previous.items():
@@ -284,8 +293,10 @@ class _Run:
 
     def __init__(self, scenario: Scenario, options: RunOptions, system: SystemRun,
                  stop: threading.Event, progress, notify, *, domain: int | None,
-                 range_: str, profile: str) -> None:
+                 range_: str, profile: str, resume: threading.Event | None = None) -> None:
         self.scenario, self.options, self.system, self.stop = scenario, options, system, stop
+        self.resume = resume or threading.Event()
+        self._resume_client = None
         self.progress, self.notify = progress, notify or (lambda kind, text: None)
         self.domain, self.range, self.profile = domain, range_, profile
         self.restarts = {name: 0 for name in RESPAWNED if name in system.procs}
@@ -399,6 +410,10 @@ class _Run:
             self.error = self._handle_exits(monitor, done)
             if self.error:
                 return
+            if self.resume.is_set():
+                self.resume.clear()
+                if monitor.plant_paused:
+                    self._resume_plant(monitor)
             if monitor.plant_paused != paused:
                 paused = monitor.plant_paused
                 self._say_paused(paused, monitor.plant_step)
@@ -488,11 +503,27 @@ class _Run:
     def _say_paused(self, paused: bool, step: int) -> None:
         plant = f"{self.options.namespace}/plant"
         if paused:
-            self.notify("pause", f"the plant paused at step {step}; resume with: "
-                        + inspect_command(self.domain, self.range,
-                                          f"ros2 param set {plant} hold false"))
+            here = ("press Enter here, or " if _interactive() else "") + \
+                f"kill -USR1 {os.getpid()}"
+            if shutil.which("ros2"):
+                how = inspect_command(self.domain, self.range,
+                                      f"ros2 param set {plant} hold false") + f"; or {here}"
+            else:
+                how = f"{here} (no ros2 command here: ./tools/bootstrap.sh --ros2cli adds it)"
+            if _interactive():
+                _read_enter(self.resume)
+            self.notify("pause", f"the plant paused at step {step}; resume with: {how}")
         else:
             self.notify("pause", f"the plant resumed at step {step}")
+
+    def _resume_plant(self, monitor) -> None:
+        """Set the paused plant's ``hold`` to false, as ``ros2 param set`` would."""
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+
+        if self._resume_client is None:
+            self._resume_client = AsyncParameterClient(monitor, f"{self.options.namespace}/plant")
+        self._resume_client.set_parameters([Parameter("hold", value=False)])
 
     def _collect_last(self, monitor, executor) -> None:
         """Collect what is still in flight (final costs and statuses) before the publishers
@@ -568,6 +599,26 @@ def _release_plant(monitor, executor, system: SystemRun, options: RunOptions,
         return ""
     return f"the plant's parameter service did not answer within " \
         f"{options.startup_timeout_s} s; logs in {system.log_dir}"
+
+
+def _interactive() -> bool:
+    """Standard input is a terminal (Enter can resume a paused plant)."""
+    try:
+        return sys.stdin is not None and sys.stdin.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def _read_enter(resume: threading.Event) -> None:
+    """Set ``resume`` when a line is entered on the terminal (a daemon thread, once)."""
+    def wait() -> None:
+        try:
+            sys.stdin.readline()
+        except (OSError, ValueError):
+            return
+        resume.set()
+
+    threading.Thread(target=wait, name="degwec-resume", daemon=True).start()
 
 
 def _repair_hint(bag: str) -> str:
