@@ -330,6 +330,23 @@ def test_progress_never_shows_nan_and_ends_lines_off_a_terminal():
     assert terminal.getvalue().count("\r") == 1 and terminal.getvalue().endswith("\n")
 
 
+def test_the_time_left_leaves_the_start_up_out():
+    """A first step that holds a long start-up (build, discovery) does not make the estimate
+    of the rest long: 100 s for step 1, then 1 s a step, leaves 7 s after step 3 of 10."""
+    from degwec_cli.simulate import Progress
+
+    clock = iter([100.0, 101.0, 102.0])  # the ends of steps 1, 2 and 3
+    log = io.StringIO()
+    progress = Progress(log)
+    progress._time = lambda: next(clock)  # noqa: SLF001 (the clock of the test)
+    for done in (1, 2, 3):
+        progress(done, 10)
+        progress._last = None  # every call prints
+    lines = log.getvalue().splitlines()
+    assert lines[0].endswith("left      - s")  # nothing timed yet but the start-up
+    assert lines[-1].startswith("  step 3/10") and lines[-1].endswith("left    7.0 s")
+
+
 def test_sweep_progress_never_shows_nan():
     from degwec_experiments.sweep import SweepProgress
 

@@ -55,7 +55,8 @@ def test_forecast_study_end_to_end_resumes_and_its_table_is_consistent(tmp_path,
     assert not (out / "forecast_damage.png").exists()  # only with --adaptive
     assert len(_executions(out)) == 3 * 2
     printed = capsys.readouterr().out
-    assert "most energy with the ar forecast at horizon" in printed
+    assert "ar forecast: its most energy at horizon" in printed
+    assert "perfect forecast: its most energy at horizon" in printed  # every model, named
 
     rows = json.loads((out / "forecast_study.json").read_text())
     table = _csv_rows(out / "forecast_study.csv")

@@ -29,7 +29,6 @@ from degwec_cli.study_options import (
 from degwec_experiments.forecast_study import (
     DEFAULT_HORIZONS_S,
     FORECAST_MODELS,
-    REFERENCE_MODEL,
     best_horizon,
     columns_for,
     forecast_cases,
@@ -102,7 +101,7 @@ class ForecastStudy(Study):
         w.add_argument("--initial-index", type=int, default=6, metavar="I",
                        help="initial weight index 1..15 of --adaptive (default %(default)s)")
         add_loop_arguments(parser, duration=600.0, horizon=False)
-        add_sweep_arguments(parser, default_out="degwec_forecast_study")
+        add_sweep_arguments(parser, default_out="runs/forecast-study")
 
     def seas(self, args: argparse.Namespace) -> list:
         if not (math.isfinite(args.forecast_error) and args.forecast_error >= 0):
@@ -162,9 +161,13 @@ class ForecastStudy(Study):
         print(format_table(rows, [c for c in self.columns
                                   if c not in ("duration_s", "fallbacks")]))
         for wave in sorted({r["wave"] for r in rows}):
-            for model in sorted({r["forecast"] for r in rows} - {REFERENCE_MODEL}):
-                print(f"{wave}: most energy with the {model} forecast at horizon "
-                      f"{best_horizon(rows, wave, model):g} s")
+            # per forecast, the horizon at which it harvested most (not a ranking of models)
+            for model in sorted({r["forecast"] for r in rows}):
+                best = best_horizon(rows, wave, model)
+                energy = max(r["energy_MJ"] for r in rows
+                             if r["wave"] == wave and r["forecast"] == model)
+                print(f"{wave}, {model} forecast: its most energy at horizon {best:g} s "
+                      f"({energy:.4f} MJ)")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

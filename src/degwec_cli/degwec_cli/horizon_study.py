@@ -10,6 +10,7 @@ truth (``horizon_comparison.png``).
 from __future__ import annotations
 
 import argparse
+import sys
 
 from degwec_cli.study import Study
 from degwec_cli.study_options import (
@@ -63,7 +64,7 @@ class HorizonStudy(Study):
         g.add_argument("--compare", type=parse_floats, default=[12.0, DEFAULT_HORIZON_S],
                        metavar="H1,H2",
                        help="horizons shown next to the ground truth (default 12,60)")
-        add_sweep_arguments(parser, default_out="degwec_horizon_study")
+        add_sweep_arguments(parser, default_out="runs/horizon-study")
 
     def seas(self, args: argparse.Namespace) -> list:
         waves = waves_from_args(args, 1)[:1]
@@ -88,6 +89,12 @@ class HorizonStudy(Study):
                      f"{args.t0 + args.window:g}] s, w2 = {args.w2:g}, nominal plant")
             plot_horizon_study(self.rows, out / "horizon_study.png", title=title)
             shown = [h for h in args.compare if h in by_h]
+            missing = [h for h in args.compare if h not in by_h]
+            if missing:
+                left = ",".join(f"{h:g}" for h in missing)
+                print(f"degwec horizon-study: note: --compare {left} not among the horizons "
+                      f"run ({', '.join(f'{h:g}' for h in by_h)} s): left out of "
+                      "horizon_comparison.png", file=sys.stderr)
             if shown:
                 plot_horizon_comparison(
                     gt, {h: closed_loop_inputs(by_h[h]) for h in shown},

@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--u0", type=float, default=0.0, help="input at t0 [kV^2] (default 0)")
     g.add_argument("--mpc-option", action="append", default=[], metavar="FIELD=VALUE",
                    help="an MpcConfig field, e.g. solver=fatrop (repeatable)")
-    parser.add_argument("--out", metavar="DIR", default="degwec_ocp",
+    parser.add_argument("--out", metavar="DIR", default="runs/ocp",
                         help="output directory (default %(default)s)")
     parser.add_argument("--no-plots", action="store_true", help="no PNG")
 

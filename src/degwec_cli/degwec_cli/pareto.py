@@ -48,7 +48,7 @@ class ParetoStudy(Study):
                             help="damage weights (default: the 15 of the paper + 0.01 and "
                                  "0.99)")
         add_loop_arguments(parser, duration=3000.0)
-        add_sweep_arguments(parser, default_out="degwec_pareto")
+        add_sweep_arguments(parser, default_out="runs/pareto")
 
     def seas(self, args: argparse.Namespace) -> list:
         if not all(0.0 <= w <= 1.0 for w in args.w2):

@@ -178,24 +178,32 @@ class Progress:
     """Progress of a closed loop (steps done, elapsed, time left) on standard error.
 
     On a terminal one line rewritten in place at most twice a second; otherwise (a pipe, a
-    log file) a full line every 5 s.  The time left is shown once a step has been timed.
+    log file) a full line every 5 s.  The time left is estimated from the steps after the
+    first one (the first holds the start-up: the solver's build, the nodes' discovery), so
+    it is shown from the second reported step on.
     """
 
     def __init__(self, stream=None) -> None:
         self._time = time.monotonic
         self._start = self._time()
         self._last: float | None = None
+        self._first: tuple[int, float] | None = None
         self._stream = stream or sys.stderr
         self._tty = bool(getattr(self._stream, "isatty", lambda: False)())
         self._every = 0.5 if self._tty else 5.0
 
     def __call__(self, done: int, total: int) -> None:
         now = self._time()
+        if done > 0 and self._first is None:
+            self._first = (done, now)
         if done < total and self._last is not None and now - self._last < self._every:
             return
         self._last = now
         elapsed = now - self._start
-        left = f"{elapsed / done * (total - done):6.1f} s" if done else "     - s"
+        left = "     - s"
+        if self._first is not None and done > self._first[0]:
+            rate = (now - self._first[1]) / (done - self._first[0])
+            left = f"{rate * (total - done):6.1f} s"
         end = "\n" if done == total or not self._tty else "\r"
         print(f"  step {done}/{total}  elapsed {elapsed:6.1f} s  left {left}",
               end=end, file=self._stream, flush=True)

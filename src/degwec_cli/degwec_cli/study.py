@@ -100,7 +100,22 @@ class Study:
         except (SweepError, OSError) as exc:
             return self.error(exc, FAILURE_STATUS)
         with writing_into(args.out, "--out") as out:
+            before = _stamps(out)
             self.write(args, out, results)
         self.report(args)
-        print(f"wrote {out / self.table} (+ .json, .png)")
+        written = sorted(name for name, stamp in _stamps(out).items()
+                         if before.get(name) != stamp)
+        print(f"wrote into {out}: {', '.join(written) if written else 'nothing new'}")
         return 0
+
+
+def _stamps(folder: Path) -> dict[str, tuple[int, int]]:
+    """Size and modification time of every file below ``folder`` (its own results and the
+    cases' stay apart: ``cases/`` is not listed), by relative path."""
+    out = {}
+    for path in folder.rglob("*"):
+        rel = path.relative_to(folder)
+        if path.is_file() and rel.parts[0] != "cases":
+            st = path.stat()
+            out[rel.as_posix()] = (st.st_size, st.st_mtime_ns)
+    return out

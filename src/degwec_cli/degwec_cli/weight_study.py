@@ -122,7 +122,7 @@ class WeightStudy(Study):
         g.add_argument("--front-w2", type=parse_floats, default=list(PAPER_W2), metavar="W,...",
                        help="weights of the fixed-weight front (default: the paper's 17)")
         add_loop_arguments(parser, duration=3000.0)
-        add_sweep_arguments(parser, default_out="degwec_weight_study")
+        add_sweep_arguments(parser, default_out="runs/weight-study")
 
     def seas(self, args: argparse.Namespace) -> list:
         if args.count < 0:
