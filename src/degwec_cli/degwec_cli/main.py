@@ -44,6 +44,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
                      "adaptive weight controller vs damage targets and the fixed front"),
     "forecast-study": ("degwec_cli.forecast_study",
                        "closed loops with perfect, noisy and AR forecasts per sea and horizon"),
+    "estimation-study": ("degwec_cli.estimation_study",
+                         "closed loops from measurements (sensors, estimator) against full "
+                         "information"),
 }
 
 

@@ -19,6 +19,9 @@ forecast_study_figure(rows, title="") / plot_forecast_study(rows, path, title=""
 forecast_skill_figure(rows, title="") / plot_forecast_skill(rows, path, title="")
 forecast_damage_figure(traces, targets, title="") /
     plot_forecast_damage(traces, targets, path, title="")
+estimation_nrmse_figure(rows, title="", target=None) /
+    plot_estimation_nrmse(rows, path, title="", target=None)
+estimation_energy_figure(rows, title="") / plot_estimation_energy(rows, path, title="")
 """
 
 from __future__ import annotations
@@ -37,7 +40,9 @@ __all__ = ["sea_title", "seas_title", "ground_truth_figure", "plot_ground_truth"
            "pareto_figure", "plot_pareto", "weight_study_figure", "plot_weight_study",
            "weight_front_figure", "plot_weight_front",
            "forecast_study_figure", "plot_forecast_study", "forecast_skill_figure",
-           "plot_forecast_skill", "forecast_damage_figure", "plot_forecast_damage"]
+           "plot_forecast_skill", "forecast_damage_figure", "plot_forecast_damage",
+           "estimation_nrmse_figure", "plot_estimation_nrmse", "estimation_energy_figure",
+           "plot_estimation_energy"]
 
 DPI = 90
 
@@ -494,3 +499,116 @@ def plot_forecast_damage(traces: Mapping[tuple[str, str], Mapping[str, Sequence[
                          title: str = "") -> str:
     """Write :func:`forecast_damage_figure` to ``path``."""
     return _save(forecast_damage_figure(traces, targets, title), path)
+
+
+#: Bar colours of the estimator's excitation models, and the hatch of the AR forecast.
+ESTIMATOR_COLORS = {"ho": "tab:blue", "rw": "tab:orange"}
+
+
+def _estimation_groups(rows: Sequence[Mapping[str, Any]]):
+    """Sensor sets, models and mismatches of estimation rows (reference rows left out), in
+    the rows' order."""
+    est = [r for r in rows if r["sensors"] != "full"]
+
+    def ordered(key):
+        seen = [r[key] for r in est]
+        return sorted(set(seen), key=seen.index)
+
+    return est, ordered("sensors"), ordered("model"), ordered("mismatch")
+
+
+def _bars(ax, x: float, width: float, values: Sequence[float], **style) -> None:
+    """One bar at the mean of the finite ``values`` and a dot for each of them."""
+    vals = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
+    if not vals.size:
+        return
+    ax.bar(x, float(vals.mean()), width, alpha=0.75, edgecolor="k", lw=0.4, **style)
+    ax.plot(np.full(vals.size, x), vals, "k.", ms=3)
+
+
+def estimation_nrmse_figure(rows: Sequence[Mapping[str, Any]], title: str = "",
+                            target: float | None = None):
+    """Excitation NRMSE per sensor set (bars per estimator model: the mean over seas and
+    forecasts, dots: each run), a column per plant mismatch (rows of
+    :func:`~degwec_experiments.estimation_study.study_rows`); ``target`` dashed."""
+    plt = _pyplot()
+    est, sensors, models, mismatches = _estimation_groups(rows)
+    fig, axes = plt.subplots(1, len(mismatches), figsize=(1.1 * len(sensors) * len(mismatches)
+                                                          + 2.4, 3.8),
+                             sharey=True, squeeze=False, constrained_layout=True)
+    width = 0.8 / max(1, len(models))
+    for j, mismatch in enumerate(mismatches):
+        ax = axes[0, j]
+        for i, name in enumerate(sensors):
+            for m, model in enumerate(models):
+                values = [r["excitation_nrmse"] for r in est if r["sensors"] == name
+                          and r["model"] == model and r["mismatch"] == mismatch]
+                _bars(ax, i + (m - (len(models) - 1) / 2) * width, width, values,
+                      color=ESTIMATOR_COLORS.get(model, "tab:gray"),
+                      label=model if i == 0 else None)
+        if target is not None:
+            ax.axhline(target, color="red", lw=0.8, ls="--", label=f"target {target:g}")
+        ax.set_xticks(range(len(sensors)), sensors, fontsize=8)
+        ax.set_title(f"mismatch {mismatch}", fontsize=9)
+        ax.set_xlabel("sensor set")
+        ax.grid(True, axis="y", alpha=0.3)
+    axes[0, 0].set_ylabel("excitation NRMSE\nrms(d_hat - d) / rms(d) [-]")
+    axes[0, 0].legend(fontsize=8, loc="best", title="model", title_fontsize=8)
+    _suptitle(fig, title or "excitation estimate per sensor set and model")
+    return fig
+
+
+def plot_estimation_nrmse(rows: Sequence[Mapping[str, Any]], path: str | Path,
+                          title: str = "", target: float | None = None) -> str:
+    """Write :func:`estimation_nrmse_figure` to ``path``."""
+    return _save(estimation_nrmse_figure(rows, title, target), path)
+
+
+def estimation_energy_figure(rows: Sequence[Mapping[str, Any]], title: str = "",
+                             energy_target: float = 0.98, damage_band: float = 0.05):
+    """Energy and damage relative to full information per sensor set, a bar per (model,
+    forecast) (the mean over seas; dots: each sea; the AR forecast hatched), a column per
+    plant mismatch; the energy target and the damage band dashed."""
+    plt = _pyplot()
+    est, sensors, models, mismatches = _estimation_groups(rows)
+    forecasts = sorted({r["forecast"] for r in est}, key=[r["forecast"] for r in est].index)
+    series = [(m, f) for m in models for f in forecasts]
+    fig, axes = plt.subplots(2, len(mismatches),
+                             figsize=(1.3 * len(sensors) * len(mismatches) + 2.4, 6.0),
+                             sharex=True, sharey="row", squeeze=False, constrained_layout=True)
+    width = 0.8 / max(1, len(series))
+    for j, mismatch in enumerate(mismatches):
+        for row, key in enumerate(("energy_rel_full", "damage_rel_full")):
+            ax = axes[row, j]
+            for i, name in enumerate(sensors):
+                for s, (model, forecast) in enumerate(series):
+                    values = [r[key] for r in est if r["sensors"] == name
+                              and r["model"] == model and r["forecast"] == forecast
+                              and r["mismatch"] == mismatch]
+                    _bars(ax, i + (s - (len(series) - 1) / 2) * width, width, values,
+                          color=ESTIMATOR_COLORS.get(model, "tab:gray"),
+                          hatch="//" if forecast == "ar" else None,
+                          label=f"{model}, {forecast}" if i == 0 else None)
+            ax.axhline(1.0, color="tab:gray", lw=0.6)
+            if row == 0:
+                ax.axhline(energy_target, color="red", lw=0.8, ls="--",
+                           label=f"target {energy_target:g}")
+                ax.set_title(f"mismatch {mismatch}", fontsize=9)
+            else:
+                for edge in (1.0 - damage_band, 1.0 + damage_band):
+                    ax.axhline(edge, color="red", lw=0.8, ls="--")
+                ax.set_xlabel("sensor set")
+            ax.grid(True, axis="y", alpha=0.3)
+        axes[1, j].set_xticks(range(len(sensors)), sensors, fontsize=8)
+    axes[0, 0].set_ylabel("energy / full information [-]")
+    axes[1, 0].set_ylabel("damage J2 / full information [-]")
+    axes[0, 0].legend(fontsize=7, loc="lower left", title="model, forecast",
+                      title_fontsize=7)
+    _suptitle(fig, title or "controlling from measurements against full information")
+    return fig
+
+
+def plot_estimation_energy(rows: Sequence[Mapping[str, Any]], path: str | Path,
+                           title: str = "") -> str:
+    """Write :func:`estimation_energy_figure` to ``path``."""
+    return _save(estimation_energy_figure(rows, title), path)

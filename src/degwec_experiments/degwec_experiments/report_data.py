@@ -10,8 +10,15 @@ t_bd, duration; from the bag's status topics, else from the ``summary.json`` of
 ``degwec run --out`` next to the bag).  Both the report (:mod:`degwec_experiments.report`)
 and its figures (:mod:`degwec_experiments.report_figures`) build on this module.
 
+A run with the estimator node adds its two topics (:data:`TOPIC_ESTIMATE`,
+:data:`TOPIC_ESTIMATED_EXCITATION`): the series then hold the estimates next to the truth, and
+the summary an ``estimation`` block (their errors against ``plant/state`` and
+``wave/excitation``).  Bags without them read as before.
+
 Public API: :class:`TopicData`, :func:`load_bag`, :func:`topic_series`, :func:`changes`,
-:func:`summarize`, :func:`describe_run`, :data:`DAMAGE_THRESHOLD_KV2`.
+:func:`summarize`, :func:`estimation_errors`, :func:`describe_run`,
+:data:`DAMAGE_THRESHOLD_KV2`, :data:`TOPIC_ESTIMATE`, :data:`TOPIC_ESTIMATED_EXCITATION`,
+:data:`ESTIMATE_NAMES`.
 """
 
 from __future__ import annotations
@@ -25,10 +32,21 @@ from typing import Any, Iterable
 import numpy as np
 
 from degwec_bag import BagReader
+from degwec_estimator.scoring import SCORE_AFTER_S
 from degwec_ros import topics as itf
 
-__all__ = ["TopicData", "load_bag", "topic_series", "changes", "summarize", "describe_run",
-           "DAMAGE_THRESHOLD_KV2"]
+__all__ = ["TopicData", "load_bag", "topic_series", "changes", "summarize",
+           "estimation_errors", "describe_run", "DAMAGE_THRESHOLD_KV2", "TOPIC_ESTIMATE",
+           "TOPIC_ESTIMATED_EXCITATION", "ESTIMATE_NAMES"]
+
+#: The estimator node's estimate at every MPC instant (sensor_msgs/JointState; names
+#: :data:`ESTIMATE_NAMES`, position = the estimate, effort = its standard deviation).
+TOPIC_ESTIMATE = "estimator/state"
+#: The estimated excitation of each period (trajectory_msgs/JointTrajectory, joints
+#: ``[d, d_std]``, one point per sensor sample, positions ``[d_hat, std]`` [N m]).
+TOPIC_ESTIMATED_EXCITATION = "estimator/excitation"
+#: Joint names of :data:`TOPIC_ESTIMATE` (``valid``: 1 while the estimate is valid).
+ESTIMATE_NAMES = ("theta", "delta", "z1", "z2", "z3", "u", "d", "valid")
 
 #: Input above which the DEG accumulates damage [kV^2] (22 kV squared).
 DAMAGE_THRESHOLD_KV2 = 484.0
@@ -131,6 +149,18 @@ def _extract(type_name: str, msgs: list[Any], data: TopicData) -> None:
              for m in msgs])
         data.fields["last_time_from_start"] = np.array(
             [_seconds(m.points[-1].time_from_start) if m.points else math.nan for m in msgs])
+        if data.topic.endswith("/" + TOPIC_ESTIMATED_EXCITATION):
+            # every point: the excitation estimate at each sensor sample of the period
+            width = max(len(m.points) for m in msgs)
+            joints = len(data.names)
+            times = np.full((len(msgs), width), np.nan)
+            values = np.full((len(msgs), width, joints), np.nan)
+            for i, m in enumerate(msgs):
+                for j, p in enumerate(m.points):
+                    times[i, j] = _seconds(p.time_from_start)
+                    values[i, j, :len(p.positions[:joints])] = p.positions[:joints]
+            data.fields["points_time_from_start"] = times
+            data.fields["points_positions"] = values
     elif type_name == "geometry_msgs/msg/WrenchStamped":
         data.fields["force"] = _matrix(
             [(m.wrench.force.x, m.wrench.force.y, m.wrench.force.z) for m in msgs])
@@ -257,6 +287,10 @@ def topic_series(data: dict[str, TopicData], namespace: str) -> dict[str, tuple[
     if state is not None and state.fields.get("position") is not None \
             and state.fields["position"].shape[1] >= 1:
         out["theta_rad"] = (state.t, state.fields["position"][:, 0])
+    plant_state = get(itf.TOPIC_STATE)
+    if plant_state is not None and plant_state.fields["position"].shape[1] >= 2:
+        out["delta_rad_s"] = (plant_state.t, plant_state.fields["position"][:, 1])
+    out.update(_estimate_series(get(TOPIC_ESTIMATE), get(TOPIC_ESTIMATED_EXCITATION)))
     plan = get(itf.TOPIC_PLAN)
     if plan is not None and plan.fields["first_positions"].shape[1] >= 1:
         out["u_plan_kV2"] = (plan.t, plan.fields["first_positions"][:, 0])
@@ -294,6 +328,92 @@ def topic_series(data: dict[str, TopicData], namespace: str) -> dict[str, tuple[
         for key in ("solve_ms", "iterations"):
             if key in status.fields:
                 out[key] = (status.t, status.fields[key])
+    return out
+
+
+def _estimate_series(state: TopicData | None, excitation: TopicData | None
+                     ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The estimator's series: ``theta_hat_rad``, ``delta_hat_rad_s`` and their ``*_std``,
+    ``estimate_valid`` (at the MPC instants, from :data:`TOPIC_ESTIMATE`), ``d_hat_Nm`` and
+    ``d_hat_std_Nm`` (at every sensor sample from :data:`TOPIC_ESTIMATED_EXCITATION`, else at
+    the MPC instants from the state)."""
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    if state is not None and state.fields.get("position") is not None:
+        column = {name: i for i, name in enumerate(state.names)}
+        position, effort = state.fields["position"], state.fields.get("effort")
+        for name, key in (("theta", "theta_hat_rad"), ("delta", "delta_hat_rad_s"),
+                          ("d", "d_hat_Nm"), ("valid", "estimate_valid")):
+            i = column.get(name)
+            if i is None or i >= position.shape[1]:
+                continue
+            out[key] = (state.t, position[:, i])
+            if name != "valid" and effort is not None and i < effort.shape[1] \
+                    and np.any(np.isfinite(effort[:, i])):
+                out[key.replace("_hat_", "_hat_std_")] = (state.t, effort[:, i])
+    if excitation is not None and "points_positions" in excitation.fields:
+        times = excitation.t[:, None] + excitation.fields["points_time_from_start"]
+        values = excitation.fields["points_positions"]
+        t = times.ravel()
+        keep = np.isfinite(t)
+        order = np.argsort(t[keep], kind="stable")
+        t = t[keep][order]
+        for j, key in enumerate(("d_hat_Nm", "d_hat_std_Nm")[:values.shape[2]]):
+            v = values[:, :, j].ravel()[keep][order]
+            # a repeated instant (a period republished): its last estimate
+            last = np.append(np.diff(t) > 1e-9, True)
+            out[key] = (t[last], v[last])
+    return out
+
+
+def _matched_error(truth: tuple[np.ndarray, np.ndarray], estimate: tuple[np.ndarray,
+                   np.ndarray], t_from: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """(estimate - truth, truth) at the true series' times from ``t_from`` on that the
+    estimate covers (the estimate interpolated linearly between its samples)."""
+    t_true, v_true = truth
+    t_est, v_est = estimate
+    finite = np.isfinite(t_est) & np.isfinite(v_est)
+    t_est, v_est = t_est[finite], v_est[finite]
+    if t_est.size < 2:
+        return None
+    keep = ((t_true >= t_from - 1e-9) & (t_true >= t_est[0] - 1e-9)
+            & (t_true <= t_est[-1] + 1e-9) & np.isfinite(v_true))
+    if not np.any(keep):
+        return None
+    return np.interp(t_true[keep], t_est, v_est) - v_true[keep], v_true[keep]
+
+
+def estimation_errors(series: dict[str, tuple[np.ndarray, np.ndarray]],
+                      score_after_s: float = SCORE_AFTER_S) -> dict[str, Any] | None:
+    """The errors of a recorded run's estimates (None without an estimator): the
+    ``excitation_nrmse`` (rms(d_hat - d) / rms(d) at the times of ``wave/excitation``),
+    ``theta_rmse_rad`` and ``delta_rmse_rad_s`` (at the times of ``plant/state``), from
+    ``score_after_s`` after the first estimate on, as the run's own summary scores them,
+    and the number of MPC instants at which the estimate was not valid."""
+    if not any(k in series for k in ("d_hat_Nm", "theta_hat_rad", "delta_hat_rad_s")):
+        return None
+    starts = [float(series[k][0][0]) for k in ("d_hat_Nm", "theta_hat_rad")
+              if k in series and series[k][0].size]
+    t_from = min(starts, default=0.0) + score_after_s
+    out: dict[str, Any] = {"scored_from_s": t_from}
+
+    def rms(values: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(values * values)))
+
+    for true_key, est_key, name, normalise in (
+            ("excitation_Nm", "d_hat_Nm", "excitation_nrmse", True),
+            ("theta_rad", "theta_hat_rad", "theta_rmse_rad", False),
+            ("delta_rad_s", "delta_hat_rad_s", "delta_rmse_rad_s", False)):
+        matched = (_matched_error(series[true_key], series[est_key], t_from)
+                   if true_key in series and est_key in series else None)
+        if matched is None:
+            out[name] = None
+            continue
+        err, truth = matched
+        scale = rms(truth) if normalise else 1.0
+        out[name] = rms(err) / scale if scale > 0 else None
+    if "estimate_valid" in series:
+        valid = series["estimate_valid"][1]
+        out["invalid_steps"] = int(np.count_nonzero(np.isfinite(valid) & (valid < 0.5)))
     return out
 
 
@@ -350,6 +470,9 @@ def summarize(data: dict[str, TopicData], namespace: str = itf.DEFAULT_NAMESPACE
                 counts[value] = counts.get(value, 0) + 1
             mpc["status_counts"] = counts
         summary["mpc"] = mpc
+    estimation = estimation_errors(series)
+    if estimation is not None:
+        summary["estimation"] = estimation
     if "weight_index" in series:
         idx = series["weight_index"][1]
         summary["weight_index"] = {"initial": float(idx[0]), "final": float(idx[-1]),
