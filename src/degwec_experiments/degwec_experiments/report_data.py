@@ -16,7 +16,7 @@ the summary an ``estimation`` block (their errors against ``plant/state`` and
 ``wave/excitation``).  Bags without them read as before.
 
 Public API: :class:`TopicData`, :func:`load_bag`, :func:`topic_series`, :func:`changes`,
-:func:`summarize`, :func:`estimation_errors`, :func:`describe_run`,
+:func:`summarize`, :func:`estimation_errors`, :func:`matched_error`, :func:`describe_run`,
 :data:`DAMAGE_THRESHOLD_KV2`, :data:`TOPIC_ESTIMATE`, :data:`TOPIC_ESTIMATED_EXCITATION`,
 :data:`ESTIMATE_NAMES`.
 """
@@ -36,8 +36,8 @@ from degwec_estimator.scoring import SCORE_AFTER_S
 from degwec_ros import topics as itf
 
 __all__ = ["TopicData", "load_bag", "topic_series", "changes", "summarize",
-           "estimation_errors", "describe_run", "DAMAGE_THRESHOLD_KV2", "TOPIC_ESTIMATE",
-           "TOPIC_ESTIMATED_EXCITATION", "ESTIMATE_NAMES"]
+           "estimation_errors", "matched_error", "describe_run", "DAMAGE_THRESHOLD_KV2",
+           "TOPIC_ESTIMATE", "TOPIC_ESTIMATED_EXCITATION", "ESTIMATE_NAMES"]
 
 #: The estimator node's estimate at every MPC instant (sensor_msgs/JointState; names
 #: :data:`ESTIMATE_NAMES`, position = the estimate, effort = its standard deviation).
@@ -365,10 +365,12 @@ def _estimate_series(state: TopicData | None, excitation: TopicData | None
     return out
 
 
-def _matched_error(truth: tuple[np.ndarray, np.ndarray], estimate: tuple[np.ndarray,
-                   np.ndarray], t_from: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """(estimate - truth, truth) at the true series' times from ``t_from`` on that the
-    estimate covers (the estimate interpolated linearly between its samples)."""
+def matched_error(truth: tuple[np.ndarray, np.ndarray], estimate: tuple[np.ndarray,
+                  np.ndarray], t_from: float = -math.inf
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(times, estimate - truth, truth) at the true series' times from ``t_from`` on that
+    the estimate covers (the estimate interpolated linearly between its samples: exact where
+    it has a sample at the true time); None where there is no such time."""
     t_true, v_true = truth
     t_est, v_est = estimate
     finite = np.isfinite(t_est) & np.isfinite(v_est)
@@ -379,7 +381,8 @@ def _matched_error(truth: tuple[np.ndarray, np.ndarray], estimate: tuple[np.ndar
             & (t_true <= t_est[-1] + 1e-9) & np.isfinite(v_true))
     if not np.any(keep):
         return None
-    return np.interp(t_true[keep], t_est, v_est) - v_true[keep], v_true[keep]
+    return (t_true[keep], np.interp(t_true[keep], t_est, v_est) - v_true[keep],
+            v_true[keep])
 
 
 def estimation_errors(series: dict[str, tuple[np.ndarray, np.ndarray]],
@@ -403,12 +406,12 @@ def estimation_errors(series: dict[str, tuple[np.ndarray, np.ndarray]],
             ("excitation_Nm", "d_hat_Nm", "excitation_nrmse", True),
             ("theta_rad", "theta_hat_rad", "theta_rmse_rad", False),
             ("delta_rad_s", "delta_hat_rad_s", "delta_rmse_rad_s", False)):
-        matched = (_matched_error(series[true_key], series[est_key], t_from)
+        matched = (matched_error(series[true_key], series[est_key], t_from)
                    if true_key in series and est_key in series else None)
         if matched is None:
             out[name] = None
             continue
-        err, truth = matched
+        _, err, truth = matched
         scale = rms(truth) if normalise else 1.0
         out[name] = rms(err) / scale if scale > 0 else None
     if "estimate_valid" in series:

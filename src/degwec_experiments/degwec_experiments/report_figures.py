@@ -4,11 +4,14 @@
 (applied and planned) with the damage threshold, the excitation, J1, the sea state (from
 ``wave/status``, else from the schedule the run's summary names), J2 with the damage target,
 the weight index where it changes and the MPC solve time; :func:`plot_run` writes it and the
-solve-time histogram as PNG files; :func:`run_title` says in one or two lines what run it was
+solve-time histogram as PNG files, and for a run with the estimator node
+:func:`estimation_figure` (estimated against true excitation, θ and δ) as ``estimation.png``;
+:func:`run_title` says in one or two lines what run it was
 (from :func:`degwec_experiments.report_data.describe_run`).  The data side (loading a bag,
 the summary, the run description) is :mod:`degwec_experiments.report_data`.
 
-Public API: :func:`run_title`, :func:`overview_figure`, :func:`plot_run`.
+Public API: :func:`run_title`, :func:`overview_figure`, :func:`estimation_figure`,
+:func:`plot_run`.
 """
 
 from __future__ import annotations
@@ -25,12 +28,13 @@ from degwec_experiments.report_data import (
     TopicData,
     changes,
     describe_run,
+    matched_error,
     topic_series,
 )
 from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule
 from degwec_ros import topics as itf
 
-__all__ = ["run_title", "overview_figure", "plot_run"]
+__all__ = ["run_title", "overview_figure", "estimation_figure", "plot_run"]
 
 
 def _sea_state_series(series: dict[str, tuple[np.ndarray, np.ndarray]],
@@ -276,11 +280,90 @@ def overview_figure(data: dict[str, TopicData],
     return fig
 
 
+#: Panels of :func:`estimation_figure`: (true series, estimate, its std, label, unit, scale).
+_ESTIMATION_PANELS = (
+    ("excitation_Nm", "d_hat_Nm", "d_hat_std_Nm", "excitation torque d", "MN m", 1e-6),
+    ("theta_rad", "theta_hat_rad", "theta_hat_std_rad", "flap angle theta", "deg",
+     180.0 / math.pi),
+    ("delta_rad_s", "delta_hat_rad_s", "delta_hat_std_rad_s", "angular velocity delta",
+     "deg/s", 180.0 / math.pi))
+
+
+def estimation_figure(data: dict[str, TopicData],
+                      namespace: str = itf.DEFAULT_NAMESPACE,
+                      info: dict[str, Any] | None = None, title: str = ""):
+    """Estimated against true excitation, θ and δ of a run with the estimator node (None
+    without its topics).
+
+    One pair of panels per quantity whose estimate is in the bag: the true series
+    (``wave/excitation``, ``plant/state``) and the estimate with its ±2σ band, and below it
+    the error estimate − truth at the times of the truth (the estimate interpolated between
+    its samples: exact at the MPC instants, where it has one).  The legend gives the error's
+    RMS over the run (normalised by the truth's RMS for the excitation).
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = topic_series(data, namespace)
+    panels = [p for p in _ESTIMATION_PANELS if p[1] in series]
+    if not panels:
+        return None
+    info = describe_run(data, namespace) if info is None else info
+    offset, time_label = _time_axis({k: v for k, v in series.items()
+                                     if k != "u_planned_kV2"})
+    fig, axes = plt.subplots(2 * len(panels), 1, sharex=True, squeeze=False,
+                             figsize=(10, 2.6 * len(panels) + 1.0),
+                             gridspec_kw={"height_ratios": [2, 1] * len(panels)})
+    for n, (true_key, est_key, std_key, label, unit, scale) in enumerate(panels):
+        ax, err_ax = axes[2 * n, 0], axes[2 * n + 1, 0]
+        t_est, v_est = series[est_key]
+        if true_key in series:
+            t_true, v_true = series[true_key]
+            ax.plot(t_true - offset, v_true * scale, color="k", lw=1.0, label="true",
+                    gid=f"{true_key}_true")
+        if std_key in series:
+            t_std, std = series[std_key]
+            if t_std.size == t_est.size:
+                ax.fill_between(t_est - offset, (v_est - 2 * std) * scale,
+                                (v_est + 2 * std) * scale, color="tab:blue", alpha=0.25,
+                                lw=0, label="estimate ± 2σ")
+        ax.plot(t_est - offset, v_est * scale, color="tab:blue", lw=0.8, label="estimate",
+                gid=f"{est_key}")
+        ax.set_ylabel(f"{label}\n[{unit}]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+        low, high = ax.get_ylim()  # the legend in headroom above the data
+        ax.set_ylim(low, high + 0.3 * (high - low))
+        ax.legend(fontsize=7, loc="upper left", ncol=3, framealpha=0.9)
+        matched = (matched_error(series[true_key], (t_est, v_est))
+                   if true_key in series else None)
+        if matched is not None:
+            t_err, err, truth = matched
+            rms = float(np.sqrt(np.mean(err ** 2)))
+            if est_key == "d_hat_Nm":
+                ref = float(np.sqrt(np.mean(truth ** 2)))
+                what = f"error, NRMSE {rms / ref:.3g}" if ref > 0 else "error"
+            else:
+                what = f"error, RMS {rms * scale:.3g} {unit}"
+            err_ax.plot(t_err - offset, err * scale, color="tab:red", lw=0.7, label=what,
+                        gid=f"{est_key}_error")
+            err_ax.axhline(0.0, color="tab:gray", lw=0.5)
+            err_ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
+        err_ax.set_ylabel(f"error\n[{unit}]", fontsize=8)
+        err_ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel(time_label)
+    what = "estimated against true excitation and state"
+    fig.suptitle(_wrapped(f"{what}: {title or run_title(info)}", fig, 10.0), fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def plot_run(data: dict[str, TopicData], out_dir: str | Path,
              namespace: str = itf.DEFAULT_NAMESPACE, title: str = "",
              info: dict[str, Any] | None = None) -> list[Path]:
-    """Write ``overview.png`` (:func:`overview_figure`) and, if the MPC status is present,
-    ``mpc_solve_time.png`` (histogram); returns the written paths."""
+    """Write ``overview.png`` (:func:`overview_figure`), ``mpc_solve_time.png`` (histogram)
+    if the MPC status is present and ``estimation.png`` (:func:`estimation_figure`) if the
+    estimator's topics are; returns the written paths."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -313,4 +396,10 @@ def plot_run(data: dict[str, TopicData], out_dir: str | Path,
             fig.savefig(path, dpi=110)
             plt.close(fig)
             written.append(path)
+    fig = estimation_figure(data, namespace, info, title)
+    if fig is not None:
+        path = out / "estimation.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
     return written
