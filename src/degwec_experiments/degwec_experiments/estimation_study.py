@@ -46,6 +46,7 @@ import numpy as np
 from degwec_estimator.estimator import MODELS as ESTIMATOR_MODELS
 from degwec_experiments.forecast_study import forecast_wave
 from degwec_experiments.sweep import Case, closed_loop_case, wave_name
+from degwec_plant.ar_forecast import ArConfig
 from degwec_plant.sensors import SensorConfig
 from degwec_plant.wave_spec import WaveSpec
 from degwec_system.scenario import Scenario
@@ -197,7 +198,12 @@ def estimation_cases(waves: Sequence[WaveSpec],
                      ros: bool = False) -> EstimationStudy:
     """One case per (sea, sensor set, model, forecast, mismatch), and its full-information
     reference (the same scenario with ``estimator = "none"``; the references of the models
-    and of sensor sets that integrate the plant alike are one case)."""
+    and of sensor sets that integrate the plant alike are one case).
+
+    ``ar_options`` are :class:`~degwec_plant.ar_forecast.ArConfig` fields of the AR forecast
+    (the same for a case and its reference); without ``fit_interval_s`` the AR fit grid is
+    put on the MPC instants if the default is not on them (a step other than 0.5 s).
+    """
     sensor_sets = _names("sensor set(s)", list(sensor_sets), list(SENSOR_SETS))
     models = _names("estimator model(s)", list(models), list(MODELS))
     forecasts = _names("forecast(s)", list(forecasts), list(FORECASTS))
@@ -205,6 +211,7 @@ def estimation_cases(waves: Sequence[WaveSpec],
         raise ValueError("mismatches = []: expected at least one (() = none)")
     if not 0.0 <= w2 <= 1.0:
         raise ValueError(f"w2 = {w2!r}: expected a weight in [0, 1]")
+    ar_options = _ar_on_the_step_grid(ar_options, step_s)
     cases: dict[CaseId, Case] = {}
     references: dict[CaseId, Case] = {}
     for wave in waves:
@@ -236,6 +243,19 @@ def estimation_cases(waves: Sequence[WaveSpec],
                             mpc_options=mpc_options, ros=ros)
                         references[case_id] = reference
     return EstimationStudy(cases, references)
+
+
+def _ar_on_the_step_grid(options: Mapping[str, Any] | None, step_s: float) -> dict[str, Any]:
+    """The AR options with the fit grid on the MPC instants (where the estimator publishes
+    the excitation): the forecaster's default fit interval unless it is no multiple of the
+    step, then the step; one given explicitly is kept (and checked by the scenario)."""
+    options = dict(options or {})
+    if "fit_interval_s" not in options:
+        default = ArConfig().fit_interval_s
+        ratio = default / step_s
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            options["fit_interval_s"] = float(step_s)
+    return options
 
 
 def _ratio(a: float, b: float) -> float:
