@@ -501,7 +501,7 @@ def plot_forecast_damage(traces: Mapping[tuple[str, str], Mapping[str, Sequence[
     return _save(forecast_damage_figure(traces, targets, title), path)
 
 
-#: Bar colours of the estimator's excitation models, and the hatch of the AR forecast.
+#: Colours of the estimator's excitation models.
 ESTIMATOR_COLORS = {"ho": "tab:blue", "rw": "tab:orange"}
 
 
@@ -524,6 +524,18 @@ def _bars(ax, x: float, width: float, values: Sequence[float], **style) -> None:
         return
     ax.bar(x, float(vals.mean()), width, alpha=0.75, edgecolor="k", lw=0.4, **style)
     ax.plot(np.full(vals.size, x), vals, "k.", ms=3)
+
+
+def _points(ax, x: float, width: float, values: Sequence[float], color: str, marker: str,
+            label: str | None) -> None:
+    """A marker for each of the finite ``values`` at ``x`` and a bar across ``width`` at
+    their mean (ratios near 1, where bars from 0 would show nothing)."""
+    vals = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
+    if not vals.size:
+        return
+    ax.plot(np.full(vals.size, x), vals, ls="none", marker=marker, ms=4, color=color,
+            mfc="none", label=label)
+    ax.hlines(float(vals.mean()), x - 0.4 * width, x + 0.4 * width, color=color, lw=2.0)
 
 
 def estimation_nrmse_figure(rows: Sequence[Mapping[str, Any]], title: str = "",
@@ -566,9 +578,10 @@ def plot_estimation_nrmse(rows: Sequence[Mapping[str, Any]], path: str | Path,
 
 def estimation_energy_figure(rows: Sequence[Mapping[str, Any]], title: str = "",
                              energy_target: float = 0.98, damage_band: float = 0.05):
-    """Energy and damage relative to full information per sensor set, a bar per (model,
-    forecast) (the mean over seas; dots: each sea; the AR forecast hatched), a column per
-    plant mismatch; the energy target and the damage band dashed."""
+    """Energy and damage relative to full information per sensor set, a column of markers
+    per (model, forecast) (colour: the model, marker: the forecast; one per sea, the bar:
+    their mean), a column of panels per plant mismatch; the energy target and the damage
+    band dashed."""
     plt = _pyplot()
     est, sensors, models, mismatches = _estimation_groups(rows)
     forecasts = sorted({r["forecast"] for r in est}, key=[r["forecast"] for r in est].index)
@@ -585,10 +598,10 @@ def estimation_energy_figure(rows: Sequence[Mapping[str, Any]], title: str = "",
                     values = [r[key] for r in est if r["sensors"] == name
                               and r["model"] == model and r["forecast"] == forecast
                               and r["mismatch"] == mismatch]
-                    _bars(ax, i + (s - (len(series) - 1) / 2) * width, width, values,
-                          color=ESTIMATOR_COLORS.get(model, "tab:gray"),
-                          hatch="//" if forecast == "ar" else None,
-                          label=f"{model}, {forecast}" if i == 0 else None)
+                    _points(ax, i + (s - (len(series) - 1) / 2) * width, width, values,
+                            color=ESTIMATOR_COLORS.get(model, "tab:gray"),
+                            marker=FORECAST_STYLES.get(forecast, {}).get("marker", "o"),
+                            label=f"{model}, {forecast}" if i == 0 else None)
             ax.axhline(1.0, color="tab:gray", lw=0.6)
             if row == 0:
                 ax.axhline(energy_target, color="red", lw=0.8, ls="--",
