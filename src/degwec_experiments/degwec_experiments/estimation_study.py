@@ -175,8 +175,13 @@ class EstimationStudy:
         return self.references[case_id]
 
     def all_cases(self) -> list[Case]:
-        """Every case to compute (references once each)."""
-        unique = {c.key: c for c in (*self.cases.values(), *self.references.values())}
+        """Every case to compute, each reference once and before its first case (so that an
+        interrupted sweep leaves comparable pairs)."""
+        unique: dict[str, Case] = {}
+        for case_id, case in self.cases.items():
+            reference = self.references[case_id]
+            unique.setdefault(reference.key, reference)
+            unique.setdefault(case.key, case)
         return list(unique.values())
 
 
