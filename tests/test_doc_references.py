@@ -29,7 +29,7 @@ PATH_RE = re.compile(r"(?<![\w./-])((?:[\w.-]+/)+[\w.-]+\.(?:py|md|yaml|csv))\b"
 DOTTED_RE = re.compile(r"(?<![\w.])((?:" + "|".join(PACKAGES) + r")(?:\.\w+)+)")
 #: path prefixes that name places outside the repository or made at run time
 FOREIGN = ("runs/", "share/", "install/", "build/", "log/", "results/", "~/", "/opt/",
-           "my_", "records/", "out/", "OUT/", "DIR/", "/data/", "launch/degwec_")
+           "my_", "records/", "out/", "OUT/", "DIR/", "/data/", "launch/degwec_", "path/to/")
 
 
 #: an upper-case segment (``bench/NAME.py``) is a placeholder, not a file
