@@ -9,6 +9,8 @@ horizon_study  MPC horizons against the ground truth (MAE, L2, energy, solve tim
 pareto         fixed-weight fronts
 weight_study   the adaptive weight controller against the fixed-weight front
 forecast_study closed loops with perfect, noisy and AR forecasts (energy, objective, skill)
+estimation_study closed loops from measurements (sensors, Kalman filter) against full
+               information (estimation errors, energy, damage)
 plots          the figures
 options        command-line options shared by the ``degwec`` experiment commands
 """
