@@ -120,7 +120,7 @@ class EstimationStudyCommand(Study):
                        help="MPC step = sampling period [s] (default %(default)s)")
         c.add_argument("--t0", type=float, default=0.0, metavar="S",
                        help="start time on the wave's time axis [s] (default %(default)s)")
-        add_sweep_arguments(parser, default_out="degwec_estimation_study")
+        add_sweep_arguments(parser, default_out="runs/estimation-study")
 
     def seas(self, args: argparse.Namespace) -> list:
         if not (math.isfinite(args.w2) and 0.0 <= args.w2 <= 1.0):

@@ -39,14 +39,11 @@ __all__ = ["TopicData", "load_bag", "topic_series", "changes", "summarize",
            "estimation_errors", "matched_error", "describe_run", "DAMAGE_THRESHOLD_KV2",
            "TOPIC_ESTIMATE", "TOPIC_ESTIMATED_EXCITATION", "ESTIMATE_NAMES"]
 
-#: The estimator node's estimate at every MPC instant (sensor_msgs/JointState; names
-#: :data:`ESTIMATE_NAMES`, position = the estimate, effort = its standard deviation).
-TOPIC_ESTIMATE = "estimator/state"
-#: The estimated excitation of each period (trajectory_msgs/JointTrajectory, joints
-#: ``[d, d_std]``, one point per sensor sample, positions ``[d_hat, std]`` [N m]).
-TOPIC_ESTIMATED_EXCITATION = "estimator/excitation"
-#: Joint names of :data:`TOPIC_ESTIMATE` (``valid``: 1 while the estimate is valid).
-ESTIMATE_NAMES = ("theta", "delta", "z1", "z2", "z3", "u", "d", "valid")
+#: The estimator node's estimate at every MPC instant and the estimated excitation of each
+#: period, with the joint names of the estimate: the node graph's (:mod:`degwec_ros.topics`).
+TOPIC_ESTIMATE = itf.TOPIC_ESTIMATE
+TOPIC_ESTIMATED_EXCITATION = itf.TOPIC_ESTIMATED_EXCITATION
+ESTIMATE_NAMES = itf.ESTIMATE_JOINT_NAMES
 
 #: Input above which the DEG accumulates damage [kV^2] (22 kV squared).
 DAMAGE_THRESHOLD_KV2 = 484.0
