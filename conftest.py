@@ -96,3 +96,13 @@ def pytest_collection_modifyitems(config, items):
         if isinstance(item, pytest.Function) and not item.get_closest_marker("ros") \
                 and _starts_ros(item):
             item.add_marker(pytest.mark.ros)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Remove the Fast DDS shared-memory files that the test processes killed on purpose
+    left behind (only those nobody holds: :func:`degwec_system.shm.clean_dead_segments`)."""
+    try:
+        from degwec_system.shm import clean_dead_segments
+    except ImportError:  # the project is not installed in this interpreter
+        return
+    clean_dead_segments()

@@ -64,6 +64,7 @@ from degwec_system.ros_env import (
     inspect_command,
 )
 from degwec_system.scenario import Scenario
+from degwec_system.shm import clean_dead_segments
 from degwec_system.summary import RunOutcome, run_summary
 
 __all__ = ["SystemRun", "run_system", "RunError"]
@@ -364,6 +365,11 @@ class _Run:
             finally:
                 interrupted = self.stop.is_set()
                 exit_codes = system.stop()
+                if any(code is not None and code < 0 for code in exit_codes.values()) \
+                        or self.events:
+                    # a killed participant cannot remove its shared memory: what it left
+                    # (and nobody holds) goes
+                    clean_dead_segments()
                 code = exit_codes.get("recorder")
                 if code not in (None, 0) and not self.recorder_error:
                     if code < 0 and options.bag \
