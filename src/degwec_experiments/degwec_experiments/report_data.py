@@ -467,7 +467,8 @@ def summarize(data: dict[str, TopicData], namespace: str = itf.DEFAULT_NAMESPACE
         if status is not None and "status" in status.text:
             counts: dict[str, int] = {}
             for value in status.text["status"]:
-                counts[value] = counts.get(value, 0) + 1
+                if value:  # a status without a solve (start-up, final) has none
+                    counts[value] = counts.get(value, 0) + 1
             mpc["status_counts"] = counts
         summary["mpc"] = mpc
     estimation = estimation_errors(series)
@@ -475,7 +476,7 @@ def summarize(data: dict[str, TopicData], namespace: str = itf.DEFAULT_NAMESPACE
         summary["estimation"] = estimation
     if "weight_index" in series:
         idx = series["weight_index"][1]
-        summary["weight_index"] = {"initial": float(idx[0]), "final": float(idx[-1]),
+        summary["weight_index"] = {"initial": int(idx[0]), "final": int(idx[-1]),
                                    "changes": int(np.count_nonzero(np.diff(idx)))}
     return summary
 

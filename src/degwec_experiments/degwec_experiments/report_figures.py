@@ -31,7 +31,7 @@ from degwec_experiments.report_data import (
     matched_error,
     topic_series,
 )
-from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule
+from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule, peak_period_range
 from degwec_ros import topics as itf
 
 __all__ = ["run_title", "overview_figure", "estimation_figure", "plot_run"]
@@ -200,6 +200,7 @@ def overview_figure(data: dict[str, TopicData],
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
                              figsize=(10, 1.9 * len(panels) + 1.2))
     for ax, panel in zip(axes[:, 0], panels, strict=True):
+        ax.tick_params(labelsize=7)  # no larger than the axis labels
         def line(key, label, scale=1.0, ax=ax, **style):
             t, v = series[key]
             return ax.plot(t - offset, v * scale, label=label, **style)[0]
@@ -228,6 +229,14 @@ def overview_figure(data: dict[str, TopicData],
             for key, label in (("J1_MJ", "J1"), ("J1_with_storage_MJ", "J1 + storage")):
                 if key in series:
                     line(key, label, lw=0.9)
+            final = series["J1_MJ"][1][-1] if "J1_MJ" in series else math.nan
+            if math.isfinite(final):
+                harvested = f"{-final:.3f} MJ harvested" if final < 0 else "none harvested"
+                ax.text(0.99, 0.95, f"J1 = -harvested energy: {harvested}; J1 + storage adds "
+                        "the energy held in flap and DEG charge (it jumps with each pulse)",
+                        transform=ax.transAxes, ha="right", va="top", fontsize=6.5,
+                        color="0.3", bbox={"facecolor": "white", "edgecolor": "none",
+                                           "alpha": 0.8, "pad": 1.0})
             ax.set_ylabel("J1 [MJ]\n(< 0: harvested)", fontsize=8)
         elif panel == "sea":
             t, hs, tp = sea_state
@@ -238,7 +247,11 @@ def overview_figure(data: dict[str, TopicData],
             right.plot(t - offset, tp, lw=1.0, color="tab:green", ls="--", label="Tp",
                        gid="sea_tp")
             right.set_ylabel("Tp [s]", fontsize=8)
-            right.set_ylim(0.0, 1.3 * float(np.nanmax(tp)))
+            right.tick_params(labelsize=7)
+            # Tp on the range of peak periods a schedule may have, Hs from 0: two curves
+            # that change together are not drawn onto one line
+            low, high = peak_period_range()
+            right.set_ylim(low, max(high, 1.05 * float(np.nanmax(tp))))
             ax.legend(handles=ax.get_lines() + right.get_lines(), fontsize=7,
                       loc="upper left", ncol=2, framealpha=0.9)
         elif panel == "J2":
