@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import time
 
@@ -209,14 +210,66 @@ class Progress:
               end=end, file=self._stream, flush=True)
 
 
+class Interruption:
+    """Ctrl-C and SIGTERM of a closed loop, polled between steps.
+
+    Inside the compiled solver a Python exception cannot be raised: CasADi checks for pending
+    signals there and may answer an interrupt as a failed solve, so the loop would go on with
+    a fallback plan.  The handlers only set a flag, and :meth:`check` (called after every
+    step, with the progress) raises :class:`KeyboardInterrupt` in Python, between two steps,
+    where nothing is half done.
+    """
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        self.step = 0
+        self._previous: dict = {}
+
+    def __enter__(self) -> Interruption:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._note)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def _note(self, signum, frame) -> None:
+        self.signal = signum
+
+    def progress(self, then=None):
+        """A progress callback that checks for an interruption after calling ``then``."""
+        def call(done: int, total: int) -> None:
+            self.step = done
+            if then is not None:
+                then(done, total)
+            if self.signal is not None:
+                raise KeyboardInterrupt
+        return call
+
+
 def main(args: argparse.Namespace) -> int:
     try:
         scenario = scenario_from_args(args)
         check_output_arguments(args)
-        result = run_closed_loop(scenario, progress=None if args.quiet else Progress())
     except (ScenarioError, WaveError, ParameterError, ValueError) as exc:
         print(f"degwec simulate: error: {exc}", file=sys.stderr)
         return 2
+    interruption = Interruption()
+    try:
+        with interruption:
+            result = run_closed_loop(scenario, progress=interruption.progress(
+                None if args.quiet else Progress()))
+    except (ScenarioError, WaveError, ParameterError, ValueError) as exc:
+        print(f"degwec simulate: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        unwritten = [f for f in (args.summary, args.trace) if f]
+        lead = "\n" if not args.quiet and sys.stderr.isatty() else ""  # below the progress
+        print(f"{lead}degwec simulate: interrupted after step {interruption.step} of "
+              f"{scenario.n_steps}" + (f"; not written: {', '.join(unwritten)}"
+                                       if unwritten else ""), file=sys.stderr)
+        return 130
     if args.summary:
         write_summary(args.summary, result.summary)
     if args.trace:
