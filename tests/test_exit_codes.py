@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import selectors
 import signal
 import subprocess
@@ -146,7 +147,8 @@ def test_simulate_with_a_bad_option_ends_with_status_2(capsys):
 def test_sigint_to_simulate_ends_it_with_status_130(tmp_path):
     """A real ``degwec simulate``: SIGINT once its progress shows, then status 130."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "degwec_cli.main", "simulate", "--duration", "3000"],
+        [sys.executable, "-m", "degwec_cli.main", "simulate", "--duration", "3000",
+         "--summary", "s.json", "--trace", "t.csv"],
         cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
         env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
@@ -170,4 +172,7 @@ def test_sigint_to_simulate_ends_it_with_status_130(tmp_path):
             proc.wait()
     assert proc.returncode == 130, f"status {proc.returncode}: " + (seen + rest).decode(
         errors="replace")
-    assert (seen + rest).decode().strip().endswith("degwec simulate: interrupted")
+    last = (seen + rest).decode().strip().splitlines()[-1]
+    assert re.fullmatch(r"degwec simulate: interrupted after step \d+ of \d+(; not written: .*)?",
+                        last), last
+    assert not list(tmp_path.glob("*.json")) and not list(tmp_path.glob("*.csv"))
