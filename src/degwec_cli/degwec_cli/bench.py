@@ -11,9 +11,11 @@ import argparse
 import dataclasses
 import json
 import math
+import shlex
 import sys
 
 from degwec_cli.paths import check_file, replacing
+from degwec_cli.simulate import add_scenario_arguments, scenario_from_args
 from degwec_mpc.bench import (
     BASELINE,
     DEFAULT_CONFIGURATIONS,
@@ -29,6 +31,7 @@ from degwec_mpc.config import CONFIGURATIONS
 from degwec_plant.params import default_params
 from degwec_plant.seas import BretschneiderSea
 from degwec_plant.wave_records import WaveRecord
+from degwec_plant.wave_spec import ScenarioError
 from degwec_ros.timegrid import DEFAULT_HORIZON_S, DEFAULT_STEP_S
 
 __all__ = ["add_arguments", "main"]
@@ -62,6 +65,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--system", action="store_true",
                         help="also time 'degwec simulate' against 'degwec run' (needs both)")
     parser.add_argument("--system-duration", type=float, default=3000.0, metavar="S")
+    parser.add_argument("--system-args", default="", metavar="'OPTIONS'",
+                        help="scenario options of both commands of --system, e.g. "
+                             "'--estimator kf --forecast ar' or '--adaptive --supervisor "
+                             "budget' (checked before anything runs)")
     parser.add_argument("--sequential", action="store_true",
                         help="run the configurations one after the other instead of "
                              "interleaving their closed loops step by step")
@@ -88,6 +95,22 @@ def main(args: argparse.Namespace) -> int:
         return 2
     if args.json:
         check_file(args.json, "--json")
+    try:
+        system_args = shlex.split(args.system_args)
+        if system_args:
+            # the scenario these options give, checked as simulate would check it
+            scenario_parser = argparse.ArgumentParser(prog="degwec bench --system-args",
+                                                      add_help=False, exit_on_error=False)
+            add_scenario_arguments(scenario_parser)
+            parsed, unknown = scenario_parser.parse_known_args(system_args)
+            if unknown or "--duration" in system_args:
+                raise ValueError(f"{args.system_args!r}: expected scenario "
+                                 "options of degwec simulate other than --duration (given by "
+                                 f"--system-duration); not understood: {unknown or '--duration'}")
+            scenario_from_args(parsed)
+    except (ValueError, ScenarioError, argparse.ArgumentError) as err:
+        print(f"degwec bench: error: --system-args: {err}", file=sys.stderr)
+        return 2
     try:
         excitation, label = _excitation(args)
         scenario = BenchScenario(excitation=excitation, label=label,
@@ -135,7 +158,7 @@ def main(args: argparse.Namespace) -> int:
         print(format_horizons(rows))
         report["horizons"] = {"configuration": target, "rows": rows}
     if args.system:
-        system = time_system(args.system_duration)
+        system = time_system(args.system_duration, system_args)
         print(f"\nsystem: {system}")
         report["system"] = system
     if args.json:

@@ -283,9 +283,10 @@ def time_system(duration_s: float, extra_args: Sequence[str] = ()) -> dict[str, 
     """Wall time of ``degwec simulate`` and ``degwec run`` for the same scenario.
 
     Returns ``{"simulate_s", "run_s", "ratio"}``, or ``{"error": ...}`` when a command fails.
-    Both run as subprocesses of the ``degwec`` command (package degwec_bringup, which depends
-    on this package: it is not imported here); the run is in the exported ``ROS_DOMAIN_ID``
-    (the ROS default when unset), like any ``degwec run``.
+    Both run as subprocesses of the ``degwec`` command (package degwec_cli, which depends on
+    this package: it is not imported here), with the scenario options ``extra_args``; the run
+    is in the exported ``ROS_DOMAIN_ID`` (the ROS default when unset), like any ``degwec
+    run``.
     """
     out: dict[str, Any] = {"duration_s": duration_s}
     for command in ("simulate", "run"):
