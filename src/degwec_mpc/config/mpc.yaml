@@ -17,6 +17,10 @@
     step_s: 0.5
     # sim time of step 0 [s] (double, read-only)
     t0: 0.0
+    # the last instant k that gets a plan (the scenario's last period); the state of a later
+    # instant is the run's end state and is not solved; -1: every instant (integer, >= -1,
+    # read-only)
+    last_step: -1
     # model parameter YAML (empty = packaged parameters) (string, read-only)
     params_file: ''
     # where the initial state of each solve comes from: plant/state (the plant's full state) or

@@ -210,6 +210,7 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
         "mpc": {
             "topic_prefix": prefix, "horizon_s": float(scenario.horizon_s),
             "step_s": scenario.step_s, "t0": float(scenario.t0),
+            "last_step": scenario.n_steps - 1,
             **({"state_topic": "estimator/state"} if estimated else {}),
             "wait_for_weights": options.realtime_factor <= 0,
             **solve_time_limit(options),

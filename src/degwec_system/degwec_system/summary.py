@@ -268,6 +268,10 @@ def print_run_figures(summary: dict, stream=None) -> None:
     outage cost (none without a restart), to ``stream`` (default: stdout)."""
     stream = stream or sys.stdout
     scenario = summary.get("scenario", {})
+    if not summary.get("complete", True):
+        # a node reports its counters every few steps: an ended run's are a little older
+        print(f"  (the run ended after {summary['mpc_steps']} steps; each node's counters are "
+              "from its last status)", file=stream)
     for node, figures in summary["nodes"].items():
         if node == "weight_ctrl" and not scenario.get("adaptive"):
             # the supervisor holds the weights; its index and evaluations say nothing here

@@ -85,6 +85,9 @@ PARAMS = (
     ParamSpec("step_s", _CONFIG.step_s, "OCP step = sampling period [s]", low=1e-3,
               high=60.0, read_only=True),
     ParamSpec("t0", 0.0, "sim time of step 0 [s]", read_only=True),
+    ParamSpec("last_step", -1, "the last instant k that gets a plan (the scenario's last "
+              "period); the state of a later instant is the run's end state and is not solved; "
+              "-1: every instant", low=-1, read_only=True),
     ParamSpec("params_file", "", "model parameter YAML (empty = packaged parameters)",
               read_only=True),
     ParamSpec("state_topic", itf.TOPIC_STATE, "where the initial state of each solve comes "
@@ -128,6 +131,7 @@ class MpcNode(Node):
         prefix = get("topic_prefix")
         self._step = float(get("step_s"))
         self._t0 = float(get("t0"))
+        self._last_step = int(get("last_step"))
         if controller is None:
             config = MpcConfig(horizon_s=float(get("horizon_s")), step_s=self._step,
                                max_iter=int(get("max_iter")),
@@ -203,6 +207,9 @@ class MpcNode(Node):
         except (MessageError, OffGridError) as exc:
             self._drop("dropped_states", "state", exc)
             return
+        last = self._last_step
+        if last >= 0 and k > last:
+            return  # the scenario's end state: no period follows it, so no plan is needed
         if k == self._last_solved_k and self._last_plan is not None:
             # The plant did not get our plan: answer with the same one.
             self.counters["repeated_states"] += 1
