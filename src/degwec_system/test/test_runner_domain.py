@@ -51,7 +51,7 @@ def test_the_exported_domain_id_is_used_and_the_inspect_command_is_printed(
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     (line,) = lines
     assert line.startswith("ROS domain 37 (ROS_DOMAIN_ID), discovery LOCALHOST")
-    assert line.endswith("ROS_DOMAIN_ID=37 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "
+    assert _command_part(line).endswith("ROS_DOMAIN_ID=37 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "
                          "ros2 topic list")
     # The caller's environment is left as it was.
     assert os.environ["ROS_DOMAIN_ID"] == "37"
@@ -80,7 +80,7 @@ def test_with_network_the_discovery_range_is_the_exported_one(monkeypatch, tmp_p
     env, lines = _start(monkeypatch, tmp_path, RunOptions(network=True))
     assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in env
     assert "discovery SUBNET (the ROS default)" in lines[0]
-    assert lines[0].endswith("with: ROS_DOMAIN_ID=12 ros2 topic list")
+    assert _command_part(lines[0]).endswith("with: ROS_DOMAIN_ID=12 ros2 topic list")
 
 
 @pytest.mark.parametrize(("value", "options", "message"), [
@@ -126,3 +126,8 @@ def test_a_namespaced_run_puts_every_node_and_its_clock_in_the_namespace():
 def test_a_namespace_that_does_not_hold_the_whole_run_is_refused(options, message):
     with pytest.raises(ValueError, match=message):
         runner.check_run(SCENARIO, options)
+
+
+def _command_part(line: str) -> str:
+    """The first line without the note a machine without the ros2 command adds."""
+    return line.split(" (no ros2 command here", 1)[0]
