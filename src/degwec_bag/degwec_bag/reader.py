@@ -18,6 +18,7 @@ import mmap
 import os
 import struct
 import warnings
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Callable, Iterable, Iterator
@@ -165,6 +166,65 @@ class BagReader:
             except Exception as exc:  # noqa: BLE001 - any failure of a damaged chunk
                 yield from self._read_damaged(file_path, reader, wanted, start_ns, end_ns,
                                               yielded, exc)
+
+    def raw_messages(self, topics: Iterable[str] | None = None
+                     ) -> Iterator[tuple[str, int, bytes, Schema | None]]:
+        """The messages of ``topics`` (all if None) as ``(topic, log time [ns], CDR bytes,
+        schema record)`` tuples, in file order: a streaming read many times faster than
+        :meth:`messages` (no record objects, no merge by log time).
+
+        The chunks of each file are read in the order of their offsets; within a file whose
+        chunks were written in time order (every file this package writes), file order is
+        log-time order.  A file whose chunks cannot all be read this way (a damaged chunk or
+        CRC, a file without a chunk index) is read on as :meth:`messages` reads it: past the
+        damage, with the same line in :attr:`damage` and the same warning.
+        """
+        wanted = None if topics is None else set(topics)
+        for file_path, reader in self._readers:
+            summary = reader.get_summary()
+            channels: dict[int, tuple[str, Schema | None]] = {}
+            for channel in summary.channels.values():
+                if wanted is None or channel.topic in wanted:
+                    channels[channel.id] = (channel.topic,
+                                            summary.schemas.get(channel.schema_id))
+            indexes = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+            if not indexes or not channels:
+                if not indexes:  # messages outside chunks: the generic reader
+                    for m in self._file_messages(file_path, reader, wanted):
+                        yield m.topic, m.log_time_ns, m.data, m.schema
+                continue
+            selected = [c for c in indexes if wanted is None or not c.message_index_offsets
+                        or any(i in channels for i in c.message_index_offsets)]
+            yielded = 0
+            try:
+                with open(file_path, "rb") as stream:
+                    buf = mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ)
+                try:
+                    size = len(buf)
+                    for index in selected:
+                        for item in _chunk_messages(buf, index.chunk_start_offset, size,
+                                                    channels):
+                            yield item
+                            yielded += 1
+                finally:
+                    buf.close()
+            except Exception as exc:  # noqa: BLE001 - any failure of a damaged chunk
+                for m in self._read_damaged(file_path, reader, None if wanted is None
+                                            else list(wanted), None, None, yielded, exc):
+                    yield m.topic, m.log_time_ns, m.data, m.schema
+
+    def _file_messages(self, file_path: Path, reader: SeekingReader,
+                       wanted: Iterable[str] | None) -> Iterator[BagMessage]:
+        """The messages of one file as :meth:`messages` reads them."""
+        wanted = None if wanted is None else list(wanted)
+        yielded = 0
+        try:
+            for schema, channel, message in reader.iter_messages(topics=wanted,
+                                                                 log_time_order=True):
+                yield self._message(schema, channel, message)
+                yielded += 1
+        except Exception as exc:  # noqa: BLE001 - any failure of a damaged chunk
+            yield from self._read_damaged(file_path, reader, wanted, None, None, yielded, exc)
 
     def _message(self, schema: Schema | None, channel: Channel,
                  message: Message) -> BagMessage:
@@ -377,6 +437,58 @@ def _plausible(buf, pos: int, size: int) -> bool:
     if pos + _RECORD_HEADER.size + length > size:
         return True
     return opcode != Opcode.CHUNK or _chunk_header(buf, pos, size) is not None
+
+
+_MESSAGE_HEAD = struct.Struct("<HIQ")  # channel id, sequence, log time (publish time next)
+
+
+def _chunk_messages(buf, pos: int, size: int, channels: dict[int, tuple[str, Schema | None]]
+                    ) -> list[tuple[str, int, bytes, Schema | None]]:
+    """``(topic, log time [ns], data, schema)`` of the messages of ``channels`` in the chunk
+    at ``pos``, in record order, without record objects.
+
+    Raises
+    ------
+    Exception
+        For a chunk that is not intact: inconsistent framing, a decompression error, a CRC
+        mismatch, records that run past its end.
+    """
+    header = _chunk_header(buf, pos, size)
+    if header is None:
+        raise BagFormatError(f"no intact chunk at byte {pos}")
+    usize, crc, compression, data_at = header[2:]
+    (length,) = struct.unpack_from("<Q", buf, pos + 1)
+    raw = buf[data_at:pos + 9 + length]
+    if compression == "zstd":
+        import zstandard
+
+        records = zstandard.ZstdDecompressor().decompress(raw, max_output_size=usize)
+    elif compression == "lz4":
+        import lz4.frame
+
+        records = lz4.frame.decompress(raw)
+    else:
+        records = raw
+    if len(records) != usize:
+        raise BagFormatError(f"chunk at byte {pos}: {len(records)} bytes, not {usize}")
+    if crc and zlib.crc32(records) != crc:
+        raise BagFormatError(f"chunk at byte {pos}: CRC mismatch")
+    out = []
+    at, end = 0, len(records)
+    unpack_head, unpack_message = _RECORD_HEADER.unpack_from, _MESSAGE_HEAD.unpack_from
+    message = int(Opcode.MESSAGE)  # (the summary's channels are used, not the chunk's)
+    while at < end:
+        opcode, n = unpack_head(records, at)
+        body = at + 9
+        at = body + n
+        if at > end:
+            raise BagFormatError(f"chunk at byte {pos}: a record runs past its end")
+        if opcode == message:
+            channel_id, _seq, log_time = unpack_message(records, body)
+            target = channels.get(channel_id)
+            if target is not None:
+                out.append((target[0], log_time, records[body + 22:at], target[1]))
+    return out
 
 
 def _chunk_records(buf, pos: int, header: tuple) -> list:

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from degwec_experiments.report_data import (
+    COUNTED_ONLY,
     DAMAGE_THRESHOLD_KV2,
     TopicData,
     describe_run,
@@ -58,7 +59,8 @@ def write_report(bag: str | Path, out_dir: str | Path | None = None,
     the written file names)."""
     bag = Path(bag)
     out = Path(out_dir) if out_dir is not None else default_report_dir(bag)
-    data = load_bag(bag)
+    # what the report only counts is not decoded (its times only)
+    data = load_bag(bag, times_only=[itf.topic(namespace, name) for name in COUNTED_ONLY])
     summary = summarize(data, namespace=namespace, bag=bag)
     info = describe_run(data, namespace, bag)
     summary["run"] = info

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -33,17 +34,23 @@ import numpy as np
 
 from degwec_bag import BagReader
 from degwec_estimator.scoring import SCORE_AFTER_S
+from degwec_ros import cdr
 from degwec_ros import topics as itf
 
 __all__ = ["TopicData", "load_bag", "topic_series", "changes", "summarize",
            "estimation_errors", "matched_error", "describe_run", "DAMAGE_THRESHOLD_KV2",
-           "TOPIC_ESTIMATE", "TOPIC_ESTIMATED_EXCITATION", "ESTIMATE_NAMES"]
+           "TOPIC_ESTIMATE", "TOPIC_ESTIMATED_EXCITATION", "ESTIMATE_NAMES", "COUNTED_ONLY"]
 
 #: The estimator node's estimate at every MPC instant and the estimated excitation of each
 #: period, with the joint names of the estimate: the node graph's (:mod:`degwec_ros.topics`).
 TOPIC_ESTIMATE = itf.TOPIC_ESTIMATE
 TOPIC_ESTIMATED_EXCITATION = itf.TOPIC_ESTIMATED_EXCITATION
 ESTIMATE_NAMES = itf.ESTIMATE_JOINT_NAMES
+
+#: Topics the report only counts (their messages are not decoded: :func:`load_bag`'s
+#: ``times_only``): the MPC's predictions, the forecasts, the measurements and the clock.
+COUNTED_ONLY = (itf.TOPIC_PREDICTION, itf.TOPIC_FORECAST, itf.TOPIC_MEASUREMENTS,
+                itf.TOPIC_CLOCK)
 
 #: Input above which the DEG accumulates damage [kV^2] (22 kV squared).
 DAMAGE_THRESHOLD_KV2 = 484.0
@@ -123,77 +130,221 @@ def _number(text: str) -> float:
         return math.nan
 
 
-def _extract(type_name: str, msgs: list[Any], data: TopicData) -> None:
-    if not msgs:
-        return
-    if type_name == "sensor_msgs/msg/JointState":
-        data.names = list(msgs[0].name)
-        for key in ("position", "velocity", "effort"):
-            data.fields[key] = _matrix([getattr(m, key) for m in msgs])
-    elif type_name == "trajectory_msgs/msg/JointTrajectory":
-        data.names = list(msgs[0].joint_names)
-        data.fields["first_positions"] = _matrix(
-            [m.points[0].positions if m.points else [] for m in msgs])
-        data.fields["first_effort"] = _matrix(
-            [m.points[0].effort if m.points else [] for m in msgs])
-        data.fields["n_points"] = np.array([len(m.points) for m in msgs], dtype=float)
+def _extract(msgs: list[Any], data: TopicData) -> None:
+    """Fields of a topic of another type than those :data:`_ROWS` reads: ``data`` for a
+    std_msgs scalar."""
+    if msgs and hasattr(msgs[0], "data") and isinstance(msgs[0].data, (int, float, bool)):
+        data.fields["data"] = np.array([float(m.data) for m in msgs])
+
+
+def _seconds_of(sec: Any, nanosec: Any) -> Any:
+    """Seconds of a stored (sec, nanosec) pair [s], computed as for a message object (the
+    same float operations, so the same bits)."""
+    return sec + nanosec * _NS
+
+
+class _Rows:
+    """The messages of one topic, turned into one row each as they are read (no message
+    objects kept): the base of the per-type readers in :data:`_ROWS`.
+
+    :meth:`fast` reads a row from the CDR bytes (None: a layout it does not know),
+    :meth:`from_message` from a message the generic decoder made; :meth:`fill` turns the
+    rows into the fields of the topic's :class:`TopicData`.  A row is ``(stamp [s], ...)``.
+    """
+
+    def __init__(self, topic: str) -> None:
+        self.topic = topic
+
+    def fast(self, raw: bytes) -> tuple | None:
+        """The row of a message's CDR bytes; None for a layout this reader does not know."""
+        return None
+
+    def from_message(self, msg: Any) -> tuple:
+        """The row of a message object of the generic decoder."""
+        raise NotImplementedError
+
+    def fill(self, rows: list[tuple], data: TopicData) -> None:
+        """Set ``data``'s names, fields and text from the rows of its messages."""
+        raise NotImplementedError
+
+
+class _JointStateRows(_Rows):
+    """``sensor_msgs/JointState``: names, ``position``, ``velocity``, ``effort``."""
+
+    def __init__(self, topic: str) -> None:
+        super().__init__(topic)
+        self._reader = cdr.JointStateReader()
+
+    def fast(self, raw: bytes) -> tuple | None:
+        view = self._reader(raw)
+        if view is None:
+            return None
+        return (_seconds_of(view.stamp_sec, view.stamp_nanosec), view.name, view.position,
+                view.velocity, view.effort)
+
+    def from_message(self, msg: Any) -> tuple:
+        return (_stamp(msg), list(msg.name), msg.position, msg.velocity, msg.effort)
+
+    def fill(self, rows: list[tuple], data: TopicData) -> None:
+        data.names = list(rows[0][1])
+        for column, key in enumerate(("position", "velocity", "effort"), start=2):
+            data.fields[key] = _matrix([r[column] for r in rows])
+
+
+class _TrajectoryRows(_Rows):
+    """``trajectory_msgs/JointTrajectory``: the first point's positions and effort, the
+    second point's positions and time, the number of points and the last point's time;
+    every point of :data:`TOPIC_ESTIMATED_EXCITATION`."""
+
+    def __init__(self, topic: str) -> None:
+        super().__init__(topic)
+        self._every_point = topic.endswith("/" + TOPIC_ESTIMATED_EXCITATION)
+
+    def fast(self, raw: bytes) -> tuple | None:
+        view = cdr.read_trajectory_points(raw)
+        if view is None:
+            return None
+        n = view.n_points
+        positions, effort = view.values["positions"], view.values["effort"]
+        empty = np.zeros(0)
+        times = _seconds_of(view.sec.astype(np.int64), view.nanosec.astype(np.int64))
+        row = (_seconds_of(view.stamp_sec, view.stamp_nanosec), view.joint_names, n,
+               np.array(positions[0]) if n else empty, np.array(effort[0]) if n else empty,
+               np.array(positions[1]) if n > 1 else empty,
+               float(times[1]) if n > 1 else math.nan,
+               float(times[-1]) if n else math.nan)
+        if self._every_point:
+            row += (times, np.array(positions))
+        return row
+
+    def from_message(self, msg: Any) -> tuple:
+        points = msg.points
+        n = len(points)
+        row = (_stamp(msg), list(msg.joint_names), n,
+               points[0].positions if n else [], points[0].effort if n else [],
+               points[1].positions if n > 1 else [],
+               _seconds(points[1].time_from_start) if n > 1 else math.nan,
+               _seconds(points[-1].time_from_start) if n else math.nan)
+        if self._every_point:
+            row += (np.array([_seconds(p.time_from_start) for p in points]),
+                    [p.positions for p in points])
+        return row
+
+    def fill(self, rows: list[tuple], data: TopicData) -> None:
+        data.names = list(rows[0][1])
+        data.fields["first_positions"] = _matrix([r[3] for r in rows])
+        data.fields["first_effort"] = _matrix([r[4] for r in rows])
+        data.fields["n_points"] = np.array([r[2] for r in rows], dtype=float)
         # The second point: what a plan asks for at the next instant (the first is the input
         # already applied at its stamp).
-        data.fields["second_positions"] = _matrix(
-            [m.points[1].positions if len(m.points) > 1 else [] for m in msgs])
-        data.fields["second_time_from_start"] = np.array(
-            [_seconds(m.points[1].time_from_start) if len(m.points) > 1 else math.nan
-             for m in msgs])
-        data.fields["last_time_from_start"] = np.array(
-            [_seconds(m.points[-1].time_from_start) if m.points else math.nan for m in msgs])
-        if data.topic.endswith("/" + TOPIC_ESTIMATED_EXCITATION):
+        data.fields["second_positions"] = _matrix([r[5] for r in rows])
+        data.fields["second_time_from_start"] = np.array([r[6] for r in rows], dtype=float)
+        data.fields["last_time_from_start"] = np.array([r[7] for r in rows], dtype=float)
+        if self._every_point:
             # every point: the excitation estimate at each sensor sample of the period
-            width = max(len(m.points) for m in msgs)
+            width = max(r[2] for r in rows)
             joints = len(data.names)
-            times = np.full((len(msgs), width), np.nan)
-            values = np.full((len(msgs), width, joints), np.nan)
-            for i, m in enumerate(msgs):
-                for j, p in enumerate(m.points):
-                    times[i, j] = _seconds(p.time_from_start)
-                    values[i, j, :len(p.positions[:joints])] = p.positions[:joints]
+            times = np.full((len(rows), width), np.nan)
+            values = np.full((len(rows), width, joints), np.nan)
+            for i, r in enumerate(rows):
+                times[i, :r[2]] = r[8]
+                for j, p in enumerate(r[9]):
+                    p = np.asarray(p, dtype=float)[:joints]
+                    values[i, j, :p.size] = p
             data.fields["points_time_from_start"] = times
             data.fields["points_positions"] = values
-    elif type_name == "geometry_msgs/msg/WrenchStamped":
-        data.fields["force"] = _matrix(
-            [(m.wrench.force.x, m.wrench.force.y, m.wrench.force.z) for m in msgs])
-        data.fields["torque"] = _matrix(
-            [(m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z) for m in msgs])
-    elif type_name == "diagnostic_msgs/msg/DiagnosticArray":
-        keys: list[str] = []
-        for m in msgs:
-            for status in m.status[:1]:
-                for kv in status.values:
-                    if kv.key not in keys:
-                        keys.append(kv.key)
-        data.names = keys
-        data.fields["level"] = np.array(
-            [float(int.from_bytes(m.status[0].level, "little")) if m.status
-             and isinstance(m.status[0].level, bytes) else
-             (float(m.status[0].level) if m.status else math.nan) for m in msgs])
-        for key in keys:
-            values = []
-            for m in msgs:
-                found = None
-                if m.status:
-                    for kv in m.status[0].values:
-                        if kv.key == key:
-                            found = kv.value
-                            break
-                values.append(found)
-            numeric = np.array([_number(v) if v is not None else math.nan for v in values])
+
+
+class _WrenchRows(_Rows):
+    """``geometry_msgs/WrenchStamped``: ``force`` and ``torque``."""
+
+    def fast(self, raw: bytes) -> tuple | None:
+        read = cdr.read_wrench_stamped(raw)
+        return None if read is None else (_seconds_of(read[0], read[1]), read[2])
+
+    def from_message(self, msg: Any) -> tuple:
+        f, t = msg.wrench.force, msg.wrench.torque
+        return _stamp(msg), (f.x, f.y, f.z, t.x, t.y, t.z)
+
+    def fill(self, rows: list[tuple], data: TopicData) -> None:
+        values = _matrix([r[1] for r in rows])
+        data.fields["force"] = values[:, :3]
+        data.fields["torque"] = values[:, 3:]
+
+
+class _DiagnosticRows(_Rows):
+    """``diagnostic_msgs/DiagnosticArray``: the first status's ``level`` and one array per
+    numeric key of it (the text of the others)."""
+
+    def fast(self, raw: bytes) -> tuple | None:
+        view = cdr.read_diagnostic_array(raw)
+        if view is None:
+            return None
+        first = view.status[0] if view.status else None
+        return (_seconds_of(view.stamp_sec, view.stamp_nanosec),
+                float(first.level) if first is not None else math.nan,
+                first.values if first is not None else ())
+
+    def from_message(self, msg: Any) -> tuple:
+        if not msg.status:
+            return _stamp(msg), math.nan, ()
+        level = msg.status[0].level
+        level = float(int.from_bytes(level, "little")) if isinstance(level, bytes) \
+            else float(level)
+        return _stamp(msg), level, tuple((kv.key, kv.value) for kv in msg.status[0].values)
+
+    def fill(self, rows: list[tuple], data: TopicData) -> None:
+        columns: dict[str, list[Any]] = {}
+        for i, (_, _, values) in enumerate(rows):
+            for key, value in values:
+                column = columns.get(key)
+                if column is None:
+                    column = columns[key] = [None] * len(rows)
+                if column[i] is None:  # a repeated key: its first value
+                    column[i] = value
+        data.names = list(columns)
+        data.fields["level"] = np.array([r[1] for r in rows], dtype=float)
+        numbers: dict[Any, float] = {None: math.nan}
+        for key, values in columns.items():
+            numeric = np.empty(len(values))
+            for i, v in enumerate(values):
+                number = numbers.get(v)
+                if number is None:
+                    number = numbers[v] = _number(v)
+                numeric[i] = number
             if np.any(np.isfinite(numeric)):
                 data.fields[key] = numeric
             else:
                 data.text[key] = ["" if v is None else str(v) for v in values]
-    elif type_name == "rosgraph_msgs/msg/Clock":
-        data.fields["clock"] = np.array([m.clock.sec + m.clock.nanosec * _NS for m in msgs])
-    elif hasattr(msgs[0], "data") and isinstance(msgs[0].data, (int, float, bool)):
-        data.fields["data"] = np.array([float(m.data) for m in msgs])
+
+
+class _ClockRows(_Rows):
+    """``rosgraph_msgs/Clock``: ``clock`` (no header: the stamp is NaN)."""
+
+    def fast(self, raw: bytes) -> tuple | None:
+        if len(raw) < 12 or raw[:2] != b"\x00\x01":
+            return None
+        sec, nanosec = struct.unpack_from("<iI", raw, 4)
+        return math.nan, _seconds_of(sec, nanosec)
+
+    def from_message(self, msg: Any) -> tuple:
+        return _stamp(msg), _seconds(msg.clock)
+
+    def fill(self, rows: list[tuple], data: TopicData) -> None:
+        data.fields["clock"] = np.array([r[1] for r in rows], dtype=float)
+
+
+#: Per-type readers of rows (a type not here keeps its decoded messages, :func:`_extract`).
+_ROWS: dict[str, type[_Rows]] = {
+    "sensor_msgs/msg/JointState": _JointStateRows,
+    "trajectory_msgs/msg/JointTrajectory": _TrajectoryRows,
+    "geometry_msgs/msg/WrenchStamped": _WrenchRows,
+    "diagnostic_msgs/msg/DiagnosticArray": _DiagnosticRows,
+    "rosgraph_msgs/msg/Clock": _ClockRows,
+}
+#: Types whose messages start with a ``std_msgs/Header`` (the stamp of a topic read for its
+#: times only).
+_HEADER_TYPES = frozenset(_ROWS) - {"rosgraph_msgs/msg/Clock"}
 
 
 class _Decoders:
@@ -223,52 +374,109 @@ class _Decoders:
         return self._by_text[key]
 
 
-def load_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, TopicData]:
+class _TopicReader:
+    """What :func:`load_bag` keeps of one topic while it reads the bag: log times, and
+    rows (:data:`_ROWS`), decoded messages (other types) or header stamps (a topic read for
+    its times only)."""
+
+    def __init__(self, name: str, type_name: str, times_only: bool,
+                 decoders: _Decoders) -> None:
+        self.name, self.type = name, type_name
+        self.times_only = times_only
+        self.decoders = decoders
+        self.log_times: list[int] = []
+        self.stamps: list[float] = []
+        self.dropped = 0
+        self.decoded: list[Any] = []  # rows, or message objects of a type without rows
+        self.rows = None if times_only or type_name not in _ROWS else \
+            _ROWS[type_name](name)
+
+    def add(self, log_time_ns: int, raw: bytes, schema: Any) -> None:
+        """One message: its log time [ns], CDR bytes and schema record."""
+        if self.times_only:
+            self.log_times.append(log_time_ns)
+            self.stamps.append(_header_stamp(raw) if self.type in _HEADER_TYPES
+                               else math.nan)
+            return
+        decode = self.decoders.get(schema)
+        if decode is None:
+            self.log_times.append(log_time_ns)
+            return
+        item = self.rows.fast(raw) if self.rows is not None and \
+            schema.name == self.type else None
+        if item is None:
+            try:
+                msg = decode(raw)
+                item = msg if self.rows is None else self.rows.from_message(msg)
+            except Exception:  # noqa: BLE001 - a malformed message is dropped, not fatal
+                self.dropped += 1
+                return
+        self.decoded.append(item)
+        self.log_times.append(log_time_ns)
+
+    def result(self) -> TopicData:
+        """The topic as a :class:`TopicData` (in log-time order)."""
+        log_time = np.asarray(self.log_times, dtype=np.int64)
+        items = self.decoded
+        stamps = self.stamps
+        if log_time.size > 1 and np.any(np.diff(log_time) < 0):  # several files, or chunks
+            order = np.argsort(log_time, kind="stable")  # out of time order: as merged
+            if len(items) == log_time.size:
+                items = [items[i] for i in order]
+            if len(stamps) == log_time.size:
+                stamps = [stamps[i] for i in order]
+            log_time = log_time[order]
+        data = TopicData(topic=self.name, type=self.type, log_time=log_time * _NS,
+                         stamp=np.full(log_time.size, np.nan))
+        if self.times_only:
+            data.stamp = np.asarray(stamps, dtype=float)
+        elif items:
+            if self.rows is None:
+                data.stamp = np.array([_stamp(m) for m in items])
+                _extract(items, data)
+            else:
+                data.stamp = np.array([r[0] for r in items], dtype=float)
+                self.rows.fill(items, data)
+        if self.dropped:
+            data.text["_dropped"] = [""] * self.dropped
+        return data
+
+
+def _header_stamp(raw: bytes) -> float:
+    """``header.stamp`` [s] of CDR bytes that start with a header (NaN if they do not)."""
+    if len(raw) < 12 or raw[0] != 0 or raw[1] not in (0, 1):
+        return math.nan
+    sec, nanosec = struct.unpack_from("<iI" if raw[1] else ">iI", raw, 4)
+    return _seconds_of(sec, nanosec)
+
+
+def load_bag(path: str | Path, topics: Iterable[str] | None = None,
+             times_only: Iterable[str] = ()) -> dict[str, TopicData]:
     """Load a bag into one :class:`TopicData` per topic (only ``topics`` if given).
 
+    The bag is read as a stream (:meth:`degwec_bag.BagReader.raw_messages`) and each message
+    turned into a row of numbers at once: the types of :class:`TopicData` from their CDR
+    bytes (:mod:`degwec_ros.cdr`; a layout those readers do not know, e.g. big endian, goes
+    through the generic decoder of the bag's schema), other types through that decoder.
     Messages that fail to decode are skipped (counted in ``TopicData.text['_dropped']``
-    length); a topic whose schema is missing or cannot be parsed gets times only.
+    length); a topic whose schema is missing or cannot be parsed gets times only.  The
+    topics in ``times_only`` are not decoded at all: log times, and header stamps where the
+    type has a header (:data:`COUNTED_ONLY` are those the report only counts).
 
     Raises
     ------
     BagError
         If the bag cannot be opened (malformed, truncated: see ``degwec bag repair``).
     """
+    skip = set(times_only)
     with BagReader(path) as reader:
-        wanted = None if topics is None else list(topics)
-        types = {t.name: t.type for t in reader.topics}
+        wanted = None if topics is None else set(topics)
         decoders = _Decoders()
-        decoded: dict[str, list[Any]] = {}
-        log_times: dict[str, list[int]] = {}
-        dropped: dict[str, int] = {}
-        for name in types:
-            if wanted is not None and name not in wanted:
-                continue
-            decoded[name], log_times[name], dropped[name] = [], [], 0
-        for message in reader.messages(topics=list(decoded)):
-            decode = decoders.get(message.schema)
-            if decode is None:
-                log_times[message.topic].append(message.log_time_ns)
-                continue
-            try:
-                msg = decode(message.data)
-            except Exception:  # noqa: BLE001 - a malformed message is dropped, not fatal
-                dropped[message.topic] += 1
-                continue
-            decoded[message.topic].append(msg)
-            log_times[message.topic].append(message.log_time_ns)
-    result: dict[str, TopicData] = {}
-    for name, msgs in decoded.items():
-        data = TopicData(
-            topic=name, type=types[name],
-            log_time=np.asarray(log_times[name], dtype=float) * _NS,
-            stamp=np.array([_stamp(m) for m in msgs]) if msgs else np.full(
-                len(log_times[name]), np.nan))
-        _extract(types[name], msgs, data)
-        if dropped[name]:
-            data.text["_dropped"] = [""] * dropped[name]
-        result[name] = data
-    return result
+        readers = {t.name: _TopicReader(t.name, t.type, t.name in skip, decoders)
+                   for t in reader.topics if wanted is None or t.name in wanted}
+        for topic, log_time, raw, schema in reader.raw_messages(topics=list(readers)):
+            readers[topic].add(log_time, raw, schema)
+    return {name: item.result() for name, item in readers.items()}
 
 
 # -- run quantities --------------------------------------------------------------------
