@@ -138,34 +138,105 @@ def _extract(msgs: list[Any], data: TopicData) -> None:
 
 
 def _seconds_of(sec: Any, nanosec: Any) -> Any:
-    """Seconds of a stored (sec, nanosec) pair [s], computed as for a message object (the
+    """Seconds of stored (sec, nanosec) pairs [s], computed as for a message object (the
     same float operations, so the same bits)."""
     return sec + nanosec * _NS
 
 
+def _stack(blocks: list[np.ndarray]) -> np.ndarray:
+    """The blocks one after the other along the first axis, NaN-padded to the largest size
+    along the others (as :func:`_matrix` pads rows)."""
+    if len(blocks) == 1:
+        return np.asarray(blocks[0], dtype=float)
+    shape = np.max([b.shape for b in blocks], axis=0)
+    out = np.full((sum(b.shape[0] for b in blocks), *shape[1:]), np.nan)
+    row = 0
+    for block in blocks:
+        out[(slice(row, row + block.shape[0]), *(slice(0, n) for n in block.shape[1:]))] = block
+        row += block.shape[0]
+    return out
+
+
+class _Fixed:
+    """A message layout of fixed length: the bytes that must equal the reference message's
+    (all but the stamp, the doubles and the point times) for a message to have it."""
+
+    __slots__ = ("size", "index", "ref", "spec")
+
+    def __init__(self, raw: bytes, variable: list[tuple[int, int]], spec: Any) -> None:
+        fixed = np.ones(len(raw), dtype=bool)
+        for start, end in variable:
+            fixed[start:end] = False
+        self.size = len(raw)
+        self.index = np.flatnonzero(fixed)
+        self.ref = np.frombuffer(raw, dtype=np.uint8)[self.index]
+        self.spec = spec
+
+    def matches(self, batch: np.ndarray) -> bool:
+        """Whether every message (row of bytes) of ``batch`` has this layout."""
+        return bool(np.array_equal(batch[:, self.index],
+                                   np.broadcast_to(self.ref, (batch.shape[0],
+                                                              self.index.size))))
+
+
+def _doubles(batch: np.ndarray, at: int, n: int) -> np.ndarray:
+    """The ``n`` float64 at byte ``at`` of every row of ``batch`` [(rows, n)]."""
+    return np.ascontiguousarray(batch[:, at:at + 8 * n]).view("<f8").astype(float)
+
+
+def _time_of(batch: np.ndarray, at: int) -> np.ndarray:
+    """The ``builtin_interfaces`` time at byte ``at`` of every row of ``batch`` [s]."""
+    block = np.ascontiguousarray(batch[:, at:at + 8])
+    return _seconds_of(block[:, :4].view("<i4")[:, 0].astype(np.int64),
+                       block[:, 4:].view("<u4")[:, 0].astype(np.int64))
+
+
 class _Rows:
-    """The messages of one topic, turned into one row each as they are read (no message
+    """The messages of one topic, turned into blocks of rows as they are read (no message
     objects kept): the base of the per-type readers in :data:`_ROWS`.
 
-    :meth:`fast` reads a row from the CDR bytes (None: a layout it does not know),
-    :meth:`from_message` from a message the generic decoder made; :meth:`fill` turns the
-    rows into the fields of the topic's :class:`TopicData`.  A row is ``(stamp [s], ...)``.
+    A block is a dict of arrays with one row per message, ``stamp`` [s] among them.
+    :meth:`fast` reads the block of one message from its CDR bytes (None: a layout it does
+    not know), :meth:`from_message` from a message the generic decoder made.  A reader of
+    fixed-length layouts also learns the layout of a message (:meth:`learn`) and reads many
+    messages of it at once (:meth:`batch`: numpy views on their bytes).  :meth:`fill` turns
+    the blocks into the fields of the topic's :class:`TopicData`.
     """
 
     def __init__(self, topic: str) -> None:
         self.topic = topic
+        self.names: list[str] | None = None
 
-    def fast(self, raw: bytes) -> tuple | None:
-        """The row of a message's CDR bytes; None for a layout this reader does not know."""
+    def fast(self, raw: bytes) -> dict[str, Any] | None:
+        """The block of a message's CDR bytes; None for a layout this reader does not know."""
         return None
 
-    def from_message(self, msg: Any) -> tuple:
-        """The row of a message object of the generic decoder."""
+    def from_message(self, msg: Any) -> dict[str, Any]:
+        """The block of a message object of the generic decoder."""
         raise NotImplementedError
 
-    def fill(self, rows: list[tuple], data: TopicData) -> None:
-        """Set ``data``'s names, fields and text from the rows of its messages."""
+    def learn(self, raw: bytes) -> _Fixed | None:
+        """The fixed-length layout of these CDR bytes (None: not one :meth:`batch` reads)."""
+        return None
+
+    def batch(self, layout: _Fixed, batch: np.ndarray) -> dict[str, Any]:
+        """The block of messages of ``layout``, one per row of bytes of ``batch``."""
         raise NotImplementedError
+
+    def fill(self, blocks: list[dict[str, Any]], data: TopicData) -> None:
+        """Set ``data``'s stamps, names, fields and text from the blocks of its messages."""
+        data.stamp = np.concatenate([np.asarray(b["stamp"], dtype=float).reshape(-1)
+                                     for b in blocks])
+        data.names = list(self.names or [])
+        for key in blocks[0]:
+            if key != "stamp":
+                data.fields[key] = _stack([np.atleast_1d(np.asarray(b[key], dtype=float))
+                                           for b in blocks])
+
+
+def _row(values: Any) -> np.ndarray:
+    """One row of a block [(1, n)]."""
+    return np.asarray(values, dtype=float).reshape(1, -1)
 
 
 class _JointStateRows(_Rows):
@@ -175,20 +246,37 @@ class _JointStateRows(_Rows):
         super().__init__(topic)
         self._reader = cdr.JointStateReader()
 
-    def fast(self, raw: bytes) -> tuple | None:
+    def _names(self, names: list[str]) -> None:
+        if self.names is None:
+            self.names = list(names)
+
+    def fast(self, raw: bytes) -> dict[str, Any] | None:
         view = self._reader(raw)
         if view is None:
             return None
-        return (_seconds_of(view.stamp_sec, view.stamp_nanosec), view.name, view.position,
-                view.velocity, view.effort)
+        self._names(view.name)
+        return {"stamp": _seconds_of(view.stamp_sec, view.stamp_nanosec),
+                "position": _row(view.position), "velocity": _row(view.velocity),
+                "effort": _row(view.effort)}
 
-    def from_message(self, msg: Any) -> tuple:
-        return (_stamp(msg), list(msg.name), msg.position, msg.velocity, msg.effort)
+    def from_message(self, msg: Any) -> dict[str, Any]:
+        self._names(msg.name)
+        return {"stamp": _stamp(msg), "position": _row(msg.position),
+                "velocity": _row(msg.velocity), "effort": _row(msg.effort)}
 
-    def fill(self, rows: list[tuple], data: TopicData) -> None:
-        data.names = list(rows[0][1])
-        for column, key in enumerate(("position", "velocity", "effort"), start=2):
-            data.fields[key] = _matrix([r[column] for r in rows])
+    def learn(self, raw: bytes) -> _Fixed | None:
+        if self._reader(raw) is None:
+            return None
+        arrays = self._reader.arrays
+        variable = [(4, 12)] + [(at, at + 8 * n) for at, n in arrays]
+        return _Fixed(raw, variable, arrays)
+
+    def batch(self, layout: _Fixed, batch: np.ndarray) -> dict[str, Any]:
+        block = {"stamp": _time_of(batch, 4)}
+        for key, (at, n) in zip(("position", "velocity", "effort"), layout.spec,
+                                strict=True):
+            block[key] = _doubles(batch, at, n)
+        return block
 
 
 class _TrajectoryRows(_Rows):
@@ -200,81 +288,149 @@ class _TrajectoryRows(_Rows):
         super().__init__(topic)
         self._every_point = topic.endswith("/" + TOPIC_ESTIMATED_EXCITATION)
 
-    def fast(self, raw: bytes) -> tuple | None:
+    def _block(self, names: list[str], n: int, stamp: Any, first: Any, first_effort: Any,
+               second: Any, second_time: Any, last_time: Any) -> dict[str, Any]:
+        if self.names is None:
+            self.names = list(names)
+        return {"stamp": stamp, "first_positions": first, "first_effort": first_effort,
+                "n_points": np.full(np.shape(stamp) or (1,), float(n)),
+                # The second point: what a plan asks for at the next instant (the first
+                # is the input already applied at its stamp).
+                "second_positions": second, "second_time_from_start": second_time,
+                "last_time_from_start": last_time}
+
+    def fast(self, raw: bytes) -> dict[str, Any] | None:
         view = cdr.read_trajectory_points(raw)
         if view is None:
             return None
         n = view.n_points
         positions, effort = view.values["positions"], view.values["effort"]
-        empty = np.zeros(0)
+        empty = np.zeros((1, 0))
         times = _seconds_of(view.sec.astype(np.int64), view.nanosec.astype(np.int64))
-        row = (_seconds_of(view.stamp_sec, view.stamp_nanosec), view.joint_names, n,
-               np.array(positions[0]) if n else empty, np.array(effort[0]) if n else empty,
-               np.array(positions[1]) if n > 1 else empty,
-               float(times[1]) if n > 1 else math.nan,
-               float(times[-1]) if n else math.nan)
+        block = self._block(view.joint_names, n,
+                            _seconds_of(view.stamp_sec, view.stamp_nanosec),
+                            _row(positions[0]) if n else empty,
+                            _row(effort[0]) if n else empty,
+                            _row(positions[1]) if n > 1 else empty,
+                            times[1] if n > 1 else math.nan, times[-1] if n else math.nan)
         if self._every_point:
-            row += (times, np.array(positions))
-        return row
+            joints = len(self.names)
+            block["points_time_from_start"] = times.reshape(1, -1)
+            block["points_positions"] = np.asarray(positions[:, :joints],
+                                                   dtype=float)[None]
+        return block
 
-    def from_message(self, msg: Any) -> tuple:
+    def from_message(self, msg: Any) -> dict[str, Any]:
         points = msg.points
         n = len(points)
-        row = (_stamp(msg), list(msg.joint_names), n,
-               points[0].positions if n else [], points[0].effort if n else [],
-               points[1].positions if n > 1 else [],
-               _seconds(points[1].time_from_start) if n > 1 else math.nan,
-               _seconds(points[-1].time_from_start) if n else math.nan)
+        block = self._block(msg.joint_names, n, _stamp(msg),
+                            _row(points[0].positions if n else []),
+                            _row(points[0].effort if n else []),
+                            _row(points[1].positions if n > 1 else []),
+                            _seconds(points[1].time_from_start) if n > 1 else math.nan,
+                            _seconds(points[-1].time_from_start) if n else math.nan)
         if self._every_point:
-            row += (np.array([_seconds(p.time_from_start) for p in points]),
-                    [p.positions for p in points])
-        return row
+            joints = len(self.names)
+            values = np.full((1, n, joints), np.nan)
+            for j, p in enumerate(points):
+                p = np.asarray(p.positions, dtype=float)[:joints]
+                values[0, j, :p.size] = p
+            block["points_time_from_start"] = np.array(
+                [[_seconds(p.time_from_start) for p in points]])
+            block["points_positions"] = values
+        return block
 
-    def fill(self, rows: list[tuple], data: TopicData) -> None:
-        data.names = list(rows[0][1])
-        data.fields["first_positions"] = _matrix([r[3] for r in rows])
-        data.fields["first_effort"] = _matrix([r[4] for r in rows])
-        data.fields["n_points"] = np.array([r[2] for r in rows], dtype=float)
-        # The second point: what a plan asks for at the next instant (the first is the input
-        # already applied at its stamp).
-        data.fields["second_positions"] = _matrix([r[5] for r in rows])
-        data.fields["second_time_from_start"] = np.array([r[6] for r in rows], dtype=float)
-        data.fields["last_time_from_start"] = np.array([r[7] for r in rows], dtype=float)
+    def learn(self, raw: bytes) -> _Fixed | None:
+        view = cdr.read_trajectory_points(raw)
+        if view is None or view.n_points < 2:
+            return None
+        base = np.frombuffer(raw, dtype=np.uint8)
+        n = view.n_points
+
+        def offset(array: np.ndarray) -> int:
+            return array.__array_interface__["data"][0] - base.__array_interface__["data"][0]
+
+        stride = view.sec.strides[0]
+        time_at = offset(view.sec)
+        variable = [(4, 12)] + [(time_at + j * stride, time_at + j * stride + 8)
+                                for j in range(n)]
+        fields = {}
+        for name, values in view.values.items():
+            if values.shape[1]:
+                at = offset(values)
+                fields[name] = (at, values.shape[1])
+                variable += [(at + j * stride, at + j * stride + 8 * values.shape[1])
+                             for j in range(n)]
+        return _Fixed(raw, variable, (view.joint_names, n, stride, time_at, fields))
+
+    def batch(self, layout: _Fixed, batch: np.ndarray) -> dict[str, Any]:
+        names, n, stride, time_at, fields = layout.spec
+        rows = batch.shape[0]
+        empty = np.zeros((rows, 0))
+
+        def point(name: str, j: int) -> np.ndarray:
+            if name not in fields:
+                return empty
+            at, width = fields[name]
+            return _doubles(batch, at + j * stride, width)
+
+        block = self._block(names, n, _time_of(batch, 4), point("positions", 0),
+                            point("effort", 0), point("positions", 1),
+                            _time_of(batch, time_at + stride),
+                            _time_of(batch, time_at + (n - 1) * stride))
+        if self._every_point:
+            joints = len(self.names)
+            block["points_time_from_start"] = np.stack(
+                [_time_of(batch, time_at + j * stride) for j in range(n)], axis=1)
+            block["points_positions"] = np.stack(
+                [point("positions", j)[:, :joints] for j in range(n)], axis=1)
+        return block
+
+    def fill(self, blocks: list[dict[str, Any]], data: TopicData) -> None:
+        super().fill(blocks, data)
         if self._every_point:
             # every point: the excitation estimate at each sensor sample of the period
-            width = max(r[2] for r in rows)
-            joints = len(data.names)
-            times = np.full((len(rows), width), np.nan)
-            values = np.full((len(rows), width, joints), np.nan)
-            for i, r in enumerate(rows):
-                times[i, :r[2]] = r[8]
-                for j, p in enumerate(r[9]):
-                    p = np.asarray(p, dtype=float)[:joints]
-                    values[i, j, :p.size] = p
-            data.fields["points_time_from_start"] = times
-            data.fields["points_positions"] = values
+            width = max(b["points_time_from_start"].shape[1] for b in blocks)
+            positions = data.fields["points_positions"]
+            if positions.shape[1:] != (width, len(data.names)):
+                padded = np.full((positions.shape[0], width, len(data.names)), np.nan)
+                padded[:, :positions.shape[1], :positions.shape[2]] = \
+                    positions[:, :width, :len(data.names)]
+                data.fields["points_positions"] = padded
 
 
 class _WrenchRows(_Rows):
     """``geometry_msgs/WrenchStamped``: ``force`` and ``torque``."""
 
-    def fast(self, raw: bytes) -> tuple | None:
+    def fast(self, raw: bytes) -> dict[str, Any] | None:
         read = cdr.read_wrench_stamped(raw)
-        return None if read is None else (_seconds_of(read[0], read[1]), read[2])
+        if read is None:
+            return None
+        return {"stamp": _seconds_of(read[0], read[1]), "force": _row(read[2][:3]),
+                "torque": _row(read[2][3:])}
 
-    def from_message(self, msg: Any) -> tuple:
+    def from_message(self, msg: Any) -> dict[str, Any]:
         f, t = msg.wrench.force, msg.wrench.torque
-        return _stamp(msg), (f.x, f.y, f.z, t.x, t.y, t.z)
+        return {"stamp": _stamp(msg), "force": _row((f.x, f.y, f.z)),
+                "torque": _row((t.x, t.y, t.z))}
 
-    def fill(self, rows: list[tuple], data: TopicData) -> None:
-        values = _matrix([r[1] for r in rows])
-        data.fields["force"] = values[:, :3]
-        data.fields["torque"] = values[:, 3:]
+    def learn(self, raw: bytes) -> _Fixed | None:
+        if cdr.read_wrench_stamped(raw) is None:
+            return None
+        (n,) = struct.unpack_from("<I", raw, 12)
+        at = 16 + n
+        at += -(at - 4) % 8
+        return _Fixed(raw, [(4, 12), (at, at + 48)], at)
+
+    def batch(self, layout: _Fixed, batch: np.ndarray) -> dict[str, Any]:
+        values = _doubles(batch, layout.spec, 6)
+        return {"stamp": _time_of(batch, 4), "force": values[:, :3], "torque": values[:, 3:]}
 
 
 class _DiagnosticRows(_Rows):
     """``diagnostic_msgs/DiagnosticArray``: the first status's ``level`` and one array per
-    numeric key of it (the text of the others)."""
+    numeric key of it (the text of the others).  A block is one message:
+    ``(stamp, level, key/value pairs)``."""
 
     def fast(self, raw: bytes) -> tuple | None:
         view = cdr.read_diagnostic_array(raw)
@@ -293,17 +449,18 @@ class _DiagnosticRows(_Rows):
             else float(level)
         return _stamp(msg), level, tuple((kv.key, kv.value) for kv in msg.status[0].values)
 
-    def fill(self, rows: list[tuple], data: TopicData) -> None:
+    def fill(self, blocks: list[tuple], data: TopicData) -> None:
+        data.stamp = np.array([r[0] for r in blocks], dtype=float)
         columns: dict[str, list[Any]] = {}
-        for i, (_, _, values) in enumerate(rows):
+        for i, (_, _, values) in enumerate(blocks):
             for key, value in values:
                 column = columns.get(key)
                 if column is None:
-                    column = columns[key] = [None] * len(rows)
+                    column = columns[key] = [None] * len(blocks)
                 if column[i] is None:  # a repeated key: its first value
                     column[i] = value
         data.names = list(columns)
-        data.fields["level"] = np.array([r[1] for r in rows], dtype=float)
+        data.fields["level"] = np.array([r[1] for r in blocks], dtype=float)
         numbers: dict[Any, float] = {None: math.nan}
         for key, values in columns.items():
             numeric = np.empty(len(values))
@@ -321,17 +478,14 @@ class _DiagnosticRows(_Rows):
 class _ClockRows(_Rows):
     """``rosgraph_msgs/Clock``: ``clock`` (no header: the stamp is NaN)."""
 
-    def fast(self, raw: bytes) -> tuple | None:
+    def fast(self, raw: bytes) -> dict[str, Any] | None:
         if len(raw) < 12 or raw[:2] != b"\x00\x01":
             return None
         sec, nanosec = struct.unpack_from("<iI", raw, 4)
-        return math.nan, _seconds_of(sec, nanosec)
+        return {"stamp": math.nan, "clock": np.array([_seconds_of(sec, nanosec)])}
 
-    def from_message(self, msg: Any) -> tuple:
-        return _stamp(msg), _seconds(msg.clock)
-
-    def fill(self, rows: list[tuple], data: TopicData) -> None:
-        data.fields["clock"] = np.array([r[1] for r in rows], dtype=float)
+    def from_message(self, msg: Any) -> dict[str, Any]:
+        return {"stamp": _stamp(msg), "clock": np.array([_seconds(msg.clock)])}
 
 
 #: Per-type readers of rows (a type not here keeps its decoded messages, :func:`_extract`).
@@ -345,6 +499,8 @@ _ROWS: dict[str, type[_Rows]] = {
 #: Types whose messages start with a ``std_msgs/Header`` (the stamp of a topic read for its
 #: times only).
 _HEADER_TYPES = frozenset(_ROWS) - {"rosgraph_msgs/msg/Clock"}
+#: Messages of one layout read at once (a few MB at most) [messages].
+_BATCH = 256
 
 
 class _Decoders:
@@ -376,8 +532,8 @@ class _Decoders:
 
 class _TopicReader:
     """What :func:`load_bag` keeps of one topic while it reads the bag: log times, and
-    rows (:data:`_ROWS`), decoded messages (other types) or header stamps (a topic read for
-    its times only)."""
+    blocks of rows (:data:`_ROWS`), decoded messages (other types) or header stamps (a
+    topic read for its times only)."""
 
     def __init__(self, name: str, type_name: str, times_only: bool,
                  decoders: _Decoders) -> None:
@@ -387,9 +543,13 @@ class _TopicReader:
         self.log_times: list[int] = []
         self.stamps: list[float] = []
         self.dropped = 0
-        self.decoded: list[Any] = []  # rows, or message objects of a type without rows
+        self.decoded: list[Any] = []  # blocks, or message objects of a type without rows
         self.rows = None if times_only or type_name not in _ROWS else \
             _ROWS[type_name](name)
+        self.layout: _Fixed | None = None
+        self.pending: list[bytes] = []  # bytes of the layout, not read yet
+        self.pending_times: list[int] = []
+        self.decode: Any = None  # the generic decoder of the pending messages
 
     def add(self, log_time_ns: int, raw: bytes, schema: Any) -> None:
         """One message: its log time [ns], CDR bytes and schema record."""
@@ -400,10 +560,24 @@ class _TopicReader:
             return
         decode = self.decoders.get(schema)
         if decode is None:
+            self._flush()
             self.log_times.append(log_time_ns)
             return
-        item = self.rows.fast(raw) if self.rows is not None and \
-            schema.name == self.type else None
+        rows = self.rows if self.rows is not None and schema.name == self.type else None
+        if rows is not None and self.layout is not None and len(raw) == self.layout.size:
+            self.decode = decode
+            self.pending.append(raw)
+            self.pending_times.append(log_time_ns)
+            if len(self.pending) >= _BATCH:
+                self._flush()
+            return
+        self._flush()
+        self._single(log_time_ns, raw, decode, rows)
+        if rows is not None:
+            self.layout = rows.learn(raw)
+
+    def _single(self, log_time_ns: int, raw: bytes, decode: Any, rows: _Rows | None) -> None:
+        item = rows.fast(raw) if rows is not None else None
         if item is None:
             try:
                 msg = decode(raw)
@@ -414,32 +588,53 @@ class _TopicReader:
         self.decoded.append(item)
         self.log_times.append(log_time_ns)
 
+    def _flush(self) -> None:
+        """Read the pending messages: at once if all have the layout, else one by one."""
+        if not self.pending:
+            return
+        pending, times = self.pending, self.pending_times
+        self.pending, self.pending_times = [], []
+        batch = np.frombuffer(b"".join(pending), dtype=np.uint8).reshape(len(pending), -1)
+        if self.layout.matches(batch):
+            self.decoded.append(self.rows.batch(self.layout, batch))
+            self.log_times.extend(times)
+            return
+        for log_time_ns, raw in zip(times, pending, strict=True):
+            self._single(log_time_ns, raw, self.decode, self.rows)
+
     def result(self) -> TopicData:
         """The topic as a :class:`TopicData` (in log-time order)."""
+        self._flush()
         log_time = np.asarray(self.log_times, dtype=np.int64)
-        items = self.decoded
-        stamps = self.stamps
-        if log_time.size > 1 and np.any(np.diff(log_time) < 0):  # several files, or chunks
-            order = np.argsort(log_time, kind="stable")  # out of time order: as merged
-            if len(items) == log_time.size:
-                items = [items[i] for i in order]
-            if len(stamps) == log_time.size:
-                stamps = [stamps[i] for i in order]
-            log_time = log_time[order]
         data = TopicData(topic=self.name, type=self.type, log_time=log_time * _NS,
                          stamp=np.full(log_time.size, np.nan))
         if self.times_only:
-            data.stamp = np.asarray(stamps, dtype=float)
-        elif items:
+            data.stamp = np.asarray(self.stamps, dtype=float)
+        elif self.decoded:
             if self.rows is None:
-                data.stamp = np.array([_stamp(m) for m in items])
-                _extract(items, data)
+                data.stamp = np.array([_stamp(m) for m in self.decoded])
+                _extract(self.decoded, data)
             else:
-                data.stamp = np.array([r[0] for r in items], dtype=float)
-                self.rows.fill(items, data)
+                self.rows.fill(self.decoded, data)
+        if log_time.size > 1 and np.any(np.diff(log_time) < 0):  # several files, or chunks
+            _reorder(data, np.argsort(log_time, kind="stable"))  # out of time order
         if self.dropped:
             data.text["_dropped"] = [""] * self.dropped
         return data
+
+
+def _reorder(data: TopicData, order: np.ndarray) -> None:
+    """Put the messages of ``data`` into ``order`` (the arrays that have one row each)."""
+    n = data.log_time.size
+    data.log_time = data.log_time[order]
+    if data.stamp.size == n:
+        data.stamp = data.stamp[order]
+        for key, values in data.fields.items():
+            if len(values) == n:
+                data.fields[key] = values[order]
+        for key, texts in data.text.items():
+            if len(texts) == n:
+                data.text[key] = [texts[i] for i in order]
 
 
 def _header_stamp(raw: bytes) -> float:

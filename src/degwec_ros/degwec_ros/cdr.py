@@ -689,6 +689,12 @@ class JointStateReader:
         self._frame_id = ""
         self._names: list[str] = []
 
+    @property
+    def arrays(self) -> tuple[tuple[int, int], ...]:
+        """``(offset [byte], count)`` of ``position``, ``velocity`` and ``effort`` in the
+        layout of the last message read."""
+        return self._arrays
+
     def _same_layout(self, data: bytes) -> bool:
         if len(data) != self._size:
             return False
@@ -828,31 +834,58 @@ class DiagnosticView:
 
 def read_diagnostic_array(data: bytes) -> DiagnosticView | None:
     """Any little-endian CDR ``diagnostic_msgs/DiagnosticArray``, or None for bytes that
-    are not one (another byte order, cut off)."""
+    are not one (another byte order, cut off).
+
+    The strings are walked inline (a status of two dozen key/values is some 60 of them):
+    a length, the bytes, the padding to the next length.
+    """
+    if data[:2] != _HEADER_LE[:2] or len(data) < 16:
+        return None
+    unpack = _U32.unpack_from
+    size = len(data)
     try:
-        sec, nanosec, frame_id, pos = _header_at(data)
+        sec, nanosec = _TIME.unpack_from(data, 4)
+        (n,) = unpack(data, 12)
+        pos = 16 + n
+        if pos > size:
+            return None
+        frame_id = str(data[16:pos - 1], "utf-8") if n > 1 else ""
         pos += -(pos - 4) % 4
-        (n_status,) = _U32.unpack_from(data, pos)
+        (n_status,) = unpack(data, pos)
         pos += 4
-        if n_status > len(data) - pos:
+        if n_status > size - pos:
             return None
         statuses = []
         for _ in range(n_status):
             level = data[pos]
-            name, pos = _string_at(data, pos + 1)
-            message, pos = _string_at(data, pos)
-            hardware_id, pos = _string_at(data, pos)
+            pos += 1
+            texts = []
+            for _ in range(3):  # name, message, hardware id
+                pos += -(pos - 4) % 4
+                (n,) = unpack(data, pos)
+                start = pos + 4
+                pos = start + n
+                texts.append(str(data[start:pos - 1], "utf-8") if n > 1 else "")
             pos += -(pos - 4) % 4
-            (n_values,) = _U32.unpack_from(data, pos)
+            (n_values,) = unpack(data, pos)
             pos += 4
-            if n_values > len(data) - pos:
+            if n_values > size - pos or pos > size:
                 return None
             values = []
             for _ in range(n_values):
-                key, pos = _string_at(data, pos)
-                value, pos = _string_at(data, pos)
-                values.append((key, value))
-            statuses.append(Status(level, name, message, hardware_id, tuple(values)))
+                pos += -(pos - 4) % 4
+                (n,) = unpack(data, pos)
+                start = pos + 4
+                pos = start + n
+                key = str(data[start:pos - 1], "utf-8") if n > 1 else ""
+                pos += -(pos - 4) % 4
+                (n,) = unpack(data, pos)
+                start = pos + 4
+                pos = start + n
+                values.append((key, str(data[start:pos - 1], "utf-8") if n > 1 else ""))
+            if pos > size:
+                return None
+            statuses.append(Status(level, texts[0], texts[1], texts[2], tuple(values)))
     except (*_READ_ERRORS, IndexError):
         return None
     return DiagnosticView(sec, nanosec, frame_id, statuses)
