@@ -461,14 +461,11 @@ class _DiagnosticRows(_Rows):
                     column[i] = value
         data.names = list(columns)
         data.fields["level"] = np.array([r[1] for r in blocks], dtype=float)
-        numbers: dict[Any, float] = {None: math.nan}
+        numbers: dict[Any, float] = {None: math.nan}  # each distinct value converted once
         for key, values in columns.items():
-            numeric = np.empty(len(values))
-            for i, v in enumerate(values):
-                number = numbers.get(v)
-                if number is None:
-                    number = numbers[v] = _number(v)
-                numeric[i] = number
+            for v in set(values).difference(numbers):
+                numbers[v] = _number(v)
+            numeric = np.array([numbers[v] for v in values], dtype=float)
             if np.any(np.isfinite(numeric)):
                 data.fields[key] = numeric
             else:
