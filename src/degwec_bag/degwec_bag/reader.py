@@ -198,16 +198,12 @@ class BagReader:
             yielded = 0
             try:
                 with open(file_path, "rb") as stream:
-                    buf = mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ)
-                try:
-                    size = len(buf)
-                    for index in selected:
-                        for item in _chunk_messages(buf, index.chunk_start_offset, size,
-                                                    channels):
+                    for index in selected:  # one chunk in memory at a time
+                        stream.seek(index.chunk_start_offset)
+                        record = stream.read(index.chunk_length)
+                        for item in _chunk_messages(record, 0, len(record), channels):
                             yield item
                             yielded += 1
-                finally:
-                    buf.close()
             except Exception as exc:  # noqa: BLE001 - any failure of a damaged chunk
                 for m in self._read_damaged(file_path, reader, None if wanted is None
                                             else list(wanted), None, None, yielded, exc):
