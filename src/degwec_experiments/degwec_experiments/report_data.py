@@ -1,9 +1,10 @@
 """A recorded run as numpy arrays: the bag's topics, the summary and the run description.
 
-:func:`load_bag` decodes every message with the ``ros2msg`` schema stored in the bag
-(mcap-ros2-support's decoder: no rclpy deserializer, no installed message package needed) and
-turns each topic into a :class:`TopicData` with per-type numeric fields (layouts in
-:mod:`degwec_ros.topics`).
+:func:`load_bag` streams the bag and turns each message into numbers as it arrives, each topic
+into a :class:`TopicData` with per-type numeric fields (layouts in :mod:`degwec_ros.topics`):
+the per-step types from their CDR bytes (:mod:`degwec_ros.cdr`, runs of one layout at once
+through numpy views), anything else with the ``ros2msg`` schema stored in the bag
+(mcap-ros2-support's decoder: no rclpy deserializer, no installed message package needed).
 :func:`topic_series` picks the time series a report shows, :func:`summarize` condenses a run
 into a JSON-able dict and :func:`describe_run` says what run it was (sea, weights, J_d and
 t_bd, duration; from the bag's status topics, else from the ``summary.json`` of
@@ -18,7 +19,7 @@ the summary an ``estimation`` block (their errors against ``plant/state`` and
 Public API: :class:`TopicData`, :func:`load_bag`, :func:`topic_series`, :func:`changes`,
 :func:`summarize`, :func:`estimation_errors`, :func:`matched_error`, :func:`describe_run`,
 :data:`DAMAGE_THRESHOLD_KV2`, :data:`TOPIC_ESTIMATE`, :data:`TOPIC_ESTIMATED_EXCITATION`,
-:data:`ESTIMATE_NAMES`.
+:data:`ESTIMATE_NAMES`, :data:`COUNTED_ONLY`.
 """
 
 from __future__ import annotations

@@ -26,6 +26,14 @@ message classes + rclpy's (de)serializer against these bytes; see that script):
   node and the supervisor need only that of the state and the costs), 9 times cheaper than
   deserializing the message.
 
+* :class:`JointStateReader`, :func:`read_trajectory_points`, :func:`read_diagnostic_array`
+  and :func:`read_wrench_stamped`: readers of these standard types in any little-endian
+  layout (any names, frame id and counts), for ``degwec report`` of a recorded bag; they
+  walk the message instead of comparing it with one reference encoding (a trajectory's
+  points must share one layout).  A 121-point plan: about 20 times cheaper than
+  mcap-ros2-support's pure-Python decoder (110 us against 2.4 ms here); the report reads
+  runs of one layout cheaper still, through numpy views on many messages at once.
+
 Anything else is read by the middleware's deserializer (:mod:`degwec_ros.messages` falls
 back to it): a generic decoder here would cost as much to keep as it saves (reading a
 status through the classes costs 1.6 times a hand-written decoder; a JointState the same).
