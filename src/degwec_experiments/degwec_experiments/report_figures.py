@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from degwec_estimator.scoring import SCORE_AFTER_S
 from degwec_experiments.report_data import (
     DAMAGE_THRESHOLD_KV2,
     TopicData,
@@ -352,12 +353,17 @@ def estimation_figure(data: dict[str, TopicData],
                    if true_key in series else None)
         if matched is not None:
             t_err, err, truth = matched
-            rms = float(np.sqrt(np.mean(err ** 2)))
+            # scored as the run's summary scores it: from SCORE_AFTER_S after the start
+            scored = t_err >= float(t_est[0]) + SCORE_AFTER_S
+            if not scored.any():
+                scored = np.ones_like(t_err, dtype=bool)
+            rms = float(np.sqrt(np.mean(err[scored] ** 2)))
+            after = f" after {SCORE_AFTER_S:g} s"
             if est_key == "d_hat_Nm":
-                ref = float(np.sqrt(np.mean(truth ** 2)))
-                what = f"error, NRMSE {rms / ref:.3g}" if ref > 0 else "error"
+                ref = float(np.sqrt(np.mean(truth[scored] ** 2)))
+                what = f"error, NRMSE {rms / ref:.3g}{after}" if ref > 0 else "error"
             else:
-                what = f"error, RMS {rms * scale:.3g} {unit}"
+                what = f"error, RMS {rms * scale:.3g} {unit}{after}"
             err_ax.plot(t_err - offset, err * scale, color="tab:red", lw=0.7, label=what,
                         gid=f"{est_key}_error")
             err_ax.axhline(0.0, color="tab:gray", lw=0.5)
