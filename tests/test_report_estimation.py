@@ -153,7 +153,7 @@ def test_report_of_an_estimator_run_scores_and_draws_the_estimates(tmp_path):
             "delta_hat_rad_s"} <= gids
     labels = [t.get_text() for ax in fig.axes if ax.get_legend()
               for t in ax.get_legend().get_texts()]
-    assert f"error, NRMSE {D_ERROR:.3g}" in labels
+    assert f"error, NRMSE {D_ERROR:.3g} after 60 s" in labels  # scored as the summary scores
 
 
 def test_a_run_without_the_estimator_is_reported_as_before(tmp_path):
