@@ -41,7 +41,9 @@ def test_estimation_study_end_to_end_writes_its_tables_and_figures(tmp_path, cap
         (FULL_INFORMATION, "capacitance_C0=1.1"), ("2hz", "capacitance_C0=1.1")]
     printed = capsys.readouterr().out
     assert "mismatch none, capacitance_C0=1.1" in printed
-    assert printed.rstrip().endswith("estimation_study.csv (+ .json, .png)")
+    last = printed.rstrip().splitlines()[-1]  # every file the study wrote, by name
+    assert last.startswith(f"wrote into {out}: ") and "estimation_study.csv" in last
+    assert "estimation_summary.json" in last
     # a rerun reuses every case
     assert _study(out, "--plant-params", "none,capacitance_C0=1.1", "--no-plots") == 0
     assert len((out / EXECUTION_LOG).read_text().splitlines()) == 4
@@ -60,7 +62,9 @@ def test_unknown_names_are_usage_errors_naming_the_value(tmp_path, capsys, argv,
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert expected in err and "Traceback" not in err, err
-    assert [line for line in err.splitlines() if "error:" in line] == [err.splitlines()[-1]]
+    # one error line, then the hint of the two-line usage error
+    assert len([line for line in err.splitlines() if "error:" in line]) == 1
+    assert err.splitlines()[-1] == "see 'degwec estimation-study --help'"
     assert not (tmp_path / "bad").exists()
 
 
