@@ -518,6 +518,8 @@ def test_colcon_test_runs_every_packages_pure_core_tests(colcon_install):
         cwd=WORKSPACE, capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, f"colcon test failed:\n{result.stdout}\n{result.stderr}"
     for pkg in PACKAGES:
+        if pkg in DATA_ONLY:  # launch files and configuration: no Python to test
+            continue
         report = ET.parse(base / "build" / pkg / "pytest.xml").getroot()
         suite = report if report.tag == "testsuite" else report.find("testsuite")
         n_tests = int(suite.get("tests"))
