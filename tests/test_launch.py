@@ -67,6 +67,14 @@ def _module_constant(name: str):
     raise AssertionError(f"{LAUNCH_FILE.name} defines no constant {name}")
 
 
+def _assigned(name: str) -> ast.expr:
+    for node in _tree().body:
+        if isinstance(node, ast.Assign) and any(
+                isinstance(t, ast.Name) and t.id == name for t in node.targets):
+            return node.value
+    raise AssertionError(f"{LAUNCH_FILE.name} assigns no {name}")
+
+
 def _calls(name: str) -> list[ast.Call]:
     return [n for n in ast.walk(_tree()) if isinstance(n, ast.Call)
             and (getattr(n.func, "id", None) == name or getattr(n.func, "attr", None) == name)]
@@ -87,9 +95,19 @@ def test_launch_file_is_installed_by_setup_py():
 
 
 def test_launch_file_names_the_nodes_and_the_respawning_ones():
-    nodes = {name: (pkg, exe) for name, pkg, exe in _module_constant("NODES")}
+    # the launch file takes its nodes from the system's one table of nodes
+    assert ast.unparse(_assigned("NODES")) == ('tuple((launch_node(name) for name in '
+                                               "('wave', 'plant', 'mpc', 'weight_ctrl')))")
+    assert ast.unparse(_assigned("RECORDER")) == "launch_node('recorder')"
+    assert ast.unparse(_assigned("ESTIMATOR")) == "launch_node('estimator')"
+    nodes = {name: (pkg, exe) for name, pkg, exe in
+             (launch_args.launch_node(n) for n in ("wave", "plant", "mpc", "weight_ctrl"))}
     assert nodes == EXPECTED_NODES
-    assert tuple(_module_constant("RECORDER")) == RECORDER
+    assert launch_args.launch_node("recorder") == RECORDER
+    # every node's executable is a console script of its package, and its module exists
+    for name, (package, executable, module) in launch_args.NODES.items():
+        assert module.startswith(f"{package}.nodes."), name
+        assert executable in (SRC / package / "setup.py").read_text(), name
     assert _module_constant("CLOCK_SOURCE") == CLOCK_SOURCE
     # the respawned nodes are degwec run's, defined once
     (assign,) = [n for n in _tree().body if isinstance(n, ast.Assign)

@@ -49,25 +49,21 @@ from degwec_system.launch_plan import (
     RESPAWNED,
     LaunchEnding,
     default_text,
+    launch_node,
     launch_plan,
     write_parameter_files,
 )
 
-#: (node name, package, executable) of the closed loop; parameters in
-#: share/<package>/config/<node name>.yaml
-NODES = (
-    ("wave", "degwec_plant", "degwec-wave"),
-    ("plant", "degwec_plant", "degwec-plant"),
-    ("mpc", "degwec_mpc", "degwec-mpc"),
-    ("weight_ctrl", "degwec_weight_ctrl", "degwec-weight-ctrl"),
-)
+#: (node name, package, executable) of the closed loop (the system's table of nodes,
+#: degwec_system.node_params.NODES); parameters in share/<package>/config/<node name>.yaml
+NODES = tuple(launch_node(name) for name in ("wave", "plant", "mpc", "weight_ctrl"))
 #: the optional estimator (estimator:=kf); parameters in
 #: share/degwec_estimator/config/estimator.yaml
-ESTIMATOR = ("estimator", "degwec_estimator", "degwec-estimator")
+ESTIMATOR = launch_node("estimator")
 #: the optional recorder (its parameters are given here; its shipped file is not loaded)
-RECORDER = ("recorder", "degwec_bag", "degwec-recorder")
+RECORDER = launch_node("recorder")
 #: the optional live view (foxglove:=true; its parameters are given here)
-FOXGLOVE = ("foxglove", "degwec_foxglove", "degwec-foxglove")
+FOXGLOVE = launch_node("foxglove")
 #: the node that publishes /clock and ends the launch when it exits
 CLOCK_SOURCE = "plant"
 #: the nodes started again when they die (the plant is the run; a new recorder would need

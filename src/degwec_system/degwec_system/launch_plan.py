@@ -29,6 +29,7 @@ import yaml
 
 from degwec_plant.sensors import VELOCITY_OFF
 from degwec_system.node_params import (
+    NODES,
     RESPAWNED,
     SUPERVISOR_STATE_FILE,
     RunOptions,
@@ -51,7 +52,7 @@ from degwec_system.scenario import Scenario
 __all__ = ["Argument", "ARGUMENTS", "SCENARIO_ARGUMENTS", "SYSTEM_ARGUMENTS",
            "LaunchArgumentError", "LaunchPlan", "launch_plan", "parse_value", "default_text",
            "default_bag_path", "write_parameter_files", "shutdown_reason", "STATE_FILE_NAME",
-           "LaunchEnding", "discovery_environment",
+           "LaunchEnding", "discovery_environment", "NODES", "launch_node",
            "RESPAWNED"]
 
 #: Default name of the supervisor's state file in the launch's own directory.
@@ -314,6 +315,12 @@ def discovery_environment(run_dir: str | Path, environ: Mapping[str, str] | None
     if not discovery_profile(env, Path(run_dir)):
         return {}
     return {name: env[name] for name in PROFILE_VARIABLES}
+
+
+def launch_node(name: str) -> tuple[str, str, str]:
+    """``(node name, package, executable)`` of a node, as the launch file starts it."""
+    package, executable, _ = NODES[name]
+    return name, package, executable
 
 
 def write_parameter_files(parameters: Mapping[str, Mapping[str, object]],

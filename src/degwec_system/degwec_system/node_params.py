@@ -20,8 +20,8 @@ from degwec_system.ros_env import domain_id
 from degwec_system.scenario import Scenario
 
 __all__ = ["RunOptions", "check_run", "RESPAWNED", "SUPERVISOR_STATE_FILE", "node_parameters",
-           "node_commands", "solve_time_limit", "STATUS_EVERY", "PEER_TOPICS", "NODE_MODULES",
-           "peer_topic", "ESTIMATOR_TOPICS", "peer_topics"]
+           "node_commands", "solve_time_limit", "STATUS_EVERY", "PEER_TOPICS", "NODES",
+           "NODE_MODULES", "peer_topic", "ESTIMATOR_TOPICS", "peer_topics"]
 
 #: Status interval [steps] of the wave node and the supervisor in a run (they report at
 #: least at every multiple of it; the runner waits for the last one before it stops).
@@ -36,16 +36,21 @@ PEER_TOPICS = ("mpc/status", "weight_ctrl/status", "wave/status", "mpc/plan",
 #: The estimator's topics, among the peer topics when it runs.
 ESTIMATOR_TOPICS = ("estimator/status", "estimator/state", "estimator/excitation")
 
-#: Python module of each node process (``python -m MODULE``).
-NODE_MODULES = {
-    "plant": "degwec_plant.nodes.plant_node",
-    "wave": "degwec_plant.nodes.wave_node",
-    "mpc": "degwec_mpc.nodes.mpc_node",
-    "weight_ctrl": "degwec_weight_ctrl.nodes.weight_ctrl_node",
-    "estimator": "degwec_estimator.nodes.estimator_node",
-    "recorder": "degwec_bag.nodes.recorder_node",
-    "foxglove": "degwec_foxglove.nodes.foxglove_node",
+#: Every node of the system, once: its package, its executable (what ``ros2 launch`` and
+#: ``ros2 run`` start) and its Python module (what ``degwec run`` starts).
+NODES = {
+    "plant": ("degwec_plant", "degwec-plant", "degwec_plant.nodes.plant_node"),
+    "wave": ("degwec_plant", "degwec-wave", "degwec_plant.nodes.wave_node"),
+    "mpc": ("degwec_mpc", "degwec-mpc", "degwec_mpc.nodes.mpc_node"),
+    "weight_ctrl": ("degwec_weight_ctrl", "degwec-weight-ctrl",
+                    "degwec_weight_ctrl.nodes.weight_ctrl_node"),
+    "estimator": ("degwec_estimator", "degwec-estimator",
+                  "degwec_estimator.nodes.estimator_node"),
+    "recorder": ("degwec_bag", "degwec-recorder", "degwec_bag.nodes.recorder_node"),
+    "foxglove": ("degwec_foxglove", "degwec-foxglove", "degwec_foxglove.nodes.foxglove_node"),
 }
+#: Python module of each node process (``python -m MODULE``).
+NODE_MODULES = {name: module for name, (_, _, module) in NODES.items()}
 
 
 #: Nodes that ``degwec run`` and the launch file start again when they die (the plant is the
