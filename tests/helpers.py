@@ -7,6 +7,9 @@ them with its package as the root, where only the package's own files are at han
 
 from __future__ import annotations
 
+import os
+import selectors
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -15,6 +18,7 @@ from typing import Callable
 __all__ = [
     "DEGWEC_SCRIPT",
     "GatedSolver",
+    "StreamLines",
     "degwec_process",
     "degwec_script_process",
     "run_degwec",
@@ -37,6 +41,48 @@ def spin_until(executor, condition: Callable[[], bool], timeout_s: float = 10.0)
             return bool(condition())
         executor.spin_once(timeout_sec=min(0.05, remaining))
     return True
+
+
+class StreamLines:
+    """The lines a child process writes to one of its pipes, read as they come.
+
+    Reads the pipe's file descriptor itself: a ``readline`` on the buffered stream may pull
+    more than one line into Python's buffer, and a selector on the descriptor would then wait
+    for data that has already been read. What is read past the wanted line is kept for the
+    next :meth:`until`.
+    """
+
+    def __init__(self, proc: subprocess.Popen, stream=None) -> None:
+        self.proc = proc
+        self._fd = (stream if stream is not None else proc.stderr).fileno()
+        self._pending = b""
+        self._closed = False
+
+    def until(self, needle: str, timeout_s: float) -> tuple[bool, str]:
+        """Read until a line contains ``needle`` (True and the lines read, that one last) or
+        the timeout [s] expires or the pipe closes (False and all lines read)."""
+        seen: list[str] = []
+        deadline = time.monotonic() + timeout_s
+        with selectors.DefaultSelector() as sel:
+            sel.register(self._fd, selectors.EVENT_READ)
+            while True:
+                while b"\n" in self._pending:
+                    line, self._pending = self._pending.split(b"\n", 1)
+                    text = line.decode(errors="replace") + "\n"
+                    seen.append(text)
+                    if needle in text:
+                        return True, "".join(seen)
+                remaining = deadline - time.monotonic()
+                if self._closed or remaining <= 0:
+                    break
+                if not sel.select(timeout=min(0.5, remaining)):
+                    continue
+                chunk = os.read(self._fd, 65536)
+                if not chunk:
+                    self._closed = True
+                    self._pending += b"\n" if self._pending else b""
+                self._pending += chunk
+        return False, "".join(seen)
 
 
 class GatedSolver:

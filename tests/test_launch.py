@@ -216,7 +216,7 @@ def _run_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def test_every_scenario_option_of_degwec_run_is_a_launch_argument_with_its_default():
+def test_every_scenario_option_of_degwec_run_is_a_launch_argument_with_its_default(tmp_path):
     scenario_only = argparse.ArgumentParser()
     add_scenario_arguments(scenario_only)
     scenario_dests = set(vars(scenario_only.parse_args([])))
@@ -235,7 +235,7 @@ def test_every_scenario_option_of_degwec_run_is_a_launch_argument_with_its_defau
         assert argument.name == dest  # --wave-record -> wave_record:=
         value = launch_args.parse_value(argument, launch_args.default_text(argument))
         assert value == spelled_out.get(dest, getattr(defaults, dest)), dest
-    assert launch_args.launch_plan({}, run_dir="unused").options == \
+    assert launch_args.launch_plan({}, run_dir=tmp_path).options == \
         run_options_from_args(defaults)
 
 

@@ -13,16 +13,15 @@ from __future__ import annotations
 import ast
 import configparser
 import os
-import selectors
 import shutil
 import signal
 import subprocess
 import sys
-import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from helpers import StreamLines
 
 REPO = Path(__file__).resolve().parents[1]
 SRC = REPO / "src"
@@ -376,26 +375,6 @@ def _shebang_interpreter(script: Path) -> Path:
     return Path(first[2:].strip().split()[0])
 
 
-def _wait_for_line(proc: subprocess.Popen, needle: str, timeout_s: float) -> tuple[bool, str]:
-    """Read the process's stderr until a line contains ``needle`` or the timeout expires."""
-    seen = []
-    deadline = time.monotonic() + timeout_s
-    with selectors.DefaultSelector() as sel:
-        sel.register(proc.stderr, selectors.EVENT_READ)
-        while time.monotonic() < deadline:
-            if not sel.select(timeout=max(0.0, min(0.5, deadline - time.monotonic()))):
-                if proc.poll() is not None:
-                    break
-                continue
-            line = proc.stderr.readline()
-            if not line:
-                break
-            seen.append(line)
-            if needle in line:
-                return True, "".join(seen)
-    return False, "".join(seen)
-
-
 @pytest.fixture(scope="module", params=["copy", "symlink"], ids=["install", "symlink-install"])
 def colcon_install(request, tmp_path_factory) -> Path:
     """ros_ws built with colcon into a temporary folder; yields the install base."""
@@ -482,7 +461,7 @@ def test_colcon_built_node_starts_and_stops_on_sigint(colcon_install, ros_contex
     probe = rclpy.create_node("packaging_probe", context=ros_context)
     executor.add_node(probe)
     try:
-        ready, output = _wait_for_line(proc, f"listening on {prefix}/", timeout_s=120.0)
+        ready, output = StreamLines(proc).until(f"listening on {prefix}/", timeout_s=120.0)
         assert ready, f"no readiness line from {exe.name} (exit {proc.poll()}):\n{output}"
         # The log line comes from the constructor; a parameter service answer shows that the
         # node spins, so the SIGINT below reaches rclpy.spin() and not the start-up.

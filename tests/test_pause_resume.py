@@ -4,34 +4,20 @@ terminal), and the hints say so when ``ros2`` is not on the PATH."""
 from __future__ import annotations
 
 import os
-import selectors
 import signal
 import subprocess
-import time
 
 import pytest
-from helpers import degwec_process
+from helpers import StreamLines, degwec_process
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def _read_until(proc: subprocess.Popen, needle: str, timeout_s: float) -> str:
-    seen = []
-    deadline = time.monotonic() + timeout_s
-    with selectors.DefaultSelector() as sel:
-        sel.register(proc.stderr, selectors.EVENT_READ)
-        while time.monotonic() < deadline:
-            if not sel.select(timeout=0.5):
-                if proc.poll() is not None:
-                    break
-                continue
-            line = proc.stderr.readline()
-            if not line:
-                break
-            seen.append(line)
-            if needle in line:
-                return "".join(seen)
-    raise AssertionError(f"no line with {needle!r} within {timeout_s} s:\n{''.join(seen)}")
+def _read_until(lines: StreamLines, needle: str, timeout_s: float) -> str:
+    found, seen = lines.until(needle, timeout_s)
+    if not found:
+        raise AssertionError(f"no line with {needle!r} within {timeout_s} s:\n{seen}")
+    return seen
 
 
 def test_sigusr1_resumes_a_paused_run_and_the_hint_names_it(tmp_path):
@@ -43,15 +29,16 @@ def test_sigusr1_resumes_a_paused_run_and_the_hint_names_it(tmp_path):
                                            "--summary", str(tmp_path / "s.json")),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             stdin=subprocess.DEVNULL, env=env)
+    lines = StreamLines(proc)
     try:
-        first = _read_until(proc, "inspect the running system", 120)
+        first = _read_until(lines, "inspect the running system", 120)
         assert "no ros2 command here: ./tools/bootstrap.sh --ros2cli adds it" in first
-        paused = _read_until(proc, "the plant paused at step 3", 120)
+        paused = _read_until(lines, "the plant paused at step 3", 120)
         line = paused.strip().splitlines()[-1]
         assert f"resume with: kill -USR1 {proc.pid}" in line
         assert "press Enter" not in line  # its standard input is no terminal
         proc.send_signal(signal.SIGUSR1)
-        _read_until(proc, "the plant resumed at step 3", 60)
+        _read_until(lines, "the plant resumed at step 3", 60)
         out, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
