@@ -70,6 +70,7 @@ def test_unknown_names_are_usage_errors_naming_the_value(tmp_path, capsys, argv,
 
 @pytest.mark.parametrize(("argv", "expected"), [
     (["--w2", "1.5"], "--w2 1.5"),
+    (["--estimator-w2", "-0.1"], "--estimator-w2 -0.1"),
     (["--count", "0"], "--count 0"),
     (["--duration", "7.5"], "duration_s = 7.5"),
     (["--ar-order", "0", "--forecasts", "ar"], "order"),

@@ -110,6 +110,10 @@ class EstimationStudyCommand(Study):
         w = parser.add_argument_group("weights")
         w.add_argument("--w2", type=float, default=0.4,
                        help="fixed damage weight, w1 = 1 - w2 (default %(default)s)")
+        w.add_argument("--estimator-w2", type=float, default=None, metavar="W2",
+                       help="damage weight of the loops from measurements (default: --w2, "
+                            "the weights of their full-information references); another "
+                            "value compares at equal damage instead of equal weights")
         c = parser.add_argument_group("closed loop (the fine plant)")
         c.add_argument("--duration", type=float, default=600.0, metavar="S",
                        help="simulated time [s] (default %(default)s; shortened to fit a "
@@ -125,6 +129,10 @@ class EstimationStudyCommand(Study):
     def seas(self, args: argparse.Namespace) -> list:
         if not (math.isfinite(args.w2) and 0.0 <= args.w2 <= 1.0):
             raise ValueError(f"--w2 {args.w2!r}: expected a weight in [0, 1]")
+        if args.estimator_w2 is not None and not (
+                math.isfinite(args.estimator_w2) and 0.0 <= args.estimator_w2 <= 1.0):
+            raise ValueError(f"--estimator-w2 {args.estimator_w2!r}: expected a weight in "
+                             "[0, 1]")
         if args.count < 1:
             raise ValueError(f"--count {args.count!r}: expected a number of seas >= 1")
         return waves_from_args(args, args.count)
@@ -137,7 +145,7 @@ class EstimationStudyCommand(Study):
         self.study = estimation_cases(
             self.waves, args.sensor_sets, args.estimator_models, args.forecasts,
             args.plant_params, duration_s=self.duration, t0=args.t0, horizon_s=args.horizon,
-            step_s=args.step, w2=args.w2, ar_options=ar,
+            step_s=args.step, w2=args.w2, estimator_w2=args.estimator_w2, ar_options=ar,
             mpc_options=mpc_options_from_args(args), ros=args.ros)
         return self.study.all_cases()
 
@@ -149,7 +157,7 @@ class EstimationStudyCommand(Study):
         if args.no_plots:
             return
         what = (f"{seas_title(self.waves)}, {self.duration:g} s, horizon {args.horizon:g} s, "
-                f"w2 = {args.w2:g}")
+                f"{self._weights(args)}")
         plot_estimation_nrmse(self.rows, out / "estimation_nrmse.png",
                               title=f"excitation estimate: {what}",
                               target=TARGETS["excitation_nrmse"])
@@ -157,9 +165,15 @@ class EstimationStudyCommand(Study):
                                title=f"controlling from measurements against full "
                                      f"information: {what}")
 
+    @staticmethod
+    def _weights(args: argparse.Namespace) -> str:
+        if args.estimator_w2 is None or args.estimator_w2 == args.w2:
+            return f"w2 = {args.w2:g}"
+        return f"w2 = {args.estimator_w2:g} from measurements, {args.w2:g} full information"
+
     def report(self, args: argparse.Namespace) -> None:
         mismatches = ", ".join(mismatch_label(m) for m in args.plant_params)
-        print(f"{self.duration:g} s runs, horizon {args.horizon:g} s, w2 = {args.w2:g}, "
+        print(f"{self.duration:g} s runs, horizon {args.horizon:g} s, {self._weights(args)}, "
               f"fine plant, mismatch {mismatches}")
         print(format_table(self.rows, [c for c in ROW_COLUMNS
                                        if c not in ("invalid_steps", "fallbacks",

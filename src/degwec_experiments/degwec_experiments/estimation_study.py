@@ -108,7 +108,7 @@ MIN_SUBSTEPS = 10
 TARGETS = {"excitation_nrmse": 0.05, "energy_rel_full": 0.98, "damage_rel_full": 0.05,
            "cost_pct_of_solve": 10.0}
 
-ROW_COLUMNS = ("wave", "sensors", "model", "forecast", "mismatch", "excitation_nrmse",
+ROW_COLUMNS = ("wave", "sensors", "model", "forecast", "mismatch", "w2", "excitation_nrmse",
                "theta_rmse_deg", "delta_rmse_deg_s", "z_nrmse_max", "estimator_ms_median",
                "solve_ms_median", "cost_pct_of_solve", "energy_MJ", "J2", "energy_rel_full",
                "damage_rel_full", "invalid_steps", "restarts", "fallbacks")
@@ -197,13 +197,18 @@ def estimation_cases(waves: Sequence[WaveSpec],
                      models: Sequence[str] = MODELS, forecasts: Sequence[str] = FORECASTS,
                      mismatches: Sequence[Sequence[tuple[str, float]]] = ((),), *,
                      duration_s: float, t0: float = 0.0, horizon_s: float = 60.0,
-                     step_s: float = 0.5, w2: float = 0.4,
+                     step_s: float = 0.5, w2: float = 0.4, estimator_w2: float | None = None,
                      ar_options: Mapping[str, Any] | None = None,
                      mpc_options: Mapping[str, Any] | None = None,
                      ros: bool = False) -> EstimationStudy:
     """One case per (sea, sensor set, model, forecast, mismatch), and its full-information
     reference (the same scenario with ``estimator = "none"``; the references of the models
     and of sensor sets that integrate the plant alike are one case).
+
+    ``w2`` is the fixed damage weight of the references and, unless ``estimator_w2`` is
+    given, of the loops from measurements too (the same weights); ``estimator_w2`` compares
+    at another weight, e.g. one that gives the loops from measurements the reference's
+    damage (energy at equal damage).
 
     ``ar_options`` are :class:`~degwec_plant.ar_forecast.ArConfig` fields of the AR forecast
     (the same for a case and its reference); without ``fit_interval_s`` the AR fit grid is
@@ -214,8 +219,9 @@ def estimation_cases(waves: Sequence[WaveSpec],
     forecasts = _names("forecast(s)", list(forecasts), list(FORECASTS))
     if not mismatches:
         raise ValueError("mismatches = []: expected at least one (() = none)")
-    if not 0.0 <= w2 <= 1.0:
-        raise ValueError(f"w2 = {w2!r}: expected a weight in [0, 1]")
+    for name, value in (("w2", w2), ("estimator_w2", estimator_w2)):
+        if value is not None and not 0.0 <= value <= 1.0:
+            raise ValueError(f"{name} = {value!r}: expected a weight in [0, 1]")
     ar_options = _ar_on_the_step_grid(ar_options, step_s)
     cases: dict[CaseId, Case] = {}
     references: dict[CaseId, Case] = {}
@@ -238,6 +244,7 @@ def estimation_cases(waves: Sequence[WaveSpec],
                     for model in models:
                         scenario = dataclasses.replace(
                             base, estimator="kf", estimator_model=model,
+                            w2=w2 if estimator_w2 is None else estimator_w2,
                             sensor_rate_hz=sensors.rate_hz,
                             angle_noise_deg=sensors.angle_noise_deg,
                             velocity_noise_deg_s=sensors.velocity_noise_deg_s)
@@ -317,6 +324,7 @@ def _row(case_id: CaseId, s: Mapping[str, Any], ref: Mapping[str, Any]) -> dict[
     energy, energy_ref = -s["J1_MJ"], -ref["J1_MJ"]
     return {
         **case_id._asdict(),
+        "w2": float(s.get("scenario", {}).get("w2", math.nan)),
         "excitation_nrmse": _or_nan(est.get("excitation_nrmse")),
         "theta_rmse_deg": math.degrees(_or_nan(est.get("theta_rmse_rad"))),
         "delta_rmse_deg_s": math.degrees(_or_nan(est.get("delta_rmse_rad_s"))),

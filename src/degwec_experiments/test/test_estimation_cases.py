@@ -177,3 +177,16 @@ def test_rows_of_computed_cases(tmp_path):
     assert ref["sensors"] == FULL_INFORMATION and "estimation" not in results[
         study.reference(CaseId("seed_1", "2hz", "ho", "perfect", "none")).key][
         "result"]["summary"]
+
+
+def test_estimator_w2_moves_only_the_loops_from_measurements():
+    same = _study(sensor_sets=["default"], models=["ho"], forecasts=["ar"])
+    moved = _study(sensor_sets=["default"], models=["ho"], forecasts=["ar"], estimator_w2=0.385)
+    (case_id,) = moved.cases
+    assert scenario_of(moved.cases[case_id].config).w2 == 0.385
+    assert scenario_of(moved.reference(case_id).config).w2 == 0.4
+    # the reference is the same case as in a study at equal weights; the loop is another
+    assert moved.reference(case_id).key == same.reference(case_id).key
+    assert moved.cases[case_id].key != same.cases[case_id].key
+    with pytest.raises(ValueError, match="estimator_w2 = 1.5"):
+        _study(estimator_w2=1.5)

@@ -4,12 +4,13 @@ Input: ``plant/measurements`` (trajectory_msgs/JointTrajectory, one message per 
 period stamped t_k, one point per sensor sample: ``[theta, delta, u]``; the first message,
 stamped t0 with its one point at 0 s, is the sample of the start).  For every period the node
 runs :meth:`degwec_estimator.estimator.StateEstimator.period` and publishes
-``estimator/excitation`` (the excitation estimate at each sample of the period, stamped t_k,
-positions ``[d, d_std]`` [N m]) and then ``estimator/state`` (JointState stamped t_(k+1):
-position = ``[theta, delta, z1, z2, z3, u, d, valid]``, effort = their standard deviations;
-the first six in the layout of ``plant/state``); on the sample of the start it publishes the
-estimate of t0.  The offline loop (``degwec simulate --estimator kf``) makes the same calls
-with the same samples, so a lockstep run equals it bit for bit.
+``estimator/state`` (JointState stamped t_(k+1): position = ``[theta, delta, z1, z2, z3, u,
+d, valid]``, effort = their standard deviations; the first six in the layout of
+``plant/state``), which the loop waits for, and then ``estimator/excitation`` (the excitation
+estimate at each sample of the period, stamped t_k, positions ``[d, d_std]`` [N m]); on the
+sample of the start it publishes the estimate of t0.  The offline loop (``degwec simulate
+--estimator kf``) makes the same calls with the same samples, so a lockstep run equals it
+bit for bit.
 
 Faults: a message that cannot be read, holds a non-finite angle or input (a NaN velocity
 means "not measured"), or is older than the last period processed is dropped with a
@@ -305,13 +306,15 @@ class EstimatorNode(Node):
         self._costs_ms.append((time.perf_counter() - began) * 1e3)
         self._next_k = k + 1
         self.counters["periods"] += 1
+        # The estimate first: the MPC (and the AR forecast) wait for it; the excitation at
+        # the sensor rate only informs (the recording, the monitor's score).
+        self._publish_estimate(k + 1, estimate)
         history = estimator.history[:, -self._m:]
         stamp_ns = nanoseconds_from_seconds(self._t0 + k * self._step)
         if self.context.ok():
             self._pub_excitation.publish(timed_trajectory_bytes(
                 stamp_ns, itf.ESTIMATED_EXCITATION_JOINT_NAMES, self._h_ns,
                 np.column_stack([history[1], np.sqrt(np.maximum(history[2], 0.0))])))
-        self._publish_estimate(k + 1, estimate)
         restarted = estimator.counters["restarts"] > restarts
         if restarted:
             self.counters["restarts"] = estimator.counters["restarts"]
