@@ -163,6 +163,36 @@ def test_spin_node_runs_the_lifecycle_in_order_and_tears_down_after_it():
     assert told == ["bad thing"] and events == ["signals on", "signals off"]
 
 
+_SECOND_INTERRUPT = """
+import os, signal, sys, time
+from rclpy.node import Node
+from degwec_ros.node_main import Lifecycle, spin_node
+
+def spin(executor, node):
+    os.kill(os.getpid(), signal.SIGINT)  # the first Ctrl-C ends the spin
+    executor.spin()
+    return 0
+
+def before_teardown(node):
+    os.kill(os.getpid(), signal.SIGINT)  # the second one (the launch's) in the teardown
+    time.sleep(0.3)
+    print("teardown finished", flush=True)
+    return 0
+
+life = Lifecycle(spin=spin, before_teardown=before_teardown)
+sys.exit(spin_node(lambda: Node("second_interrupt_probe"), "probe", ["probe"], lifecycle=life))
+"""
+
+
+def test_a_second_sigint_does_not_break_off_the_teardown():
+    """Ctrl-C under ``ros2 launch`` reaches a node twice (the terminal's and the launch's):
+    the teardown still finishes and the process exits 0, not killed by SIGINT (-2)."""
+    proc = subprocess.run([sys.executable, "-c", _SECOND_INTERRUPT], capture_output=True,
+                          text=True, timeout=60, env=dict(os.environ))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "teardown finished" in proc.stdout and "KeyboardInterrupt" not in proc.stderr
+
+
 @pytest.mark.parametrize("value", [1e-10, 0.5, 3.0, 1e22, -2.5e-7, float("inf"), float("-inf"),
                                    7, True, "text", "1e-10", ["a", "b"], [0.25, 1e-12]])
 def test_a_formatted_value_reads_back_as_the_same_value_in_yaml(value):

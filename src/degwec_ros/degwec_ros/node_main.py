@@ -13,7 +13,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, ContextManager, Iterable, Sequence
@@ -154,6 +156,7 @@ def _spin(make_node, args, life: Lifecycle, fatal: Callable[[str], None], label:
         if rclpy.ok():
             raise
     finally:
+        interrupts = _ignore_interrupts() if life.signals is None else None
         try:
             if node is not None and life.before_teardown is not None:
                 status = max(status, int(life.before_teardown(node) or 0))
@@ -164,7 +167,22 @@ def _spin(make_node, args, life: Lifecycle, fatal: Callable[[str], None], label:
                 node.destroy_node()
             rclpy.try_shutdown()
             _stop_profiler(profiler, label)
+            if interrupts is not None:
+                signal.signal(signal.SIGINT, interrupts)
     return status
+
+
+def _ignore_interrupts():
+    """SIGINT ignored for the teardown; returns the handler to restore after it (None off
+    the main thread, where no handler can be set).
+
+    The node is stopping: a second SIGINT (Ctrl-C in a terminal reaches every process of its
+    group, and ``ros2 launch`` sends its own as well) must not break the teardown off with a
+    ``KeyboardInterrupt``, which ended the process as killed by SIGINT (status -2) with its
+    last status or state file unwritten.  SIGTERM still ends a teardown that hangs."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _start_profiler():
