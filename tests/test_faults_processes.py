@@ -211,7 +211,7 @@ def _bag_messages(bag: Path, prefix: str):
     """(relative topic, step index of the stamp, message) of every stamped message."""
     types = {itf.TOPIC_PLAN: JointTrajectory, itf.TOPIC_STATE: JointState,
              itf.TOPIC_COSTS: JointState, itf.TOPIC_PLANT_STATUS: DiagnosticArray,
-             itf.TOPIC_MPC_STATUS: DiagnosticArray}
+             itf.TOPIC_MPC_STATUS: DiagnosticArray, itf.TOPIC_WEIGHTS: JointState}
     out = []
     with BagReader(bag) as reader:
         clocks = (itf.TOPIC_CLOCK, itf.topic(prefix, "clock"))  # global, or the run's own
@@ -435,6 +435,10 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
     log = (out / "logs" / f"{node}.log").read_text()
     assert "----- restart 1 (the previous process exited with code -9" in log
     if node == "weight_ctrl":
+        # Every instant from the one the restarted supervisor first saw on has its weights
+        # in the bag (a recorder that matched the new process late once lost its first).
+        weighted = {k for name, k, _ in messages if name == itf.TOPIC_WEIGHTS}
+        assert set(range(K_BACK, n)) <= weighted, sorted(weighted)
         # The restarted supervisor took over from the state file in the run's directory,
         # and its counters go on from the saved ones (they are carried over, not summed).
         state_file = out / "logs" / "weight_ctrl_state.json"

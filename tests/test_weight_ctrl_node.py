@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import pytest
@@ -16,6 +17,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32
 
+from degwec_ros.messages import named_values_bytes
 from degwec_ros.topics import (
     COST_JOINT_NAMES,
     LATCHED,
@@ -25,6 +27,8 @@ from degwec_ros.topics import (
     TOPIC_WEIGHT_INDEX,
     TOPIC_WEIGHT_STATUS,
     TOPIC_WEIGHTS,
+    WEIGHT_JOINT_NAMES,
+    WEIGHTS,
     topic,
 )
 from degwec_weight_ctrl.budget import SupervisorConfig
@@ -431,3 +435,24 @@ def test_fixed_index_logs_the_weights_of_that_index(harness, monkeypatch):
         answer = h.send(float(k), 0.02 * k)
         assert tuple(answer.position) == pytest.approx((w1, w2))
     assert h.indices == [2] and h.status_values()["changes"] == "0"
+
+
+def test_a_reader_that_matches_late_gets_every_recent_weights_message(ros_context, executor):
+    """A restarted supervisor publishes the weights of the instant it first sees and those of
+    the next one at once; a recorder that matches it only then gets both (with depth 1 it got
+    only the second, and the recording lacked the first)."""
+    node = rclpy.create_node(f"weights_late_{os.getpid()}", context=ros_context)
+    executor.add_node(node)
+    name = f"/weights_late_{os.getpid()}/{TOPIC_WEIGHTS}"
+    publisher = node.create_publisher(JointState, name, WEIGHTS)
+    for k in (16, 17):
+        publisher.publish(named_values_bytes(k * 500_000_000, WEIGHT_JOINT_NAMES, [0.6, 0.4]))
+    got = []
+    # as a recorder subscribes to a transient-local topic: transient local, a deep history
+    recorder_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                              reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(JointState, name, got.append, recorder_qos)
+    assert spin_until(executor, lambda: len(got) == 2, 30.0), len(got)
+    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got] == \
+        [16 * 500_000_000, 17 * 500_000_000]

@@ -79,6 +79,7 @@ __all__ = [
     "STREAM",
     "STATUS",
     "LATCHED",
+    "WEIGHTS",
     "CLOCK",
     "DIAGNOSTICS",
     "DIAGNOSTICS_PERIOD_S",
@@ -178,8 +179,19 @@ costs nothing per message: a reliable writer holds up to the same 20 samples any
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""Configuration-like values (weights, weight index, the recorder's status): transient
-local with depth 1, so that a late joiner gets the current value and only that."""
+"""Configuration-like values (the weight index, the recorder's status): transient local
+with depth 1, so that a late joiner gets the current value and only that."""
+
+WEIGHTS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=20,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""``weight_ctrl/weights``: reliable, transient local, keep last 20.  Each message holds the
+weights of one instant (its stamp), and the supervisor publishes up to two per step (those
+of k and, when they cannot change, those of k + 1 ahead).  A late joiner (a recorder, the
+MPC) gets the current weights, and a restarted supervisor's first messages reach the
+readers that match it after they were sent: with depth 1 a reader that matched after the
+second message had lost the first (the recording lacked it).  The MPC keeps the newest
+stamp and ignores older ones."""
 
 CLOCK = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,

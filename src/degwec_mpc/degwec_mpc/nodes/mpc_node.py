@@ -153,7 +153,7 @@ class MpcNode(Node):
         self.create_subscription(JointTrajectory, itf.topic(prefix, itf.TOPIC_FORECAST),
                                  self._on_forecast, itf.STREAM, raw=True)
         self.create_subscription(JointState, itf.topic(prefix, itf.TOPIC_WEIGHTS),
-                                 self._on_weights, itf.LATCHED, raw=True)
+                                 self._on_weights, itf.WEIGHTS, raw=True)
         w2 = float(get("default_w2"))
         self._weights: tuple[float, float] = (1.0 - w2, w2)
         self._weights_k = -1

@@ -14,7 +14,7 @@ Topics (absolute names under the read-only parameter ``topic_prefix``, default `
     The damage is ``J2``, the activity sample is ``u_applied_kV2`` (the input at the end
     of the last period, i.e. the sample the MPC applied at ``t_k``) and the sea state is
     ``sea_Hs_m`` (significant wave height at ``t_k``, 0 = not known; the budget rule's input).
-``weight_ctrl/weights`` (sensor_msgs/JointState, ``LATCHED``) out
+``weight_ctrl/weights`` (sensor_msgs/JointState, ``WEIGHTS``) out
     ``name = [w1, w2]``, ``position = [w1, w2]``, ``header.stamp`` = the costs stamp.
 ``weight_ctrl/index`` (std_msgs/Int32, ``LATCHED``) out
     The 1-based weight index.
@@ -101,6 +101,7 @@ from degwec_ros.topics import (
     TOPIC_WEIGHT_STATUS,
     TOPIC_WEIGHTS,
     WEIGHT_JOINT_NAMES,
+    WEIGHTS,
     topic,
 )
 from degwec_weight_ctrl.budget import (
@@ -238,7 +239,7 @@ class WeightCtrlNode(Node):
 
         prefix = self.get_parameter("topic_prefix").value
         self._pub_weights = self.create_publisher(
-            JointState, topic(prefix, TOPIC_WEIGHTS), LATCHED)
+            JointState, topic(prefix, TOPIC_WEIGHTS), WEIGHTS)
         self._pub_index = self.create_publisher(Int32, topic(prefix, TOPIC_WEIGHT_INDEX), LATCHED)
         self._pub_status = self.create_publisher(
             DiagnosticArray, topic(prefix, TOPIC_WEIGHT_STATUS), STATUS)
