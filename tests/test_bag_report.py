@@ -11,6 +11,7 @@ import pytest
 
 from degwec_bag import BagWriter
 from degwec_cli import report as cli_report
+from degwec_experiments.figure_style import DEG_PER_RAD, style_faults
 from degwec_experiments.report import (
     default_report_dir,
     describe_run,
@@ -18,7 +19,7 @@ from degwec_experiments.report import (
     summarize,
     write_report,
 )
-from degwec_experiments.report_figures import overview_figure, run_title
+from degwec_experiments.report_figures import overview_figure, run_title, solve_time_figure
 from degwec_ros import topics as itf
 
 pytest.importorskip("rosbags")
@@ -246,6 +247,48 @@ def test_adaptive_run_figure(synthetic_bag):
         assert planned.get_ydata()[pt].tolist() == [600.0]
         # the planned series is each plan's next sample at its instant (within the run)
         np.testing.assert_allclose(planned.get_xdata(), 0.5 * np.arange(1, steps))
+    finally:
+        plt.close(fig)
+
+
+def test_the_report_figures_keep_the_style_and_draw_theta_in_degrees(synthetic_bag):
+    plt = pytest.importorskip("matplotlib.pyplot")
+    bag, steps = synthetic_bag
+    data = load_bag(bag)
+    for fig in (overview_figure(data), solve_time_figure(data)):
+        try:
+            assert style_faults(fig) == []
+        finally:
+            plt.close(fig)
+    fig = overview_figure(data)
+    try:
+        theta = _axis(fig, "flap angle")
+        assert theta.get_ylabel().endswith("[deg]")
+        t = 0.5 * np.arange(steps)
+        np.testing.assert_allclose(theta.get_lines()[0].get_ydata(),
+                                   0.1 * np.sin(0.5 * t) * DEG_PER_RAD)
+    finally:
+        plt.close(fig)
+
+
+def test_the_solve_time_histogram_marks_the_median_and_p95(synthetic_bag):
+    plt = pytest.importorskip("matplotlib.pyplot")
+    bag, steps = synthetic_bag
+    data = load_bag(bag)
+    solve_ms = 20.0 + np.arange(steps) % 5  # what write_run recorded
+    median, p95 = np.median(solve_ms), np.percentile(solve_ms, 95)
+    stored = summarize(data)["mpc"]["solve_ms"]  # the same figures as the summary's
+    assert (stored["median"], stored["p95"]) == pytest.approx((median, p95))
+    fig = solve_time_figure(data, title="a run")
+    try:
+        ax = fig.axes[0]
+        mark, = _by_gid(ax, "solve_median")
+        np.testing.assert_allclose(mark.get_xdata(), median)
+        mark, = _by_gid(ax, "solve_p95")
+        np.testing.assert_allclose(mark.get_xdata(), p95)
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert f"median {median:.3g} ms" in labels and f"p95 {p95:.3g} ms" in labels
+        assert ax.get_title() == "a run"
     finally:
         plt.close(fig)
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from degwec_bag import BagWriter
+from degwec_experiments.figure_style import DEG_PER_RAD, style_faults
 from degwec_experiments.report import load_bag, summarize, write_report
 from degwec_experiments.report_data import (
     ESTIMATE_NAMES,
@@ -154,6 +155,14 @@ def test_report_of_an_estimator_run_scores_and_draws_the_estimates(tmp_path):
     labels = [t.get_text() for ax in fig.axes if ax.get_legend()
               for t in ax.get_legend().get_texts()]
     assert f"error, NRMSE {D_ERROR:.3g} after 60 s" in labels  # scored as the summary scores
+    # angles in degrees, as in every figure; the labels no smaller than the ticks
+    theta, = [line for ax in fig.axes for line in ax.get_lines()
+              if line.get_gid() == "theta_hat_rad"]
+    series = topic_series(load_bag(bag), NS)
+    np.testing.assert_allclose(theta.get_ydata(),
+                               series["theta_hat_rad"][1] * DEG_PER_RAD)
+    assert theta.axes.get_ylabel().endswith("[deg]")
+    assert style_faults(fig) == []
 
 
 def test_a_run_without_the_estimator_is_reported_as_before(tmp_path):

@@ -22,6 +22,7 @@ from degwec_cli.study_options import (
     waves_from_args,
     write_table,
 )
+from degwec_experiments.figure_style import format_duration
 from degwec_experiments.ground_truth import GroundTruth, write_ground_truth
 from degwec_experiments.horizon_study import (
     PAPER_HORIZONS_S,
@@ -105,7 +106,7 @@ class HorizonStudy(Study):
         gt = self.gt
         print(f"ground truth on {wave_name(self.waves[0])}, [{args.t0:g}, "
               f"{args.t0 + args.window:g}] s, w2 = {args.w2:g}: J1 = {gt.J1_MJ:.6f} MJ, "
-              f"J2 = {gt.J2:.6g} ({gt.status}, solve {gt.solve_time_s:.2f} s)")
+              f"J2 = {gt.J2:.6g} ({gt.status}, solve {format_duration(gt.solve_time_s)})")
         print(format_table(self.rows, ("horizon_s", "MAE_kV2", "L2_kV2_sqrt_s",
                                        "MAE_interior_kV2", "J1_MJ", "energy_diff_pct", "J2",
                                        "objective_gap_pct", "solve_ms_median",

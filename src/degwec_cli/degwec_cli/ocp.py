@@ -17,6 +17,7 @@ from degwec_cli.study_options import (
     parse_floats,
     waves_from_args,
 )
+from degwec_experiments.figure_style import format_duration
 from degwec_experiments.ground_truth import solve_ground_truth, write_ground_truth
 from degwec_experiments.plots import sea_title
 from degwec_ros.timegrid import DEFAULT_STEP_S
@@ -65,8 +66,8 @@ def main(args: argparse.Namespace) -> int:
     s = gt.summary()
     print(f"OCP over [{s['t0_s']:g}, {s['t0_s'] + s['window_s']:g}] s ({s['n_intervals']} "
           f"intervals) on {wave.label}, w2 = {args.w2:g}: {s['status']} after "
-          f"{s['iterations']} iterations, build {s['build_time_s']:.1f} s, solve "
-          f"{s['solve_time_s']:.2f} s")
+          f"{s['iterations']} iterations, build {format_duration(s['build_time_s'])}, solve "
+          f"{format_duration(s['solve_time_s'])}")
     print(f"J1 = {s['J1_MJ']:.6f} MJ (with storage {s['J1_with_storage_MJ']:.6f} MJ), "
           f"J2 = {s['J2']:.6g}")
     print("wrote " + ", ".join(paths.values()))

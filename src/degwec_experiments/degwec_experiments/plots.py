@@ -26,12 +26,12 @@ estimation_energy_figure(rows, title="") / plot_estimation_energy(rows, path, ti
 
 from __future__ import annotations
 
-import textwrap
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from degwec_experiments.figure_style import DEG_PER_RAD, format_duration, pyplot, suptitle
 from degwec_experiments.skill_bands import band_edges, skill_bands, skill_column
 
 __all__ = ["sea_title", "seas_title", "ground_truth_figure", "plot_ground_truth",
@@ -50,27 +50,11 @@ DPI = 90
 DAMAGE_THRESHOLD_KV2 = 484.0
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _save(fig, path: str | Path) -> str:
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return str(path)
-
-
-def _suptitle(fig, text: str, fontsize: float = 10.0) -> None:
-    """Figure title, each line wrapped to the figure's width (so that it never runs off)."""
-    width = max(20, int(fig.get_figwidth() * 72.0 / (0.6 * fontsize)))
-    lines = [part for line in text.splitlines() for part in textwrap.wrap(line, width) or [""]]
-    fig.suptitle("\n".join(lines), fontsize=fontsize)
 
 
 def sea_title(wave) -> str:
@@ -102,15 +86,15 @@ def _threshold(ax) -> None:
 
 def ground_truth_figure(gt, sea: str = ""):
     """Input, flap angle, accumulated J1 and J2 (each on its own axes) of the ground truth."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(8, 7.5), sharex=True, constrained_layout=True)
     t = gt.time_s
     axes[0].plot(t, gt.u, lw=0.8, label="u")
     _threshold(axes[0])
     axes[0].set_ylabel("input u [kV$^2$]")
-    axes[0].legend(loc="upper left", fontsize=8)
-    axes[1].plot(t, gt.xi[:, 0], lw=0.8)
-    axes[1].set_ylabel("flap angle\ntheta [rad]")
+    axes[0].legend(loc="upper left")
+    axes[1].plot(t, gt.xi[:, 0] * DEG_PER_RAD, lw=0.8)
+    axes[1].set_ylabel("flap angle\ntheta [deg]")
     axes[2].plot(t, gt.xi[:, 5], lw=1.0, color="tab:green")
     axes[2].set_ylabel("accumulated J1 [MJ]\n(< 0: harvested)")
     axes[3].plot(t, gt.xi[:, 6], lw=1.0, color="tab:red")
@@ -118,8 +102,9 @@ def ground_truth_figure(gt, sea: str = ""):
     axes[3].set_xlabel("time [s]")
     where = ", ".join(part for part in (
         sea, f"[{t[0]:g}, {t[-1]:g}] s", f"w2 = {gt.weights[1]:g}") if part)
-    _suptitle(fig, f"ground-truth OCP: {where}\nJ1 = {gt.J1_MJ:.4f} MJ, J2 = {gt.J2:.4g}; "
-              f"{gt.status} after {gt.iterations} iterations, solve {gt.solve_time_s:.1f} s")
+    suptitle(fig, f"ground-truth OCP: {where}\nJ1 = {gt.J1_MJ:.4f} MJ, J2 = {gt.J2:.4g}; "
+              f"{gt.status} after {gt.iterations} iterations, solve "
+              f"{format_duration(gt.solve_time_s)}")
     return fig
 
 
@@ -130,7 +115,7 @@ def plot_ground_truth(gt, path: str | Path, sea: str = "") -> str:
 
 def horizon_study_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
     """Deviation from the ground truth, energy difference and solve time per horizon."""
-    plt = _pyplot()
+    plt = pyplot()
     h = np.array([r["horizon_s"] for r in rows])
     fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True, constrained_layout=True)
     axes[0].plot(h, [r["MAE_kV2"] for r in rows], "o-", label="MAE, whole window")
@@ -142,19 +127,18 @@ def horizon_study_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
              label="L2 norm (right axis)")
     ax2.set_ylabel("L2 norm [kV$^2$ s$^{1/2}$]", color="tab:red")
     handles = axes[0].get_lines() + ax2.get_lines()
-    axes[0].legend(handles, [line.get_label() for line in handles], loc="upper right",
-                   fontsize=8)
+    axes[0].legend(handles, [line.get_label() for line in handles], loc="upper right")
     axes[1].plot(h, [r["energy_diff_pct"] for r in rows], "o-", label="this study")
     axes[1].axhline(0.0, color="k", lw=0.5)
     axes[1].axhline(-0.5, color="tab:gray", lw=0.7, ls="--", label="-0.5 % (the paper at 60 s)")
     axes[1].set_ylabel("(E_MPC - E_OCP)/E_OCP [%]")
-    axes[1].legend(loc="lower right", fontsize=8)
+    axes[1].legend(loc="lower right")
     axes[2].plot(h, [r["solve_ms_median"] for r in rows], "o-", label="median")
     axes[2].plot(h, [r["solve_ms_p95"] for r in rows], "s--", label="p95")
     axes[2].set_ylabel("solve time per step [ms]")
     axes[2].set_xlabel("prediction horizon [s]")
-    axes[2].legend(loc="best", fontsize=8)
-    _suptitle(fig, title or "MPC against the ground-truth OCP")
+    axes[2].legend(loc="best")
+    suptitle(fig, title or "MPC against the ground-truth OCP")
     return fig
 
 
@@ -166,23 +150,26 @@ def plot_horizon_study(rows: Sequence[Mapping[str, Any]], path: str | Path,
 
 def horizon_comparison_figure(gt, inputs: Mapping[float, np.ndarray],
                               angles: Mapping[float, np.ndarray], title: str = ""):
-    """Input and flap angle of MPCs with a few horizons next to the ground truth."""
-    plt = _pyplot()
+    """Input and flap angle (``angles`` [rad], drawn in degrees) of MPCs with a few horizons
+    next to the ground truth, a column per horizon."""
+    plt = pyplot()
     hs = sorted(inputs)
-    fig, axes = plt.subplots(2, len(hs), figsize=(5 * len(hs), 5.4), sharex=True,
+    # at least 9 in wide: one column leaves the title room for its line
+    fig, axes = plt.subplots(2, len(hs), figsize=(max(9.0, 5 * len(hs)), 5.4), sharex=True,
                              squeeze=False, constrained_layout=True)
     t = gt.time_s
     for j, h in enumerate(hs):
         axes[0, j].plot(t, gt.u, color="k", lw=1.2, label="OCP")
         axes[0, j].plot(t, inputs[h], color="tab:orange", lw=0.8, label=f"MPC {h:g} s")
-        axes[0, j].set_title(f"horizon {h:g} s", fontsize=9)
+        axes[0, j].set_title(f"horizon {h:g} s")
         axes[0, j].set_ylabel("input u [kV$^2$]")
-        axes[0, j].legend(loc="best", fontsize=8)
-        axes[1, j].plot(t, gt.xi[:, 0], color="k", lw=1.2, label="OCP")
-        axes[1, j].plot(t, angles[h], color="tab:orange", lw=0.8, label="MPC")
-        axes[1, j].set_ylabel("flap angle theta [rad]")
+        axes[0, j].legend(loc="best")
+        axes[1, j].plot(t, gt.xi[:, 0] * DEG_PER_RAD, color="k", lw=1.2, label="OCP")
+        axes[1, j].plot(t, np.asarray(angles[h], dtype=float) * DEG_PER_RAD,
+                        color="tab:orange", lw=0.8, label="MPC")
+        axes[1, j].set_ylabel("flap angle theta [deg]")
         axes[1, j].set_xlabel("time [s]")
-    _suptitle(fig, title or "MPC against the ground-truth OCP")
+    suptitle(fig, title or "MPC against the ground-truth OCP")
     return fig
 
 
@@ -198,7 +185,7 @@ def pareto_figure(rows: Sequence[Mapping[str, Any]],
                   title: str = "fixed-weight MPC"):
     """J1 against J2 per wave, the extreme weights named; optional adaptive runs as stars
     with their damage target J_d as a dashed line of the same colour."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     waves = sorted({r["wave"] for r in rows})
     for wave in waves:
@@ -227,9 +214,9 @@ def pareto_figure(rows: Sequence[Mapping[str, Any]],
         ax.set_xlim(low, high + 0.12 * (high - low))
     ax.set_xlabel("J1 [MJ] (negative = harvested)")
     ax.set_ylabel("damage J2 [-]")
-    _suptitle(fig, title)
+    suptitle(fig, title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(loc="best")
     return fig
 
 
@@ -263,9 +250,9 @@ def _sea_state_axes(ax, state: Mapping[str, Sequence[float]] | None) -> None:
     twin.plot(state["time_s"], state["Tp_s"], color="tab:purple", lw=1.0, ls="--", label="Tp")
     tp = np.asarray(state["Tp_s"], dtype=float)
     twin.set_ylim(0.0, 1.15 * float(tp.max()))
-    twin.tick_params(axis="y", colors="tab:purple", labelsize=8)
+    twin.tick_params(axis="y", colors="tab:purple")
     handles = ax.get_lines() + twin.get_lines()
-    ax.legend(handles, [h.get_label() for h in handles], fontsize=7, loc="lower right")
+    ax.legend(handles, [h.get_label() for h in handles], loc="lower right")
 
 
 def weight_study_figure(traces: Mapping[tuple[str, str, float], Mapping[str, Sequence[float]]],
@@ -278,7 +265,7 @@ def weight_study_figure(traces: Mapping[tuple[str, str, float], Mapping[str, Seq
     ``budget_lines`` gives ``{J_d: (t_start, t_bd)}``), weight index and energy over time, a
     column per sea.  ``traces`` by (wave, supervisor, J_d): colour per J_d, line style per
     supervisor."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.ticker import MaxNLocator
 
     waves = sorted({key[0] for key in traces})
@@ -306,7 +293,7 @@ def weight_study_figure(traces: Mapping[tuple[str, str, float], Mapping[str, Seq
                 t_start, t_bd = budget_lines[target]
                 axes[top, j].plot([t_start, t_bd], [0.0, target], color=colours[target],
                                   lw=0.6, ls=":")
-        axes[0, j].set_title(wave, fontsize=9)
+        axes[0, j].set_title(wave)
         axes[top + 1, j].yaxis.set_major_locator(MaxNLocator(integer=True))
         axes[-1, j].set_xlabel("time [s]")
     if top:
@@ -315,9 +302,9 @@ def weight_study_figure(traces: Mapping[tuple[str, str, float], Mapping[str, Seq
     axes[top + 1, 0].set_ylabel("weight index [-]")
     axes[top + 2, 0].set_ylabel("energy -J1 [MJ]")
     note = "J_d dashed" + (", budget line dotted" if budget_lines else "")
-    axes[top, 0].legend(fontsize=7, loc="upper left", title=note, title_fontsize=7)
+    axes[top, 0].legend(loc="upper left", title=note)
     if title:
-        _suptitle(fig, title)
+        suptitle(fig, title)
     return fig
 
 
@@ -337,7 +324,7 @@ def weight_front_figure(front: Sequence[Mapping[str, Any]],
     J_d, J_d as a dashed line of the same colour).  ``front``: rows of
     :func:`~degwec_experiments.pareto.front_rows`; ``adaptive``: rows of
     :func:`~degwec_experiments.weight_study.adaptive_rows`."""
-    plt = _pyplot()
+    plt = pyplot()
     waves = sorted({r["wave"] for r in front})
     targets = sorted({a["J_d"] for a in adaptive})
     colours = {jd: f"C{i + 1}" for i, jd in enumerate(targets)}
@@ -362,12 +349,12 @@ def weight_front_figure(front: Sequence[Mapping[str, Any]],
             pad = 0.05 * (max(shown) - min(shown) or 1.0)
             ax.set_ylim(-0.02 * high, high)
             ax.set_xlim(min(shown) - pad, max(shown) + pad)
-        ax.set_title(wave, fontsize=9)
+        ax.set_title(wave)
         ax.set_xlabel("J1 [MJ] (negative = harvested)")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(loc="best")
     axes[0, 0].set_ylabel("damage J2 [-] (adaptive: at t_bd)")
-    _suptitle(fig, title or "adaptive weights against the fixed-weight front")
+    suptitle(fig, title or "adaptive weights against the fixed-weight front")
     return fig
 
 
@@ -393,7 +380,7 @@ def forecast_study_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
     """Energy relative to the perfect forecast and the objective against the horizon, one
     line per forecast model, a column per sea (rows of
     :func:`~degwec_experiments.forecast_study.study_rows`)."""
-    plt = _pyplot()
+    plt = pyplot()
     waves = sorted({r["wave"] for r in rows})
     fig, axes = plt.subplots(2, len(waves), figsize=(4.2 * len(waves) + 0.6, 6.4),
                              sharex=True, squeeze=False, constrained_layout=True)
@@ -407,14 +394,14 @@ def forecast_study_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
                             **style)
             axes[1, j].plot(h, [r["objective"] for r in items], ms=4, label=model, **style)
         axes[0, j].axhline(0.0, color="tab:gray", lw=0.5)
-        axes[0, j].set_title(wave, fontsize=9)
+        axes[0, j].set_title(wave)
         axes[1, j].set_xlabel("prediction horizon [s]")
         axes[0, j].grid(True, alpha=0.3)
         axes[1, j].grid(True, alpha=0.3)
     axes[0, 0].set_ylabel("energy against the perfect forecast\n(E - E_perfect)/|E_perfect| [%]")
     axes[1, 0].set_ylabel("objective w1 J1 + w2 J2\n(lower is better)")
-    axes[0, 0].legend(fontsize=8, loc="best")
-    _suptitle(fig, title or "closed loops with perfect, noisy and AR forecasts")
+    axes[0, 0].legend(loc="best")
+    suptitle(fig, title or "closed loops with perfect, noisy and AR forecasts")
     return fig
 
 
@@ -427,7 +414,7 @@ def plot_forecast_study(rows: Sequence[Mapping[str, Any]], path: str | Path,
 def forecast_skill_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
     """Forecast skill ``1 - RMSE/RMS`` per lead band of the forecasts the MPC received, one
     line per model at the longest horizon, a column per sea."""
-    plt = _pyplot()
+    plt = pyplot()
 
     waves = sorted({r["wave"] for r in rows})
     longest = max(r["horizon_s"] for r in rows)
@@ -450,12 +437,12 @@ def forecast_skill_figure(rows: Sequence[Mapping[str, Any]], title: str = ""):
         for b in bands:
             ax.axvline(band_edges(b)[1], color="tab:gray", lw=0.4, ls=":")
         ax.axhline(0.0, color="tab:gray", lw=0.6)
-        ax.set_title(wave, fontsize=9)
+        ax.set_title(wave)
         ax.set_xlabel("lead time [s] (band centres; dotted: band edges)")
         ax.grid(True, alpha=0.3)
     axes[0, 0].set_ylabel("skill 1 - RMSE/RMS [-]")
-    axes[0, 0].legend(fontsize=8, loc="best")
-    _suptitle(fig, title or f"forecast skill against lead time, horizon {longest:g} s")
+    axes[0, 0].legend(loc="best")
+    suptitle(fig, title or f"forecast skill against lead time, horizon {longest:g} s")
     return fig
 
 
@@ -469,7 +456,7 @@ def forecast_damage_figure(traces: Mapping[tuple[str, str], Mapping[str, Sequenc
                            targets: Mapping[str, float], title: str = ""):
     """Adaptive runs: damage (J_d dashed) and weight index over time, one line per forecast
     model, a column per sea; ``traces`` by (wave, model), ``targets`` J_d by wave."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.ticker import MaxNLocator
 
     waves = sorted({w for w, _ in traces})
@@ -484,13 +471,13 @@ def forecast_damage_figure(traces: Mapping[tuple[str, str], Mapping[str, Sequenc
             axes[1, j].step(tr["time_s"], tr["weight_index"], where="post", lw=1.0, **style)
         axes[0, j].axhline(targets[wave], color="red", lw=0.7, ls="--",
                            label=f"J_d = {targets[wave]:g}")
-        axes[0, j].set_title(wave, fontsize=9)
+        axes[0, j].set_title(wave)
         axes[1, j].yaxis.set_major_locator(MaxNLocator(integer=True))
         axes[1, j].set_xlabel("time [s]")
     axes[0, 0].set_ylabel("damage J2 [-]")
     axes[1, 0].set_ylabel("weight index [-]")
-    axes[0, 0].legend(fontsize=8, loc="upper left")
-    _suptitle(fig, title or "adaptive weights with each forecast")
+    axes[0, 0].legend(loc="upper left")
+    suptitle(fig, title or "adaptive weights with each forecast")
     return fig
 
 
@@ -543,7 +530,7 @@ def estimation_nrmse_figure(rows: Sequence[Mapping[str, Any]], title: str = "",
     """Excitation NRMSE per sensor set (bars per estimator model: the mean over seas and
     forecasts, dots: each run), a column per plant mismatch (rows of
     :func:`~degwec_experiments.estimation_study.study_rows`); ``target`` dashed."""
-    plt = _pyplot()
+    plt = pyplot()
     est, sensors, models, mismatches = _estimation_groups(rows)
     fig, axes = plt.subplots(1, len(mismatches), figsize=(1.1 * len(sensors) * len(mismatches)
                                                           + 2.4, 3.8),
@@ -560,13 +547,13 @@ def estimation_nrmse_figure(rows: Sequence[Mapping[str, Any]], title: str = "",
                       label=model if i == 0 else None)
         if target is not None:
             ax.axhline(target, color="red", lw=0.8, ls="--", label=f"target {target:g}")
-        ax.set_xticks(range(len(sensors)), sensors, fontsize=8)
-        ax.set_title(f"mismatch {mismatch}", fontsize=9)
+        ax.set_xticks(range(len(sensors)), sensors)
+        ax.set_title(f"mismatch {mismatch}")
         ax.set_xlabel("sensor set")
         ax.grid(True, axis="y", alpha=0.3)
     axes[0, 0].set_ylabel("excitation NRMSE\nrms(d_hat - d) / rms(d) [-]")
-    axes[0, 0].legend(fontsize=8, loc="best", title="model", title_fontsize=8)
-    _suptitle(fig, title or "excitation estimate per sensor set and model")
+    axes[0, 0].legend(loc="best", title="model")
+    suptitle(fig, title or "excitation estimate per sensor set and model")
     return fig
 
 
@@ -582,7 +569,7 @@ def estimation_energy_figure(rows: Sequence[Mapping[str, Any]], title: str = "",
     per (model, forecast) (colour: the model, marker: the forecast; one per sea, the bar:
     their mean), a column of panels per plant mismatch; the energy target and the damage
     band dashed."""
-    plt = _pyplot()
+    plt = pyplot()
     est, sensors, models, mismatches = _estimation_groups(rows)
     forecasts = sorted({r["forecast"] for r in est}, key=[r["forecast"] for r in est].index)
     series = [(m, f) for m in models for f in forecasts]
@@ -606,18 +593,17 @@ def estimation_energy_figure(rows: Sequence[Mapping[str, Any]], title: str = "",
             if row == 0:
                 ax.axhline(energy_target, color="red", lw=0.8, ls="--",
                            label=f"target {energy_target:g}")
-                ax.set_title(f"mismatch {mismatch}", fontsize=9)
+                ax.set_title(f"mismatch {mismatch}")
             else:
                 for edge in (1.0 - damage_band, 1.0 + damage_band):
                     ax.axhline(edge, color="red", lw=0.8, ls="--")
                 ax.set_xlabel("sensor set")
             ax.grid(True, axis="y", alpha=0.3)
-        axes[1, j].set_xticks(range(len(sensors)), sensors, fontsize=8)
+        axes[1, j].set_xticks(range(len(sensors)), sensors)
     axes[0, 0].set_ylabel("energy / full information [-]")
     axes[1, 0].set_ylabel("damage J2 / full information [-]")
-    axes[0, 0].legend(fontsize=7, loc="lower left", title="model, forecast",
-                      title_fontsize=7)
-    _suptitle(fig, title or "controlling from measurements against full information")
+    axes[0, 0].legend(loc="lower left", title="model, forecast")
+    suptitle(fig, title or "controlling from measurements against full information")
     return fig
 
 

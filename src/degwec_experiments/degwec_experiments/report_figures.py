@@ -4,26 +4,33 @@
 (applied and planned) with the damage threshold, the excitation, J1, the sea state (from
 ``wave/status``, else from the schedule the run's summary names), J2 with the damage target,
 the weight index where it changes and the MPC solve time; :func:`plot_run` writes it and the
-solve-time histogram as PNG files, and for a run with the estimator node
-:func:`estimation_figure` (estimated against true excitation, θ and δ) as ``estimation.png``;
-:func:`run_title` says in one or two lines what run it was
-(from :func:`degwec_experiments.report_data.describe_run`).  The data side (loading a bag,
-the summary, the run description) is :mod:`degwec_experiments.report_data`.
+solve-time histogram (:func:`solve_time_figure`, its median and p95 marked) as PNG files,
+and for a run with the estimator node :func:`estimation_figure` (estimated against true
+excitation, θ and δ) as ``estimation.png``; :func:`run_title` says in one or two lines what
+run it was (from :func:`degwec_experiments.report_data.describe_run`).  The data side
+(loading a bag, the summary, the run description) is :mod:`degwec_experiments.report_data`.
 
 Public API: :func:`run_title`, :func:`overview_figure`, :func:`estimation_figure`,
-:func:`plot_run`.
+:func:`solve_time_figure`, :func:`plot_run`.  The style (font sizes, angles in degrees) is
+:mod:`degwec_experiments.figure_style`'s, as in every figure.
 """
 
 from __future__ import annotations
 
 import math
-import textwrap
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from degwec_estimator.scoring import SCORE_AFTER_S
+from degwec_experiments.figure_style import (
+    DEG_PER_RAD,
+    STYLE,
+    pyplot,
+    suptitle,
+    wrap_title,
+)
 from degwec_experiments.report_data import (
     DAMAGE_THRESHOLD_KV2,
     TopicData,
@@ -35,7 +42,8 @@ from degwec_experiments.report_data import (
 from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule, peak_period_range
 from degwec_ros import topics as itf
 
-__all__ = ["run_title", "overview_figure", "estimation_figure", "plot_run"]
+__all__ = ["run_title", "overview_figure", "estimation_figure", "solve_time_figure",
+           "plot_run"]
 
 
 def _sea_state_series(series: dict[str, tuple[np.ndarray, np.ndarray]],
@@ -128,24 +136,6 @@ def run_title(info: dict[str, Any], bag: str | Path | None = None) -> str:
 
 
 # -- figures ---------------------------------------------------------------------------
-def _wrapped(text: str, fig, fontsize: float) -> str:
-    """``text`` with each line wrapped to the figure's width (a title never runs off), at
-    its "; " separators where possible."""
-    width = max(20, int(fig.get_figwidth() * 72.0 / (0.6 * fontsize)))
-    out: list[str] = []
-    for line in text.splitlines():
-        current = ""
-        for part in line.split("; "):
-            joined = f"{current}; {part}" if current else part
-            if len(joined) <= width or not current:
-                current = joined
-            else:
-                out.append(current + ";")
-                current = part
-        out.extend(textwrap.wrap(current, width) or [""])
-    return "\n".join(out)
-
-
 def _time_axis(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[float, str]:
     """Offset and label of the plots' time axis: sim time as it is, wall-clock log time
     (a recording without sim time) from the first message."""
@@ -168,9 +158,7 @@ def overview_figure(data: dict[str, TopicData],
     target J_d, and t_bd, when the weights are adaptive); the weight index (only when it
     changes); MPC solve time.  ``info`` is :func:`describe_run` (computed if None).
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.ticker import MaxNLocator
 
     series = topic_series(data, namespace)
@@ -201,14 +189,13 @@ def overview_figure(data: dict[str, TopicData],
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
                              figsize=(10, 1.9 * len(panels) + 1.2))
     for ax, panel in zip(axes[:, 0], panels, strict=True):
-        ax.tick_params(labelsize=7)  # no larger than the axis labels
         def line(key, label, scale=1.0, ax=ax, **style):
             t, v = series[key]
             return ax.plot(t - offset, v * scale, label=label, **style)[0]
 
         if panel == "theta":
-            line("theta_rad", "theta", 180.0 / math.pi, lw=0.9)
-            ax.set_ylabel("flap angle\ntheta [deg]", fontsize=8)
+            line("theta_rad", "theta", DEG_PER_RAD, lw=0.9)
+            ax.set_ylabel("flap angle\ntheta [deg]")
         elif panel == "u":
             if u_applied is not None:
                 line(u_applied, "applied (plant)", lw=2.6, color="tab:orange", alpha=0.55,
@@ -222,10 +209,10 @@ def overview_figure(data: dict[str, TopicData],
                         color="tab:blue", zorder=3, gid="u_planned")
             ax.axhline(DAMAGE_THRESHOLD_KV2, color="red", ls="--", lw=0.8,
                        label=f"damage threshold {DAMAGE_THRESHOLD_KV2:g} kV$^2$")
-            ax.set_ylabel("input u [kV$^2$]", fontsize=8)
+            ax.set_ylabel("input u [kV$^2$]")
         elif panel == "d":
             line("excitation_Nm", "d", 1e-6, lw=0.9)
-            ax.set_ylabel("excitation\ntorque d [MN m]", fontsize=8)
+            ax.set_ylabel("excitation\ntorque d [MN m]")
         elif panel == "J1":
             for key, label in (("J1_MJ", "J1"), ("J1_with_storage_MJ", "J1 + storage")):
                 if key in series:
@@ -238,23 +225,22 @@ def overview_figure(data: dict[str, TopicData],
                         transform=ax.transAxes, ha="right", va="top", fontsize=6.5,
                         color="0.3", bbox={"facecolor": "white", "edgecolor": "none",
                                            "alpha": 0.8, "pad": 1.0})
-            ax.set_ylabel("J1 [MJ]\n(< 0: harvested)", fontsize=8)
+            ax.set_ylabel("J1 [MJ]\n(< 0: harvested)")
         elif panel == "sea":
             t, hs, tp = sea_state
             ax.plot(t - offset, hs, lw=1.0, color="tab:blue", label="Hs", gid="sea_hs")
-            ax.set_ylabel("sea state\nHs [m]", fontsize=8)
+            ax.set_ylabel("sea state\nHs [m]")
             ax.set_ylim(0.0, 1.3 * float(np.nanmax(hs)))
             right = ax.twinx()
             right.plot(t - offset, tp, lw=1.0, color="tab:green", ls="--", label="Tp",
                        gid="sea_tp")
-            right.set_ylabel("Tp [s]", fontsize=8)
-            right.tick_params(labelsize=7)
+            right.set_ylabel("Tp [s]")
             # Tp on the range of peak periods a schedule may have, Hs from 0: two curves
             # that change together are not drawn onto one line
             low, high = peak_period_range()
             right.set_ylim(low, max(high, 1.05 * float(np.nanmax(tp))))
-            ax.legend(handles=ax.get_lines() + right.get_lines(), fontsize=7,
-                      loc="upper left", ncol=2, framealpha=0.9)
+            ax.legend(handles=ax.get_lines() + right.get_lines(), loc="upper left", ncol=2,
+                      framealpha=0.9)
         elif panel == "J2":
             line("J2", "J2", lw=1.0)
             target = info.get("damage_target") if info.get("weights") == "adaptive" else None
@@ -267,7 +253,7 @@ def overview_figure(data: dict[str, TopicData],
                 if t_bd is not None and t_bd <= t_end + 1e-9:
                     ax.axvline(t_bd - offset, color="tab:red", ls=":", lw=0.9,
                                label="t_bd", gid="target_time")
-            ax.set_ylabel("damage J2 [-]", fontsize=8)
+            ax.set_ylabel("damage J2 [-]")
         elif panel == "index":
             t, v = series[index_key]
             # a latched value holds until the end of the run
@@ -275,21 +261,21 @@ def overview_figure(data: dict[str, TopicData],
                     where="post", lw=1.0, label=index_key)
             if index_key == "weight_index":
                 ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-                ax.set_ylabel("weight index [-]", fontsize=8)
+                ax.set_ylabel("weight index [-]")
             else:
-                ax.set_ylabel("damage weight w2 [-]", fontsize=8)
+                ax.set_ylabel("damage weight w2 [-]")
         elif panel == "solve":
             line("solve_ms", "solve", lw=0.9)
-            ax.set_ylabel("MPC solve\ntime [ms]", fontsize=8)
+            ax.set_ylabel("MPC solve\ntime [ms]")
         ax.grid(True, alpha=0.3)
         if len(ax.get_lines()) > 1 and panel != "sea":
             # One legend row in headroom above the data, so that it hides none of it.
             low, high = ax.get_ylim()
             ax.set_ylim(low, high + 0.3 * (high - low))
-            ax.legend(fontsize=7, loc="upper left", ncol=len(ax.get_lines()),
+            ax.legend(loc="upper left", ncol=len(ax.get_lines()),
                       framealpha=0.9)
     axes[-1, 0].set_xlabel(time_label)
-    fig.suptitle(_wrapped(title or run_title(info), fig, 10.0), fontsize=10)
+    suptitle(fig, title or run_title(info))
     fig.tight_layout()
     return fig
 
@@ -298,9 +284,9 @@ def overview_figure(data: dict[str, TopicData],
 _ESTIMATION_PANELS = (
     ("excitation_Nm", "d_hat_Nm", "d_hat_std_Nm", "excitation torque d", "MN m", 1e-6),
     ("theta_rad", "theta_hat_rad", "theta_hat_std_rad", "flap angle theta", "deg",
-     180.0 / math.pi),
+     DEG_PER_RAD),
     ("delta_rad_s", "delta_hat_rad_s", "delta_hat_std_rad_s", "angular velocity delta",
-     "deg/s", 180.0 / math.pi))
+     "deg/s", DEG_PER_RAD))
 
 
 def estimation_figure(data: dict[str, TopicData],
@@ -315,9 +301,7 @@ def estimation_figure(data: dict[str, TopicData],
     its samples: exact at the MPC instants, where it has one).  The legend gives the error's
     RMS over the run (normalised by the truth's RMS for the excitation).
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     series = topic_series(data, namespace)
     panels = [p for p in _ESTIMATION_PANELS if p[1] in series]
@@ -344,11 +328,11 @@ def estimation_figure(data: dict[str, TopicData],
                                 lw=0, label="estimate ± 2σ")
         ax.plot(t_est - offset, v_est * scale, color="tab:blue", lw=0.8, label="estimate",
                 gid=f"{est_key}")
-        ax.set_ylabel(f"{label}\n[{unit}]", fontsize=8)
+        ax.set_ylabel(f"{label}\n[{unit}]")
         ax.grid(True, alpha=0.3)
         low, high = ax.get_ylim()  # the legend in headroom above the data
         ax.set_ylim(low, high + 0.3 * (high - low))
-        ax.legend(fontsize=7, loc="upper left", ncol=3, framealpha=0.9)
+        ax.legend(loc="upper left", ncol=3, framealpha=0.9)
         matched = (matched_error(series[true_key], (t_est, v_est))
                    if true_key in series else None)
         if matched is not None:
@@ -367,12 +351,41 @@ def estimation_figure(data: dict[str, TopicData],
             err_ax.plot(t_err - offset, err * scale, color="tab:red", lw=0.7, label=what,
                         gid=f"{est_key}_error")
             err_ax.axhline(0.0, color="tab:gray", lw=0.5)
-            err_ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
-        err_ax.set_ylabel(f"error\n[{unit}]", fontsize=8)
+            err_ax.legend(loc="upper left", framealpha=0.9)
+        err_ax.set_ylabel(f"error\n[{unit}]")
         err_ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel(time_label)
     what = "estimated against true excitation and state"
-    fig.suptitle(_wrapped(f"{what}: {title or run_title(info)}", fig, 10.0), fontsize=10)
+    suptitle(fig, f"{what}: {title or run_title(info)}")
+    fig.tight_layout()
+    return fig
+
+
+def solve_time_figure(data: dict[str, TopicData],
+                      namespace: str = itf.DEFAULT_NAMESPACE, title: str = ""):
+    """Histogram of the MPC's solve times with their median and p95 as vertical lines, the
+    legend giving their values (those of the report's summary); None without solve times."""
+    plt = pyplot()
+    series = topic_series(data, namespace)
+    if "solve_ms" not in series:
+        return None
+    values = series["solve_ms"][1]
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.hist(values, bins=min(50, max(5, values.size // 10)), color="tab:blue", alpha=0.8,
+            label=f"{values.size} solves")
+    median, p95 = float(np.median(values)), float(np.percentile(values, 95))
+    ax.axvline(median, color="k", lw=1.2, label=f"median {median:.3g} ms", gid="solve_median")
+    ax.axvline(p95, color="tab:red", lw=1.2, ls="--", label=f"p95 {p95:.3g} ms",
+               gid="solve_p95")
+    ax.set_xlabel("MPC solve time [ms]")
+    ax.set_ylabel("steps")
+    ax.legend(loc="upper right", framealpha=0.9)
+    if title:
+        ax.set_title(wrap_title(title, fig, STYLE["axes.titlesize"]))
+    ax.grid(True, alpha=0.3)
     fig.tight_layout()
     return fig
 
@@ -383,9 +396,7 @@ def plot_run(data: dict[str, TopicData], out_dir: str | Path,
     """Write ``overview.png`` (:func:`overview_figure`), ``mpc_solve_time.png`` (histogram)
     if the MPC status is present and ``estimation.png`` (:func:`estimation_figure`) if the
     estimator's topics are; returns the written paths."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -399,22 +410,12 @@ def plot_run(data: dict[str, TopicData], out_dir: str | Path,
     fig.savefig(path, dpi=110)
     plt.close(fig)
     written.append(path)
-    series = topic_series(data, namespace)
-    if "solve_ms" in series:
-        values = series["solve_ms"][1]
-        values = values[np.isfinite(values)]
-        if values.size:
-            fig, ax = plt.subplots(figsize=(7, 4))
-            ax.hist(values, bins=min(50, max(5, values.size // 10)))
-            ax.set_xlabel("MPC solve time [ms]")
-            ax.set_ylabel("steps")
-            ax.set_title(_wrapped(title, fig, 8.0), fontsize=8)
-            ax.grid(True, alpha=0.3)
-            fig.tight_layout()
-            path = out / "mpc_solve_time.png"
-            fig.savefig(path, dpi=110)
-            plt.close(fig)
-            written.append(path)
+    fig = solve_time_figure(data, namespace, title)
+    if fig is not None:
+        path = out / "mpc_solve_time.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
     fig = estimation_figure(data, namespace, info, title)
     if fig is not None:
         path = out / "estimation.png"
