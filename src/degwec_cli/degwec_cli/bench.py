@@ -87,11 +87,38 @@ def _excitation(args):
     return sea.excitation, f"synthetic Bretschneider sea, seed {args.seed}"
 
 
+def _check_grid(args: argparse.Namespace) -> None:
+    """ValueError naming the option unless --step > 0 and the durations and horizons are
+    multiples of it (before anything is built)."""
+    step = args.step
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"--step {step!r}: expected a finite number > 0 [s]")
+    try:
+        horizons = [float(h) for h in args.horizons.split(",") if h.strip()]
+    except ValueError:
+        raise ValueError(f"--horizons {args.horizons!r}: expected numbers [s] separated by "
+                         "commas, e.g. 10,20,40") from None
+    values = [("--duration", args.duration), ("--horizon", args.horizon),
+              *(("--horizons", h) for h in horizons)]
+    if horizons:
+        values.append(("--horizons-duration", args.horizons_duration))
+    for option, value in values:
+        n = value / step
+        if not (math.isfinite(n) and n >= 1 and abs(n - round(n)) < 1e-9):
+            raise ValueError(f"{option} {value:g}: expected a positive multiple of --step "
+                             f"({step:g} s)")
+
+
 def main(args: argparse.Namespace) -> int:
     names = [n.strip() for n in args.configs.split(",") if n.strip()]
     if not (0.0 <= args.w2 <= 1.0):
-        print(f"degwec bench: error: --w2 = {args.w2!r}: expected a value in [0, 1]",
+        print(f"degwec bench: error: --w2 {args.w2!r}: expected a value in [0, 1]",
               file=sys.stderr)
+        return 2
+    try:
+        _check_grid(args)
+    except ValueError as err:
+        print(f"degwec bench: error: {err}", file=sys.stderr)
         return 2
     if args.json:
         check_file(args.json, "--json")

@@ -21,8 +21,12 @@ from degwec_experiments.figure_style import format_duration
 from degwec_experiments.ground_truth import solve_ground_truth, write_ground_truth
 from degwec_experiments.plots import sea_title
 from degwec_ros.timegrid import DEFAULT_STEP_S
+from degwec_system.options import in_option_words
 
 __all__ = ["add_arguments", "main"]
+
+#: The option of each argument or field the ground truth's messages name.
+_OPTIONS = {"window_s": "--window", "horizon_s": "--window", "duration_s": "--window"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -56,8 +60,8 @@ def main(args: argparse.Namespace) -> int:
         gt = solve_ground_truth(wave, t0=args.t0, window_s=args.window, step_s=args.step,
                                 weights=(1.0 - args.w2, args.w2), x0=args.x0, u0=args.u0,
                                 mpc_options=options)
-    except ValueError as exc:
-        return error("ocp", exc)
+    except ValueError as exc:  # the ground truth names its arguments: name the options
+        return error("ocp", in_option_words(str(exc), options=_OPTIONS))
     except OSError as exc:  # checked paths, so a failure while working
         return error("ocp", exc, FAILURE_STATUS)
     with writing_into(args.out, "--out"):

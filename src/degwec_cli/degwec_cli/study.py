@@ -25,6 +25,7 @@ from degwec_cli.paths import FAILURE_STATUS, USAGE_STATUS, check_dir, writing_in
 from degwec_cli.study_options import fit_duration, run_sweep
 from degwec_experiments.sweep import Case, SweepError
 from degwec_plant.wave_spec import WaveSpec
+from degwec_system.options import in_option_words
 
 __all__ = ["Study"]
 
@@ -75,8 +76,29 @@ class Study:
         """Print the results (after :meth:`write`)."""
         raise NotImplementedError
 
+    def option_names(self, args: argparse.Namespace) -> dict[str, str]:
+        """The option of a scenario field where the command's differs from ``degwec
+        simulate``'s (:func:`~degwec_system.options.in_option_words`): the AR forecaster's
+        settings by their ``--ar-*`` options, several seeds or
+        columns, a list of horizons, a window for the duration, what the supervisor's
+        evaluation interval is for a command without that option."""
+        names = {}
+        if hasattr(args, "ar_order"):  # the AR forecaster's own names (ArConfig)
+            names.update(order="--ar-order", window_s="--ar-window",
+                         fit_interval_s="--ar-fit-interval",
+                         refit_interval_s="--ar-refit-interval", ridge="--ar-ridge")
+        if hasattr(args, "seeds"):
+            names.update(seed="--seeds", column="--wave-columns")
+        if hasattr(args, "horizons") and not hasattr(args, "horizon"):
+            names["horizon_s"] = "--horizons"
+        if hasattr(args, "window") and not hasattr(args, "duration"):
+            names["duration_s"] = "--window"
+        if not hasattr(args, "eval_every"):
+            names["eval_every_s"] = "the supervisor's evaluation interval"
+        return names
+
     # ---- the skeleton --------------------------------------------------------------------
-    def error(self, exc: BaseException, status: int) -> int:
+    def error(self, exc: BaseException | str, status: int) -> int:
         """Print ``degwec COMMAND: error: EXC`` and return ``status``."""
         print(f"degwec {self.command}: error: {exc}", file=sys.stderr)
         return status
@@ -93,7 +115,10 @@ class Study:
                 if note:
                     print(note, file=sys.stderr)
             cases = list(self.cases(args))
-        except (ValueError, OSError) as exc:
+        except ValueError as exc:  # the scenario's fields and the cores' arguments: options
+            return self.error(in_option_words(str(exc), options=self.option_names(args)),
+                              USAGE_STATUS)
+        except OSError as exc:
             return self.error(exc, USAGE_STATUS)
         try:
             results = run_sweep(cases, args)

@@ -209,16 +209,20 @@ def fit_duration(waves: Sequence[WaveSpec], t0: float, duration_s: float, horizo
     """
     params = default_params()
     limit = duration_s
+    end = math.inf
     for wave in waves:
         if not wave.record:
             continue
         source = make_wave_source(wave, params)
+        end = min(end, float(source.t_end))
         latest = float(source.t_end) - horizon_s + step_s - t0
         limit = min(limit, math.floor(latest / step_s + 1e-9) * step_s)
     if limit >= duration_s:
         return duration_s, ""
     if limit <= 0:
-        raise ValueError(f"the wave record ends before t0 + horizon ({t0:g} + {horizon_s:g} s)")
+        raise ValueError(f"the wave record ends at {end:g} s, before --t0 {t0:g} s plus the "
+                         f"{horizon_s:g} s horizon and one {step_s:g} s step: expected --t0 "
+                         f"<= {end - horizon_s - step_s:g} s or a shorter horizon")
     # Keep whole seconds for readable figures.
     limit = float(math.floor(limit))
     return limit, (f"note: --duration {duration_s:g} s with a {horizon_s:g} s horizon needs the "

@@ -39,7 +39,8 @@ import numpy as np
 from degwec_experiments.plots import plot_ground_truth
 from degwec_mpc.config import MpcConfig
 from degwec_mpc.controller import MpcController
-from degwec_plant.forecasters import check_forecast_window
+from degwec_plant.excitation import OutOfRecordError
+from degwec_plant.forecasters import forecast_window_ok
 from degwec_plant.model import storage
 from degwec_plant.params import N_STATE, ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
@@ -113,11 +114,25 @@ class GroundTruth:
 
 
 def _n_intervals(window_s: float, step_s: float) -> int:
+    if not (np.isfinite(step_s) and step_s > 0):
+        raise ValueError(f"step_s = {step_s!r}: expected a finite number > 0")
     n = window_s / step_s
     if not (np.isfinite(n) and n >= 1 and abs(n - round(n)) < 1e-9):
         raise ValueError(f"window_s = {window_s!r}: expected a positive multiple of step_s "
                          f"({step_s!r})")
     return int(round(n))
+
+
+def _check_window(source, t0: float, step_s: float, n: int) -> None:
+    """OutOfRecordError naming the window unless ``source`` covers ``[t0, t0 + n step]``."""
+    if forecast_window_ok(source, t0, step_s, n):
+        return
+    t_start = float(getattr(source, "t_start", float("-inf")))
+    t_end = float(source.t_end)
+    expected = (f"t0 >= {t_start:g} s" if t0 < t_start
+                else f"t0 + window <= {t_end:g} s")
+    raise OutOfRecordError(f"the wave record covers [{t_start:g}, {t_end:g}] s, shorter than "
+                           f"the window [{t0:g}, {t0 + n * step_s:g}] s: expected {expected}")
 
 
 def _initial(params: ModelParams, x0) -> np.ndarray:
@@ -156,7 +171,7 @@ def solve_ground_truth(wave: WaveSpec, t0: float, window_s: float, step_s: float
     options = {"warm_start": False, **dict(mpc_options or {})}
     config = MpcConfig(horizon_s=float(window_s), step_s=float(step_s), **options)
     source = make_wave_source(wave.perfect(), params)
-    check_forecast_window(source, t0, step_s, n)
+    _check_window(source, t0, step_s, n)
     times = float(t0) + float(step_s) * np.arange(n + 1)
     d = np.asarray(source.excitation(times), dtype=float)
     mpc = MpcController(params, config)
@@ -187,7 +202,7 @@ def shrinking_horizon_inputs(wave: WaveSpec, t0: float, window_s: float, step_s:
     spec = wave.perfect()
     source = make_wave_source(spec, params)
     forecaster = make_forecaster(spec, source)
-    check_forecast_window(source, t0, step_s, n)
+    _check_window(source, t0, step_s, n)
     plant = PlantSimulator(params, step_s, source.excitation, mode="nominal",
                            x0=_initial(params, x0), t0=t0)
     options = {"warm_start": False, **dict(mpc_options or {})}

@@ -146,8 +146,8 @@ class ArConfig:
         _check_real("ridge", self.ridge, low=0.0, strict=True)
         if self.window_s < self.min_fit_span_s:
             raise ArForecastError(
-                f"window_s = {self.window_s!r}: expected >= {MIN_FIT_ROWS_PER_ORDER} x order x "
-                f"fit_interval_s = {self.min_fit_span_s:g} s (enough regression rows)")
+                f"window_s = {self.window_s!r}: expected >= {self.min_fit_span_s:g} s = "
+                f"{MIN_FIT_ROWS_PER_ORDER} x order x fit_interval_s (enough regression rows)")
 
     @property
     def min_fit_span_s(self) -> float:

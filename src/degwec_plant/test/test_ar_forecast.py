@@ -70,7 +70,7 @@ def _bits(a: np.ndarray) -> bytes:
     ("order", True, "order = True"),
     ("window_s", -1.0, "window_s = -1.0: expected a finite number > 0"),
     ("window_s", math.nan, "window_s = nan"),
-    ("window_s", 50.0, "window_s = 50.0: expected >= 3 x order x fit_interval_s = 72 s"),
+    ("window_s", 50.0, "window_s = 50.0: expected >= 72 s = 3 x order x fit_interval_s"),
     ("fit_interval_s", 0.0, "fit_interval_s = 0.0: expected a finite number > 0"),
     ("refit_interval_s", math.inf, "refit_interval_s = inf"),
     ("ridge", 0.0, "ridge = 0.0: expected a finite number > 0"),

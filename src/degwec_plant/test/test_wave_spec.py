@@ -42,7 +42,7 @@ def test_the_scenario_dict_carries_the_forecast_and_its_options():
     ({"forecast_error": 0.1, "ar_ridge": 1e-6}, "ar_ridge = 1e-06 with forecast = 'noisy'"),
     ({"forecast": "ar", "ar_order": 0}, "ar_order = 0: expected an integer >= 1"),
     ({"forecast": "ar", "ar_window_s": 50.0},
-     "ar_window_s = 50.0: expected >= 3 x ar_order x ar_fit_interval_s = 72 s"),
+     "ar_window_s = 50.0: expected >= 72 s = 3 x ar_order x ar_fit_interval_s"),
     ({"forecast": "ar", "ar_ridge": 0.0}, "ar_ridge = 0.0: expected a finite number > 0"),
     ({"forecast": "ar", "ar_refit_interval_s": -1.0}, "ar_refit_interval_s = -1.0"),
 ])

@@ -31,7 +31,6 @@ from degwec_estimator.scoring import EstimationScore
 from degwec_mpc.config import MpcConfig
 from degwec_mpc.controller import ESTIMATE_INVALID_STATUS, MpcController
 from degwec_plant.forecast_skill import SkillTracker, band_edges_for
-from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.params import ModelParams, default_params
 from degwec_plant.plant_sim import PlantSimulator
 from degwec_plant.sensors import SensorModel
@@ -211,7 +210,7 @@ def run_closed_loop(scenario: Scenario, params: ModelParams | None = None,
     # Fail before the first solve if a record is too short for the whole run (the causal
     # forecast reads nothing beyond the present: the plant's last period is what it needs).
     ahead = 0 if scenario.wave.forecast == "ar" else config.n_intervals - 1
-    check_forecast_window(source, scenario.t0, scenario.step_s, n_steps + ahead)
+    scenario.check_covered(source, ahead)
     mpc = MpcController(params, config)
     plant = PlantSimulator(scenario.plant_model(params), scenario.step_s, source.excitation,
                            mode=scenario.plant, substeps=scenario.substeps, t0=scenario.t0,

@@ -253,7 +253,7 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
     typed = {a.name: parse_value(a, values[a.name] if a.name in values else default_text(a))
              for a in ARGUMENTS}
     options_values = {a.dest: typed[a.name] for a in ARGUMENTS if a.dest}
-    scenario = scenario_from_options(options_values)
+    scenario = scenario_from_options(options_values, launch=True)
     if typed["realtime"] < 0:
         raise LaunchArgumentError(f"launch argument realtime:={values.get('realtime')!r}: "
                                   "expected a factor > 0, or 0 for lockstep")

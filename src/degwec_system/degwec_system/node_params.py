@@ -13,7 +13,6 @@ import math
 import re
 import sys
 
-from degwec_plant.forecasters import check_forecast_window
 from degwec_plant.params import default_params
 from degwec_plant.wave_spec import make_wave_source
 from degwec_system.ros_env import domain_id
@@ -320,6 +319,4 @@ def check_run(scenario: Scenario, options: RunOptions) -> None:
                          f"0..{scenario.n_steps - 1} of the scenario ({scenario.n_steps} "
                          "steps)")
     source = make_wave_source(scenario.wave, default_params())
-    check_forecast_window(source, scenario.t0, scenario.step_s,
-                          scenario.n_steps - 1 + int(round(scenario.horizon_s
-                                                           / scenario.step_s)))
+    scenario.check_covered(source, int(round(scenario.horizon_s / scenario.step_s)) - 1)

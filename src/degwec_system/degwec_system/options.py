@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from typing import Any, Mapping
 
 from degwec_estimator.estimator import ESTIMATORS, MODELS
@@ -26,7 +27,7 @@ from degwec_weight_ctrl.budget import SUPERVISORS, SupervisorConfig
 __all__ = ["Option", "SCENARIO_OPTIONS", "FORECAST_OPTIONS", "ESTIMATION_OPTIONS",
            "RUN_OPTIONS", "option_defaults", "scenario_from_options", "forecast_fields",
            "run_options_from", "DEFAULT_ADAPTIVE_INDEX", "parse_velocity_noise",
-           "parse_plant_params"]
+           "parse_plant_params", "FIELD_OPTIONS", "in_option_words"]
 
 #: The initial weight index of ``adaptive`` when no index is given (the paper's start, the
 #: supervisor's default).
@@ -179,6 +180,63 @@ RUN_OPTIONS = (
 _BY_NAME = {o.name: o for o in SCENARIO_OPTIONS + RUN_OPTIONS}
 
 
+#: The option of each :class:`~degwec_system.scenario.Scenario` and
+#: :class:`~degwec_plant.wave_spec.WaveSpec` field that an option sets (field -> option name),
+#: for the messages of :func:`in_option_words`.
+FIELD_OPTIONS = {
+    "duration_s": "duration", "horizon_s": "horizon", "step_s": "step", "t0": "t0",
+    "plant": "plant", "substeps": "substeps", "w2": "w2", "index": "index",
+    "damage_target": "damage_target", "target_time_s": "target_time",
+    "eval_every_s": "eval_every", "n_weights": "n_weights", "supervisor": "supervisor",
+    "estimator": "estimator", "estimator_model": "estimator_model",
+    "sensor_rate_hz": "sensor_rate", "angle_noise_deg": "angle_noise",
+    "velocity_noise_deg_s": "velocity_noise", "record": "wave_record", "column": "wave_column",
+    "seed": "seed", "scale": "wave_scale", "sea_schedule": "sea_schedule",
+    "forecast": "forecast", "forecast_error": "forecast_error",
+    "forecast_seed": "forecast_seed", "ar_order": "ar_order", "ar_window_s": "ar_window",
+    "ar_fit_interval_s": "ar_fit_interval", "ar_refit_interval_s": "ar_refit_interval",
+    "ar_ridge": "ar_ridge",
+}
+
+
+def in_option_words(message: str, launch: bool = False,
+                    options: Mapping[str, str] | None = None) -> str:
+    """``message`` (of a :class:`~degwec_plant.wave_spec.ScenarioError`, which names the
+    scenario's fields) in the words of the options a user typed: ``duration_s = 0.0``
+    becomes ``--duration 0.0`` (with ``launch``: ``duration:=0.0``), a field named in the
+    text (``step_s``) its option (``--step``; ``step``); a name without "_" (``seed``) only
+    as ``seed = ``, unless ``options`` names it.
+
+    ``options``: field -> option flag of a command whose options differ
+    (``{"duration_s": "--window"}``; a text that is no flag says what the field is, for a
+    command without its option).  A launch writes a flag ``--wave-column NAME`` as
+    ``wave_column:=NAME``.
+    """
+    flags = {field: "--" + name.replace("_", "-") for field, name in FIELD_OPTIONS.items()}
+    flags.update(options or {})
+
+    def spelled(field: str, assigned: bool) -> str:
+        flag = flags[field]
+        if not flag.startswith("--"):  # a command without that option: what it is
+            return flag + " " if assigned else flag
+        if not launch:
+            return flag + " " if assigned else flag
+        name = flag.removeprefix("--").replace("-", "_")
+        return name + ":=" if assigned else name
+
+    fields = "|".join(sorted(map(re.escape, flags), key=len, reverse=True))
+    # "field = value" for every field; a bare name only where it cannot be a plain word
+    text = re.sub(rf"(?<![\w-])({fields}) = ", lambda m: spelled(m.group(1), True), message)
+    bare = "|".join(re.escape(f) for f in sorted(flags, key=len, reverse=True)
+                    if "_" in f or f in (options or {}))
+    text = re.sub(rf"(?<![\w-])({bare})\b", lambda m: spelled(m.group(1), False), text)
+    if launch:
+        text = re.sub(r"--([a-z][a-z0-9-]*)(?: ([A-Z][A-Z_]*)\b)?",
+                      lambda m: m.group(1).replace("-", "_")
+                      + (f":={m.group(2)}" if m.group(2) else ""), text)
+    return text
+
+
 def option_defaults() -> dict[str, Any]:
     """Name -> default of every option of this module."""
     return {name: option.default for name, option in _BY_NAME.items()}
@@ -236,10 +294,17 @@ def parse_plant_params(items) -> tuple[tuple[str, float], ...]:
     return tuple(pairs)
 
 
-def scenario_from_options(values: Mapping[str, Any]) -> Scenario:
+def scenario_from_options(values: Mapping[str, Any], launch: bool = False) -> Scenario:
     """The scenario of option values by name (missing ones take their defaults; other names
-    are ignored); raises :class:`~degwec_plant.wave_spec.ScenarioError` naming the field."""
-    v = _values(values)
+    are ignored); raises :class:`~degwec_plant.wave_spec.ScenarioError` naming the option
+    (``--duration``; with ``launch`` the launch argument, ``duration:=``)."""
+    try:
+        return _scenario(_values(values))
+    except ScenarioError as exc:
+        raise ScenarioError(in_option_words(str(exc), launch)) from None
+
+
+def _scenario(v: Mapping[str, Any]) -> Scenario:
     index = v["index"]
     if v["adaptive"] and index == 0:
         index = DEFAULT_ADAPTIVE_INDEX
@@ -271,7 +336,7 @@ def run_options_from(values: Mapping[str, Any], **fields: Any) -> RunOptions:
     v = _values(values)
     realtime = v["realtime"]
     if realtime is not None and not (math.isfinite(realtime) and realtime > 0):
-        raise ValueError(f"--realtime = {realtime!r}: expected a factor > 0 "
+        raise ValueError(f"--realtime {realtime!r}: expected a factor > 0 "
                          "(without --realtime the run is in lockstep)")
     namespace = fields.get("namespace", _RUN.namespace)
     return RunOptions(realtime_factor=realtime or 0.0,

@@ -19,6 +19,8 @@ from degwec_estimator.estimator import (
     EstimatorConfig,
     EstimatorError,
 )
+from degwec_plant.excitation import OutOfRecordError
+from degwec_plant.forecasters import forecast_window_ok
 from degwec_plant.params import ModelParams
 from degwec_plant.sensors import SensorConfig, SensorError
 from degwec_plant.wave_spec import ScenarioError, WaveSpec
@@ -118,7 +120,7 @@ class Scenario:
             raise ScenarioError(f"estimator = {self.estimator!r}: expected one of "
                                 f"{', '.join(ESTIMATORS)}")
         if self.estimator_model not in MODELS:
-            raise ScenarioError(f"estimator model = {self.estimator_model!r}: expected one of "
+            raise ScenarioError(f"estimator_model = {self.estimator_model!r}: expected one of "
                                 f"{', '.join(MODELS)}")
         try:
             sensors = self.sensor_config
@@ -168,6 +170,33 @@ class Scenario:
             return params
         return params.replace(**{name: getattr(params, name) * factor
                                  for name, factor in self.plant_params})
+
+    def check_covered(self, source, ahead_steps: int) -> None:
+        """Raise :class:`~degwec_plant.excitation.OutOfRecordError` unless ``source`` covers
+        the run: from ``t0`` over the duration and ``ahead_steps`` steps beyond (what the
+        last forecast reads).  The message names t0, the duration and the horizon, what the
+        run needs and what the record covers, and the longest duration that fits."""
+        n = self.n_steps + int(ahead_steps)
+        if forecast_window_ok(source, self.t0, self.step_s, n):
+            return
+        t_start = float(getattr(source, "t_start", float("-inf")))
+        t_end = float(source.t_end)
+        beyond = int(ahead_steps) * self.step_s
+        what = f"the {self.duration_s:g} s duration" + (
+            f" and {beyond:g} s beyond for the last {self.horizon_s:g} s forecast"
+            if ahead_steps else "")
+        message = (f"the wave record covers [{t_start:g}, {t_end:g}] s, shorter than the run "
+                   f"needs: [{self.t0:g}, {self.t0 + n * self.step_s:g}] s from t0 = "
+                   f"{self.t0:g} s, {what}")
+        longest = math.floor((t_end - self.t0 - beyond) / self.step_s + 1e-9) * self.step_s
+        if self.t0 < t_start:
+            message += f": expected t0 >= {t_start:g} s"
+        elif longest >= self.step_s:
+            message += f": expected a duration of at most {longest:g} s"
+        else:
+            message += (f": expected a horizon shorter than the "
+                        f"{t_end - self.t0:g} s of record after t0")
+        raise OutOfRecordError(message)
 
     @property
     def n_steps(self) -> int:
