@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -23,6 +24,7 @@ from rclpy.parameter import Parameter
 from degwec_cli.main import main as degwec_main
 from degwec_plant.params import ParameterError, load_params
 from degwec_plant.wave_records import RecordFormatError, WaveRecord
+from degwec_system.options import FIELD_OPTIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS_YAML = ROOT / "src" / "degwec_plant" / "degwec_plant" / "data" / "degwec_params.yaml"
@@ -46,23 +48,36 @@ def _good_rows(n: int = 50) -> list[str]:
 
 
 BAD_OPTIONS = [
-    (["--duration", "-5"], "duration_s = -5.0"),
-    (["--horizon", "nan"], "horizon_s = nan"),
-    (["--step", "0"], "step_s = 0.0"),
-    (["--horizon", "10.3"], "horizon_s"),
-    (["--w2", "1.5"], "w2 = 1.5"),
-    (["--substeps", "0"], "substeps"),
+    (["--duration", "-5"], "--duration -5.0: expected a finite number > 0"),
+    (["--horizon", "nan"], "--horizon nan"),
+    (["--step", "0"], "--step 0.0"),
+    (["--horizon", "10.3"], "--horizon 10.3: expected a multiple of --step (0.5)"),
+    (["--step", "0.3", "--horizon", "9", "--duration", "6"],
+     "--eval-every 25.0: expected a multiple of --step (0.3)"),
+    (["--target-time", "-1"], "--target-time -1.0"),
+    (["--damage-target", "0"], "--damage-target 0.0"),
+    (["--wave-scale", "-1"], "--wave-scale -1.0: expected a finite number >= 0"),
+    (["--seed", "-1"], "--seed -1: expected an integer >= 0"),
+    (["--w2", "1.5"], "--w2 1.5"),
+    (["--substeps", "0"], "--substeps 0"),
     (["--wave-record", "/nonexistent/record.csv", "--wave-column", "d"], "does not exist"),
     (["--wave-record", str(EXCERPT)], "without a column"),
     (["--wave-record", str(EXCERPT), "--wave-column", "seed_99_Nm"], "seed_99_Nm"),
-    (["--adaptive", "--index", "99"], "index"),
-    (["--forecast", "noisy"], "forecast = 'noisy' with forecast_error = 0"),
+    (["--adaptive", "--index", "99"], "--index 99"),
+    (["--forecast", "noisy"], "--forecast 'noisy' with --forecast-error 0"),
     (["--forecast", "ar", "--forecast-error", "0.1"],
-     "forecast_error = 0.1 with forecast = 'ar': expected 0"),
-    (["--ar-order", "16"], "ar_order = 16 with forecast = 'perfect'"),
+     "--forecast-error 0.1 with --forecast 'ar': expected 0"),
+    (["--ar-order", "16"], "--ar-order 16 with --forecast 'perfect'"),
     (["--forecast", "ar", "--ar-window", "10"],
-     "ar_window_s = 10.0: expected >= 3 x ar_order x ar_fit_interval_s = 72 s"),
-    (["--forecast", "ar", "--ar-ridge", "0"], "ar_ridge = 0.0: expected a finite number > 0"),
+     "--ar-window 10.0: expected >= 72 s = 3 x --ar-order x --ar-fit-interval"),
+    (["--forecast", "ar", "--ar-ridge", "0"], "--ar-ridge 0.0: expected a finite number > 0"),
+    (["--estimator", "kf", "--plant", "nominal"], "--estimator 'kf' with --plant 'nominal'"),
+    (["--estimator", "kf", "--forecast", "ar", "--ar-fit-interval", "0.3"],
+     "--ar-fit-interval 0.3 with --estimator 'kf': expected a multiple of --step (0.5)"),
+    (["--wave-record", str(EXCERPT), "--wave-column", "seed_4_Nm", "--duration", "700"],
+     "the wave record covers [0, 680] s, shorter than the run needs: [0, 709.5] s from "
+     "t0 = 0 s, the 700 s duration and 9.5 s beyond for the last 10 s forecast: expected a "
+     "duration of at most 670.5 s"),
     (["--sea-schedule", "/nonexistent/sea.yaml"],
      "sea schedule /nonexistent/sea.yaml: no such file or directory"),
     (["--sea-schedule", str(SHIPPED_SEAS / "storm_3000s.yaml"), "--wave-record",
@@ -81,6 +96,10 @@ def test_bad_scenario_options_are_refused_naming_the_option(command, options, ex
     err = capsys.readouterr().err
     assert code == 2, err
     assert f"degwec {command}: error:" in err and expected in err, err
+    # one line, in the words of the options: no field names of the scenario
+    assert err.count("\n") == 1, err
+    assert not re.search(r"\b(" + "|".join(f for f in FIELD_OPTIONS if "_" in f) + r")\b",
+                         err), err
 
 
 def test_wrong_option_types_are_refused_by_the_parser(capsys):

@@ -71,8 +71,8 @@ def test_unknown_names_are_usage_errors_naming_the_value(tmp_path, capsys, argv,
 @pytest.mark.parametrize(("argv", "expected"), [
     (["--w2", "1.5"], "--w2 1.5"),
     (["--count", "0"], "--count 0"),
-    (["--duration", "7.5"], "duration_s = 7.5"),
-    (["--ar-order", "0", "--forecasts", "ar"], "order"),
+    (["--duration", "7.5"], "--duration 7.5: expected a multiple of --step"),
+    (["--ar-order", "0", "--forecasts", "ar"], "--ar-order 0"),
     (["--wave-columns", "seed_9_Nm"], "seed_9_Nm"),
 ])
 def test_bad_options_are_refused_in_one_line(tmp_path, capsys, argv, expected):

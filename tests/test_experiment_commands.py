@@ -14,6 +14,7 @@ import pytest
 from helpers import run_degwec
 
 from degwec_experiments import sweep
+from degwec_experiments.figure_style import format_duration
 from degwec_plant.params import default_params
 from degwec_plant.wave_spec import WaveSpec, make_wave_source
 from degwec_system.scenario import Scenario
@@ -95,6 +96,45 @@ def test_ocp_command_writes_csv_json_png(tmp_path, capsys):
     summary = json.loads((tmp_path / "ocp.json").read_text())
     assert summary["n_intervals"] == 20 and summary["success"]
     assert (tmp_path / "ocp.png").stat().st_size > 0
+    # the solve time with a unit that shows its digits (milliseconds here), never "0.00 s"
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.endswith(f", solve {format_duration(summary['solve_time_s'])}"), first
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["horizon-study", "--window", "10.3", "--horizons", "10"],
+     "--window 10.3: expected a multiple of --step (0.5)"),
+    (["horizon-study", "--window", "60", "--horizons", "10.3"],
+     "--horizons 10.3: expected a multiple of --step (0.5)"),
+    (["forecast-study", "--horizons", "7.3", "--duration", "10"],
+     "--horizons 7.3: expected a multiple of --step (0.5)"),
+    (["pareto", "--duration", "10.3"], "--duration 10.3: expected a multiple of --step (0.5)"),
+    (["pareto", "--step", "0.3", "--duration", "30", "--horizon", "9"],
+     "the supervisor's evaluation interval 25.0: expected a multiple of --step (0.3)"),
+    (["weight-study", "--eval-every", "3.3", "--duration", "10"],
+     "--eval-every 3.3: expected a multiple of --step (0.5)"),
+    (["weight-study", "--seeds", "-1", "--duration", "10"], "--seeds -1: expected an integer"),
+    (["forecast-study", "--ar-order", "0", "--duration", "10"], "--ar-order 0: expected an "
+     "integer >= 1"),
+    (["pareto", "--wave-record", RECORD, "--wave-columns", "seed_4_Nm", "--t0", "700",
+      "--duration", "10"], "the wave record ends at 680 s, before --t0 700 s plus the 60 s "
+     "horizon and one 0.5 s step: expected --t0 <= 619.5 s"),
+    (["ocp", "--step", "0"], "--step 0.0: expected a finite number > 0"),
+    (["ocp", "--window", "10.3"], "--window 10.3: expected a positive multiple of --step"),
+    (["ocp", "--wave-record", RECORD, "--wave-column", "seed_4_Nm", "--window", "700"],
+     "the wave record covers [0, 680] s, shorter than the window [0, 700] s: expected "
+     "t0 + window <= 680 s"),
+    (["bench", "--horizons", "7.3"], "--horizons 7.3: expected a positive multiple of --step"),
+    (["bench", "--duration", "10.3"], "--duration 10.3: expected a positive multiple of --step"),
+], ids=lambda v: " ".join(v[:3]) if isinstance(v, list) else None)
+def test_bad_values_are_refused_naming_the_option_typed(tmp_path, capsys, argv, expected):
+    out = [] if argv[0] == "bench" else ["--out", str(tmp_path / "o")]
+    assert run_degwec([*argv, *out]) == 2
+    err = capsys.readouterr().err
+    assert f"degwec {argv[0]}: error: {expected}" in err and err.count("\n") == 1, err
+    for internal in ("duration_s", "horizon_s", "step_s", "window_s", "eval_every_s"):
+        assert internal not in err, err
+    assert not (tmp_path / "o").exists()
 
 
 def test_commands_refuse_bad_input(tmp_path, capsys):

@@ -123,10 +123,12 @@ def test_adaptive_study_tracks_damage_at_t_bd(tmp_path):
 @pytest.mark.parametrize(("argv", "expected"), [
     (["--forecast-error", "-0.1"], "--forecast-error -0.1"),
     (["--horizons", "0,5"], "horizon 0.0"),
-    (["--w2", "1.5"], "w2 = 1.5"),
-    (["--ar-order", "0"], "order"),
-    (["--ar-window", "1"], "window_s = 1.0"),
-    (["--duration", "7.5"], "duration_s = 7.5"),
+    (["--w2", "1.5"], "--w2 1.5"),
+    (["--ar-order", "0"], "--ar-order 0"),
+    (["--ar-window", "1"], "--ar-window 1.0: expected >= 3 s = 3 x --ar-order x "
+                           "--ar-fit-interval"),
+    (["--duration", "7.5"], "--duration 7.5: expected a multiple of --step"),
+    (["--horizons", "2.5"], "--horizons 2.5: expected a multiple of --step"),
     (["--skill-from", "8"], "--skill-from 8.0"),
 ])
 def test_bad_options_are_refused_in_one_line(tmp_path, capsys, argv, expected):

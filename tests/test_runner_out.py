@@ -35,7 +35,7 @@ def test_a_realtime_factor_that_is_not_positive_is_refused_like_a_negative_one(
                      "--out", str(tmp_path / "run")])
     err = capsys.readouterr().err
     assert code == 2
-    assert f"--realtime = {float(factor)!r}: expected a factor > 0" in err
+    assert f"--realtime {float(factor)!r}: expected a factor > 0" in err
     assert not (tmp_path / "run").exists(), "nothing was started or written"
 
 
