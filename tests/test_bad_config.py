@@ -59,6 +59,7 @@ BAD_OPTIONS = [
     (["--wave-scale", "-1"], "--wave-scale -1.0: expected a finite number >= 0"),
     (["--seed", "-1"], "--seed -1: expected an integer >= 0"),
     (["--w2", "1.5"], "--w2 1.5"),
+    (["--n-weights", "1"], "--n-weights 1: expected an integer >= 2"),
     (["--substeps", "0"], "--substeps 0"),
     (["--wave-record", "/nonexistent/record.csv", "--wave-column", "d"], "does not exist"),
     (["--wave-record", str(EXCERPT)], "without a column"),
@@ -100,6 +101,19 @@ def test_bad_scenario_options_are_refused_naming_the_option(command, options, ex
     assert err.count("\n") == 1, err
     assert not re.search(r"\b(" + "|".join(f for f in FIELD_OPTIONS if "_" in f) + r")\b",
                          err), err
+
+
+@pytest.mark.parametrize("options, expected", [
+    (["--plan-timeout", "-1"], "plan timeout -1.0 s: expected a finite number > 0"),
+    (["--plan-timeout", "0"], "plan timeout 0.0 s: expected a finite number > 0"),
+])
+def test_bad_run_options_are_refused_before_a_node_starts(options, expected, capsys,
+                                                          tmp_path):
+    code = degwec_main(["run", "--quiet", "--duration", "5", "--out", str(tmp_path / "r"),
+                        *options])
+    err = capsys.readouterr().err
+    assert code == 2 and f"degwec run: error: {expected}" in err, err
+    assert not (tmp_path / "r").exists()
 
 
 def test_wrong_option_types_are_refused_by_the_parser(capsys):

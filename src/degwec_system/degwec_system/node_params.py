@@ -309,6 +309,9 @@ def check_run(scenario: Scenario, options: RunOptions) -> None:
             raise ValueError(f"topic prefix {options.topic_prefix!r}: expected the namespace "
                              f"{options.namespace!r} (every topic of the run, /clock too, "
                              "lives under it)")
+    timeout = options.plan_timeout_s
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise ValueError(f"plan timeout {timeout!r} s: expected a finite number > 0")
     delay = options.respawn_delay_s
     if not (math.isfinite(delay) and delay >= 0):
         raise ValueError(f"respawn delay {delay!r} s: expected a finite number >= 0")

@@ -100,6 +100,10 @@ class Scenario:
             raise ScenarioError(f"plant = {self.plant!r}: expected 'fine' or 'nominal'")
         if not (0.0 <= self.w2 <= 1.0):
             raise ScenarioError(f"w2 = {self.w2!r}: expected a number in [0, 1]")
+        if isinstance(self.n_weights, bool) or not isinstance(self.n_weights, int) \
+                or self.n_weights < 2:
+            raise ScenarioError(f"n_weights = {self.n_weights!r}: expected an integer >= 2 "
+                                "(the weight pairs from the energy's to the damage's end)")
         if not (0 <= self.index <= self.n_weights):
             raise ScenarioError(
                 f"index = {self.index!r}: expected 1..{self.n_weights} (or 0 to use --w2)")
