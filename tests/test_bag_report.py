@@ -255,7 +255,8 @@ def test_the_report_figures_keep_the_style_and_draw_theta_in_degrees(synthetic_b
     plt = pytest.importorskip("matplotlib.pyplot")
     bag, steps = synthetic_bag
     data = load_bag(bag)
-    for fig in (overview_figure(data), solve_time_figure(data)):
+    for fig in (overview_figure(data), solve_time_figure(data, title=run_title(
+            describe_run(data, bag=bag)))):
         try:
             assert style_faults(fig) == []
         finally:

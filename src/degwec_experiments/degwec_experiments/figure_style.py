@@ -5,7 +5,8 @@ from :func:`pyplot`, which selects the Agg backend (unless a backend was chosen 
 and puts :data:`STYLE` into matplotlib's rcParams.  The style sets the sizes of axis
 labels, tick labels, titles and legends in one place, with axis labels never smaller than
 tick labels, and switches off the axis offset ("1e-5+0.115" above a panel, where it runs
-into the panel above): the ticks show the values themselves.
+into the panel above) and, down to 1e-7, the multiplier: the ticks show the values
+themselves.
 
 Angles are drawn in degrees in every figure (:data:`DEG_PER_RAD` converts the model's
 radians).  :func:`wrap_title` breaks a figure title at its separators to the figure's width;
@@ -44,8 +45,10 @@ STYLE = {
     "legend.fontsize": 7.5,
     "legend.title_fontsize": 7.5,
     "figure.titlesize": 10.0,
-    # no "1e-5+0.115" offset above an axis: its ticks carry the digits instead
+    # no "1e-5+0.115" offset above an axis: its ticks carry the digits instead, and no
+    # "1e-6" multiplier there either down to ticks of 1e-7 (a small damage)
     "axes.formatter.useoffset": False,
+    "axes.formatter.limits": (-7, 7),
 }
 
 #: Degrees per radian: the figures draw angles (theta, delta) in degrees.
@@ -138,8 +141,9 @@ def format_duration(seconds: float) -> str:
 
 def style_faults(fig) -> list[str]:
     """What breaks the style in ``fig`` once drawn: an axis label smaller than the tick
-    labels of its axes, an axis offset or multiplier text ("1e-5+0.115") shown.  Empty when
-    the figure keeps the style."""
+    labels of its axes, an axis offset or multiplier text ("1e-5+0.115") shown, a figure
+    title that runs off the figure or over a panel.  Empty when the figure keeps the
+    style."""
     fig.canvas.draw()
     faults = []
     for n, ax in enumerate(fig.axes):
@@ -153,4 +157,13 @@ def style_faults(fig) -> list[str]:
             offset = axis.get_offset_text()
             if offset.get_visible() and offset.get_text():
                 faults.append(f"axes {n} {name}: offset text {offset.get_text()!r}")
+    renderer = fig.canvas.get_renderer()
+    for text in fig.texts:  # the title: inside the figure, over no panel
+        if not text.get_text():
+            continue
+        box = text.get_window_extent(renderer)
+        if box.x0 < 0 or box.x1 > fig.bbox.x1 or box.y1 > fig.bbox.y1:
+            faults.append(f"figure text {text.get_text()[:30]!r}... runs off the figure")
+        if any(box.overlaps(ax.get_window_extent(renderer)) for ax in fig.axes):
+            faults.append(f"figure text {text.get_text()[:30]!r}... overlaps a panel")
     return faults

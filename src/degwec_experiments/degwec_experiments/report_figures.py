@@ -186,8 +186,9 @@ def overview_figure(data: dict[str, TopicData],
     shown = {k: v for k, v in series.items() if k != "u_planned_kV2"} or series
     offset, time_label = _time_axis(shown)
     t_end = max(float(t[-1]) for t, _ in shown.values() if t.size)
+    # constrained: the title's lines get their room above the first panel
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
-                             figsize=(10, 1.9 * len(panels) + 1.2))
+                             figsize=(10, 1.9 * len(panels) + 1.2), layout="constrained")
     for ax, panel in zip(axes[:, 0], panels, strict=True):
         def line(key, label, scale=1.0, ax=ax, **style):
             t, v = series[key]
@@ -276,7 +277,6 @@ def overview_figure(data: dict[str, TopicData],
                       framealpha=0.9)
     axes[-1, 0].set_xlabel(time_label)
     suptitle(fig, title or run_title(info))
-    fig.tight_layout()
     return fig
 
 
@@ -311,7 +311,7 @@ def estimation_figure(data: dict[str, TopicData],
     offset, time_label = _time_axis({k: v for k, v in series.items()
                                      if k != "u_planned_kV2"})
     fig, axes = plt.subplots(2 * len(panels), 1, sharex=True, squeeze=False,
-                             figsize=(10, 2.6 * len(panels) + 1.0),
+                             figsize=(10, 2.6 * len(panels) + 1.0), layout="constrained",
                              gridspec_kw={"height_ratios": [2, 1] * len(panels)})
     for n, (true_key, est_key, std_key, label, unit, scale) in enumerate(panels):
         ax, err_ax = axes[2 * n, 0], axes[2 * n + 1, 0]
@@ -356,8 +356,7 @@ def estimation_figure(data: dict[str, TopicData],
         err_ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel(time_label)
     what = "estimated against true excitation and state"
-    suptitle(fig, f"{what}: {title or run_title(info)}")
-    fig.tight_layout()
+    suptitle(fig, f"{what}\n{title or run_title(info)}")
     return fig
 
 
@@ -373,7 +372,7 @@ def solve_time_figure(data: dict[str, TopicData],
     values = values[np.isfinite(values)]
     if not values.size:
         return None
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
     ax.hist(values, bins=min(50, max(5, values.size // 10)), color="tab:blue", alpha=0.8,
             label=f"{values.size} solves")
     median, p95 = float(np.median(values)), float(np.percentile(values, 95))
@@ -386,7 +385,6 @@ def solve_time_figure(data: dict[str, TopicData],
     if title:
         ax.set_title(wrap_title(title, fig, STYLE["axes.titlesize"]))
     ax.grid(True, alpha=0.3)
-    fig.tight_layout()
     return fig
 
 

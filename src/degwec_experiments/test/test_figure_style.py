@@ -118,6 +118,19 @@ def test_style_faults_finds_small_labels_and_offsets():
         plt.close(fig)
 
 
+@pytest.mark.parametrize("values", [0.115 + 1e-8 * np.arange(50), 3e-7 * np.arange(50),
+                                    2e6 + np.arange(50)])
+def test_no_axis_offset_or_multiplier_above_a_panel(values):
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 1, sharex=True)
+    try:
+        axes[1].plot(np.arange(50), values)
+        axes[1].set_ylabel("damage J2 [-]")
+        assert style_faults(fig) == []
+    finally:
+        plt.close(fig)
+
+
 def test_angles_are_drawn_in_degrees():
     plt = pyplot()
     gt = _ground_truth()
