@@ -114,6 +114,10 @@ def test_ocp_command_writes_csv_json_png(tmp_path, capsys):
     (["weight-study", "--eval-every", "3.3", "--duration", "10"],
      "--eval-every 3.3: expected a multiple of --step (0.5)"),
     (["weight-study", "--seeds", "-1", "--duration", "10"], "--seeds -1: expected an integer"),
+    (["weight-study", "--targets", "0", "--duration", "10"], "--targets 0.0: expected a "
+     "finite number > 0"),
+    (["forecast-study", "--adaptive", "--target", "0", "--duration", "10"],
+     "--target 0.0: expected a finite number > 0"),
     (["forecast-study", "--ar-order", "0", "--duration", "10"], "--ar-order 0: expected an "
      "integer >= 1"),
     (["pareto", "--wave-record", RECORD, "--wave-columns", "seed_4_Nm", "--t0", "700",

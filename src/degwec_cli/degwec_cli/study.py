@@ -79,16 +79,25 @@ class Study:
     def option_names(self, args: argparse.Namespace) -> dict[str, str]:
         """The option of a scenario field where the command's differs from ``degwec
         simulate``'s (:func:`~degwec_system.options.in_option_words`): the AR forecaster's
-        settings by their ``--ar-*`` options, several seeds or
+        settings by their ``--ar-*`` options, J_d by ``--targets``, several seeds or
         columns, a list of horizons, a window for the duration, what the supervisor's
         evaluation interval is for a command without that option."""
         names = {}
         if hasattr(args, "ar_order"):  # the AR forecaster's own names (ArConfig)
-            names.update(order="--ar-order", window_s="--ar-window",
-                         fit_interval_s="--ar-fit-interval",
-                         refit_interval_s="--ar-refit-interval", ridge="--ar-ridge")
+            for name, dest, what in (("order", "ar_order", "the AR order"),
+                                     ("window_s", "ar_window", "the AR fit window"),
+                                     ("fit_interval_s", "ar_fit_interval",
+                                      "the AR fit interval"),
+                                     ("refit_interval_s", "ar_refit_interval",
+                                      "the AR refit interval"),
+                                     ("ridge", "ar_ridge", "the AR ridge term")):
+                names[name] = "--" + dest.replace("_", "-") if hasattr(args, dest) else what
         if hasattr(args, "seeds"):
             names.update(seed="--seeds", column="--wave-columns")
+        for field, dest in (("damage_target", "targets"), ("damage_target", "target"),
+                            ("index", "initial_index"), ("supervisor", "supervisors")):
+            if hasattr(args, dest) and field not in names:
+                names[field] = "--" + dest.replace("_", "-")
         if hasattr(args, "horizons") and not hasattr(args, "horizon"):
             names["horizon_s"] = "--horizons"
         if hasattr(args, "window") and not hasattr(args, "duration"):

@@ -1,4 +1,5 @@
-"""Figures of the experiments (matplotlib, Agg backend, small PNGs).
+"""Figures of the experiments (matplotlib, Agg backend, small PNGs), in the one style of
+:mod:`degwec_experiments.figure_style` (font sizes, no axis offset, angles in degrees).
 
 Each figure has a builder that returns the matplotlib figure (``*_figure``, for notebooks and
 tests) and a ``plot_*`` that writes it as PNG and returns the path.  Titles name what was
