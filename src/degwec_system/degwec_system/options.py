@@ -217,9 +217,7 @@ def in_option_words(message: str, launch: bool = False,
 
     def spelled(field: str, assigned: bool) -> str:
         flag = flags[field]
-        if not flag.startswith("--"):  # a command without that option: what it is
-            return flag + " " if assigned else flag
-        if not launch:
+        if not launch or not flag.startswith("--"):  # not a flag: what the field is
             return flag + " " if assigned else flag
         name = flag.removeprefix("--").replace("-", "_")
         return name + ":=" if assigned else name
@@ -229,7 +227,9 @@ def in_option_words(message: str, launch: bool = False,
     text = re.sub(rf"(?<![\w-])({fields}) = ", lambda m: spelled(m.group(1), True), message)
     bare = "|".join(re.escape(f) for f in sorted(flags, key=len, reverse=True)
                     if "_" in f or f in (options or {}))
-    text = re.sub(rf"(?<![\w-])({bare})\b", lambda m: spelled(m.group(1), False), text)
+    # (not inside a file name: "/data/duration_s.csv" stays)
+    text = re.sub(rf"(?<![\w/.-])({bare})\b(?![/.-])", lambda m: spelled(m.group(1), False),
+                  text)
     if launch:
         text = re.sub(r"--([a-z][a-z0-9-]*)(?: ([A-Z][A-Z_]*)\b)?",
                       lambda m: m.group(1).replace("-", "_")

@@ -55,6 +55,11 @@ def test_field_names_become_the_options(message, cli, launch):
     assert in_option_words(message, launch=True) == launch
 
 
+def test_a_file_name_is_left_as_it_is():
+    message = "wave record '/data/duration_s.csv' given without a column: expected --wave-column"
+    assert in_option_words(message) == message
+
+
 def test_a_command_with_other_options_names_its_own():
     message = "duration_s = 10.3: expected a multiple of step_s (0.5)"
     assert in_option_words(message, options={"duration_s": "--window"}) == (
