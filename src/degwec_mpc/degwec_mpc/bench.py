@@ -32,7 +32,7 @@ import os
 import subprocess
 import sys
 import time
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -125,24 +125,29 @@ class BenchResult:
         return dataclasses.asdict(self)
 
 
-def make_controller(name: str, params: ModelParams, horizon_s: float, step_s: float):
-    """Controller of configuration ``name`` (``"baseline"`` or a key of CONFIGURATIONS)."""
+def make_controller(name: str, params: ModelParams, horizon_s: float, step_s: float,
+                    variants: Mapping[str, Mapping[str, Any]] | None = None):
+    """Controller of configuration ``name``: ``"baseline"``, a key of ``variants`` (overrides
+    of ``MpcConfig()``, e.g. from a benchmark script) or a key of CONFIGURATIONS."""
     if name == BASELINE:
         return BaselineController(params, MpcConfig(horizon_s=horizon_s, step_s=step_s))
-    if name not in CONFIGURATIONS:
+    known = {**CONFIGURATIONS, **(variants or {})}
+    if name not in known:
         raise ValueError(f"configuration {name!r}: expected {BASELINE!r} or one of "
-                         f"{sorted(CONFIGURATIONS)}")
-    config = MpcConfig(horizon_s=horizon_s, step_s=step_s, **CONFIGURATIONS[name])
+                         f"{sorted(known)}")
+    config = MpcConfig(horizon_s=horizon_s, step_s=step_s, **known[name])
     return MpcController(params, config)
 
 
 class _Loop:
     """One configuration's closed loop, advanced one step at a time."""
 
-    def __init__(self, name: str, scenario: BenchScenario, params: ModelParams) -> None:
+    def __init__(self, name: str, scenario: BenchScenario, params: ModelParams,
+                 variants: Mapping[str, Mapping[str, Any]] | None = None) -> None:
         self.name, self.scenario = name, scenario
         start = time.perf_counter()
-        self.mpc = make_controller(name, params, scenario.horizon_s, scenario.step_s)
+        self.mpc = make_controller(name, params, scenario.horizon_s, scenario.step_s,
+                                   variants)
         self.build_s = time.perf_counter() - start
         self.plant = PlantSimulator(params, scenario.step_s, scenario.excitation,
                                     mode="nominal")
@@ -177,9 +182,10 @@ class _Loop:
 
 
 def run_configuration(name: str, scenario: BenchScenario,
-                      params: ModelParams | None = None) -> BenchResult:
+                      params: ModelParams | None = None,
+                      variants: Mapping[str, Mapping[str, Any]] | None = None) -> BenchResult:
     """Run the closed loop of ``scenario`` with configuration ``name``."""
-    loop = _Loop(name, scenario, params or default_params())
+    loop = _Loop(name, scenario, params or default_params(), variants)
     for _ in range(loop.steps):
         loop.step()
     return loop.result()
@@ -196,8 +202,12 @@ def _failed(name: str, err: Exception) -> BenchResult:
 def run_benchmark(names: Sequence[str], scenario: BenchScenario,
                   params: ModelParams | None = None,
                   progress: Callable[[BenchResult], None] | None = None,
-                  interleave: bool = True) -> list[BenchResult]:
+                  interleave: bool = True,
+                  variants: Mapping[str, Mapping[str, Any]] | None = None) -> list[BenchResult]:
     """Run every configuration (the baseline first, if listed) and fill in the ratios.
+
+    ``variants`` names further configurations (overrides of ``MpcConfig()``) besides those of
+    CONFIGURATIONS.
 
     With ``interleave`` (default) all closed loops advance together, one step of each in
     turn, so that a change of the machine's load during the run (other processes) affects
@@ -205,10 +215,11 @@ def run_benchmark(names: Sequence[str], scenario: BenchScenario,
     other.
     """
     names = list(dict.fromkeys(names))
+    known = {**CONFIGURATIONS, **(variants or {})}
     for name in names:
-        if name != BASELINE and name not in CONFIGURATIONS:
+        if name != BASELINE and name not in known:
             raise ValueError(f"configuration {name!r}: expected {BASELINE!r} or one of "
-                             f"{sorted(CONFIGURATIONS)}")
+                             f"{sorted(known)}")
     if BASELINE in names:
         names.remove(BASELINE)
         names.insert(0, BASELINE)
@@ -218,7 +229,7 @@ def run_benchmark(names: Sequence[str], scenario: BenchScenario,
         loops = []
         for name in names:
             try:
-                loops.append(_Loop(name, scenario, params))
+                loops.append(_Loop(name, scenario, params, variants))
             except (RuntimeError, ValueError, OSError) as err:
                 results[name] = _failed(name, err)
         steps = loops[0].steps if loops else 0
@@ -237,7 +248,7 @@ def run_benchmark(names: Sequence[str], scenario: BenchScenario,
     else:
         for name in names:
             try:
-                results[name] = run_configuration(name, scenario, params)
+                results[name] = run_configuration(name, scenario, params, variants)
             except (RuntimeError, ValueError, OSError) as err:
                 results[name] = _failed(name, err)
             if progress:

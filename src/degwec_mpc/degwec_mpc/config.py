@@ -98,6 +98,8 @@ class MpcConfig:
     """IPOPT ``warm_start_mult_bound_push`` and the slack pushes."""
     compiler_flags: tuple[str, ...] = ("-O2",)
     """Flags for the C compiler of ``codegen`` ``"jit"``/``"cache"``."""
+    fatrop_options: tuple[tuple[str, Any], ...] = ()
+    """Further options handed to fatrop, as ``(name, value)`` pairs (fatrop only)."""
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "step_s", "tol", "max_cpu_time_s", "warm_start_mu_init",

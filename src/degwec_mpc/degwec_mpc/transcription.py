@@ -384,7 +384,8 @@ def solver_options(config: MpcConfig, lay: Layout, warm: bool) -> tuple[str, dic
             })
         return "ipopt", {"ipopt": ipopt, "print_time": False, "calc_lam_p": False}
     if config.solver == "fatrop":
-        fatrop = {"print_level": 0, "max_iter": int(config.max_iter), "tol": config.tol}
+        fatrop = {"print_level": 0, "max_iter": int(config.max_iter), "tol": config.tol,
+                  **dict(config.fatrop_options)}
         if warm:
             fatrop.update({"mu_init": config.warm_start_mu_init,
                            "bound_push": config.warm_start_bound_push})
