@@ -75,7 +75,7 @@ __all__ = [
 ]
 
 #: Bumped whenever the generated NLP changes in a way the cache key would not see.
-TRANSCRIPTION_VERSION = "6"
+TRANSCRIPTION_VERSION = "7"
 
 #: Name of the interval cost-increment function in a compiled NLP library.
 INCREMENT_FUNCTION = "mpc_increments"
@@ -311,16 +311,19 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
     grad_f = ca.vertcat(ca.vec(stage_grad_f(*margs)), term)
 
     # Constraint Jacobian: block diagonal stage blocks, identities, initial rows.
-    blocks = ca.horzsplit(stage_jac(*margs), list(range(0, n * nz + 1, nz)))
-    main = ca.horzcat(ca.diagcat(*blocks), ca.MX(n * nrow, nX))
     eye_rows, eye_cols = [], []
     for k in range(n):
         eye_rows.extend(k * nrow + np.arange(nX))
         eye_cols.extend(lay.X_idx[k + 1])
     identity = ca.DM(ca.Sparsity.triplet(n * nrow, lay.nw, eye_rows, eye_cols), 1.0)
-    stages = main + identity
     init = ca.DM(ca.Sparsity.triplet(nX, lay.nw, list(range(nX)), list(lay.X_idx[0])), 1.0)
-    jac_g = ca.vertcat(stages[:nrow, :], init, stages[nrow:, :])
+
+    def assemble_jac(stage_blocks, identity, init):
+        blocks = ca.horzsplit(stage_blocks, list(range(0, n * nz + 1, nz)))
+        stages = ca.horzcat(ca.diagcat(*blocks), ca.DM(n * nrow, nX)) + identity
+        return ca.vertcat(stages[:nrow, :], init, stages[nrow:, :])
+
+    jac_g = _gathered(assemble_jac, [stage_jac(*margs), identity, init])
 
     # Hessian of the Lagrangian and its gradient.
     lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", lay.ng)
@@ -328,17 +331,17 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
                                  for k in range(n)])
     lam_rows = ca.reshape(lg[stage_rows], nrow, n)
     grads, hessians = stage_hess(*margs, ca.repmat(lf, 1, n), lam_rows)
-    hblocks = ca.horzsplit(hessians, list(range(0, n * nz + 1, nz)))
-    hess = ca.diagcat(*hblocks, ca.MX(nX, nX))
-    lam_gap = lam_rows[:nX, :]
-    grad_gamma = ca.vertcat(ca.vec(grads), lf * term)
-    # +I parts of the gap rows and of the initial rows.
-    shift_cols = ca.DM(ca.Sparsity.triplet(lay.nw, n * nX, eye_cols,
-                                           list(range(n * nX))), 1.0)
-    init_cols = ca.DM(ca.Sparsity.triplet(lay.nw, nX, list(lay.X_idx[0]), list(range(nX))),
-                      1.0)
-    grad_gamma = grad_gamma + ca.mtimes(shift_cols, ca.vec(lam_gap)) \
-        + ca.mtimes(init_cols, lg[lay.init_rows])
+    hess = _gathered(lambda h: ca.diagcat(*ca.horzsplit(h, list(range(0, n * nz + 1, nz))),
+                                          ca.DM(nX, nX)), [hessians])
+    # +I parts of the gap rows and of the initial rows: the multipliers of X_1..X_N and X_0.
+    lam_gap = ca.vec(lam_rows[:nX, :])
+    lam_init = lg[lay.init_rows]
+    plus_identity = _gathered(
+        lambda gap, first: ca.DM(ca.Sparsity.triplet(lay.nw, n * nX, eye_cols,
+                                                     list(range(n * nX))), 1.0) @ gap
+        + ca.DM(ca.Sparsity.triplet(lay.nw, nX, list(lay.X_idx[0]), list(range(nX))), 1.0)
+        @ first, [lam_gap, lam_init])
+    grad_gamma = ca.vertcat(ca.vec(grads), lf * term) + plus_identity
 
     gamma = lf * f_val + ca.dot(lg, g_val)
     functions = [
@@ -362,6 +365,32 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
                         ["x", "p", "lam_f", "lam_g"], ["grad_gamma_x", "hess_gamma_x_x"]),
         ]
     return functions
+
+
+def _gathered(assemble, parts: list) -> ca.MX:
+    """``assemble(*parts)`` computed as one copy of the parts' nonzeros into its sparsity.
+
+    ``assemble`` may only rearrange nonzeros (splits, concatenations, sums of matrices that
+    do not overlap, products with permutation-like 0/1 matrices); it is called once on
+    matrices of the parts' sparsities holding the numbers of their nonzeros, which tells
+    where each nonzero of the result comes from.  The generated code is then a single
+    indexed copy instead of a chain of sparse operations (several times cheaper for the
+    Jacobian and the Hessian of the NLP).
+    """
+    sizes = [int(part.nnz()) for part in parts]
+    offsets = np.cumsum([0] + sizes)
+    coded = assemble(*[ca.DM(part.sparsity(), np.arange(o + 1, o + size + 1, dtype=float))
+                       for part, o, size in zip(parts, offsets, sizes)])
+    coded = ca.DM(coded)
+    index = np.asarray(coded.nonzeros(), dtype=float) - 1
+    if not np.array_equal(np.sort(index), np.arange(offsets[-1])):
+        raise ValueError("assemble must place every nonzero of the parts exactly once")
+    index = index.astype(int)
+    source = ca.vertcat(*[ca.sparsity_cast(ca.MX(part), ca.Sparsity.dense(size, 1))
+                          for part, size in zip(parts, sizes)])
+    if not np.array_equal(index, np.arange(offsets[-1])):
+        source = source[index.tolist()]
+    return ca.sparsity_cast(source, coded.sparsity())
 
 
 def solver_options(config: MpcConfig, lay: Layout, warm: bool) -> tuple[str, dict]:
