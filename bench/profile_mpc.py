@@ -74,13 +74,23 @@ class Recorder:
         self.rows: list[dict] = []
         self._inner = mpc._evaluate
         self._counts: dict[int, dict[str, float]] = {}
+        self._mpc = mpc
+        self._evaluate_s = 0.0
         mpc._evaluate = self
 
     def __call__(self, solver, inputs):
+        self._evaluate_s = 0.0
         start = time.perf_counter()
         result, stats = self._inner(solver, inputs)
         wall = time.perf_counter() - start
-        row = {"call": wall, "iter": stats.get("iter_count", 0)}
+        self._time_evaluations()
+        extra = time.perf_counter()
+        entry = self._mpc._buffers.get(id(solver))
+        if entry is not None:
+            entry[1].stats()  # once more, timed: what the call spent on it
+        extra = time.perf_counter() - extra
+        row = {"call": wall, "evaluate": self._evaluate_s, "stats": extra,
+               "iter": stats.get("iter_count", 0)}
         fatrop = stats.get("fatrop", {})
         for key in FATROP_PARTS + ("time_total",):
             row[key] = fatrop.get(key, 0.0)
@@ -91,6 +101,21 @@ class Recorder:
             before[name] = count
         self.rows.append(row)
         return result, stats
+
+    def _time_evaluations(self) -> None:
+        """Time the buffer's evaluation itself from the next call on (without ``stats()``)."""
+        for key, entry in list(self._mpc._buffers.items()):
+            solver, buffer, evaluate, slots_in, slots_out = entry
+            if getattr(evaluate, "timed", False):
+                continue
+
+            def timed(evaluate=evaluate):
+                start = time.perf_counter()
+                evaluate()
+                self._evaluate_s = time.perf_counter() - start
+
+            timed.timed = True
+            self._mpc._buffers[key] = (solver, buffer, timed, slots_in, slots_out)
 
 
 def closed_loop(mpc: MpcController, excitation, duration_s: float, weights):
@@ -125,16 +150,23 @@ def main(argv=None) -> int:
     mpc = MpcController(default_params(), config)
     rec = Recorder(mpc)
     times, fails, plant = closed_loop(mpc, record.excitation, args.duration, weights)
-    rows = rec.rows[1:]  # the first (cold) solve apart
-    steps = times[1:] * 1e3
+    rows = rec.rows[2:]  # the first (cold) solve and the first warm one apart
+    steps = times[2:] * 1e3
     call = np.array([r["call"] for r in rows]) * 1e3
+    evaluate = np.array([r["evaluate"] for r in rows]) * 1e3
+    stats_ms = np.array([r["stats"] for r in rows]) * 1e3
+    steps = steps - stats_ms  # the second, timed stats() call is not part of a step
     total = np.array([r["time_total"] for r in rows]) * 1e3
     parts = {k: np.array([r[k] for r in rows]) * 1e3 for k in FATROP_PARTS}
     rest = total - sum(parts.values())
     lines = [("whole solve() call", steps),
-             ("  Python around the solver call", steps - call),
-             ("  solver call (CasADi nlpsol + fatrop)", call),
-             ("    CasADi around fatrop (set-up, copies, solver create/destroy)", call - total),
+             ("  Python in solve() (inputs, parameters, warm start, results)", steps - call),
+             ("  Python around the buffer's evaluation (arguments, outputs)",
+              call - evaluate - stats_ms),
+             ("  the solver's stats() (its dict converted to Python)", stats_ms),
+             ("  the solver Function's evaluation (CasADi nlpsol + fatrop)", evaluate),
+             ("    CasADi around fatrop (set-up, copies, solver create/destroy)",
+              evaluate - total),
              ("    fatrop total", total)]
     labels = {"initialization_time": "initialisation (eq. multipliers)",
               "eval_obj_time": "objective", "eval_grad_time": "objective gradient",

@@ -117,6 +117,10 @@ class MpcController:
         self._inject_failures = 0
         self._busy: threading.Event | None = None  # set when a timed-out solve has ended
         self._state_magnitude = np.maximum(np.abs(params.initial_state), 1e-2)
+        # CasADi's fatrop interface starts a solve from the primal guess alone (its
+        # multipliers come from fatrop's own initialisation), so a dual guess is only
+        # shifted and handed over to IPOPT.
+        self._dual_guess = self.config.solver != "fatrop"
 
     # -- construction -------------------------------------------------------------------
     def cache_key(self) -> str:
@@ -206,6 +210,8 @@ class MpcController:
     def _warm_guess(self, x0: np.ndarray, u0: float) -> dict[str, np.ndarray]:
         prev = self._previous
         prev["z"][self._lay.X_idx[0]] = self._set_X0(x0, u0)
+        if not self._dual_guess:
+            return {"x0": prev["z"]}
         return {"x0": prev["z"], "lam_x0": prev["lam_x"], "lam_g0": prev["lam_g"]}
 
     def solve(self, x0, u0: float, forecast, weights) -> MpcSolution:
@@ -228,8 +234,8 @@ class MpcController:
         self._calls += 1
         x0, u0, forecast, w = check_solve_inputs(x0, u0, forecast, weights, self.n,
                                                  self.params.u_max)
-        if np.max(np.abs(forecast)) > MAX_ABS_EXCITATION_NM or \
-                np.max(np.abs(x0) / self._state_magnitude) > MAX_RELATIVE_STATE:
+        if np.abs(forecast).max() > MAX_ABS_EXCITATION_NM or \
+                (np.abs(x0) / self._state_magnitude).max() > MAX_RELATIVE_STATE:
             self.solves += 1
             self.failures += 1
             stats = {"return_status": "Input_Out_Of_Range", "iter_count": 0}
@@ -265,9 +271,10 @@ class MpcController:
         u = self._unpack_u(z)
         xi = functools.partial(self._unpack_xi, z.copy(), np.array(forecast, copy=True))
         lay = self._lay
-        prev = {"z": z[lay.shift_w],
-                "lam_x": np.asarray(result["lam_x"]).reshape(-1)[lay.shift_w],
-                "lam_g": np.asarray(result["lam_g"]).reshape(-1)[lay.shift_g]}
+        prev = {"z": z[lay.shift_w]}
+        if self._dual_guess:
+            prev["lam_x"] = np.asarray(result["lam_x"]).reshape(-1)[lay.shift_w]
+            prev["lam_g"] = np.asarray(result["lam_g"]).reshape(-1)[lay.shift_g]
         if lay.Y_idx is not None:
             # Integrators restart from zero each solve: remove the first interval's increment.
             prev["z"][lay.Y_idx] -= z[lay.Y_idx[1]][None, :]
@@ -344,7 +351,7 @@ class MpcController:
             success, status = False, "Injected_Failure"
         out = {"success": success, "return_status": status,
                "iter_count": int(stats.get("iter_count", 0))}
-        if success and not np.all(np.isfinite(np.asarray(result["x"]))):
+        if success and not np.isfinite(np.asarray(result["x"])).all():
             out["success"], out["return_status"] = False, "Non_Finite_Solution"
         return result, out
 
@@ -357,34 +364,40 @@ class MpcController:
 
         CasADi converts NumPy arguments of a normal call element by element, ~0.4 ms for
         the eight vectors of ~850 values and the four results of a solve; the buffer reads
-        and writes the arrays in place.  Anything that is not a CasADi Function (a test's
-        wrapper) is called normally.  An input not given is zero.
+        and writes arrays in place.  Each solver Function keeps its own input and output
+        arrays, registered with its buffer once: a call copies the inputs into them, and the
+        results it returns are those arrays (valid until the next call of the same solver).
+        Anything that is not a CasADi Function (a test's wrapper) is called normally.  An
+        input not given is zero.
         """
         if not isinstance(solver, ca.Function):
             return solver(**inputs), solver.stats()
         entry = self._buffers.get(id(solver))
         if entry is None:
             buffer, evaluate = solver.buffer()
-            slots_in = [(name, solver.index_in(name), solver.nnz_in(solver.index_in(name)))
-                        for name in self._SOLVER_INPUTS]
-            slots_out = [(name, solver.index_out(name), solver.nnz_out(solver.index_out(name)))
-                         for name in self._SOLVER_OUTPUTS]
-            entry = self._buffers[id(solver)] = (solver, buffer, evaluate, slots_in, slots_out)
-        _, buffer, evaluate, slots_in, slots_out = entry
-        keep = []  # the arrays must live until the call returns
-        for name, index, size in slots_in:
+            slots_in = []
+            for name in self._SOLVER_INPUTS:
+                index = solver.index_in(name)
+                arr = np.zeros(solver.nnz_in(index))
+                buffer.set_arg(index, memoryview(arr))
+                slots_in.append((name, arr))
+            outputs = {}
+            for name in self._SOLVER_OUTPUTS:
+                index = solver.index_out(name)
+                outputs[name] = np.empty(solver.nnz_out(index))
+                buffer.set_res(index, memoryview(outputs[name]))
+            entry = self._buffers[id(solver)] = (solver, buffer, evaluate, slots_in, outputs)
+        _, buffer, evaluate, slots_in, outputs = entry
+        for name, arr in slots_in:
             value = inputs.get(name)
-            arr = (np.zeros(size) if value is None
-                   else np.ascontiguousarray(value, dtype=float).reshape(-1))
-            if arr.size != size:
-                raise ValueError(f"solver input {name!r} has {arr.size} values: expected "
-                                 f"{size}")
-            keep.append(arr)
-            buffer.set_arg(index, memoryview(arr))
-        result = {}
-        for name, index, size in slots_out:
-            result[name] = np.empty(size)
-            buffer.set_res(index, memoryview(result[name]))
+            if value is None:
+                arr.fill(0.0)
+                continue
+            value = np.asarray(value, dtype=float).reshape(-1)
+            if value.size != arr.size:
+                raise ValueError(f"solver input {name!r} has {value.size} values: expected "
+                                 f"{arr.size}")
+            arr[:] = value
         try:
             evaluate()
         except SystemError as exc:
@@ -393,7 +406,7 @@ class MpcController:
             if isinstance(exc.__cause__, KeyboardInterrupt):
                 raise KeyboardInterrupt from None
             raise
-        return result, buffer.stats()
+        return outputs, buffer.stats()
 
     def _unpack_u(self, z: np.ndarray) -> np.ndarray:
         u = np.empty(self.n + 1)

@@ -73,10 +73,11 @@ def check_solve_inputs(x0, u0, forecast, weights, n: int, u_max: float):
     x0 = np.asarray(x0, dtype=float).reshape(-1)
     forecast = np.asarray(forecast, dtype=float).reshape(-1)
     w = np.asarray(weights, dtype=float).reshape(-1)
-    if x0.shape != (N_STATE,) or not np.all(np.isfinite(x0)):
+    # (array methods: a few microseconds less per check than the np.all/np.any functions)
+    if x0.shape != (N_STATE,) or not np.isfinite(x0).all():
         raise ValueError(f"x0 = {x0.tolist()!r}: expected {N_STATE} finite values")
-    if forecast.shape != (n + 1,) or not np.all(np.isfinite(forecast)):
+    if forecast.shape != (n + 1,) or not np.isfinite(forecast).all():
         raise ValueError(f"forecast has {forecast.size} samples: expected {n + 1} finite values")
-    if w.shape != (2,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+    if w.shape != (2,) or not np.isfinite(w).all() or (w < 0).any():
         raise ValueError(f"weights = {w.tolist()!r}: expected two finite values >= 0")
     return x0, float(min(max(float(u0), 0.0), u_max)), forecast, w
