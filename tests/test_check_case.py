@@ -3,7 +3,7 @@
 Seed 4 of the published wave records, horizon 60 s, step 0.5 s, w2 = 0.4, 600 s, nominal
 plant: J1 = -3.665672235652791 MJ and J2 = 0.024106406326763516 (tests/data/README.md).
 
-The default solver reaches them within 4.8e-7 (J1) and 2.1e-6 (J2) relative; the README
+The default solver reaches them within 7.3e-7 (J1) and 1.9e-6 (J2) relative; the README
 claims "J1 within 1e-6 and J2 within 1e-5", and this test asserts exactly that claim.
 """
 

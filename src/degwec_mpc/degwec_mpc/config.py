@@ -96,6 +96,13 @@ class MpcConfig:
     """IPOPT ``warm_start_bound_push``/``bound_frac`` (and fatrop ``bound_push``)."""
     warm_start_mult_bound_push: float = 1e-8
     """IPOPT ``warm_start_mult_bound_push`` and the slack pushes."""
+    warm_start_barrier_tol_factor: float = 1000.0
+    """fatrop ``barrier_tol_factor`` of a warm-started solve: a barrier problem counts as
+    solved, and the barrier parameter falls, once its error is below this factor times the
+    barrier parameter (fatrop's default is 10).  A warm start begins next to the solution,
+    so the barrier parameter can fall from ``warm_start_mu_init`` to its final value after
+    the first iterations (about 0.5 iterations less per step, same convergence tolerance;
+    docs/performance.md)."""
     compiler_flags: tuple[str, ...] = ("-O2",)
     """Flags for the C compiler of ``codegen`` ``"jit"``/``"cache"``."""
     fatrop_options: tuple[tuple[str, Any], ...] = ()
@@ -103,7 +110,8 @@ class MpcConfig:
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "step_s", "tol", "max_cpu_time_s", "warm_start_mu_init",
-                     "warm_start_bound_push", "warm_start_mult_bound_push"):
+                     "warm_start_bound_push", "warm_start_mult_bound_push",
+                     "warm_start_barrier_tol_factor"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
@@ -128,6 +136,10 @@ class MpcConfig:
             raise ValueError(
                 "damage_form = 'slack' with cost_form = 'integrators': the slack reformulation "
                 "needs cost_form = 'stage' (the damage is then a stage cost)")
+        if not all(isinstance(o, tuple) and len(o) == 2 and isinstance(o[0], str)
+                   for o in self.fatrop_options):
+            raise ValueError(f"fatrop_options = {self.fatrop_options!r}: expected (name, value) "
+                             "pairs")
         if self.hessian != "exact" and self.solver != "ipopt":
             raise ValueError(f"hessian = {self.hessian!r}: only IPOPT supports 'limited-memory'")
 

@@ -413,11 +413,12 @@ def solver_options(config: MpcConfig, lay: Layout, warm: bool) -> tuple[str, dic
             })
         return "ipopt", {"ipopt": ipopt, "print_time": False, "calc_lam_p": False}
     if config.solver == "fatrop":
-        fatrop = {"print_level": 0, "max_iter": int(config.max_iter), "tol": config.tol,
-                  **dict(config.fatrop_options)}
+        fatrop = {"print_level": 0, "max_iter": int(config.max_iter), "tol": config.tol}
         if warm:
             fatrop.update({"mu_init": config.warm_start_mu_init,
-                           "bound_push": config.warm_start_bound_push})
+                           "bound_push": config.warm_start_bound_push,
+                           "barrier_tol_factor": config.warm_start_barrier_tol_factor})
+        fatrop.update(dict(config.fatrop_options))
         return "fatrop", {"fatrop": fatrop, "structure_detection": "auto",
                           "equality": [bool(e) for e in lay.equality], "print_time": False,
                           "calc_lam_p": False}
