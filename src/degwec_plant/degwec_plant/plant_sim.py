@@ -83,6 +83,7 @@ class PlantSimulator:
             self._step = fine_step_function(params, self.step_s, self.substeps,
                                             samples=int(samples))
             self._offsets = np.arange(2 * self.substeps + 1) * (self.step_s / (2 * self.substeps))
+        self._bind_step()
         x0 = params.initial_state if x0 is None else np.asarray(x0, dtype=float)
         if x0.shape != (N_STATE,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"x0 = {np.asarray(x0).tolist()!r}: expected {N_STATE} finite values")
@@ -92,6 +93,28 @@ class PlantSimulator:
         self._storage0 = float(storage(params, x0, 0.0))
         self.steps = 0
         self._prepared: tuple[float, np.ndarray] | None = None
+
+    def _bind_step(self) -> None:
+        """The step Function's arguments and results as arrays registered with its buffer.
+
+        A normal call converts its NumPy arguments element by element (~0.3 ms a step, as
+        much as the integration); the buffer evaluates the same Function on these arrays in
+        place, with the same numbers.
+        """
+        step = self._step
+        self._args = [np.zeros(step.nnz_in(i)) for i in range(step.n_in())]
+        self._results = [np.zeros(step.nnz_out(i)) for i in range(step.n_out())]
+        self._buffer, self._evaluate = step.buffer()
+        for i, arr in enumerate(self._args):
+            self._buffer.set_arg(i, memoryview(arr))
+        for i, arr in enumerate(self._results):
+            self._buffer.set_res(i, memoryview(arr))
+
+    def _call_step(self, *args) -> list[np.ndarray]:
+        for arr, value in zip(self._args, args, strict=True):
+            arr[:] = value
+        self._evaluate()
+        return self._results
 
     @property
     def x(self) -> np.ndarray:
@@ -139,13 +162,14 @@ class PlantSimulator:
         self.prepare()
         d = self._prepared[1]
         if self.mode == "nominal":
-            nxt = self._step(self.xi, self.u, u1, d[0], d[1])
+            nxt = self._call_step(self.xi, self.u, u1, d[0], d[1])[0]
         elif self._samples:
-            nxt, taken = self._step(self.xi, self.u, u1, d)
-            self.samples = np.asarray(taken, dtype=float).reshape(N_EXTENDED, self._samples)
+            nxt, taken = self._call_step(self.xi, self.u, u1, d)
+            # column-major (N_EXTENDED x samples), as the Function's DM result was read
+            self.samples = taken.reshape(self._samples, N_EXTENDED).T.copy()
         else:
-            nxt = self._step(self.xi, self.u, u1, d)
-        self.xi = np.asarray(nxt, dtype=float).reshape(N_EXTENDED)
+            nxt = self._call_step(self.xi, self.u, u1, d)[0]
+        self.xi = nxt.copy()
         self.u = u1
         self.steps += 1
         self.t = self.t + self.step_s
