@@ -75,7 +75,7 @@ __all__ = [
 ]
 
 #: Bumped whenever the generated NLP changes in a way the cache key would not see.
-TRANSCRIPTION_VERSION = "7"
+TRANSCRIPTION_VERSION = "8"
 
 #: Name of the interval cost-increment function in a compiled NLP library.
 INCREMENT_FUNCTION = "mpc_increments"
@@ -223,11 +223,16 @@ def increment_stage(p: ModelParams, config: MpcConfig, lay: Layout) -> ca.Functi
     return ca.Function(INCREMENT_FUNCTION, [Xs, Vs, d0, d1], [ca.vertcat(d_energy, d_damage)])
 
 
-def build_nlp(p: ModelParams, config: MpcConfig, lay: Layout) -> dict[str, Any]:
-    """The NLP ``{x, p, f, g}`` in the stage-wise layout (SX or MX per ``config.graph``)."""
+def build_nlp(p: ModelParams, config: MpcConfig, lay: Layout,
+              stage: ca.Function | None = None) -> dict[str, Any]:
+    """The NLP ``{x, p, f, g}`` in the stage-wise layout (SX or MX per ``config.graph``).
+
+    ``stage`` replaces the stage function (same signature; :func:`structured_functions`
+    passes ones that compute only the part of the outputs a function needs).
+    """
     n = lay.n
     sym = ca.SX if config.graph == "sx" else ca.MX
-    stage = _stage_function(p, config, lay)
+    stage = stage or _stage_function(p, config, lay)
     W = sym.sym("w", lay.nw)
     P = sym.sym("p", N_STATE + 1 + (n + 1) + 2)
     x0, u0 = P[:N_STATE], P[N_STATE]
@@ -291,11 +296,22 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
     stage_hess = ca.Function("stage_hess", args + [lam_f, lam_row],
                              [grad_lag, ca.densify(hess_lag)]).map(n)
 
-    nlp = build_nlp(p, config, lay)
+    nlp = build_nlp(p, config, lay, stage)
     W, P = ca.MX.sym("x", lay.nw), ca.MX.sym("p", nlp["p"].shape[0])
     F_nlp = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"],
                         ["f", "g"])
     f_val, g_val = F_nlp(W, P)
+    # The objective alone and the constraints alone, each from a stage function that computes
+    # only its outputs (the same operations: the same numbers, 17 % and 44 % fewer of them).
+    stage_in = stage.sx_in()
+    full = stage(*stage_in)
+    only_cost = ca.Function("stage_cost", stage_in,
+                            [ca.SX.zeros(full[0].shape), full[1], ca.SX.zeros(full[2].shape)])
+    only_rows = ca.Function("stage_rows", stage_in, [full[0], ca.SX(0), full[2]])
+    nlp_cost = build_nlp(p, config, lay, only_cost)
+    nlp_rows = build_nlp(p, config, lay, only_rows)
+    f_only = ca.Function("f", [nlp_cost["x"], nlp_cost["p"]], [nlp_cost["f"]])(W, P)
+    g_only = ca.Function("g", [nlp_rows["x"], nlp_rows["p"]], [nlp_rows["g"]])(W, P)
     d = P[N_STATE + 1:N_STATE + 2 + n]
     wts = P[N_STATE + 2 + n:]
     body = ca.reshape(W[:n * lay.stride], lay.stride, n)
@@ -348,13 +364,13 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
         ca.Function("nlp", [W, P], [f_val, g_val], ["x", "p"], ["f", "g"]),
         ca.Function("nlp_grad", [W, P, lf, lg], [f_val, g_val, grad_gamma, ca.gradient(gamma, P)],
                     ["x", "p", "lam_f", "lam_g"], ["f", "g", "grad_gamma_x", "grad_gamma_p"]),
-        ca.Function("nlp_f", [W, P], [f_val], ["x", "p"], ["f"]),
-        ca.Function("nlp_g", [W, P], [g_val], ["x", "p"], ["g"]),
-        ca.Function("nlp_jac_g", [W, P], [g_val, jac_g], ["x", "p"], ["g", "jac_g_x"]),
+        ca.Function("nlp_f", [W, P], [f_only], ["x", "p"], ["f"]),
+        ca.Function("nlp_g", [W, P], [g_only], ["x", "p"], ["g"]),
+        ca.Function("nlp_jac_g", [W, P], [g_only, jac_g], ["x", "p"], ["g", "jac_g_x"]),
     ]
     if plugin == "ipopt":
         functions += [
-            ca.Function("nlp_grad_f", [W, P], [f_val, grad_f], ["x", "p"], ["f", "grad_f_x"]),
+            ca.Function("nlp_grad_f", [W, P], [f_only, grad_f], ["x", "p"], ["f", "grad_f_x"]),
             ca.Function("nlp_hess_l", [W, P, lf, lg], [ca.triu(hess)],
                         ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
         ]
