@@ -2,7 +2,8 @@
 """Solver settings against the default, interleaved step by step, on several seas and rounds.
 
     bench/bench_levers.py --variant tol6:tol=1e-6
-    bench/bench_levers.py --variant o3:compiler_flags=-O3 --variant native:compiler_flags=-O3,-march=native
+    bench/bench_levers.py --variant o3:compiler_flags=-O3 \
+        --variant native:compiler_flags=-O3,-march=native
     bench/bench_levers.py --seas seed_4_Nm --rounds 3 --variant 'mu:warm_start_mu_init=1e-5'
     bench/bench_levers.py --variant 'noref:fatrop_options=linsol_it_ref:false'
 
@@ -22,7 +23,6 @@ import sys
 from pathlib import Path
 
 import _env  # noqa: F401  (says how to get into the project's environment)
-
 from profile_mpc import parse_value
 
 from degwec_mpc.bench import BenchScenario, run_benchmark

@@ -27,7 +27,6 @@ import time
 from pathlib import Path
 
 import _env  # noqa: F401  (says how to get into the project's environment)
-
 import numpy as np
 
 from degwec_mpc.config import MpcConfig

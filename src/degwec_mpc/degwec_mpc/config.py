@@ -101,8 +101,8 @@ class MpcConfig:
     solved, and the barrier parameter falls, once its error is below this factor times the
     barrier parameter (fatrop's default is 10).  A warm start begins next to the solution,
     so the barrier parameter can fall from ``warm_start_mu_init`` to its final value after
-    the first iterations (about 0.5 iterations less per step, same convergence tolerance;
-    docs/performance.md)."""
+    the first iterations; the convergence tolerance ``tol`` is the same (measurements:
+    docs/tuning_log.md)."""
     compiler_flags: tuple[str, ...] = ("-O2",)
     """Flags for the C compiler of ``codegen`` ``"jit"``/``"cache"``."""
     fatrop_options: tuple[tuple[str, Any], ...] = ()

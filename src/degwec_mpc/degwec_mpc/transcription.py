@@ -302,7 +302,7 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
                         ["f", "g"])
     f_val, g_val = F_nlp(W, P)
     # The objective alone and the constraints alone, each from a stage function that computes
-    # only its outputs (the same operations: the same numbers, 17 % and 44 % fewer of them).
+    # only its outputs (a subset of the same operations: the same numbers, fewer operations).
     stage_in = stage.sx_in()
     full = stage(*stage_in)
     only_cost = ca.Function("stage_cost", stage_in,
@@ -390,20 +390,19 @@ def _gathered(assemble, parts: list) -> ca.MX:
     do not overlap, products with permutation-like 0/1 matrices); it is called once on
     matrices of the parts' sparsities holding the numbers of their nonzeros, which tells
     where each nonzero of the result comes from.  The generated code is then a single
-    indexed copy instead of a chain of sparse operations (several times cheaper for the
-    Jacobian and the Hessian of the NLP).
+    indexed copy instead of a chain of sparse operations (projections, sums, slices).
     """
     sizes = [int(part.nnz()) for part in parts]
     offsets = np.cumsum([0] + sizes)
     coded = assemble(*[ca.DM(part.sparsity(), np.arange(o + 1, o + size + 1, dtype=float))
-                       for part, o, size in zip(parts, offsets, sizes)])
+                       for part, o, size in zip(parts, offsets[:-1], sizes, strict=True)])
     coded = ca.DM(coded)
     index = np.asarray(coded.nonzeros(), dtype=float) - 1
     if not np.array_equal(np.sort(index), np.arange(offsets[-1])):
         raise ValueError("assemble must place every nonzero of the parts exactly once")
     index = index.astype(int)
     source = ca.vertcat(*[ca.sparsity_cast(ca.MX(part), ca.Sparsity.dense(size, 1))
-                          for part, size in zip(parts, sizes)])
+                          for part, size in zip(parts, sizes, strict=True)])
     if not np.array_equal(index, np.arange(offsets[-1])):
         source = source[index.tolist()]
     return ca.sparsity_cast(source, coded.sparsity())

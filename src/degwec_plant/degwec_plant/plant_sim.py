@@ -97,8 +97,8 @@ class PlantSimulator:
     def _bind_step(self) -> None:
         """The step Function's arguments and results as arrays registered with its buffer.
 
-        A normal call converts its NumPy arguments element by element (~0.3 ms a step, as
-        much as the integration); the buffer evaluates the same Function on these arrays in
+        A normal call converts its NumPy arguments element by element (as long as the
+        integration itself takes); the buffer evaluates the same Function on these arrays in
         place, with the same numbers.
         """
         step = self._step
