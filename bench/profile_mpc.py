@@ -5,6 +5,7 @@
     bench/profile_mpc.py --wave-column seed_1_Nm --duration 300
     bench/profile_mpc.py --set tol=1e-6 --set compiler_flags=-O3,-march=native
     bench/profile_mpc.py --python                         # also cProfile the Python side
+    bench/profile_mpc.py --functions                      # also time each NLP function alone
 
 One offline closed loop (nominal plant, fixed weights) with one configuration (``MpcConfig``
 with the ``--set`` overrides).  Every step records the wall time of the whole
@@ -14,19 +15,22 @@ the search direction's factorisation and solve, the rest: line search, filter, u
 and CasADi's count of each NLP function's calls.  The table gives the median and the mean
 per step of each part.  ``--python`` runs the loop once more under cProfile and lists the
 Python functions of the step by their own time (cProfile slows Python down, so compare
-these among themselves only).
+these among themselves only).  ``--functions`` times each NLP function of the compiled
+library alone, through its buffer at fixed random arguments (best of five batches).
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import math
 import pstats
 import sys
 import time
 from pathlib import Path
 
 import _env  # noqa: F401  (says how to get into the project's environment)
+import casadi as ca
 import numpy as np
 
 from degwec_mpc.config import MpcConfig
@@ -117,6 +121,27 @@ class Recorder:
             self._mpc._buffers[key] = (solver, buffer, timed, slots_in, slots_out)
 
 
+def time_function(function: ca.Function, calls: int = 2000) -> float:
+    """Best wall time of one call [us] of ``function`` through its buffer, random arguments."""
+    buffer, evaluate = function.buffer()
+    rng = np.random.default_rng(0)
+    keep = []
+    for i in range(function.n_in()):
+        keep.append(rng.random(function.nnz_in(i)))
+        buffer.set_arg(i, memoryview(keep[-1]))
+    for i in range(function.n_out()):
+        keep.append(np.empty(function.nnz_out(i)))
+        buffer.set_res(i, memoryview(keep[-1]))
+    evaluate()
+    best = math.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        for _ in range(calls // 5):
+            evaluate()
+        best = min(best, (time.perf_counter() - start) / (calls // 5))
+    return best * 1e6
+
+
 def closed_loop(mpc: MpcController, excitation, duration_s: float, weights):
     plant = PlantSimulator(mpc.params, mpc.config.step_s, excitation, mode="nominal")
     offsets = mpc.config.step_s * np.arange(mpc.n + 1)
@@ -142,6 +167,8 @@ def main(argv=None) -> int:
                              "compiler_flags=-O3,-march=native (repeatable)")
     parser.add_argument("--python", action="store_true",
                         help="also profile the Python side with cProfile (a second loop)")
+    parser.add_argument("--functions", action="store_true",
+                        help="also time each NLP function of the compiled library alone")
     args = parser.parse_args(argv)
     config = config_from(args.set)
     record = WaveRecord.from_csv(args.wave_record, args.wave_column)
@@ -190,6 +217,10 @@ def main(argv=None) -> int:
     counts = ", ".join(f"{name} {np.mean([r[f'n_{name}'] for r in rows]):.2f}"
                        for name in NLP_FUNCTIONS)
     print(f"NLP function calls per step (mean): {counts}")
+    if args.functions and mpc.library_path:
+        timed = ", ".join(f"{name} {time_function(ca.external(name, mpc.library_path)):.1f}"
+                          for name in NLP_FUNCTIONS)
+        print(f"one call of each NLP function alone [us]: {timed}")
     if args.python:
         mpc2 = MpcController(default_params(), config)
         profiler = cProfile.Profile()
