@@ -394,12 +394,14 @@ def _gathered(assemble, parts: list) -> ca.MX:
     """
     sizes = [int(part.nnz()) for part in parts]
     offsets = np.cumsum([0] + sizes)
-    coded = assemble(*[ca.DM(part.sparsity(), np.arange(o + 1, o + size + 1, dtype=float))
+    base = float(2 ** 30)  # far from any constant the assembly might add by mistake
+    coded = assemble(*[ca.DM(part.sparsity(), base + np.arange(o, o + size, dtype=float))
                        for part, o, size in zip(parts, offsets[:-1], sizes, strict=True)])
     coded = ca.DM(coded)
-    index = np.asarray(coded.nonzeros(), dtype=float) - 1
+    index = np.asarray(coded.nonzeros(), dtype=float) - base
     if not np.array_equal(np.sort(index), np.arange(offsets[-1])):
-        raise ValueError("assemble must place every nonzero of the parts exactly once")
+        raise ValueError("assemble must place every nonzero of the parts exactly once (and "
+                         "nothing else)")
     index = index.astype(int)
     source = ca.vertcat(*[ca.sparsity_cast(ca.MX(part), ca.Sparsity.dense(size, 1))
                           for part, size in zip(parts, sizes, strict=True)])

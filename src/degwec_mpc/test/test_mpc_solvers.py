@@ -278,6 +278,28 @@ def test_structured_derivatives_match_casadi(params):
                     np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-9 * (1 + np.abs(a).max()))
 
 
+def test_gathered_assembly_is_the_sparse_assembly():
+    import casadi as ca
+
+    a, b = ca.MX.sym("a", ca.Sparsity.lower(3)), ca.MX.sym("b", 2)
+    ones = ca.DM(ca.Sparsity.triplet(4, 3, [3], [2]), 1.0)  # fills the hole of row 3
+
+    def assemble(a, b, ones):
+        return ca.vertcat(a[1:, :], a[0, :], ca.horzcat(b.T, ca.DM(1, 1))) + ones
+
+    direct = ca.Function("direct", [a, b], [assemble(a, b, ones)])
+    gathered = ca.Function("gathered", [a, b], [transcription._gathered(assemble,
+                                                                        [a, b, ones])])
+    values = (ca.DM(ca.Sparsity.lower(3), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]), [7.0, 8.0])
+    want, got = direct(*values), gathered(*values)
+    assert want.sparsity() == got.sparsity()
+    np.testing.assert_array_equal(np.asarray(want.nonzeros()), np.asarray(got.nonzeros()))
+    with pytest.raises(ValueError, match="exactly once"):  # a sum of overlapping entries
+        transcription._gathered(lambda a, b: a + a, [a, b])
+    with pytest.raises(ValueError, match="exactly once"):  # a constant that is not a part
+        transcription._gathered(lambda a, b: assemble(a, b, ones), [a, b])
+
+
 def test_config_rejects_bad_values():
     with pytest.raises(ValueError, match="solver"):
         MpcConfig(solver="snopt")
