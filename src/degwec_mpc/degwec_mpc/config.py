@@ -64,7 +64,8 @@ class MpcConfig:
     tol: float = 1e-8
     """Convergence tolerance."""
     warm_start: bool = True
-    """Shift the previous primal/dual solution and use the solver's warm-start options."""
+    """Shift the previous solution (primal; for IPOPT also the multipliers) and use the
+    solver's warm-start options."""
     retry_cold: bool = True
     """After a failed warm-started solve, retry once from a cold start."""
     solver: str = "fatrop"

@@ -6,8 +6,9 @@ Public API
 MpcController(params, config)
     Builds the NLP once per configuration (from the compiled-library cache of
     :mod:`degwec_mpc.codegen` by default); :meth:`MpcController.solve` updates only the
-    parameters (x0, u0, forecast, weights) and the warm start (shifted previous primal and
-    dual solution) and returns an :class:`~degwec_mpc.solution.MpcSolution`.
+    parameters (x0, u0, forecast, weights) and the warm start (the shifted previous primal
+    solution, and for IPOPT its multipliers) and returns an
+    :class:`~degwec_mpc.solution.MpcSolution`.
 TIME_LIMIT_STATUS, BUSY_STATUS
     Statuses of a solve stopped by ``MpcConfig.time_limit_s`` and of a call made while such a
     solve still runs in the background.
