@@ -64,7 +64,8 @@ class MpcConfig:
     tol: float = 1e-8
     """Convergence tolerance."""
     warm_start: bool = True
-    """Shift the previous primal/dual solution and use the solver's warm-start options."""
+    """Shift the previous solution (primal; for IPOPT also the multipliers) and use the
+    solver's warm-start options."""
     retry_cold: bool = True
     """After a failed warm-started solve, retry once from a cold start."""
     solver: str = "fatrop"
@@ -96,12 +97,22 @@ class MpcConfig:
     """IPOPT ``warm_start_bound_push``/``bound_frac`` (and fatrop ``bound_push``)."""
     warm_start_mult_bound_push: float = 1e-8
     """IPOPT ``warm_start_mult_bound_push`` and the slack pushes."""
+    warm_start_barrier_tol_factor: float = 1000.0
+    """fatrop ``barrier_tol_factor`` of a warm-started solve: a barrier problem counts as
+    solved, and the barrier parameter falls, once its error is below this factor times the
+    barrier parameter (fatrop's default is 10).  A warm start begins next to the solution,
+    so the barrier parameter can fall from ``warm_start_mu_init`` to its final value after
+    the first iterations; the convergence tolerance ``tol`` is the same (measurements:
+    docs/tuning_log.md)."""
     compiler_flags: tuple[str, ...] = ("-O2",)
     """Flags for the C compiler of ``codegen`` ``"jit"``/``"cache"``."""
+    fatrop_options: tuple[tuple[str, Any], ...] = ()
+    """Further options handed to fatrop, as ``(name, value)`` pairs (fatrop only)."""
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "step_s", "tol", "max_cpu_time_s", "warm_start_mu_init",
-                     "warm_start_bound_push", "warm_start_mult_bound_push"):
+                     "warm_start_bound_push", "warm_start_mult_bound_push",
+                     "warm_start_barrier_tol_factor"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
@@ -126,6 +137,10 @@ class MpcConfig:
             raise ValueError(
                 "damage_form = 'slack' with cost_form = 'integrators': the slack reformulation "
                 "needs cost_form = 'stage' (the damage is then a stage cost)")
+        if not all(isinstance(o, tuple) and len(o) == 2 and isinstance(o[0], str)
+                   for o in self.fatrop_options):
+            raise ValueError(f"fatrop_options = {self.fatrop_options!r}: expected (name, value) "
+                             "pairs")
         if self.hessian != "exact" and self.solver != "ipopt":
             raise ValueError(f"hessian = {self.hessian!r}: only IPOPT supports 'limited-memory'")
 

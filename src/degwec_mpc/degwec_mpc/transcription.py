@@ -75,7 +75,7 @@ __all__ = [
 ]
 
 #: Bumped whenever the generated NLP changes in a way the cache key would not see.
-TRANSCRIPTION_VERSION = "6"
+TRANSCRIPTION_VERSION = "8"
 
 #: Name of the interval cost-increment function in a compiled NLP library.
 INCREMENT_FUNCTION = "mpc_increments"
@@ -223,11 +223,16 @@ def increment_stage(p: ModelParams, config: MpcConfig, lay: Layout) -> ca.Functi
     return ca.Function(INCREMENT_FUNCTION, [Xs, Vs, d0, d1], [ca.vertcat(d_energy, d_damage)])
 
 
-def build_nlp(p: ModelParams, config: MpcConfig, lay: Layout) -> dict[str, Any]:
-    """The NLP ``{x, p, f, g}`` in the stage-wise layout (SX or MX per ``config.graph``)."""
+def build_nlp(p: ModelParams, config: MpcConfig, lay: Layout,
+              stage: ca.Function | None = None) -> dict[str, Any]:
+    """The NLP ``{x, p, f, g}`` in the stage-wise layout (SX or MX per ``config.graph``).
+
+    ``stage`` replaces the stage function (same signature; :func:`structured_functions`
+    passes ones that compute only the part of the outputs a function needs).
+    """
     n = lay.n
     sym = ca.SX if config.graph == "sx" else ca.MX
-    stage = _stage_function(p, config, lay)
+    stage = stage or _stage_function(p, config, lay)
     W = sym.sym("w", lay.nw)
     P = sym.sym("p", N_STATE + 1 + (n + 1) + 2)
     x0, u0 = P[:N_STATE], P[N_STATE]
@@ -291,11 +296,22 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
     stage_hess = ca.Function("stage_hess", args + [lam_f, lam_row],
                              [grad_lag, ca.densify(hess_lag)]).map(n)
 
-    nlp = build_nlp(p, config, lay)
+    nlp = build_nlp(p, config, lay, stage)
     W, P = ca.MX.sym("x", lay.nw), ca.MX.sym("p", nlp["p"].shape[0])
     F_nlp = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"],
                         ["f", "g"])
     f_val, g_val = F_nlp(W, P)
+    # The objective alone and the constraints alone, each from a stage function that computes
+    # only its outputs (a subset of the same operations: the same numbers, fewer operations).
+    stage_in = stage.sx_in()
+    full = stage(*stage_in)
+    only_cost = ca.Function("stage_cost", stage_in,
+                            [ca.SX.zeros(full[0].shape), full[1], ca.SX.zeros(full[2].shape)])
+    only_rows = ca.Function("stage_rows", stage_in, [full[0], ca.SX(0), full[2]])
+    nlp_cost = build_nlp(p, config, lay, only_cost)
+    nlp_rows = build_nlp(p, config, lay, only_rows)
+    f_only = ca.Function("f", [nlp_cost["x"], nlp_cost["p"]], [nlp_cost["f"]])(W, P)
+    g_only = ca.Function("g", [nlp_rows["x"], nlp_rows["p"]], [nlp_rows["g"]])(W, P)
     d = P[N_STATE + 1:N_STATE + 2 + n]
     wts = P[N_STATE + 2 + n:]
     body = ca.reshape(W[:n * lay.stride], lay.stride, n)
@@ -311,16 +327,19 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
     grad_f = ca.vertcat(ca.vec(stage_grad_f(*margs)), term)
 
     # Constraint Jacobian: block diagonal stage blocks, identities, initial rows.
-    blocks = ca.horzsplit(stage_jac(*margs), list(range(0, n * nz + 1, nz)))
-    main = ca.horzcat(ca.diagcat(*blocks), ca.MX(n * nrow, nX))
     eye_rows, eye_cols = [], []
     for k in range(n):
         eye_rows.extend(k * nrow + np.arange(nX))
         eye_cols.extend(lay.X_idx[k + 1])
     identity = ca.DM(ca.Sparsity.triplet(n * nrow, lay.nw, eye_rows, eye_cols), 1.0)
-    stages = main + identity
     init = ca.DM(ca.Sparsity.triplet(nX, lay.nw, list(range(nX)), list(lay.X_idx[0])), 1.0)
-    jac_g = ca.vertcat(stages[:nrow, :], init, stages[nrow:, :])
+
+    def assemble_jac(stage_blocks, identity, init):
+        blocks = ca.horzsplit(stage_blocks, list(range(0, n * nz + 1, nz)))
+        stages = ca.horzcat(ca.diagcat(*blocks), ca.DM(n * nrow, nX)) + identity
+        return ca.vertcat(stages[:nrow, :], init, stages[nrow:, :])
+
+    jac_g = _gathered(assemble_jac, [stage_jac(*margs), identity, init])
 
     # Hessian of the Lagrangian and its gradient.
     lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", lay.ng)
@@ -328,30 +347,30 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
                                  for k in range(n)])
     lam_rows = ca.reshape(lg[stage_rows], nrow, n)
     grads, hessians = stage_hess(*margs, ca.repmat(lf, 1, n), lam_rows)
-    hblocks = ca.horzsplit(hessians, list(range(0, n * nz + 1, nz)))
-    hess = ca.diagcat(*hblocks, ca.MX(nX, nX))
-    lam_gap = lam_rows[:nX, :]
-    grad_gamma = ca.vertcat(ca.vec(grads), lf * term)
-    # +I parts of the gap rows and of the initial rows.
-    shift_cols = ca.DM(ca.Sparsity.triplet(lay.nw, n * nX, eye_cols,
-                                           list(range(n * nX))), 1.0)
-    init_cols = ca.DM(ca.Sparsity.triplet(lay.nw, nX, list(lay.X_idx[0]), list(range(nX))),
-                      1.0)
-    grad_gamma = grad_gamma + ca.mtimes(shift_cols, ca.vec(lam_gap)) \
-        + ca.mtimes(init_cols, lg[lay.init_rows])
+    hess = _gathered(lambda h: ca.diagcat(*ca.horzsplit(h, list(range(0, n * nz + 1, nz))),
+                                          ca.DM(nX, nX)), [hessians])
+    # +I parts of the gap rows and of the initial rows: the multipliers of X_1..X_N and X_0.
+    lam_gap = ca.vec(lam_rows[:nX, :])
+    lam_init = lg[lay.init_rows]
+    plus_identity = _gathered(
+        lambda gap, first: ca.DM(ca.Sparsity.triplet(lay.nw, n * nX, eye_cols,
+                                                     list(range(n * nX))), 1.0) @ gap
+        + ca.DM(ca.Sparsity.triplet(lay.nw, nX, list(lay.X_idx[0]), list(range(nX))), 1.0)
+        @ first, [lam_gap, lam_init])
+    grad_gamma = ca.vertcat(ca.vec(grads), lf * term) + plus_identity
 
     gamma = lf * f_val + ca.dot(lg, g_val)
     functions = [
         ca.Function("nlp", [W, P], [f_val, g_val], ["x", "p"], ["f", "g"]),
         ca.Function("nlp_grad", [W, P, lf, lg], [f_val, g_val, grad_gamma, ca.gradient(gamma, P)],
                     ["x", "p", "lam_f", "lam_g"], ["f", "g", "grad_gamma_x", "grad_gamma_p"]),
-        ca.Function("nlp_f", [W, P], [f_val], ["x", "p"], ["f"]),
-        ca.Function("nlp_g", [W, P], [g_val], ["x", "p"], ["g"]),
-        ca.Function("nlp_jac_g", [W, P], [g_val, jac_g], ["x", "p"], ["g", "jac_g_x"]),
+        ca.Function("nlp_f", [W, P], [f_only], ["x", "p"], ["f"]),
+        ca.Function("nlp_g", [W, P], [g_only], ["x", "p"], ["g"]),
+        ca.Function("nlp_jac_g", [W, P], [g_only, jac_g], ["x", "p"], ["g", "jac_g_x"]),
     ]
     if plugin == "ipopt":
         functions += [
-            ca.Function("nlp_grad_f", [W, P], [f_val, grad_f], ["x", "p"], ["f", "grad_f_x"]),
+            ca.Function("nlp_grad_f", [W, P], [f_only, grad_f], ["x", "p"], ["f", "grad_f_x"]),
             ca.Function("nlp_hess_l", [W, P, lf, lg], [ca.triu(hess)],
                         ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
         ]
@@ -362,6 +381,33 @@ def structured_functions(p: ModelParams, config: MpcConfig, lay: Layout,
                         ["x", "p", "lam_f", "lam_g"], ["grad_gamma_x", "hess_gamma_x_x"]),
         ]
     return functions
+
+
+def _gathered(assemble, parts: list) -> ca.MX:
+    """``assemble(*parts)`` computed as one copy of the parts' nonzeros into its sparsity.
+
+    ``assemble`` may only rearrange nonzeros (splits, concatenations, sums of matrices that
+    do not overlap, products with permutation-like 0/1 matrices); it is called once on
+    matrices of the parts' sparsities holding the numbers of their nonzeros, which tells
+    where each nonzero of the result comes from.  The generated code is then a single
+    indexed copy instead of a chain of sparse operations (projections, sums, slices).
+    """
+    sizes = [int(part.nnz()) for part in parts]
+    offsets = np.cumsum([0] + sizes)
+    base = float(2 ** 30)  # far from any constant the assembly might add by mistake
+    coded = assemble(*[ca.DM(part.sparsity(), base + np.arange(o, o + size, dtype=float))
+                       for part, o, size in zip(parts, offsets[:-1], sizes, strict=True)])
+    coded = ca.DM(coded)
+    index = np.asarray(coded.nonzeros(), dtype=float) - base
+    if not np.array_equal(np.sort(index), np.arange(offsets[-1])):
+        raise ValueError("assemble must place every nonzero of the parts exactly once (and "
+                         "nothing else)")
+    index = index.astype(int)
+    source = ca.vertcat(*[ca.sparsity_cast(ca.MX(part), ca.Sparsity.dense(size, 1))
+                          for part, size in zip(parts, sizes, strict=True)])
+    if not np.array_equal(index, np.arange(offsets[-1])):
+        source = source[index.tolist()]
+    return ca.sparsity_cast(source, coded.sparsity())
 
 
 def solver_options(config: MpcConfig, lay: Layout, warm: bool) -> tuple[str, dict]:
@@ -387,7 +433,9 @@ def solver_options(config: MpcConfig, lay: Layout, warm: bool) -> tuple[str, dic
         fatrop = {"print_level": 0, "max_iter": int(config.max_iter), "tol": config.tol}
         if warm:
             fatrop.update({"mu_init": config.warm_start_mu_init,
-                           "bound_push": config.warm_start_bound_push})
+                           "bound_push": config.warm_start_bound_push,
+                           "barrier_tol_factor": config.warm_start_barrier_tol_factor})
+        fatrop.update(dict(config.fatrop_options))
         return "fatrop", {"fatrop": fatrop, "structure_detection": "auto",
                           "equality": [bool(e) for e in lay.equality], "print_time": False,
                           "calc_lam_p": False}
