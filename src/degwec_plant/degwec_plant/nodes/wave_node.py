@@ -247,15 +247,19 @@ class WaveNode(Node):
 
     def _answer(self, k: int) -> None:
         """Forecast (and the one ahead), excitation and status of instant k."""
-        # A repeated state (the plant resends when no plan came) gets its forecast again, and
-        # so does a new reader (e.g. a restarted MPC that missed the early forecast).
+        # A repeated state (the plant resends when no plan came, or to a new reader) gets its
+        # forecast again, and so does a new reader (e.g. a restarted MPC that missed the early
+        # forecast); the one ahead too, which such a reader has not had either.  The reader
+        # count alone cannot tell: a killed MPC's subscription may leave the graph between
+        # two looks just as its successor's joins.
         readers = self._pub_forecast.get_subscription_count()
         new_reader = readers > self._readers
         self._readers = readers
-        if k not in self._sent or k == self._last_k or new_reader:
+        again = k == self._last_k or new_reader
+        if k not in self._sent or again:
             if not self._publish_forecast(k, ahead=False):
                 return
-        if self._ahead and k + 1 not in self._sent:
+        if self._ahead and (k + 1 not in self._sent or again):
             self._publish_forecast(k + 1, ahead=True)
         if not self.context.ok():
             return
