@@ -51,7 +51,7 @@ from degwec_estimator.excitation_models import (
     random_walk,
 )
 from degwec_estimator.kalman import FlapKalmanFilter, from_triangle, period_kernel, triangle
-from degwec_plant.compiled import compiled
+from degwec_plant.compiled import BoundFunction, compiled
 from degwec_plant.params import N_STATE, ModelParams
 from degwec_plant.sea_schedule import sea_state_of, spectrum_parameters
 from degwec_plant.seas import BretschneiderConfig, BretschneiderSea
@@ -218,12 +218,7 @@ class StateEstimator:
         self._in[6][:, :] = self.filter.noise_diagonal[:, None]
         self._out = [np.zeros((n, m), order="F"), np.zeros((ntri, m), order="F"),
                      *(np.zeros((1, m), order="F") for _ in range(4))]
-        buffer, self._evaluate = self._kernel.buffer()
-        for i, array in enumerate(self._in):
-            buffer.set_arg(i, memoryview(array.reshape(-1, order="F")))
-        for i, array in enumerate(self._out):
-            buffer.set_res(i, memoryview(array.reshape(-1, order="F")))
-        self._buffer = buffer  # the memoryviews above stay valid while it lives
+        self._evaluate = BoundFunction(self._kernel, self._in, self._out)
         # where the diagonal and the excitation's covariance sit in the triangle (by columns)
         rows, cols = np.triu_indices(n)
         order = np.lexsort((rows, cols))

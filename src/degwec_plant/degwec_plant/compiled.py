@@ -12,6 +12,9 @@ compiled(function, prefix, flags=("-O2",))
     The function as an ``external`` of a shared library in the cache, compiled first if the
     library of its generated source is not there; the function itself (CasADi's virtual
     machine, same results to rounding) without a compiler.
+BoundFunction(function, inputs=None, outputs=None)
+    ``function`` evaluated in place on arrays registered with its buffer once (no conversion
+    of the arguments per call).
 """
 
 from __future__ import annotations
@@ -26,8 +29,9 @@ import warnings
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
-__all__ = ["cache_dir", "find_compiler", "compiled"]
+__all__ = ["cache_dir", "find_compiler", "compiled", "BoundFunction"]
 
 _LOCK = threading.Lock()
 
@@ -85,3 +89,29 @@ def compiled(function: ca.Function, prefix: str,
                 finally:
                     partial.unlink(missing_ok=True)
     return ca.external(function.name(), str(lib))
+
+
+class BoundFunction:
+    """``function`` evaluated in place on arrays registered with its buffer once: calling it
+    computes :attr:`outputs` from the present values of :attr:`inputs`, with the numbers of
+    a normal call (which converts its NumPy arguments element by element, as long as a small
+    kernel's evaluation takes).
+
+    ``inputs``/``outputs``: one array per argument/result, of its number of nonzeros in
+    column-major order (a Fortran-ordered matrix, or a vector); default zero vectors.  They
+    stay registered while this object lives: write into them, never rebind them.
+    """
+
+    def __init__(self, function: ca.Function, inputs=None, outputs=None) -> None:
+        self.inputs = inputs if inputs is not None else [
+            np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = outputs if outputs is not None else [
+            np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        self._buffer, self._evaluate = function.buffer()
+        for i, array in enumerate(self.inputs):
+            self._buffer.set_arg(i, memoryview(array.reshape(-1, order="F")))
+        for i, array in enumerate(self.outputs):
+            self._buffer.set_res(i, memoryview(array.reshape(-1, order="F")))
+
+    def __call__(self) -> None:
+        self._evaluate()

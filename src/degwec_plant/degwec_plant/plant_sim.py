@@ -23,6 +23,7 @@ from typing import Callable
 
 import numpy as np
 
+from degwec_plant.compiled import BoundFunction
 from degwec_plant.model import N_EXTENDED, discrete_step_function, fine_step_function, storage
 from degwec_plant.params import N_STATE, ModelParams
 
@@ -83,7 +84,8 @@ class PlantSimulator:
             self._step = fine_step_function(params, self.step_s, self.substeps,
                                             samples=int(samples))
             self._offsets = np.arange(2 * self.substeps + 1) * (self.step_s / (2 * self.substeps))
-        self._bind_step()
+        # evaluated through its buffer: the same numbers, without a call's conversions
+        self._bound = BoundFunction(self._step)
         x0 = params.initial_state if x0 is None else np.asarray(x0, dtype=float)
         if x0.shape != (N_STATE,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"x0 = {np.asarray(x0).tolist()!r}: expected {N_STATE} finite values")
@@ -94,27 +96,12 @@ class PlantSimulator:
         self.steps = 0
         self._prepared: tuple[float, np.ndarray] | None = None
 
-    def _bind_step(self) -> None:
-        """The step Function's arguments and results as arrays registered with its buffer.
-
-        A normal call converts its NumPy arguments element by element (as long as the
-        integration itself takes); the buffer evaluates the same Function on these arrays in
-        place, with the same numbers.
-        """
-        step = self._step
-        self._args = [np.zeros(step.nnz_in(i)) for i in range(step.n_in())]
-        self._results = [np.zeros(step.nnz_out(i)) for i in range(step.n_out())]
-        self._buffer, self._evaluate = step.buffer()
-        for i, arr in enumerate(self._args):
-            self._buffer.set_arg(i, memoryview(arr))
-        for i, arr in enumerate(self._results):
-            self._buffer.set_res(i, memoryview(arr))
-
     def _call_step(self, *args) -> list[np.ndarray]:
-        for arr, value in zip(self._args, args, strict=True):
+        bound = self._bound
+        for arr, value in zip(bound.inputs, args, strict=True):
             arr[:] = value
-        self._evaluate()
-        return self._results
+        bound()
+        return bound.outputs
 
     @property
     def x(self) -> np.ndarray:
