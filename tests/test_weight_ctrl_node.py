@@ -438,21 +438,22 @@ def test_fixed_index_logs_the_weights_of_that_index(harness, monkeypatch):
 
 
 def test_a_reader_that_matches_late_gets_every_recent_weights_message(ros_context, executor):
-    """A restarted supervisor publishes the weights of the instant it first sees and those of
-    the next one at once; a recorder that matches it only then gets both (with depth 1 it got
-    only the second, and the recording lacked the first)."""
+    """A restarted supervisor publishes from the instant it first sees on, whether or not the
+    recorder has discovered it yet; a recorder that matches it 100 steps later still gets
+    every message (with depth 1 it got only the last, with depth 20 a recorder that matched
+    1.2 s late in a 10x real-time run had lost 14 instants)."""
     node = rclpy.create_node(f"weights_late_{os.getpid()}", context=ros_context)
     executor.add_node(node)
     name = f"/weights_late_{os.getpid()}/{TOPIC_WEIGHTS}"
     publisher = node.create_publisher(JointState, name, WEIGHTS)
-    for k in (16, 17):
-        publisher.publish(named_values_bytes(k * 500_000_000, WEIGHT_JOINT_NAMES, [0.6, 0.4]))
+    stamps = [k * 500_000_000 for k in range(16, 216)]  # 100 steps, two messages a step
+    for stamp in stamps:
+        publisher.publish(named_values_bytes(stamp, WEIGHT_JOINT_NAMES, [0.6, 0.4]))
     got = []
     # as a recorder subscribes to a transient-local topic: transient local, a deep history
     recorder_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                               reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
     node.create_subscription(JointState, name, got.append, recorder_qos)
-    assert spin_until(executor, lambda: len(got) == 2, 30.0), len(got)
-    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got] == \
-        [16 * 500_000_000, 17 * 500_000_000]
+    assert spin_until(executor, lambda: len(got) == len(stamps), 30.0), len(got)
+    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got] == stamps

@@ -183,15 +183,18 @@ LATCHED = QoSProfile(
 with depth 1, so that a late joiner gets the current value and only that."""
 
 WEIGHTS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=20,
+    history=HistoryPolicy.KEEP_LAST, depth=1000,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""``weight_ctrl/weights``: reliable, transient local, keep last 20.  Each message holds the
-weights of one instant (its stamp), and the supervisor publishes up to two per step (those
-of k and, when they cannot change, those of k + 1 ahead).  A late joiner (a recorder, the
-MPC) gets the current weights, and a restarted supervisor's first messages reach the
-readers that match it after they were sent: with depth 1 a reader that matched after the
-second message had lost the first (the recording lacked it).  The MPC keeps the newest
-stamp and ignores older ones."""
+"""``weight_ctrl/weights``: reliable, transient local, keep last 1000 (as ``/rosout``).
+Each message holds the weights of one instant (its stamp), and the supervisor publishes up
+to two per step (those of k and, when they cannot change, those of k + 1 ahead).  A late
+joiner (a recorder, the MPC) gets the current weights, and a restarted supervisor's first
+messages reach the readers that match it after they were sent.  The depth bounds how late
+that match may come: discovery of a restarted process can take seconds on a loaded host,
+and in real time at 10x a recorder that matched 1.2 s late with a depth of 20 had lost 14
+instants.  1000 messages are 500 steps (25 s of a run at 10x); the writer keeps them
+whatever the readers ask for, about 0.1 MB.  The MPC keeps the newest stamp and ignores
+older ones."""
 
 CLOCK = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
