@@ -75,7 +75,8 @@ def test_layout_is_json_with_the_system_topics_and_its_scripts():
     for code in scripts.values():
         inputs = re.search(r"inputs = \[([^\]]*)\]", code).group(1)
         assert all(t.strip().strip('"').startswith("/degwec/") for t in inputs.split(","))
-    assert "/degwec/plant/state.position[0]" in paths
+    # θ is drawn in degrees, as in every figure of the project
+    assert "/degwec/plant/state.position[0].@degrees" in paths
     assert "/degwec/mpc/plan.points[0].positions[0]" in paths
     assert "/degwec/estimator/state.position[6]" in paths
     assert "U_DAMAGE_KV2 = 484" in scripts["degwec_limits"]
