@@ -52,7 +52,7 @@ BAD_OPTIONS = [
     (["--horizon", "nan"], "--horizon nan"),
     (["--step", "0"], "--step 0.0"),
     (["--horizon", "10.3"], "--horizon 10.3: expected a multiple of --step (0.5)"),
-    (["--step", "0.3", "--horizon", "9", "--duration", "6"],
+    (["--step", "0.3", "--horizon", "9", "--duration", "6", "--adaptive"],
      "--eval-every 25.0: expected a multiple of --step (0.3)"),
     (["--target-time", "-1"], "--target-time -1.0"),
     (["--damage-target", "0"], "--damage-target 0.0"),
@@ -64,7 +64,9 @@ BAD_OPTIONS = [
     (["--wave-record", "/nonexistent/record.csv", "--wave-column", "d"], "does not exist"),
     (["--wave-record", str(EXCERPT)], "without a column"),
     (["--wave-record", str(EXCERPT), "--wave-column", "seed_99_Nm"], "seed_99_Nm"),
-    (["--adaptive", "--index", "99"], "--index 99"),
+    (["--adaptive", "--index", "99"],
+     "--index 99: expected 1..15 (the start of the adaptive weights)"),
+    (["--index", "99"], "--index 99: expected 1..15 (or 0 for the fixed weights (1 - w2, w2))"),
     (["--forecast", "noisy"], "--forecast 'noisy' with --forecast-error 0"),
     (["--forecast", "ar", "--forecast-error", "0.1"],
      "--forecast-error 0.1 with --forecast 'ar': expected 0"),
@@ -104,8 +106,14 @@ def test_bad_scenario_options_are_refused_naming_the_option(command, options, ex
 
 
 @pytest.mark.parametrize("options, expected", [
-    (["--plan-timeout", "-1"], "plan timeout -1.0 s: expected a finite number > 0"),
-    (["--plan-timeout", "0"], "plan timeout 0.0 s: expected a finite number > 0"),
+    (["--plan-timeout", "-1"], "--plan-timeout -1.0: expected a finite number of seconds > 0"),
+    (["--plan-timeout", "0"], "--plan-timeout 0.0: expected a finite number of seconds > 0"),
+    (["--respawn-delay", "-1"],
+     "--respawn-delay -1.0: expected a finite number of seconds >= 0"),
+    (["--max-restarts", "-2"], "--max-restarts -2: expected an integer >= 0"),
+    (["--pause-at-step", "10"], "--pause-at-step 10: expected a step 0..9 of the scenario"),
+    (["--solve-time-limit", "20"], "--solve-time-limit 20.0: expected less than the plan "
+     "timeout (--plan-timeout 10.0)"),
 ])
 def test_bad_run_options_are_refused_before_a_node_starts(options, expected, capsys,
                                                           tmp_path):

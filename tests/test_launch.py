@@ -390,7 +390,8 @@ def test_supervisor_state_file_is_per_run_and_never_a_stale_one(tmp_path, monkey
     ({"index": "20"}, r"index:=20: expected 1..15"),
     ({"realtime": "-1"}, r"realtime:='-1': expected a factor > 0, or 0 for lockstep"),
     ({"respawn_delay": "-1"}, r"respawn_delay:='-1': expected a number >= 0"),
-    ({"solve_time_limit": "20"}, r"solve time limit 20.0 s: expected less than the plan"),
+    ({"solve_time_limit": "20"},
+     r"solve_time_limit:=20.0: expected less than the plan timeout \(plan_timeout:="),
     ({"wave_record": RECORD}, r"given without a column: expected wave_column:=NAME"),
     ({"wave_record": RECORD, "wave_column": "seed_4_Nm", "duration": "700"},
      r"the wave record covers \[0, 680\] s, shorter than the run needs: \[0, 759.5\] s .*"

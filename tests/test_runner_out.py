@@ -90,7 +90,7 @@ def test_overwrite_with_a_bad_option_removes_nothing(capsys, tmp_path):
     _previous_run(out)
     code = cli.main(["run", "--out", str(out), "--overwrite", "--duration", "1", "--quiet",
                      "--pause-at-step", "99"])
-    assert code == 2 and "pause at step 99" in capsys.readouterr().err
+    assert code == 2 and "--pause-at-step 99: expected a step 0..1" in capsys.readouterr().err
     assert (out / "bag" / "bag_0.mcap").exists() and (out / "logs" / "plant.log").exists()
 
 
@@ -122,7 +122,7 @@ def test_the_readme_command_runs_a_second_time_and_keeps_other_files(tmp_path):
 @pytest.mark.parametrize(("args", "message"), [
     (["--namespace", "run1"], "namespace 'run1': expected an absolute ROS namespace"),
     (["--namespace", "/run1", "--topic-prefix", "/degwec"],
-     "topic prefix '/degwec': expected the namespace '/run1'"),
+     "--topic-prefix '/degwec': expected the namespace '/run1'"),
 ])
 def test_degwec_run_refuses_a_namespace_that_would_not_hold_the_run(args, message, capsys):
     assert cli.main(["run", "--duration", "1", "--quiet", *args]) == 2

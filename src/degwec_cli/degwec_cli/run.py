@@ -24,7 +24,7 @@ from degwec_plant.params import ParameterError
 from degwec_plant.wave_spec import ScenarioError
 from degwec_system.closed_loop import write_trace_csv
 from degwec_system.node_params import check_run
-from degwec_system.options import RUN_OPTIONS, run_options_from
+from degwec_system.options import RUN_OPTIONS, run_options_from, run_options_in_words
 from degwec_system.processes import run_system
 from degwec_system.summary import print_run_figures
 
@@ -192,7 +192,12 @@ def main(args: argparse.Namespace) -> int:
         scenario = scenario_from_args(args)
         check_output_arguments(args)
         options = run_options_from_args(args)
-        check_run(scenario, options)  # before anything of a previous run is removed
+        try:
+            check_run(scenario, options)  # before anything of a previous run is removed
+        except WaveError:  # in the words of the sea already
+            raise
+        except ValueError as exc:  # it names the fields: say the options
+            raise ValueError(run_options_in_words(str(exc))) from None
         replace = list(dict.fromkeys(replace))
         refused = _check_removable(replace, args.bag)
     except (ScenarioError, WaveError, ParameterError, ValueError, OSError) as exc:

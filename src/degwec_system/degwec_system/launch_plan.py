@@ -27,6 +27,7 @@ from typing import Mapping
 
 import yaml
 
+from degwec_plant.excitation import WaveError
 from degwec_plant.sensors import VELOCITY_OFF
 from degwec_system.node_params import (
     NODES,
@@ -44,6 +45,7 @@ from degwec_system.options import (
     parse_plant_params,
     parse_velocity_noise,
     run_options_from,
+    run_options_in_words,
     scenario_from_options,
 )
 from degwec_system.ros_env import PROFILE_VARIABLES, discovery_profile
@@ -288,7 +290,12 @@ def launch_plan(values: Mapping[str, str], *, run_dir: str | Path) -> LaunchPlan
     options = run_options_from(options_values, bag=bag,
                                foxglove_port=typed["foxglove_port"] if typed["foxglove"]
                                else None)
-    check_run(scenario, options)  # what degwec run refuses before it starts anything
+    try:
+        check_run(scenario, options)  # what degwec run refuses before it starts anything
+    except WaveError:  # in the words of the sea already
+        raise
+    except ValueError as exc:  # it names the fields: say the launch arguments
+        raise LaunchArgumentError(run_options_in_words(str(exc), launch=True)) from None
     parameters = node_parameters(scenario, options, monitored=False)
     # What only a launch adds: nobody stops the plant, so it ends the launch by exiting.
     parameters["plant"]["exit_on_finish"] = True

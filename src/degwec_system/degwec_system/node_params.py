@@ -140,12 +140,12 @@ def solve_time_limit(options: RunOptions) -> dict[str, float]:
     if limit is None:
         return {} if options.realtime_factor > 0 else {"solve_time_limit_s": 0.0}
     if not (math.isfinite(limit) and limit >= 0):
-        raise ValueError(f"solve time limit {limit!r} s: expected a finite number >= 0 "
-                         "(0 = no limit)")
+        raise ValueError(f"solve_time_limit_s = {limit!r}: expected a finite number of seconds "
+                         ">= 0 (0 = no limit)")
     if options.realtime_factor <= 0 and limit >= options.plan_timeout_s:
-        raise ValueError(f"solve time limit {limit!r} s: expected less than the plan "
-                         f"timeout ({options.plan_timeout_s!r} s), or the plant gives up "
-                         "first")
+        raise ValueError(f"solve_time_limit_s = {limit!r}: expected less than the plan "
+                         f"timeout (plan_timeout_s = {options.plan_timeout_s!r}), or the plant "
+                         "gives up first")
     return {"solve_time_limit_s": float(limit)}
 
 
@@ -294,31 +294,31 @@ def check_run(scenario: Scenario, options: RunOptions) -> None:
     anything is started or removed."""
     factor = options.realtime_factor
     if not (math.isfinite(factor) and factor >= 0):
-        raise ValueError(f"realtime factor {factor!r}: expected a factor > 0 (0 = lockstep)")
+        raise ValueError(f"realtime_factor = {factor!r}: expected a factor > 0 (0 = lockstep)")
     solve_time_limit(options)
     domain_id(options)
     port = options.foxglove_port
     if port is not None and not (isinstance(port, int) and 0 <= port <= 65535):
-        raise ValueError(f"foxglove port {port!r}: expected a TCP port 0..65535 (0: any free "
+        raise ValueError(f"foxglove_port = {port!r}: expected a TCP port 0..65535 (0: any free "
                          "one)")
     if options.namespace:
         if not _NAMESPACE.match(options.namespace):
             raise ValueError(f"namespace {options.namespace!r}: expected an absolute ROS "
                              "namespace such as /case_1")
         if "/" + options.topic_prefix.strip("/") != options.namespace:
-            raise ValueError(f"topic prefix {options.topic_prefix!r}: expected the namespace "
+            raise ValueError(f"topic_prefix = {options.topic_prefix!r}: expected the namespace "
                              f"{options.namespace!r} (every topic of the run, /clock too, "
                              "lives under it)")
     timeout = options.plan_timeout_s
     if not (math.isfinite(timeout) and timeout > 0):
-        raise ValueError(f"plan timeout {timeout!r} s: expected a finite number > 0")
+        raise ValueError(f"plan_timeout_s = {timeout!r}: expected a finite number of seconds > 0")
     delay = options.respawn_delay_s
     if not (math.isfinite(delay) and delay >= 0):
-        raise ValueError(f"respawn delay {delay!r} s: expected a finite number >= 0")
+        raise ValueError(f"respawn_delay_s = {delay!r}: expected a finite number of seconds >= 0")
     if options.max_restarts < 0:
-        raise ValueError(f"max restarts {options.max_restarts!r}: expected >= 0")
+        raise ValueError(f"max_restarts = {options.max_restarts!r}: expected an integer >= 0")
     if not -1 <= options.pause_at_step < scenario.n_steps:
-        raise ValueError(f"pause at step {options.pause_at_step!r}: expected a step "
+        raise ValueError(f"pause_at_step = {options.pause_at_step!r}: expected a step "
                          f"0..{scenario.n_steps - 1} of the scenario ({scenario.n_steps} "
                          "steps)")
     source = make_wave_source(scenario.wave, default_params())

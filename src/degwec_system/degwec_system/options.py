@@ -27,7 +27,8 @@ from degwec_weight_ctrl.budget import SUPERVISORS, SupervisorConfig
 __all__ = ["Option", "SCENARIO_OPTIONS", "FORECAST_OPTIONS", "ESTIMATION_OPTIONS",
            "RUN_OPTIONS", "option_defaults", "scenario_from_options", "forecast_fields",
            "run_options_from", "DEFAULT_ADAPTIVE_INDEX", "parse_velocity_noise",
-           "parse_plant_params", "FIELD_OPTIONS", "in_option_words"]
+           "parse_plant_params", "FIELD_OPTIONS", "RUN_FIELD_OPTIONS", "in_option_words",
+           "run_options_in_words"]
 
 #: The initial weight index of ``adaptive`` when no index is given (the paper's start, the
 #: supervisor's default).
@@ -151,7 +152,8 @@ SCENARIO_OPTIONS = (
     _o("target_time", "float", _SCENARIO.target_time_s, "time t_bd at which J_d may be "
        "reached [s] (default %(default)s)", "weights and supervisor", "T_BD"),
     _o("eval_every", "float", _SCENARIO.eval_every_s, "evaluation interval of the supervisor "
-       "[s] (default %(default)s)", "weights and supervisor", "S"),
+       "[s], a multiple of --step with --adaptive (default %(default)s)",
+       "weights and supervisor", "S"),
     _o("n_weights", "int", _SCENARIO.n_weights, "number of weight pairs (default "
        "%(default)s)", "weights and supervisor"),
     *ESTIMATION_OPTIONS,
@@ -197,6 +199,24 @@ FIELD_OPTIONS = {
     "ar_fit_interval_s": "ar_fit_interval", "ar_refit_interval_s": "ar_refit_interval",
     "ar_ridge": "ar_ridge",
 }
+
+
+#: RunOptions field -> option name of ``degwec run`` (``check_run`` names the fields).
+RUN_FIELD_OPTIONS = {
+    "realtime_factor": "realtime", "solve_time_limit_s": "solve_time_limit",
+    "plan_timeout_s": "plan_timeout", "respawn_delay_s": "respawn_delay",
+    "max_restarts": "max_restarts", "pause_at_step": "pause_at_step",
+    "foxglove_port": "foxglove", "topic_prefix": "topic_prefix", "domain_id": "domain_id",
+}
+
+
+def run_options_in_words(message: str, launch: bool = False) -> str:
+    """A message of :func:`~degwec_system.node_params.check_run` (which names the fields of
+    RunOptions and of the scenario) in the words of ``degwec run``'s options (``--respawn-delay
+    -1.0``), or with ``launch`` of the launch arguments (``respawn_delay:=-1.0``)."""
+    names = dict(RUN_FIELD_OPTIONS, foxglove_port="foxglove_port" if launch else "foxglove")
+    flags = {field: "--" + name.replace("_", "-") for field, name in names.items()}
+    return in_option_words(message, launch, flags)
 
 
 def in_option_words(message: str, launch: bool = False,

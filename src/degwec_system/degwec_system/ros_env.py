@@ -24,7 +24,7 @@ def domain_id(options: RunOptions, environ=None) -> int | None:
     else None (unset: the ROS default, 0).  ValueError for a value outside 0..232."""
     environ = os.environ if environ is None else environ
     if options.domain_id is not None:
-        value, name = options.domain_id, "domain id"
+        value, name = options.domain_id, "domain_id"
     else:
         text = environ.get("ROS_DOMAIN_ID", "").strip()
         if not text:

@@ -105,12 +105,17 @@ class Scenario:
             raise ScenarioError(f"n_weights = {self.n_weights!r}: expected an integer >= 2 "
                                 "(the weight pairs from the energy's to the damage's end)")
         if not (0 <= self.index <= self.n_weights):
-            raise ScenarioError(
-                f"index = {self.index!r}: expected 1..{self.n_weights} (or 0 to use --w2)")
+            what = ("the start of the adaptive weights" if self.adaptive
+                    else "or 0 for the fixed weights (1 - w2, w2)")
+            raise ScenarioError(f"index = {self.index!r}: expected 1..{self.n_weights} ({what})")
         if self.adaptive and self.index == 0:
             raise ScenarioError("adaptive weights need an initial index: expected --index I")
-        for name, total in (("horizon_s", self.horizon_s), ("duration_s", self.duration_s),
-                            ("eval_every_s", self.eval_every_s)):
+        # The evaluation interval moves the index only with adaptive weights; fixed weights
+        # report their predictions every round(eval_every_s / step_s) steps.
+        multiples = [("horizon_s", self.horizon_s), ("duration_s", self.duration_s)]
+        if self.adaptive:
+            multiples.append(("eval_every_s", self.eval_every_s))
+        for name, total in multiples:
             n = total / self.step_s
             if abs(n - round(n)) > 1e-9:
                 raise ScenarioError(f"{name} = {total!r}: expected a multiple of step_s "
@@ -209,8 +214,8 @@ class Scenario:
 
     @property
     def eval_interval_steps(self) -> int:
-        """N_p of the supervisor."""
-        return int(round(self.eval_every_s / self.step_s))
+        """N_p of the supervisor (at least 1)."""
+        return max(1, int(round(self.eval_every_s / self.step_s)))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain mapping (JSON/YAML friendly: lists, not tuples)."""

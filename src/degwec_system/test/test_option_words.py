@@ -16,6 +16,7 @@ from degwec_system.options import (
     FIELD_OPTIONS,
     SCENARIO_OPTIONS,
     in_option_words,
+    run_options_in_words,
     scenario_from_options,
 )
 from degwec_system.scenario import Scenario
@@ -76,7 +77,7 @@ def test_a_command_with_other_options_names_its_own():
 @pytest.mark.parametrize("values, cli, launch", [
     ({"duration": 10.3}, "--duration 10.3: expected a multiple of --step (0.5)",
      "duration:=10.3: expected a multiple of step (0.5)"),
-    ({"step": 0.3, "duration": 6.0, "horizon": 9.0},
+    ({"step": 0.3, "duration": 6.0, "horizon": 9.0, "adaptive": True},
      "--eval-every 25.0: expected a multiple of --step (0.3)",
      "eval_every:=25.0: expected a multiple of step (0.3)"),
     ({"wave_record": "r.csv"}, "given without a column: expected --wave-column NAME",
@@ -121,3 +122,21 @@ def test_a_record_too_short_for_the_run_names_duration_and_horizon(scenario, ahe
 
 def test_a_record_that_covers_the_run_passes():
     Scenario(duration_s=90.0, horizon_s=10.0).check_covered(_Record(), 19)
+
+
+def test_fixed_weights_take_any_step_and_report_every_round_multiple():
+    """The evaluation interval moves the index only with adaptive weights: fixed weights at a
+    step that does not divide it are not refused for an option the user never typed."""
+    scenario = scenario_from_options({"step": 0.3, "duration": 6.0, "horizon": 9.0})
+    assert not scenario.adaptive and scenario.eval_interval_steps == 83  # round(25 / 0.3)
+
+
+@pytest.mark.parametrize("field, value, cli, launch", [
+    ("respawn_delay_s", -1.0, "--respawn-delay -1.0:", "respawn_delay:=-1.0:"),
+    ("foxglove_port", 70000, "--foxglove 70000:", "foxglove_port:=70000:"),
+    ("plan_timeout_s", 0.0, "--plan-timeout 0.0:", "plan_timeout:=0.0:"),
+])
+def test_run_option_messages_name_the_option(field, value, cli, launch):
+    message = f"{field} = {value!r}: expected something else"
+    assert run_options_in_words(message).startswith(cli)
+    assert run_options_in_words(message, launch=True).startswith(launch)

@@ -86,7 +86,7 @@ def test_with_network_the_discovery_range_is_the_exported_one(monkeypatch, tmp_p
 @pytest.mark.parametrize(("value", "options", "message"), [
     ("x", RunOptions(), "ROS_DOMAIN_ID = 'x': expected an integer 0..232"),
     ("233", RunOptions(), "ROS_DOMAIN_ID = 233: expected 0..232"),
-    ("3", RunOptions(domain_id=-1), "domain id = -1: expected 0..232"),
+    ("3", RunOptions(domain_id=-1), "domain_id = -1: expected 0..232"),
 ])
 def test_a_bad_domain_is_refused_before_anything_starts(monkeypatch, tmp_path, value,
                                                          options, message):
@@ -120,7 +120,7 @@ def test_a_namespaced_run_puts_every_node_and_its_clock_in_the_namespace():
 
 
 @pytest.mark.parametrize(("options", "message"), [
-    (RunOptions(namespace="/case_1"), "topic prefix '/degwec': expected the namespace"),
+    (RunOptions(namespace="/case_1"), "topic_prefix = '/degwec': expected the namespace"),
     (RunOptions(namespace="case", topic_prefix="case"), "expected an absolute ROS namespace"),
 ])
 def test_a_namespace_that_does_not_hold_the_whole_run_is_refused(options, message):

@@ -30,9 +30,10 @@ def test_an_explicit_limit_is_passed_on(options):
 
 
 @pytest.mark.parametrize(("limit", "match"), [
-    (-1.0, "solve time limit -1.0 s: expected a finite number >= 0"),
-    (math.nan, "solve time limit nan s: expected a finite number >= 0"),
-    (10.0, r"solve time limit 10.0 s: expected less than the plan timeout \(10.0 s\)"),
+    (-1.0, "solve_time_limit_s = -1.0: expected a finite number of seconds >= 0"),
+    (math.nan, "solve_time_limit_s = nan: expected a finite number of seconds >= 0"),
+    (10.0, r"solve_time_limit_s = 10.0: expected less than the plan timeout "
+           r"\(plan_timeout_s = 10.0\)"),
 ])
 def test_a_bad_limit_is_refused(limit, match):
     with pytest.raises(ValueError, match=match):
