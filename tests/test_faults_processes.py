@@ -364,6 +364,11 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
     run = RunProcess(ros_context, executor, command, tag)
     reader_topic = itf.topic(tag, itf.TOPIC_COSTS if node == "weight_ctrl"
                              else itf.TOPIC_STATE)
+    weights_seen = [-1]  # the step of every weights message this probe received
+    run.probe.create_subscription(
+        JointState, itf.topic(tag, itf.TOPIC_WEIGHTS),
+        lambda m: weights_seen.append(round(
+            (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) / STEP_S)), itf.WEIGHTS)
     try:
         assert run.plant.wait_paused(alive=run.alive), run.failed()
         # The node's subscription as this process's graph sees it (known before the kill,
@@ -383,6 +388,15 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
             return not run.alive() or bool(_pids_of(tag, MODULES[node]) - {pid}) and bool(
                 _subscriber_gids(run.probe, reader_topic, node) - before)
         assert run.spin(back, 120.0) and run.alive(), run.failed()
+        if node == "weight_ctrl":
+            # The loop does not wait for the supervisor, so the instants that the plant
+            # publishes before its costs writer has matched the new reader never reach that
+            # one: released only once the new supervisor has sent the weights of the pending
+            # instant (the plant republishes it when the new reader matches; the old process
+            # sent them up to K_KILL + 1).  This probe's view of the new subscription
+            # (above) can come before the plant's.
+            assert run.spin(lambda: not run.alive() or max(weights_seen) >= K_BACK,
+                            120.0) and run.alive(), run.failed()
         run.plant.set(hold=False)
         stdout, stderr = run.finish()
     finally:
