@@ -18,6 +18,7 @@ STYLE, DEG_PER_RAD
 pyplot() -> matplotlib.pyplot (styled)
 wrap_title(text, fig, fontsize) -> str
 suptitle(fig, text, fontsize=None)
+panel_layout(fig, right_label=False)
 format_duration(seconds) -> str
 style_faults(fig) -> list of str (what breaks the style in a drawn figure; empty: none)
 """
@@ -27,8 +28,8 @@ from __future__ import annotations
 import math
 import textwrap
 
-__all__ = ["STYLE", "DEG_PER_RAD", "pyplot", "wrap_title", "suptitle", "format_duration",
-           "style_faults"]
+__all__ = ["STYLE", "DEG_PER_RAD", "pyplot", "wrap_title", "suptitle", "panel_layout",
+           "format_duration", "style_faults"]
 
 #: Tick labels [pt]; axis labels are at least this large.
 TICK_SIZE = 8.0
@@ -122,6 +123,40 @@ def suptitle(fig, text: str, fontsize: float | None = None) -> None:
     fig.suptitle(wrap_title(text, fig, size), fontsize=size)
 
 
+#: Margins of :func:`panel_layout` [in]: room for a two-line y label and tick labels of up
+#: to seven characters on the left, for tick labels and the x label below, between panels
+#: for their tick marks only (they share the x axis), on the right for a twin axis' label.
+PANEL_MARGINS_IN = {"left": 1.05, "right": 0.15, "right_label": 0.75, "bottom": 0.5,
+                    "gap": 0.14, "title_pad": 0.2}
+
+
+def panel_layout(fig, right_label: bool = False) -> None:
+    """Place a figure's stacked panels (one column sharing its x axis) with fixed margins
+    in inches, and its title above them.
+
+    What constrained layout finds by measuring every tick label twice (most of the drawing
+    time of a report: 1.8 of 2.6 s of its overview), taken from the style's known sizes
+    instead; ``right_label``: a panel has a twin axis with a label on the right.  Call it
+    after :func:`suptitle` (the title keeps the style's size).  The figure must not have a
+    layout engine.
+    """
+    width, height = fig.get_size_inches()
+    m = PANEL_MARGINS_IN
+    title = fig.get_suptitle()
+    lines = len(title.splitlines()) if title else 0
+    title_in = lines * STYLE["figure.titlesize"] * 1.3 / 72.0 + m["title_pad"]
+    axes = [ax for ax in fig.axes if ax.get_subplotspec() is not None]
+    rows = axes[0].get_subplotspec().get_gridspec().nrows if axes else 1
+    top, bottom = height - title_in, m["bottom"]
+    panel = (top - bottom - (rows - 1) * m["gap"]) / rows
+    fig.subplots_adjust(left=m["left"] / width,
+                        right=1.0 - m["right_label" if right_label else "right"] / width,
+                        bottom=bottom / height, top=top / height,
+                        hspace=m["gap"] / panel)
+    if title:
+        fig.suptitle(title, y=1.0 - 0.06 / height, fontsize=STYLE["figure.titlesize"])
+
+
 def format_duration(seconds: float) -> str:
     """A duration with a unit that shows its digits: ``12 s``, ``3.4 s``, ``850 ms``,
     ``42 ms``, ``0.35 ms``; below 0.01 ms ``< 0.01 ms`` (never ``0.0``)."""
@@ -141,15 +176,23 @@ def format_duration(seconds: float) -> str:
 
 def style_faults(fig) -> list[str]:
     """What breaks the style in ``fig`` once drawn: an axis label smaller than the tick
-    labels of its axes, an axis offset or multiplier text ("1e-5+0.115") shown, a figure
-    title that runs off the figure or over a panel.  Empty when the figure keeps the
-    style."""
+    labels of its axes, an axis offset or multiplier text ("1e-5+0.115") shown, an axis
+    label or a tick label cut off by the figure's edge, an axis label over its tick labels,
+    a figure title that runs off the figure or over a panel.  Empty when the figure keeps
+    the style."""
     fig.canvas.draw()
     faults = []
+    renderer = fig.canvas.get_renderer()
+    edge = fig.bbox.padded(1.0)  # a pixel of rounding
+
+    def inside(box) -> bool:
+        return (box.x0 >= edge.x0 and box.x1 <= edge.x1 and box.y0 >= edge.y0
+                and box.y1 <= edge.y1)
+
     for n, ax in enumerate(fig.axes):
         for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
-            ticks = [t.get_fontsize() for t in axis.get_ticklabels()
-                     if t.get_visible() and t.get_text()]
+            shown = [t for t in axis.get_ticklabels() if t.get_visible() and t.get_text()]
+            ticks = [t.get_fontsize() for t in shown]
             label = axis.label
             if ticks and label.get_text() and label.get_fontsize() < max(ticks):
                 faults.append(f"axes {n} {name}: label {label.get_text()!r} "
@@ -157,8 +200,23 @@ def style_faults(fig) -> list[str]:
             offset = axis.get_offset_text()
             if offset.get_visible() and offset.get_text():
                 faults.append(f"axes {n} {name}: offset text {offset.get_text()!r}")
-    renderer = fig.canvas.get_renderer()
-    for text in fig.texts:  # the title: inside the figure, over no panel
+            # the labels drawn: matplotlib also lays out those of ticks beyond the limits
+            low, high = sorted(axis.get_view_interval())
+            tol = 1e-9 * max(1.0, abs(high - low))
+            coordinate = 0 if name == "x" else 1
+            boxes = [t.get_window_extent(renderer) for t in shown
+                     if low - tol <= t.get_position()[coordinate] <= high + tol]
+            if any(not inside(box) for box in boxes):
+                faults.append(f"axes {n} {name}: a tick label runs off the figure")
+            if label.get_visible() and label.get_text():
+                box = label.get_window_extent(renderer)
+                if not inside(box):
+                    faults.append(f"axes {n} {name}: label {label.get_text()!r} runs off "
+                                  "the figure")
+                if any(box.overlaps(tick) for tick in boxes):
+                    faults.append(f"axes {n} {name}: label {label.get_text()!r} overlaps "
+                                  "its tick labels")
+    for text in fig.texts:  # the title (suptitle is one of them): over no panel
         if not text.get_text():
             continue
         box = text.get_window_extent(renderer)

@@ -27,6 +27,7 @@ from degwec_estimator.scoring import SCORE_AFTER_S
 from degwec_experiments.figure_style import (
     DEG_PER_RAD,
     STYLE,
+    panel_layout,
     pyplot,
     suptitle,
     wrap_title,
@@ -187,8 +188,9 @@ def overview_figure(data: dict[str, TopicData],
     offset, time_label = _time_axis(shown)
     t_end = max(float(t[-1]) for t, _ in shown.values() if t.size)
     # constrained: the title's lines get their room above the first panel
+    # placed by panel_layout at the end (constrained layout took 70 % of the drawing)
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
-                             figsize=(10, 1.9 * len(panels) + 1.2), layout="constrained")
+                             figsize=(10, 1.9 * len(panels) + 1.2))
     for ax, panel in zip(axes[:, 0], panels, strict=True):
         def line(key, label, scale=1.0, ax=ax, **style):
             t, v = series[key]
@@ -277,6 +279,7 @@ def overview_figure(data: dict[str, TopicData],
                       framealpha=0.9)
     axes[-1, 0].set_xlabel(time_label)
     suptitle(fig, title or run_title(info))
+    panel_layout(fig, right_label="sea" in panels)
     return fig
 
 
@@ -311,7 +314,7 @@ def estimation_figure(data: dict[str, TopicData],
     offset, time_label = _time_axis({k: v for k, v in series.items()
                                      if k != "u_planned_kV2"})
     fig, axes = plt.subplots(2 * len(panels), 1, sharex=True, squeeze=False,
-                             figsize=(10, 2.6 * len(panels) + 1.0), layout="constrained",
+                             figsize=(10, 2.6 * len(panels) + 1.0),
                              gridspec_kw={"height_ratios": [2, 1] * len(panels)})
     for n, (true_key, est_key, std_key, label, unit, scale) in enumerate(panels):
         ax, err_ax = axes[2 * n, 0], axes[2 * n + 1, 0]
@@ -357,6 +360,7 @@ def estimation_figure(data: dict[str, TopicData],
     axes[-1, 0].set_xlabel(time_label)
     what = "estimated against true excitation and state"
     suptitle(fig, f"{what}\n{title or run_title(info)}")
+    panel_layout(fig)
     return fig
 
 
@@ -388,6 +392,11 @@ def solve_time_figure(data: dict[str, TopicData],
     return fig
 
 
+#: How the report writes its figures: zlib level 1 draws the same pixels as the default 6
+#: in a third of the time (0.35 s of an overview), for files about a third larger.
+_PNG = {"dpi": 110, "pil_kwargs": {"compress_level": 1}}
+
+
 def plot_run(data: dict[str, TopicData], out_dir: str | Path,
              namespace: str = itf.DEFAULT_NAMESPACE, title: str = "",
              info: dict[str, Any] | None = None) -> list[Path]:
@@ -405,19 +414,19 @@ def plot_run(data: dict[str, TopicData], out_dir: str | Path,
     if fig is None:
         return written
     path = out / "overview.png"
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, **_PNG)
     plt.close(fig)
     written.append(path)
     fig = solve_time_figure(data, namespace, title)
     if fig is not None:
         path = out / "mpc_solve_time.png"
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, **_PNG)
         plt.close(fig)
         written.append(path)
     fig = estimation_figure(data, namespace, info, title)
     if fig is not None:
         path = out / "estimation.png"
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, **_PNG)
         plt.close(fig)
         written.append(path)
     return written

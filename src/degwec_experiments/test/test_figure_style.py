@@ -122,7 +122,7 @@ def test_style_faults_finds_small_labels_and_offsets():
                                     2e6 + np.arange(50)])
 def test_no_axis_offset_or_multiplier_above_a_panel(values):
     plt = pyplot()
-    fig, axes = plt.subplots(2, 1, sharex=True)
+    fig, axes = plt.subplots(2, 1, sharex=True, layout="constrained")  # room for the digits
     try:
         axes[1].plot(np.arange(50), values)
         axes[1].set_ylabel("damage J2 [-]")
@@ -196,5 +196,21 @@ def test_the_horizon_comparison_of_one_horizon_fits_its_title_on_a_line():
     fig = horizon_comparison_figure(gt, {60.0: gt.u}, {60.0: gt.xi[:, 0]}, title=title)
     try:
         assert fig._suptitle.get_text() == title
+    finally:
+        plt.close(fig)
+
+
+def test_style_faults_finds_labels_cut_off_or_over_their_ticks():
+    """The guard of the report's fixed margins (panel_layout): a label pushed off the figure
+    by long tick labels, and a label drawn over them, are faults."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(4, 3))
+    try:
+        ax.plot(np.arange(50), 0.115 + 1e-8 * np.arange(50))  # tick labels of 10 digits
+        ax.set_ylabel("damage J2 [-]")
+        assert any("runs off the figure" in f for f in style_faults(fig))
+        fig.subplots_adjust(left=0.45)
+        ax.yaxis.set_label_coords(-0.05, 0.5)  # onto the tick labels
+        assert any("overlaps its tick labels" in f for f in style_faults(fig))
     finally:
         plt.close(fig)
