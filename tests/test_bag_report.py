@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 
 from degwec_bag import BagWriter
 from degwec_cli import report as cli_report
+from degwec_experiments import report_figures
 from degwec_experiments.figure_style import DEG_PER_RAD, style_faults
 from degwec_experiments.report import (
     default_report_dir,
@@ -19,7 +21,12 @@ from degwec_experiments.report import (
     summarize,
     write_report,
 )
-from degwec_experiments.report_figures import overview_figure, run_title, solve_time_figure
+from degwec_experiments.report_figures import (
+    overview_figure,
+    plot_run,
+    run_title,
+    solve_time_figure,
+)
 from degwec_ros import topics as itf
 
 pytest.importorskip("rosbags")
@@ -425,3 +432,31 @@ def test_the_title_names_the_budget_rule_read_from_the_weight_ctrl_status(tmp_pa
     heuristic = describe_run(load_bag(write_run(tmp_path / "heuristic",
                                                 supervisor="heuristic")))
     assert "rule" not in run_title(heuristic)   # the paper's rule: the title as before
+
+
+def test_figures_drawn_in_parallel_are_those_drawn_in_turn(synthetic_bag, tmp_path,
+                                                           monkeypatch):
+    """The report draws the figures after the overview in a forked process: the same files,
+    byte for byte, as one process drawing them in turn; a drawing process that fails is
+    replaced by drawing here."""
+    bag, _ = synthetic_bag
+    data = load_bag(bag)
+    monkeypatch.setattr(report_figures, "_cores", lambda: 2)
+    together = plot_run(data, tmp_path / "parallel")
+    alone = plot_run(data, tmp_path / "in_turn", parallel=False)
+    assert [p.name for p in together] == [p.name for p in alone] == \
+        ["overview.png", "mpc_solve_time.png"]
+    assert all(a.read_bytes() == b.read_bytes() for a, b in zip(together, alone, strict=True))
+
+    def broken(figures, out):  # a drawing process that dies before it answers
+        import multiprocessing
+        context = multiprocessing.get_context("fork")
+        receive, send = context.Pipe(duplex=False)
+        process = context.Process(target=lambda: os._exit(3))
+        process.start()
+        send.close()
+        return process, receive
+
+    monkeypatch.setattr(report_figures, "_start_drawing", broken)
+    again = plot_run(data, tmp_path / "fallback")
+    assert [p.read_bytes() for p in again] == [p.read_bytes() for p in alone]

@@ -18,6 +18,7 @@ Public API: :func:`run_title`, :func:`overview_figure`, :func:`estimation_figure
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -399,34 +400,89 @@ _PNG = {"dpi": 110, "pil_kwargs": {"compress_level": 1}}
 
 def plot_run(data: dict[str, TopicData], out_dir: str | Path,
              namespace: str = itf.DEFAULT_NAMESPACE, title: str = "",
-             info: dict[str, Any] | None = None) -> list[Path]:
+             info: dict[str, Any] | None = None, parallel: bool = True) -> list[Path]:
     """Write ``overview.png`` (:func:`overview_figure`), ``mpc_solve_time.png`` (histogram)
     if the MPC status is present and ``estimation.png`` (:func:`estimation_figure`) if the
-    estimator's topics are; returns the written paths."""
-    plt = pyplot()
+    estimator's topics are; returns the written paths (in that order).
+
+    ``parallel``: on a machine with more than one core, the figures after the overview are
+    drawn by a forked process while this one draws the overview (same files; if that
+    process fails, they are drawn here).
+    """
+    pyplot()  # styled, before a fork: the drawing process inherits it
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     info = describe_run(data, namespace) if info is None else info
     title = title or run_title(info)
-    written: list[Path] = []
-    fig = overview_figure(data, namespace, info, title)
-    if fig is None:
-        return written
-    path = out / "overview.png"
+    overview = overview_figure(data, namespace, info, title)
+    if overview is None:
+        return []
+    rest = [("mpc_solve_time.png", lambda: solve_time_figure(data, namespace, title)),
+            ("estimation.png", lambda: estimation_figure(data, namespace, info, title))]
+    child = _start_drawing(rest, out) if parallel and _cores() > 1 else None
+    written = [_save(overview, out / "overview.png")]
+    names = _finish_drawing(child)
+    if names is None:  # drawn here: sequentially, or the drawing process failed
+        names = [name for name, build in rest if _draw(build, out / name)]
+    return written + [out / name for name in names]
+
+
+def _save(fig, path: Path) -> Path:
     fig.savefig(path, **_PNG)
-    plt.close(fig)
-    written.append(path)
-    fig = solve_time_figure(data, namespace, title)
-    if fig is not None:
-        path = out / "mpc_solve_time.png"
-        fig.savefig(path, **_PNG)
-        plt.close(fig)
-        written.append(path)
-    fig = estimation_figure(data, namespace, info, title)
-    if fig is not None:
-        path = out / "estimation.png"
-        fig.savefig(path, **_PNG)
-        plt.close(fig)
-        written.append(path)
-    return written
+    pyplot().close(fig)
+    return path
+
+
+def _draw(build, path: Path) -> bool:
+    """Draw and write one figure; False if there is nothing to draw."""
+    fig = build()
+    if fig is None:
+        return False
+    _save(fig, path)
+    return True
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _start_drawing(figures, out: Path):
+    """A forked process that draws ``figures`` ((name, build) pairs) into ``out`` and sends
+    back the names it wrote; None where processes cannot be forked."""
+    import multiprocessing
+
+    try:
+        context = multiprocessing.get_context("fork")
+    except ValueError:
+        return None
+    receive, send = context.Pipe(duplex=False)
+
+    def draw() -> None:
+        send.send([name for name, build in figures if _draw(build, out / name)])
+
+    process = context.Process(target=draw, daemon=True)
+    try:
+        process.start()
+    except OSError:
+        return None
+    send.close()
+    return process, receive
+
+
+def _finish_drawing(child) -> list[str] | None:
+    """The names the drawing process wrote, None without one or if it failed."""
+    if child is None:
+        return None
+    process, receive = child
+    try:
+        names = receive.recv()
+    except (EOFError, OSError):  # it died before it answered (its traceback is on stderr)
+        names = None
+    finally:
+        receive.close()
+        process.join()
+    return names if process.exitcode == 0 else None
