@@ -440,8 +440,7 @@ def test_fixed_index_logs_the_weights_of_that_index(harness, monkeypatch):
 def test_a_reader_that_matches_late_gets_every_recent_weights_message(ros_context, executor):
     """A restarted supervisor publishes from the instant it first sees on, whether or not the
     recorder has discovered it yet; a recorder that matches it 100 steps later still gets
-    every message (with depth 1 it got only the last, with depth 20 a recorder that matched
-    1.2 s late in a 10x real-time run had lost 14 instants)."""
+    every message (a shallow history kept only the last ones)."""
     node = rclpy.create_node(f"weights_late_{os.getpid()}", context=ros_context)
     executor.add_node(node)
     name = f"/weights_late_{os.getpid()}/{TOPIC_WEIGHTS}"

@@ -134,9 +134,10 @@ def panel_layout(fig, right_label: bool = False) -> None:
     """Place a figure's stacked panels (one column sharing its x axis) with fixed margins
     in inches, and its title above them.
 
-    What constrained layout finds by measuring every tick label twice (most of the drawing
-    time of a report: 1.8 of 2.6 s of its overview), taken from the style's known sizes
-    instead; ``right_label``: a panel has a twin axis with a label on the right.  Call it
+    What constrained layout finds by measuring every tick label in two passes before the
+    drawing (most of the drawing time of a report's overview, docs/performance.md), taken
+    from the style's known sizes instead; ``right_label``: a panel has a twin axis with a
+    label on the right.  :func:`style_faults` finds a label that does not fit.  Call it
     after :func:`suptitle` (the title keeps the style's size).  The figure must not have a
     layout engine.
     """

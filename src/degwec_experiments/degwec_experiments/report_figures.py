@@ -188,8 +188,7 @@ def overview_figure(data: dict[str, TopicData],
     shown = {k: v for k, v in series.items() if k != "u_planned_kV2"} or series
     offset, time_label = _time_axis(shown)
     t_end = max(float(t[-1]) for t, _ in shown.values() if t.size)
-    # constrained: the title's lines get their room above the first panel
-    # placed by panel_layout at the end (constrained layout took 70 % of the drawing)
+    # placed by panel_layout at the end (fixed margins: see its docstring)
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
                              figsize=(10, 1.9 * len(panels) + 1.2))
     for ax, panel in zip(axes[:, 0], panels, strict=True):
@@ -393,8 +392,8 @@ def solve_time_figure(data: dict[str, TopicData],
     return fig
 
 
-#: How the report writes its figures: zlib level 1 draws the same pixels as the default 6
-#: in a third of the time (0.35 s of an overview), for files about a third larger.
+#: How the report writes its figures: zlib level 1, the same pixels as the default level 6
+#: written faster, for somewhat larger files (docs/performance.md).
 _PNG = {"dpi": 110, "pil_kwargs": {"compress_level": 1}}
 
 

@@ -190,9 +190,8 @@ Each message holds the weights of one instant (its stamp), and the supervisor pu
 to two per step (those of k and, when they cannot change, those of k + 1 ahead).  A late
 joiner (a recorder, the MPC) gets the current weights, and a restarted supervisor's first
 messages reach the readers that match it after they were sent.  The depth bounds how late
-that match may come: discovery of a restarted process can take seconds on a loaded host,
-and in real time at 10x a recorder that matched 1.2 s late with a depth of 20 had lost 14
-instants.  1000 messages are 500 steps (25 s of a run at 10x); the writer keeps them
+that match may come: discovery of a restarted process can take seconds on a loaded host.
+1000 messages are 500 steps (25 s of a run at 10x real time); the writer keeps them
 whatever the readers ask for, about 0.1 MB.  The MPC keeps the newest stamp and ignores
 older ones."""
 
