@@ -63,6 +63,10 @@ def test_degwec_run_as_processes_matches_simulate_and_leaves_no_process(tmp_path
     figures = run["nodes"]
     assert figures["plant"]["steps"] == 30 and figures["plant"]["safe_input_steps"] == 0
     assert figures["mpc"]["solves"] >= 30 and figures["mpc"]["fallbacks"] == 0
+    # the wave node's figures are those of the final instant, not of its last periodic
+    # status (every 20 steps: 30 steps gave 21 states received)
+    assert figures["wave"]["states_received"] >= 31
+    assert figures["wave"]["forecasts_published"] >= 31
     assert set(run["exit_codes"]) == {"plant", "wave", "mpc", "weight_ctrl"}
     assert _processes_with(tag) == []
 

@@ -57,6 +57,9 @@
     velocity_noise_deg_s: 0.05
     # publish estimator/status every this many periods (integer, >= 1, live)
     status_every: 20
+    # step index of the run's final instant (its end state, k = n_steps): a status goes out for it
+    # too, so that the last one carries the final figures; -1: none (integer, >= -1, read-only)
+    final_step: -1
     # process measurements only once estimator/state has this many matched subscribers (the MPC, a
     # wave node with the ar forecast, a monitor, a recorder; at most 10 s after the start): an
     # estimate sent before discovery has matched a reader is lost for it (integer, 0 .. 100,

@@ -61,6 +61,9 @@
     state_topic: plant/state
     # publish wave/status every this many instants (integer, >= 1, live)
     status_every: 20
+    # step index of the run's final instant (its end state, k = n_steps): a status goes out for it
+    # too, so that the last one carries the final figures; -1: none (integer, >= -1, read-only)
+    final_step: -1
     # answer instants only once wave/forecast has this many matched subscribers (the MPC, a
     # recorder; at most 10 s after the start): a forecast sent before discovery has matched a
     # reader is lost, and the loop then waits for the plant's state resend (integer, 0 .. 100,

@@ -22,8 +22,9 @@ __all__ = ["RunOptions", "check_run", "RESPAWNED", "SUPERVISOR_STATE_FILE", "nod
            "node_commands", "solve_time_limit", "STATUS_EVERY", "PEER_TOPICS", "NODES",
            "NODE_MODULES", "peer_topic", "ESTIMATOR_TOPICS", "peer_topics"]
 
-#: Status interval [steps] of the wave node and the supervisor in a run (they report at
-#: least at every multiple of it; the runner waits for the last one before it stops).
+#: Status interval [steps] of the wave node, the supervisor and the estimator in a run (they
+#: report at least at every multiple of it and at the run's final instant, ``final_step``;
+#: the runner waits for that last one before it stops).
 STATUS_EVERY = {"wave": 20, "weight_ctrl": 20, "estimator": 20}
 
 #: Topics whose publishers must be visible (and, with a bag, subscribed by the recorder)
@@ -208,7 +209,7 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
                 "ar_fit_interval_s": float(wave.ar_fit_interval_s),
                 "ar_refit_interval_s": float(wave.ar_refit_interval_s),
                 "ar_ridge": float(wave.ar_ridge)} if wave.forecast == "ar" else {}),
-            "status_every": STATUS_EVERY["wave"],
+            "status_every": STATUS_EVERY["wave"], "final_step": scenario.n_steps,
             "min_forecast_subscribers": 1 + recording,
             "use_sim_time": True},
         "mpc": {
@@ -228,7 +229,8 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
             "target_time_s": float(scenario.target_time_s), "t_start_s": float(scenario.t0),
             "supervisor": scenario.supervisor,
             "fixed_w2": float(scenario.w2) if scenario.index == 0 else -1.0,
-            "status_every_steps": STATUS_EVERY["weight_ctrl"], "use_sim_time": True,
+            "status_every_steps": STATUS_EVERY["weight_ctrl"],
+            "final_step": scenario.n_steps, "use_sim_time": True,
             **({"state_file": options.supervisor_state_file}
                if options.supervisor_state_file else {})},
     }
@@ -238,7 +240,7 @@ def node_parameters(scenario: Scenario, options: RunOptions, *,
         params["estimator"] = {
             "topic_prefix": prefix, "step_s": scenario.step_s, "t0": float(scenario.t0),
             "model": scenario.estimator_model, **_sensor_parameters(scenario),
-            "status_every": STATUS_EVERY["estimator"],
+            "status_every": STATUS_EVERY["estimator"], "final_step": scenario.n_steps,
             "min_state_subscribers": 1 + int(ar_estimated) + monitor + recording}
     if options.bag:
         params["recorder"] = {

@@ -640,14 +640,13 @@ FINAL_WAIT_S = 10.0
 
 def _final_statuses_in(monitor, n: int) -> bool:
     """Whether the last period's solve status and end state reached the monitor, and the
-    plant's final status and the last status the wave node and the supervisor send (so that
-    the figures of every node are final)."""
+    plant's final status and the status of the final instant from the wave node, the
+    supervisor and the estimator (so that the figures of every node are final)."""
     start, end = monitor.steps.get(n - 1), monitor.steps.get(n)
     if n > 0 and (start is None or start.mpc is None or end is None or end.state is None):
         return False
     if not monitor.plant_finished:  # the plant's final figures
         return False
-    return all(monitor.status_step.get(node, -1) >= n - n % every
-               for node, every in STATUS_EVERY.items()
+    return all(monitor.status_step.get(node, -1) >= n for node in STATUS_EVERY
                if node != "estimator" or monitor.estimation)
 

@@ -84,6 +84,9 @@
     # publish weight_ctrl/status at least every this many steps (and at every evaluation, change
     # and dropped message) (integer, 1 .. 1000000, live)
     status_every_steps: 20
+    # step index of the run's final instant (its end state, k = n_steps): a status goes out for it
+    # too, so that the last one carries the final figures; -1: none (integer, >= -1, read-only)
+    final_step: -1
     # JSON file to restore the controller state from at start and to save it to after every
     # evaluation; empty: no persistence (string, read-only)
     state_file: ''

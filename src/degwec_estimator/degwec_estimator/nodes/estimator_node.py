@@ -122,6 +122,9 @@ PARAMS = (
               "the velocity sensor's noise [deg/s]; negative = no velocity sensor",
               read_only=True),
     ParamSpec("status_every", 20, "publish estimator/status every this many periods", low=1),
+    ParamSpec("final_step", -1, "step index of the run's final instant (its end state, "
+              "k = n_steps): a status goes out for it too, so that the last one carries the "
+              "final figures; -1: none", low=-1, read_only=True),
     ParamSpec("min_state_subscribers", 0, "process measurements only once estimator/state "
               "has this many matched subscribers (the MPC, a wave node with the ar forecast, "
               "a monitor, a recorder; at most 10 s after the start): an estimate sent before "
@@ -321,7 +324,8 @@ class EstimatorNode(Node):
             self._restarted_at = estimate.t
             self.get_logger().error(f"filter restarted: {estimator.last_restart}",
                                     throttle_duration_sec=5.0)
-        if restarted or (k + 1) % int(self.get_parameter("status_every").value) == 0:
+        if restarted or (k + 1) % int(self.get_parameter("status_every").value) == 0 \
+                or k + 1 == self.get_parameter("final_step").value:
             self._publish_status(nanoseconds_from_seconds(self._t0 + (k + 1) * self._step))
 
     def _publish_estimate(self, k: int, estimate) -> None:

@@ -105,6 +105,9 @@ PARAMS = (
               "fits on the estimated excitation)",
               choices=(itf.TOPIC_STATE, itf.TOPIC_ESTIMATE), read_only=True),
     ParamSpec("status_every", 20, "publish wave/status every this many instants", low=1),
+    ParamSpec("final_step", -1, "step index of the run's final instant (its end state, "
+              "k = n_steps): a status goes out for it too, so that the last one carries the "
+              "final figures; -1: none", low=-1, read_only=True),
     ParamSpec("min_forecast_subscribers", 0, "answer instants only once wave/forecast has "
               "this many matched subscribers (the MPC, a recorder; at most 10 s after the "
               "start): a forecast sent before discovery has matched a reader is lost, and the "
@@ -270,7 +273,8 @@ class WaveNode(Node):
                 stamp_ns, itf.FLAP_JOINT,
                 torque=(0.0, self._true_excitation(t_k), 0.0)))
             self.counters["excitations_published"] += 1
-        if k != self._last_k and k % int(self.get_parameter("status_every").value) == 0:
+        if k != self._last_k and (k % int(self.get_parameter("status_every").value) == 0
+                                  or k == self.get_parameter("final_step").value):
             self._status_t = t_k
             self._publish_status(stamp_ns)
         self._last_k = k

@@ -203,6 +203,9 @@ PARAMS = (
     ParamSpec("status_every_steps", 20,
               "publish weight_ctrl/status at least every this many steps (and at every "
               "evaluation, change and dropped message)", low=1, high=1_000_000),
+    ParamSpec("final_step", -1, "step index of the run's final instant (its end state, "
+              "k = n_steps): a status goes out for it too, so that the last one carries the "
+              "final figures; -1: none", low=-1, read_only=True),
     ParamSpec("state_file", "",
               "JSON file to restore the controller state from at start and to save it to "
               "after every evaluation; empty: no persistence", read_only=True),
@@ -409,7 +412,8 @@ class WeightCtrlNode(Node):
                     "later")
         every = int(self.get_parameter("status_every_steps").value)
         self._answer(stamp_ns, k, damage,
-                     status=decision.evaluated or decision.changed or k % every == 0,
+                     status=(decision.evaluated or decision.changed or k % every == 0
+                             or k == self.get_parameter("final_step").value),
                      changed=decision.changed)
 
     def _answer(self, stamp_ns: int, k: int, damage: float, status: bool,
