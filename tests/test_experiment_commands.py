@@ -109,8 +109,9 @@ def test_ocp_command_writes_csv_json_png(tmp_path, capsys):
     (["forecast-study", "--horizons", "7.3", "--duration", "10"],
      "--horizons 7.3: expected a multiple of --step (0.5)"),
     (["pareto", "--duration", "10.3"], "--duration 10.3: expected a multiple of --step (0.5)"),
-    (["pareto", "--step", "0.3", "--duration", "30", "--horizon", "9"],
-     "the supervisor's evaluation interval 25.0: expected a multiple of --step (0.3)"),
+    # (fixed weights take any step: the evaluation interval need not fit it)
+    (["pareto", "--step", "0.3", "--duration", "10", "--horizon", "9"],
+     "--duration 10.0: expected a multiple of --step (0.3)"),
     (["weight-study", "--eval-every", "3.3", "--duration", "10"],
      "--eval-every 3.3: expected a multiple of --step (0.5)"),
     (["weight-study", "--seeds", "-1", "--duration", "10"], "--seeds -1: expected an integer"),
