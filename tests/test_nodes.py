@@ -138,9 +138,14 @@ def test_ar_forecast_loop_through_the_nodes_equals_the_offline_loop_and_reports_
         skill_values(tracker)
     # a fitted model's skill (the warm-up forecast [d(t_k), 0, ...] scores about 0.05)
     assert 0.2 < float(status["skill_0-5s"]) < 1.0
-    # no publish-ahead: one forecast per instant (the first one perhaps twice, on a resend)
-    assert nodes["wave"].counters["forecasts_published"] in (scenario.n_steps + 1,
-                                                            scenario.n_steps + 2)
+    # no publish-ahead: one forecast per instant (the first one perhaps twice, on a
+    # resend), the final instant's too once the wave node has taken its state (the plant
+    # may finish before that)
+    wave_node = nodes["wave"]
+    assert spin_until(executor, lambda: wave_node.counters["forecasts_published"]
+                      > scenario.n_steps, 10.0)
+    assert wave_node.counters["forecasts_published"] in (scenario.n_steps + 1,
+                                                         scenario.n_steps + 2)
 
 
 def test_scheduled_sea_through_the_nodes_equals_the_offline_loop_and_reports_its_state(
