@@ -139,6 +139,7 @@ class EstimatorNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("estimator", **kwargs)
         self._specs = declare_all(self, PARAMS)
+        self._final_step = int(self.get_parameter("final_step").value)  # read-only
         get = lambda name: self.get_parameter(name).value  # noqa: E731
         prefix = get("topic_prefix")
         self._step = float(get("step_s"))
@@ -325,7 +326,7 @@ class EstimatorNode(Node):
             self.get_logger().error(f"filter restarted: {estimator.last_restart}",
                                     throttle_duration_sec=5.0)
         if restarted or (k + 1) % int(self.get_parameter("status_every").value) == 0 \
-                or k + 1 == self.get_parameter("final_step").value:
+                or k + 1 == self._final_step:
             self._publish_status(nanoseconds_from_seconds(self._t0 + (k + 1) * self._step))
 
     def _publish_estimate(self, k: int, estimate) -> None:

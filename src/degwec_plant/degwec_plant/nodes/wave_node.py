@@ -127,6 +127,7 @@ class WaveNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("wave", **kwargs)
         self._specs = declare_all(self, PARAMS)
+        self._final_step = int(self.get_parameter("final_step").value)  # read-only
         get = lambda name: self.get_parameter(name).value  # noqa: E731
         prefix = get("topic_prefix")
         self._step = float(get("step_s"))
@@ -274,7 +275,7 @@ class WaveNode(Node):
                 torque=(0.0, self._true_excitation(t_k), 0.0)))
             self.counters["excitations_published"] += 1
         if k != self._last_k and (k % int(self.get_parameter("status_every").value) == 0
-                                  or k == self.get_parameter("final_step").value):
+                                  or k == self._final_step):
             self._status_t = t_k
             self._publish_status(stamp_ns)
         self._last_k = k

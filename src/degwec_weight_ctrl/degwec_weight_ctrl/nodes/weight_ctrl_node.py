@@ -232,6 +232,7 @@ class WeightCtrlNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self._specs = declare_all(self, PARAMS)
+        self._final_step = int(self.get_parameter("final_step").value)  # read-only
         fixed = float(self.get_parameter("fixed_w2").value)  # read-only
         #: The fixed damage weight of ``fixed_w2``, None if it is not set.
         self._fixed_w2: float | None = fixed if fixed >= 0.0 else None
@@ -413,7 +414,7 @@ class WeightCtrlNode(Node):
         every = int(self.get_parameter("status_every_steps").value)
         self._answer(stamp_ns, k, damage,
                      status=(decision.evaluated or decision.changed or k % every == 0
-                             or k == self.get_parameter("final_step").value),
+                             or k == self._final_step),
                      changed=decision.changed)
 
     def _answer(self, stamp_ns: int, k: int, damage: float, status: bool,
