@@ -329,6 +329,17 @@ class RunProcess:
         return f"degwec run exited with {self.proc.returncode}: {err[-3000:]}"
 
 
+def _logs_of_failed(summary: dict) -> str:
+    """The exit codes and the last lines of the log of each process that did not end with 0."""
+    texts = [f"exit codes {summary['exit_codes']}"]
+    for name, code in summary["exit_codes"].items():
+        if code != 0:
+            log = Path(summary["log_dir"]) / f"{name}.log"
+            tail = log.read_text(errors="replace").splitlines()[-20:] if log.is_file() else []
+            texts.append(f"--- {name} ({code}):\n" + "\n".join(tail))
+    return "\n".join(texts)
+
+
 def _subscriber_gids(node: Node, topic: str, node_name: str) -> set[bytes]:
     """Endpoint ids of the subscriptions of ``node_name`` on ``topic`` (as the graph has
     them: a killed process's endpoints stay until their lease ends)."""
@@ -414,10 +425,11 @@ def test_a_killed_node_is_respawned_and_the_run_completes_with_all_of_it_recorde
     (event,) = summary["restart_events"]
     assert event["node"] == node and event["exit_code"] == -signal.SIGKILL
     assert event["step"] == K_KILL and K_KILL <= event["restarted_at_step"] <= K_BACK
-    # Every process was stopped (their exit codes are not checked: the middleware's teardown
-    # after a peer was killed has been seen to crash a process once the run was over).
+    # Every process ended with 0 when the runner stopped it, the restarted one included (the
+    # killed one's -9 is its restart event's).
     assert set(summary["exit_codes"]) == {"plant", "wave", "mpc", "weight_ctrl", "recorder"}
-    assert None not in summary["exit_codes"].values()
+    assert summary["exit_codes"] == dict.fromkeys(summary["exit_codes"], 0), \
+        _logs_of_failed(summary)
     plant = summary["nodes"]["plant"]
     assert plant["steps"] == n and plant["pauses"] == 2
     outage = plant["deadline_misses"] if mode == "realtime" else plant["safe_input_steps"]
