@@ -29,7 +29,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 __all__ = ["ParamSpec", "declare_all", "check_change", "values",
-           "check_no_unknown_overrides", "command_line_help", "format_value"]
+           "check_no_unknown_overrides", "command_line_help", "format_value", "FINAL_STEP"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,6 +93,14 @@ class ParamSpec:
             if self.high is not None and value > self.high:
                 return f"{self.name} = {value!r}: expected <= {self.high!r}"
         return ""
+
+
+#: The run's final instant of a node that sends a status every so many steps (the wave
+#: node, the supervisor, the estimator): its status goes out at that instant too, which the
+#: runner waits for; one row for each of their tables.
+FINAL_STEP = ParamSpec("final_step", -1, "step index of the run's final instant (its end "
+                       "state, k = n_steps): a status goes out for it too, so that the last "
+                       "one carries the final figures; -1: none", low=-1, read_only=True)
 
 
 def declare_all(node: Node, specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:

@@ -62,7 +62,7 @@ from degwec_ros.messages import (
     timed_trajectory_bytes,
 )
 from degwec_ros.node_main import run_node
-from degwec_ros.params import ParamSpec, check_change, declare_all
+from degwec_ros.params import FINAL_STEP, ParamSpec, check_change, declare_all
 from degwec_ros.timegrid import (
     DEFAULT_STEP_S,
     NS_PER_S,
@@ -122,9 +122,7 @@ PARAMS = (
               "the velocity sensor's noise [deg/s]; negative = no velocity sensor",
               read_only=True),
     ParamSpec("status_every", 20, "publish estimator/status every this many periods", low=1),
-    ParamSpec("final_step", -1, "step index of the run's final instant (its end state, "
-              "k = n_steps): a status goes out for it too, so that the last one carries the "
-              "final figures; -1: none", low=-1, read_only=True),
+    FINAL_STEP,
     ParamSpec("min_state_subscribers", 0, "process measurements only once estimator/state "
               "has this many matched subscribers (the MPC, a wave node with the ar forecast, "
               "a monitor, a recorder; at most 10 s after the start): an estimate sent before "

@@ -51,7 +51,7 @@ from degwec_ros.messages import (
     trajectory_bytes,
 )
 from degwec_ros.node_main import run_node
-from degwec_ros.params import ParamSpec, check_change, declare_all
+from degwec_ros.params import FINAL_STEP, ParamSpec, check_change, declare_all
 from degwec_ros.timegrid import (
     DEFAULT_HORIZON_S,
     DEFAULT_STEP_S,
@@ -105,9 +105,7 @@ PARAMS = (
               "fits on the estimated excitation)",
               choices=(itf.TOPIC_STATE, itf.TOPIC_ESTIMATE), read_only=True),
     ParamSpec("status_every", 20, "publish wave/status every this many instants", low=1),
-    ParamSpec("final_step", -1, "step index of the run's final instant (its end state, "
-              "k = n_steps): a status goes out for it too, so that the last one carries the "
-              "final figures; -1: none", low=-1, read_only=True),
+    FINAL_STEP,
     ParamSpec("min_forecast_subscribers", 0, "answer instants only once wave/forecast has "
               "this many matched subscribers (the MPC, a recorder; at most 10 s after the "
               "start): a forecast sent before discovery has matched a reader is lost, and the "

@@ -82,7 +82,7 @@ from degwec_ros.messages import (
     status_bytes,
 )
 from degwec_ros.node_main import run_node
-from degwec_ros.params import ParamSpec, check_change, declare_all
+from degwec_ros.params import FINAL_STEP, ParamSpec, check_change, declare_all
 from degwec_ros.timegrid import (
     OffGridError,
     grid_seconds,
@@ -203,9 +203,7 @@ PARAMS = (
     ParamSpec("status_every_steps", 20,
               "publish weight_ctrl/status at least every this many steps (and at every "
               "evaluation, change and dropped message)", low=1, high=1_000_000),
-    ParamSpec("final_step", -1, "step index of the run's final instant (its end state, "
-              "k = n_steps): a status goes out for it too, so that the last one carries the "
-              "final figures; -1: none", low=-1, read_only=True),
+    FINAL_STEP,
     ParamSpec("state_file", "",
               "JSON file to restore the controller state from at start and to save it to "
               "after every evaluation; empty: no persistence", read_only=True),
