@@ -27,7 +27,8 @@ from degwec_weight_ctrl.budget import SUPERVISORS, SupervisorConfig
 __all__ = ["Option", "SCENARIO_OPTIONS", "FORECAST_OPTIONS", "ESTIMATION_OPTIONS",
            "RUN_OPTIONS", "option_defaults", "scenario_from_options", "forecast_fields",
            "run_options_from", "DEFAULT_ADAPTIVE_INDEX", "parse_velocity_noise",
-           "parse_plant_params", "FIELD_OPTIONS", "RUN_FIELD_OPTIONS", "in_option_words",
+           "parse_plant_params", "FIELD_OPTIONS", "SCENARIO_FIELD_OPTIONS",
+           "WAVE_FIELD_OPTIONS", "FORECAST_FIELDS", "RUN_FIELD_OPTIONS", "in_option_words",
            "run_options_in_words"]
 
 #: The initial weight index of ``adaptive`` when no index is given (the paper's start, the
@@ -182,23 +183,32 @@ RUN_OPTIONS = (
 _BY_NAME = {o.name: o for o in SCENARIO_OPTIONS + RUN_OPTIONS}
 
 
-#: The option of each :class:`~degwec_system.scenario.Scenario` and
-#: :class:`~degwec_plant.wave_spec.WaveSpec` field that an option sets (field -> option name),
-#: for the messages of :func:`in_option_words`.
-FIELD_OPTIONS = {
-    "duration_s": "duration", "horizon_s": "horizon", "step_s": "step", "t0": "t0",
-    "plant": "plant", "substeps": "substeps", "w2": "w2", "index": "index",
-    "damage_target": "damage_target", "target_time_s": "target_time",
-    "eval_every_s": "eval_every", "n_weights": "n_weights", "supervisor": "supervisor",
-    "estimator": "estimator", "estimator_model": "estimator_model",
-    "sensor_rate_hz": "sensor_rate", "angle_noise_deg": "angle_noise",
-    "velocity_noise_deg_s": "velocity_noise", "record": "wave_record", "column": "wave_column",
-    "seed": "seed", "scale": "wave_scale", "sea_schedule": "sea_schedule",
-    "forecast": "forecast", "forecast_error": "forecast_error",
+#: The option that sets each :class:`~degwec_plant.wave_spec.WaveSpec` field (field ->
+#: option name); the forecast's are :data:`FORECAST_FIELDS`.
+WAVE_FIELD_OPTIONS = {
+    "record": "wave_record", "column": "wave_column", "seed": "seed", "scale": "wave_scale",
+    "sea_schedule": "sea_schedule", "forecast": "forecast", "forecast_error": "forecast_error",
     "forecast_seed": "forecast_seed", "ar_order": "ar_order", "ar_window_s": "ar_window",
     "ar_fit_interval_s": "ar_fit_interval", "ar_refit_interval_s": "ar_refit_interval",
     "ar_ridge": "ar_ridge",
 }
+FORECAST_FIELDS = ("forecast", "forecast_error", "forecast_seed", "ar_order", "ar_window_s",
+                   "ar_fit_interval_s", "ar_refit_interval_s", "ar_ridge")
+#: The option that sets each other :class:`~degwec_system.scenario.Scenario` field (field
+#: -> option name).
+SCENARIO_FIELD_OPTIONS = {
+    "duration_s": "duration", "horizon_s": "horizon", "step_s": "step", "t0": "t0",
+    "plant": "plant", "substeps": "substeps", "w2": "w2", "index": "index",
+    "adaptive": "adaptive", "damage_target": "damage_target",
+    "target_time_s": "target_time", "eval_every_s": "eval_every", "n_weights": "n_weights",
+    "supervisor": "supervisor", "estimator": "estimator",
+    "estimator_model": "estimator_model", "sensor_rate_hz": "sensor_rate",
+    "angle_noise_deg": "angle_noise", "velocity_noise_deg_s": "velocity_noise",
+    "plant_params": "plant_param",
+}
+#: Both: the option of every field that an option sets, which :func:`scenario_from_options`
+#: builds the scenario from and :func:`in_option_words` names in messages.
+FIELD_OPTIONS = {**SCENARIO_FIELD_OPTIONS, **WAVE_FIELD_OPTIONS}
 
 
 #: RunOptions field -> option name of ``degwec run`` (``check_run`` names the fields).
@@ -272,10 +282,7 @@ def forecast_fields(values: Mapping[str, Any]) -> dict[str, Any]:
     """The :class:`~degwec_plant.wave_spec.WaveSpec` forecast fields of the forecast options
     in ``values`` (missing ones take their defaults)."""
     v = _values(values)
-    return {"forecast": v["forecast"], "forecast_error": v["forecast_error"],
-            "forecast_seed": v["forecast_seed"], "ar_order": v["ar_order"],
-            "ar_window_s": v["ar_window"], "ar_fit_interval_s": v["ar_fit_interval"],
-            "ar_refit_interval_s": v["ar_refit_interval"], "ar_ridge": v["ar_ridge"]}
+    return {field: v[WAVE_FIELD_OPTIONS[field]] for field in FORECAST_FIELDS}
 
 
 def parse_velocity_noise(text: str) -> float | None:
@@ -325,21 +332,15 @@ def scenario_from_options(values: Mapping[str, Any], launch: bool = False) -> Sc
 
 
 def _scenario(v: Mapping[str, Any]) -> Scenario:
-    index = v["index"]
-    if v["adaptive"] and index == 0:
-        index = DEFAULT_ADAPTIVE_INDEX
-    return Scenario(
-        wave=WaveSpec(record=v["wave_record"], column=v["wave_column"], seed=v["seed"],
-                      scale=v["wave_scale"], sea_schedule=v["sea_schedule"],
-                      **forecast_fields(v)),
-        duration_s=v["duration"], horizon_s=v["horizon"], step_s=v["step"], plant=v["plant"],
-        substeps=v["substeps"], t0=v["t0"], w2=v["w2"], index=index, adaptive=v["adaptive"],
-        damage_target=v["damage_target"], target_time_s=v["target_time"],
-        eval_every_s=v["eval_every"], n_weights=v["n_weights"], supervisor=v["supervisor"],
-        estimator=v["estimator"], estimator_model=v["estimator_model"],
-        sensor_rate_hz=v["sensor_rate"], angle_noise_deg=v["angle_noise"],
-        velocity_noise_deg_s=_scenario_value(parse_velocity_noise, v["velocity_noise"]),
-        plant_params=_scenario_value(parse_plant_params, v["plant_param"]))
+    fields = {field: v[option] for field, option in SCENARIO_FIELD_OPTIONS.items()}
+    if fields["adaptive"] and fields["index"] == 0:
+        fields["index"] = DEFAULT_ADAPTIVE_INDEX
+    fields["velocity_noise_deg_s"] = _scenario_value(parse_velocity_noise,
+                                                     fields["velocity_noise_deg_s"])
+    fields["plant_params"] = _scenario_value(parse_plant_params, fields["plant_params"])
+    return Scenario(wave=WaveSpec(**{field: v[option]
+                                     for field, option in WAVE_FIELD_OPTIONS.items()}),
+                    **fields)
 
 
 def _scenario_value(parse, value):

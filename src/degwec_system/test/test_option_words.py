@@ -26,7 +26,8 @@ def test_every_field_maps_to_an_option_of_its_own():
     fields = ({f.name for f in dataclasses.fields(Scenario)}
               | {f.name for f in dataclasses.fields(WaveSpec)})
     options = {o.name for o in SCENARIO_OPTIONS}
-    assert set(FIELD_OPTIONS) <= fields
+    # every field but the wave itself, each from an option of its own
+    assert set(FIELD_OPTIONS) == fields - {"wave"}
     assert set(FIELD_OPTIONS.values()) <= options
     assert len(set(FIELD_OPTIONS.values())) == len(FIELD_OPTIONS)
 
