@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from degwec_bag import BagReader, BagWriter
-from degwec_experiments import report_data
+from degwec_experiments import bag_data, report_data
 from degwec_experiments.report_data import load_bag
-from degwec_ros import cdr
+from degwec_ros import cdr, cdr_any
 from degwec_ros import topics as itf
 
 NS = itf.DEFAULT_NAMESPACE
@@ -122,7 +122,7 @@ def bag(tmp_path_factory):
 def _generic(monkeypatch, bag):
     """``load_bag`` with every message through the generic decoder."""
     with monkeypatch.context() as patch:
-        for reader in report_data._ROWS.values():
+        for reader in bag_data._ROWS.values():
             patch.setattr(reader, "fast", lambda self, raw: None)
             patch.setattr(reader, "learn", lambda self, raw: None)
         return load_bag(bag)
@@ -201,26 +201,26 @@ def test_the_trajectory_reader_takes_any_uniform_layout():
         for field in cdr.TRAJECTORY_FIELDS:
             for frame_id in ("", "a", "ab", "abc", "abcd"):  # every alignment of the points
                 data = _trajectory(frame_id, samples, field)
-                view = cdr.read_trajectory_points(data)
+                view = cdr_any.read_trajectory_points(data)
                 assert view is not None and view.frame_id == frame_id
                 assert view.joint_names == ["p", "q", "r"][:width]
                 np.testing.assert_array_equal(view.values[field], samples)
                 np.testing.assert_array_equal(view.sec * 10**9 + view.nanosec,
                                               np.arange(10) * 10**8)
                 assert (view.stamp_sec, view.stamp_nanosec) == (5, 7)
-                assert cdr.read_trajectory_points(data[:-1]) is None
-    assert cdr.read_trajectory_points(_uneven_trajectory()) is None
+                assert cdr_any.read_trajectory_points(data[:-1]) is None
+    assert cdr_any.read_trajectory_points(_uneven_trajectory()) is None
 
 
 def test_the_diagnostic_and_joint_state_readers_round_trip():
     status = cdr.Status(2, "name", "message", "hw", (("a", "1"), ("bb", ""), ("", "x")))
     data = cdr.encode_diagnostic_array(3 * 10**9 + 4, [status, cdr.Status(0, "second")])
-    view = cdr.read_diagnostic_array(data)
+    view = cdr_any.read_diagnostic_array(data)
     assert view.status == [status, cdr.Status(0, "second")]
     assert (view.stamp_sec, view.stamp_nanosec) == (3, 4)
     for cut in range(len(data) - 3, len(data)):
-        assert cdr.read_diagnostic_array(data[:cut]) is None
-    reader = cdr.JointStateReader()
+        assert cdr_any.read_diagnostic_array(data[:cut]) is None
+    reader = cdr_any.JointStateReader()
     for names in (["a"], ["a"], ["bc", "d"], ["bc", "d"]):
         view = reader(cdr.encode_joint_state(10**9, names, np.arange(len(names)), [],
                                              np.ones(len(names))))
@@ -228,5 +228,5 @@ def test_the_diagnostic_and_joint_state_readers_round_trip():
         assert view.velocity.size == 0 and view.effort.tolist() == [1.0] * len(names)
     assert reader(_big_endian_joint_state()) is None
     wrench = cdr.encode_wrench_stamped(10**9, "flap_hinge", (1, 2, 3), (4, 5, 6))
-    assert cdr.read_wrench_stamped(wrench) == (1, 0, (1.0, 2.0, 3.0, 4.0, 5.0, 6.0))
-    assert cdr.read_wrench_stamped(wrench[:-1]) is None
+    assert cdr_any.read_wrench_stamped(wrench) == (1, 0, (1.0, 2.0, 3.0, 4.0, 5.0, 6.0))
+    assert cdr_any.read_wrench_stamped(wrench[:-1]) is None

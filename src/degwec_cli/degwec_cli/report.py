@@ -12,7 +12,7 @@ from degwec_bag.errors import BagDamageWarning
 from degwec_cli.bag import NotABag, find_bag
 from degwec_cli.paths import USAGE_STATUS, check_dir, writing_into
 from degwec_experiments.report import default_report_dir, write_report
-from degwec_ros import topics as itf
+from degwec_ros import topic_names as itf
 
 __all__ = ["add_arguments", "main"]
 
