@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from degwec_bag import BagWriter
+from degwec_bag.errors import BagFormatError
 from degwec_cli import report as cli_report
+from degwec_experiments import report as report_module
 from degwec_experiments import report_figures
 from degwec_experiments.figure_style import DEG_PER_RAD, style_faults
 from degwec_experiments.report import (
@@ -460,3 +462,82 @@ def test_figures_drawn_in_parallel_are_those_drawn_in_turn(synthetic_bag, tmp_pa
     monkeypatch.setattr(report_figures, "_start_drawing", broken)
     again = plot_run(data, tmp_path / "fallback")
     assert [p.read_bytes() for p in again] == [p.read_bytes() for p in alone]
+
+
+def test_the_figures_drawn_by_the_process_started_before_the_bag_is_read(synthetic_bag,
+                                                                          tmp_path,
+                                                                          monkeypatch):
+    """``write_report`` starts the process that draws the figures before it reads the bag:
+    the same files, byte for byte, as drawing them in turn; if that process fails, they are
+    drawn here; a report that fails before its figures leaves no such process behind."""
+    bag, _ = synthetic_bag
+    monkeypatch.setattr(report_figures, "_cores", lambda: 2)
+    data = load_bag(bag)
+    info = describe_run(data, itf.DEFAULT_NAMESPACE, bag)
+    alone = plot_run(data, tmp_path / "in_turn", title=run_title(info, bag), info=info,
+                     parallel=False)
+    parent = os.getpid()
+    drawn_here = []
+    real_draw = report_figures._draw_figures
+
+    def draw_figures(*args, **kwargs):
+        drawn_here.extend([True] if os.getpid() == parent else [])
+        return real_draw(*args, **kwargs)
+
+    drawings = []
+
+    def started():
+        drawings.append(report_figures.start_figure_drawing())
+        return drawings[-1]
+
+    monkeypatch.setattr(report_figures, "_draw_figures", draw_figures)
+    monkeypatch.setattr(report_module, "start_figure_drawing", started)
+    summary = write_report(bag, tmp_path / "early")
+    written = [Path(f) for f in summary["files"][:-1]]
+    assert [p.name for p in written] == ["overview.png", "mpc_solve_time.png"]
+    assert [p.read_bytes() for p in written] == [p.read_bytes() for p in alone]
+    assert drawings[-1].exitcode == 0 and not drawn_here  # all drawn there
+
+    real_overview = report_figures.overview_figure
+
+    def failing_there(*args, **kwargs):  # the drawing process dies once it has the data
+        if os.getpid() != parent:
+            os._exit(3)
+        return real_overview(*args, **kwargs)
+
+    monkeypatch.setattr(report_figures, "overview_figure", failing_there)
+    again = write_report(bag, tmp_path / "fallback")
+    assert drawings[-1].exitcode == 3 and drawn_here == [True]
+    assert [Path(f).read_bytes() for f in again["files"][:-1]] == \
+        [p.read_bytes() for p in alone]
+
+    with pytest.raises(BagFormatError, match="no_such_bag"):
+        write_report(tmp_path / "no_such_bag", tmp_path / "none")
+    assert len(drawings) == 3 and drawings[-1].exitcode is not None  # ended, nothing drawn
+    assert not (tmp_path / "none" / "overview.png").exists()
+
+
+def test_an_interrupted_report_ends_its_drawing_process_quietly(synthetic_bag, tmp_path,
+                                                                monkeypatch, capfd):
+    """The drawing process leads a process group of its own, so that Ctrl-C in a terminal
+    reaches only the report; the report, interrupted while it reads the bag, ends it (and
+    the process it forks) without a traceback of its own."""
+    bag, _ = synthetic_bag
+    monkeypatch.setattr(report_figures, "_cores", lambda: 2)
+    drawings = []
+
+    def started():
+        drawings.append(report_figures.start_figure_drawing())
+        pid = drawings[-1]._process.pid
+        assert os.getpgid(pid) == pid
+        return drawings[-1]
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report_module, "start_figure_drawing", started)
+    monkeypatch.setattr(report_module, "load_bag", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_report(bag, tmp_path / "interrupted")
+    assert drawings and drawings[0].exitcode is not None  # ended and reaped
+    assert "Traceback" not in capfd.readouterr().err

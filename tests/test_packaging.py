@@ -261,7 +261,8 @@ LAYERS = {
     "degwec_bringup": {"degwec_system"},
 }
 #: core modules of degwec_ros (the rest of that package is ROS glue by definition)
-ROS_CORE = {"degwec_ros.timegrid", "degwec_ros.cdr"}
+ROS_CORE = {"degwec_ros.timegrid", "degwec_ros.cdr", "degwec_ros.cdr_any",
+            "degwec_ros.topic_names"}
 #: modules outside nodes/ that are ROS glue all the same, each for the reason given
 ROS_SIDE = {
     "degwec_bag": (
@@ -270,11 +271,6 @@ ROS_SIDE = {
     "degwec_system": (
         "processes.py",          # degwec run: starts and watches the node processes
         "monitor.py",            # the run's own node that watches the plant
-    ),
-    "degwec_experiments": (
-        "report_data.py",        # its topic names come from degwec_ros.topics (rclpy QoS)
-        "report.py",             # the same (it writes report_data's summary and the figures)
-        "report_figures.py",     # the same, and it draws report_data's data
     ),
     "degwec_cli": (
         "",                      # the commands (degwec run, record, replay ...): all of it

@@ -11,8 +11,9 @@ Notebook API::
 :mod:`degwec_experiments.report_data` and the figures of
 :mod:`degwec_experiments.report_figures` (into :func:`default_report_dir`, ``<bag>_report``
 next to the bag).  The data API (:class:`TopicData`, :func:`load_bag`, :func:`summarize`,
-:func:`describe_run`) lives in :mod:`degwec_experiments.report_data` and is importable from
-here as well.
+:func:`describe_run`) lives in :mod:`degwec_experiments.bag_data` (reading a bag) and
+:mod:`degwec_experiments.report_data` (what the run's data mean) and is importable from here
+as well.
 
 Public API: :class:`TopicData`, :func:`load_bag`, :func:`summarize`, :func:`describe_run`,
 :func:`default_report_dir`, :func:`write_report`.
@@ -35,8 +36,8 @@ from degwec_experiments.report_data import (
     load_bag,
     summarize,
 )
-from degwec_experiments.report_figures import plot_run, run_title
-from degwec_ros import topics as itf
+from degwec_experiments.report_figures import plot_run, run_title, start_figure_drawing
+from degwec_ros import topic_names as itf
 
 __all__ = ["TopicData", "load_bag", "summarize", "describe_run", "default_report_dir",
            "write_report", "DAMAGE_THRESHOLD_KV2"]
@@ -59,16 +60,23 @@ def write_report(bag: str | Path, out_dir: str | Path | None = None,
     the written file names)."""
     bag = Path(bag)
     out = Path(out_dir) if out_dir is not None else default_report_dir(bag)
-    # what the report only counts is not decoded (its times only)
-    data = load_bag(bag, times_only=[itf.topic(namespace, name) for name in COUNTED_ONLY])
-    summary = summarize(data, namespace=namespace, bag=bag)
-    info = describe_run(data, namespace, bag)
-    summary["run"] = info
-    out.mkdir(parents=True, exist_ok=True)
-    files: list[str] = []
-    if plots:
-        files = [str(p) for p in plot_run(data, out, namespace, title=run_title(info, bag),
-                                          info=info)]
+    # matplotlib is imported by the process that draws the figures while the bag is read
+    drawing = start_figure_drawing() if plots else None
+    try:
+        # what the report only counts is not decoded (its times only)
+        data = load_bag(bag, times_only=[itf.topic(namespace, name) for name in COUNTED_ONLY])
+        summary = summarize(data, namespace=namespace, bag=bag)
+        info = describe_run(data, namespace, bag)
+        summary["run"] = info
+        out.mkdir(parents=True, exist_ok=True)
+        files: list[str] = []
+        if plots:
+            files = [str(p) for p in plot_run(data, out, namespace,
+                                              title=run_title(info, bag), info=info,
+                                              drawing=drawing)]
+    finally:
+        if drawing is not None:
+            drawing.close()  # ended, if the figures were not reached
     summary["files"] = files + [str(out / "summary.json")]
     summary = _clean(summary)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",

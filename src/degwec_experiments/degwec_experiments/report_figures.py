@@ -11,7 +11,8 @@ run it was (from :func:`degwec_experiments.report_data.describe_run`).  The data
 (loading a bag, the summary, the run description) is :mod:`degwec_experiments.report_data`.
 
 Public API: :func:`run_title`, :func:`overview_figure`, :func:`estimation_figure`,
-:func:`solve_time_figure`, :func:`plot_run`.  The style (font sizes, angles in degrees) is
+:func:`solve_time_figure`, :func:`plot_run`, :func:`start_figure_drawing` and its
+:class:`FigureDrawing`.  The style (font sizes, angles in degrees) is
 :mod:`degwec_experiments.figure_style`'s, as in every figure.
 """
 
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -42,10 +44,10 @@ from degwec_experiments.report_data import (
     topic_series,
 )
 from degwec_plant.sea_schedule import SeaScheduleError, load_sea_schedule, peak_period_range
-from degwec_ros import topics as itf
+from degwec_ros import topic_names as itf
 
 __all__ = ["run_title", "overview_figure", "estimation_figure", "solve_time_figure",
-           "plot_run"]
+           "plot_run", "FigureDrawing", "start_figure_drawing"]
 
 
 def _sea_state_series(series: dict[str, tuple[np.ndarray, np.ndarray]],
@@ -148,23 +150,11 @@ def _time_axis(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[float,
     return start, "time since the first message [s]"
 
 
-def overview_figure(data: dict[str, TopicData],
-                    namespace: str = itf.DEFAULT_NAMESPACE,
-                    info: dict[str, Any] | None = None, title: str = ""):
-    """The overview as a matplotlib figure (None if the bag holds nothing to plot).
-
-    One panel per present quantity: flap angle; input u (applied by the plant, and what the
-    plans asked for at each instant, drawn on top); excitation; J1; the sea state Hs and Tp
-    (a scheduled sea: from ``wave/status``, else from the schedule the run's summary names);
-    J2 (with the damage
-    target J_d, and t_bd, when the weights are adaptive); the weight index (only when it
-    changes); MPC solve time.  ``info`` is :func:`describe_run` (computed if None).
-    """
-    plt = pyplot()
-    from matplotlib.ticker import MaxNLocator
-
-    series = topic_series(data, namespace)
-    info = describe_run(data, namespace) if info is None else info
+def _overview_panels(series: dict[str, tuple[np.ndarray, np.ndarray]],
+                     info: dict[str, Any]) -> tuple[list[str], str | None, str | None, Any]:
+    """The overview's panels for ``series`` (:func:`topic_series`), with the key of the
+    applied input, the key of the weight index (None when it never changes) and the sea
+    state series (None for a stationary sea); no panels: nothing to plot."""
     u_applied = "u_applied_kV2" if "u_applied_kV2" in series else None
     if u_applied is None and "u_plan_kV2" in series:
         u_applied = "u_plan_kV2"  # each plan's first sample is the input applied then
@@ -183,6 +173,27 @@ def overview_figure(data: dict[str, TopicData],
         ("J2", "J2" in series),
         ("index", index_key is not None),
         ("solve", "solve_ms" in series)) if present]
+    return panels, u_applied, index_key, sea_state
+
+
+def overview_figure(data: dict[str, TopicData],
+                    namespace: str = itf.DEFAULT_NAMESPACE,
+                    info: dict[str, Any] | None = None, title: str = ""):
+    """The overview as a matplotlib figure (None if the bag holds nothing to plot).
+
+    One panel per present quantity: flap angle; input u (applied by the plant, and what the
+    plans asked for at each instant, drawn on top); excitation; J1; the sea state Hs and Tp
+    (a scheduled sea: from ``wave/status``, else from the schedule the run's summary names);
+    J2 (with the damage
+    target J_d, and t_bd, when the weights are adaptive); the weight index (only when it
+    changes); MPC solve time.  ``info`` is :func:`describe_run` (computed if None).
+    """
+    plt = pyplot()
+    from matplotlib.ticker import MaxNLocator
+
+    series = topic_series(data, namespace)
+    info = describe_run(data, namespace) if info is None else info
+    panels, u_applied, index_key, sea_state = _overview_panels(series, info)
     if not panels:
         return None
     shown = {k: v for k, v in series.items() if k != "u_planned_kV2"} or series
@@ -399,32 +410,140 @@ _PNG = {"dpi": 110, "pil_kwargs": {"compress_level": 1}}
 
 def plot_run(data: dict[str, TopicData], out_dir: str | Path,
              namespace: str = itf.DEFAULT_NAMESPACE, title: str = "",
-             info: dict[str, Any] | None = None, parallel: bool = True) -> list[Path]:
+             info: dict[str, Any] | None = None, parallel: bool = True,
+             drawing: FigureDrawing | None = None) -> list[Path]:
     """Write ``overview.png`` (:func:`overview_figure`), ``mpc_solve_time.png`` (histogram)
     if the MPC status is present and ``estimation.png`` (:func:`estimation_figure`) if the
     estimator's topics are; returns the written paths (in that order).
 
     ``parallel``: on a machine with more than one core, the figures after the overview are
     drawn by a forked process while this one draws the overview (same files; if that
-    process fails, they are drawn here).
+    process fails, they are drawn here).  ``drawing`` (:func:`start_figure_drawing`,
+    started before the bag was read): that process draws them instead, in the same way;
+    if it fails, they are drawn here.
     """
-    pyplot()  # styled, before a fork: the drawing process inherits it
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     info = describe_run(data, namespace) if info is None else info
     title = title or run_title(info)
+    if drawing is not None and drawing.send(data, out, namespace, info, title):
+        names = drawing.result()
+        if names is not None:
+            return [out / name for name in names]
+    return [out / name for name in _draw_figures(data, out, namespace, info, title, parallel)]
+
+
+def _draw_figures(data: dict[str, TopicData], out: Path, namespace: str,
+                  info: dict[str, Any], title: str, parallel: bool) -> list[str]:
+    """:func:`plot_run`'s drawing in this process (and a fork of it): the names written."""
+    pyplot()  # styled, before a fork: the drawing process inherits it
     overview = overview_figure(data, namespace, info, title)
     if overview is None:
         return []
     rest = [("mpc_solve_time.png", lambda: solve_time_figure(data, namespace, title)),
             ("estimation.png", lambda: estimation_figure(data, namespace, info, title))]
     child = _start_drawing(rest, out) if parallel and _cores() > 1 else None
-    written = [_save(overview, out / "overview.png")]
+    _save(overview, out / "overview.png")
     names = _finish_drawing(child)
     if names is None:  # drawn here: sequentially, or the drawing process failed
         names = [name for name, build in rest if _draw(build, out / name)]
-    return written + [out / name for name in names]
+    return ["overview.png", *names]
+
+
+class FigureDrawing:
+    """A forked process that imports and styles matplotlib at once, then draws the figures
+    of the data that :meth:`send` gives it as :func:`plot_run` does (the overview, and the
+    other figures in a fork of it); :func:`start_figure_drawing` starts it.  Its import
+    happens while this process reads the bag."""
+
+    def __init__(self, process, jobs, answers) -> None:
+        self._process, self._jobs, self._answers = process, jobs, answers
+        self._answered = False
+
+    @property
+    def exitcode(self) -> int | None:
+        return self._process.exitcode
+
+    def send(self, data, out: Path, namespace: str, info: dict[str, Any],
+             title: str) -> bool:
+        """Hand the figures over; False (and the process ended) if they cannot be sent,
+        e.g. data that cannot be pickled."""
+        try:
+            self._jobs.send((data, out, namespace, info, title))
+        except Exception:  # noqa: BLE001 - anything that stops the hand-over: drawn here
+            self.close()
+            return False
+        return True
+
+    def result(self) -> list[str] | None:
+        """The names of the files it wrote; None if it failed."""
+        try:
+            names = self._answers.recv()
+            self._answered = True
+        except (EOFError, OSError):  # it died before it answered (its traceback: stderr)
+            names = None
+        self.close()
+        return names if self._process.exitcode == 0 else None
+
+    def close(self) -> None:
+        """End the process: at once if it has not answered (nothing was sent, or this
+        process was interrupted), with the process it forked."""
+        for end in (self._jobs, self._answers):
+            end.close()
+        if not self._answered and self._process.is_alive():
+            try:
+                os.killpg(self._process.pid, signal.SIGTERM)  # its own group (see draw)
+            except (ProcessLookupError, PermissionError):
+                pass
+        self._process.join()
+
+
+def start_figure_drawing() -> FigureDrawing | None:
+    """Start the process of :class:`FigureDrawing`; None on one core or where processes
+    cannot be forked (then :func:`plot_run` draws here)."""
+    if _cores() < 2:
+        return None
+    import multiprocessing
+
+    try:
+        context = multiprocessing.get_context("fork")
+    except ValueError:
+        return None
+    jobs_in, jobs_out = context.Pipe(duplex=False)
+    answers_in, answers_out = context.Pipe(duplex=False)
+
+    def draw() -> None:
+        # A process group of its own (with the process it forks): Ctrl-C in a terminal
+        # reaches only the report, which then ends this group (close).
+        _own_group()
+        jobs_out.close()
+        answers_in.close()
+        pyplot()
+        try:
+            job = jobs_in.recv()
+        except (EOFError, OSError):  # nothing to draw: the report ended before its figures
+            return
+        answers_out.send(_draw_figures(*job, parallel=True))
+
+    # not a daemon: it forks the process of the figures after the overview; it ends when
+    # this process closes its pipe or ends
+    process = context.Process(target=draw, daemon=False)
+    try:
+        process.start()
+    except OSError:
+        return None
+    _own_group(process.pid)  # here as well: whichever runs first, no Ctrl-C in between
+    jobs_in.close()
+    answers_out.close()
+    return FigureDrawing(process, jobs_out, answers_in)
+
+
+def _own_group(pid: int = 0) -> None:
+    """Make process ``pid`` (0: this one) the leader of a process group of its own."""
+    try:
+        os.setpgid(pid, pid)
+    except (AttributeError, OSError):  # not POSIX, or it has exited already
+        pass
 
 
 def _save(fig, path: Path) -> Path:
