@@ -118,6 +118,9 @@ class RunMonitor(Node):
         self.plant_finished = False
         self.plant_paused = False
         self.plant_step = 0  # the plant's instant in its last status
+        #: every change of ``plant_paused`` in order: (paused, the plant's instant then); the
+        #: runner takes them (several can arrive between two of its looks)
+        self.pause_changes: list[tuple[bool, int]] = []
         self.malformed = 0
         self.estimation = bool(estimation)
         #: step index -> (estimate, standard deviations) of ``estimator/state``
@@ -244,8 +247,11 @@ class RunMonitor(Node):
         if topic_name == itf.TOPIC_PLANT_STATUS:
             if values.get("finished") == "true":
                 self.plant_finished = True
-            self.plant_paused = values.get("paused") == "true"
+            paused = values.get("paused") == "true"
             self.plant_step = int(values.get("step_index", self.plant_step) or 0)
+            if paused != self.plant_paused:
+                self.pause_changes.append((paused, self.plant_step))
+            self.plant_paused = paused
         if topic_name == itf.TOPIC_MPC_STATUS and "step_index" in values \
                 and "solve_ms" in values and "reason" not in values:
             self.steps.setdefault(int(values["step_index"]), _Step()).mpc = values

@@ -360,6 +360,7 @@ class _Run:
                 if not self.error:
                     self._supervise(monitor, executor)
                     self._collect_last(monitor, executor)
+                    self._say_pause_changes(monitor)  # a resume seen with the run's end
             except KeyboardInterrupt:
                 self.stop.set()
             finally:
@@ -420,9 +421,8 @@ class _Run:
                 self.resume.clear()
                 if monitor.plant_paused:
                     self._resume_plant(monitor)
-            if monitor.plant_paused != paused:
-                paused = monitor.plant_paused
-                self._say_paused(paused, monitor.plant_step)
+            self._say_pause_changes(monitor)
+            paused = monitor.plant_paused
             now = time.monotonic()
             if done != last_done or paused:  # a paused plant is not a stuck loop
                 last_done, last_change = done, now
@@ -506,7 +506,17 @@ class _Run:
                                  f"{event['step']})")
         return ""
 
-    def _say_paused(self, paused: bool, step: int) -> None:
+    def _say_pause_changes(self, monitor) -> None:
+        """Say each pause and resume of the plant that the monitor has seen since the last
+        call, at the plant's instant of that change (a resume and the rest of the run can
+        reach the monitor between two looks)."""
+        changes, monitor.pause_changes = monitor.pause_changes, []
+        for i, (paused, step) in enumerate(changes):
+            self._say_paused(paused, step, still=i == len(changes) - 1)
+
+    def _say_paused(self, paused: bool, step: int, still: bool = True) -> None:
+        """Say a pause (with how to resume it; ``still``: it still holds, so Enter on an
+        interactive terminal resumes it) or a resume."""
         plant = f"{self.options.namespace}/plant"
         if paused:
             here = ("press Enter here, or " if _interactive() else "") + \
@@ -516,7 +526,7 @@ class _Run:
                                       f"ros2 param set {plant} hold false") + f"; or {here}"
             else:
                 how = f"{here} (no ros2 command here: ./tools/bootstrap.sh --ros2cli adds it)"
-            if _interactive():
+            if _interactive() and still:
                 _read_enter(self.resume)
             self.notify("pause", f"the plant paused at step {step}; resume with: {how}")
         else:
