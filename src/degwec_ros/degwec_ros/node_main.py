@@ -4,8 +4,14 @@
 any argument that is no ROS argument refused), initialises rclpy, spins the node on the
 executor of :func:`degwec_ros.executor.make_executor` and shuts down with the Jazzy idiom
 (:func:`spin_node`, also for a node run inside another program).  A node that does more
-(the recorder: its own SIGINT/SIGTERM handling, a bag to close before anything is torn down;
-the player: it ends when the bag is played) says so with a :class:`Lifecycle`.
+(the recorder: a bag to close before anything is torn down; the player: it ends when the bag
+is played) says so with a :class:`Lifecycle`.
+
+Stopping: SIGINT or SIGTERM only ask for the stop (:class:`StopRequest`), so that the context
+stays valid until the node has finished: it then waits until every reliable reader has
+acknowledged what it published (:func:`wait_for_acknowledgements`, at most
+:data:`DELIVERY_WAIT_S`), so a recorder that is stopped after the nodes, as ``degwec run``
+does, has all of it.
 """
 
 from __future__ import annotations
@@ -22,8 +28,17 @@ from typing import Any, Callable, ContextManager, Iterable, Sequence
 
 from degwec_ros.params import ParamSpec, command_line_help
 
-__all__ = ["run_node", "spin_node", "Lifecycle", "check_command_line",
-           "non_ros_arguments"]
+__all__ = ["run_node", "spin_node", "Lifecycle", "StopRequest", "check_command_line",
+           "non_ros_arguments", "wait_for_acknowledgements", "DELIVERY_WAIT_S", "STOP_POLL_S"]
+
+#: Longest wait of a stopping node for its reliable readers to acknowledge what it published
+#: [s]: about one heartbeat period of Fast DDS (3 s), in which a reader asks for what it
+#: missed.  A reader whose process was killed stays matched until its lease expires; the
+#: wait for it ends here.
+DELIVERY_WAIT_S = 4.0
+
+#: Longest time between two checks of a stop request by the spin loop [s].
+STOP_POLL_S = 0.1
 
 
 def non_ros_arguments(args: Sequence[str]) -> list[str]:
@@ -79,7 +94,12 @@ class Lifecycle:
     returns an exit status (the process exits with the larger of it and the spin's)."""
     signals: Callable[[], ContextManager] | None = None
     """A context manager that handles SIGINT/SIGTERM itself for the whole run (installed
-    before rclpy starts); rclpy then installs no signal handlers.  None: rclpy's."""
+    before rclpy starts); rclpy then installs no signal handlers.  None: a
+    :class:`StopRequest` that the default spin checks, or rclpy's handlers with a ``spin``
+    of its own."""
+    delivery_wait_s: float = DELIVERY_WAIT_S
+    """How long the stopping node waits for its readers to acknowledge what it published
+    (:func:`wait_for_acknowledgements`; 0: no wait)."""
     errors: tuple[type[BaseException], ...] = ()
     """Exceptions besides ``ValueError`` and rclpy's ``ParameterException`` that end the
     run with status 1 and a one-line reason instead of a traceback."""
@@ -114,8 +134,81 @@ def spin_node(make_node: Callable[[], Any], label: str, args=None, *,
     """
     life = lifecycle or Lifecycle()
     fatal = life.fatal or (lambda text: print(f"[{label}] FATAL: {text}", flush=True))
+    if life.signals is None and life.spin is None:
+        stop = StopRequest()
+        life = dataclasses.replace(life, spin=stop.spin, signals=stop.installed)
     with life.signals() if life.signals is not None else contextlib.nullcontext():
         return _spin(make_node, args, life, fatal, label)
+
+
+class StopRequest:
+    """SIGINT/SIGTERM handler of a node process: a signal only asks for the stop.
+
+    The handler notes the first signal's number and nothing else.  Python runs it in the
+    main thread between two bytecodes, possibly in the middle of a callback, so it takes no
+    lock, raises nothing and makes no middleware call; the spin loop (:meth:`spin`, or a
+    node's own, such as the recorder's) checks :attr:`signum` at least every
+    :data:`STOP_POLL_S`.  Further signals change nothing: once the stop has begun, the
+    teardown finishes (Ctrl-C under ``ros2 launch`` reaches a node twice); SIGKILL still
+    ends it.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        #: Number of the first signal received (0: none yet).
+        self.signum = 0
+
+    def __call__(self, signum: int, _frame: Any = None) -> None:
+        if not self.signum:
+            self.signum = signum
+
+    @contextlib.contextmanager
+    def installed(self):
+        """Handle SIGINT and SIGTERM with this object (main thread only; elsewhere the
+        process's handlers stay); restores the previous handlers afterwards."""
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        previous = {sig: signal.signal(sig, self) for sig in self.SIGNALS}
+        try:
+            yield self
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+    def spin(self, executor, node) -> int:
+        """Spin ``node`` until a stop request or until its context is shut down (a node that
+        ends itself); exit status 0."""
+        context = node.context
+        while not self.signum and context.ok():
+            executor.spin_once(timeout_sec=STOP_POLL_S)
+        return 0
+
+
+def wait_for_acknowledgements(publishers: Iterable[Any], timeout_s: float) -> list[Any]:
+    """Wait until every reliable reader of each of ``publishers`` has acknowledged all it was
+    sent, for at most ``timeout_s``; returns the publishers still waiting (none: all
+    delivered; a best-effort publisher never waits).  A publisher whose context is gone
+    counts as done: nothing more can be delivered."""
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.duration import Duration
+
+    poll = Duration(nanoseconds=10_000_000)
+
+    def acked(publisher) -> bool:
+        try:
+            return publisher.wait_for_all_acked(poll)
+        except (RCLError, RuntimeError):  # the context or the publisher is gone
+            return True
+
+    deadline = time.monotonic() + timeout_s
+    pending = list(publishers)
+    while pending:
+        pending = [pub for pub in pending if not acked(pub)]
+        if time.monotonic() >= deadline:
+            break
+    return pending
 
 
 def _spin(make_node, args, life: Lifecycle, fatal: Callable[[str], None], label: str) -> int:
@@ -160,6 +253,8 @@ def _spin(make_node, args, life: Lifecycle, fatal: Callable[[str], None], label:
         try:
             if node is not None and life.before_teardown is not None:
                 status = max(status, int(life.before_teardown(node) or 0))
+            if node is not None and life.delivery_wait_s > 0 and node.context.ok():
+                _wait_delivered(node, life.delivery_wait_s)
         finally:
             if executor is not None:
                 executor.shutdown()
@@ -170,6 +265,18 @@ def _spin(make_node, args, life: Lifecycle, fatal: Callable[[str], None], label:
             if interrupts is not None:
                 signal.signal(signal.SIGINT, interrupts)
     return status
+
+
+def _wait_delivered(node, timeout_s: float) -> None:
+    """Wait for the readers of ``node``'s publishers (:func:`wait_for_acknowledgements`);
+    say which topics were not acknowledged in time."""
+    pending = wait_for_acknowledgements(node.publishers, timeout_s)
+    if pending:
+        topics = ", ".join(sorted(pub.topic_name for pub in pending))
+        node.get_logger().warning(
+            f"stopping: not every reader acknowledged what was sent on {topics} within "
+            f"{timeout_s:g} s (a reader whose process died stays matched until its lease "
+            "expires)")
 
 
 def _ignore_interrupts():

@@ -58,11 +58,16 @@ def inspect_command(domain: int | None, range_: str, command: str = "ros2 topic 
 
 
 
-#: Fast DDS participant profile the runner gives every process of a run (unless a profile
-#: file is set already): ten initial announcements 50 ms apart and a participant
+#: Fast DDS profile the runner gives every process of a run (unless a profile file is set
+#: already).  Participants: ten initial announcements 50 ms apart and a participant
 #: announcement every 0.5 s instead of every 3 s.  Nodes that start at the same time then
 #: find each other in well under a second; with the defaults, discovery took 2-3 s of the
-#: ~5 s start-up of a run on a 2-core machine.
+#: ~5 s start-up of a run on a 2-core machine.  Writers: a heartbeat every 0.2 s instead of
+#: every 3 s while a reader has not acknowledged everything, so that a reader that missed
+#: samples (a recorder that fell behind, its shared-memory queue full) asks for them again
+#: within 0.2 s: a stopping node waits for that (``degwec_ros.node_main``), and 900
+#: messages sent to a reader held with SIGSTOP were all acknowledged 0.56 s after it went
+#: on, against 2.2-5.2 s with the default.
 FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="degwec_quick_discovery" is_default_profile="true">
@@ -78,6 +83,11 @@ FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
       </builtin>
     </rtps>
   </participant>
+  <data_writer profile_name="degwec_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>200000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
 """
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")

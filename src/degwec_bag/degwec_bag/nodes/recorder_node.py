@@ -39,14 +39,12 @@ Example::
 
 from __future__ import annotations
 
-import contextlib
 import datetime
 import functools
 import re
 import signal
 import struct
 import sys
-import threading
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -72,7 +70,7 @@ from degwec_bag.ros_glue import (
 from degwec_bag.schema import SchemaError
 from degwec_ros import topics as itf
 from degwec_ros.diagnostics import NO_HARDWARE, NodeDiagnostics
-from degwec_ros.node_main import Lifecycle, run_node, spin_node
+from degwec_ros.node_main import STOP_POLL_S, Lifecycle, StopRequest, run_node, spin_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
 from degwec_ros.params import values as parameter_values
 from degwec_ros.polling import PolledGroup, never_called, take_all
@@ -424,46 +422,6 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
-#: Longest time between two checks of a stop request by the spin loop [s].
-STOP_POLL_S = 0.1
-
-
-class StopRequest:
-    """SIGINT/SIGTERM handler of a recording process: a signal only asks for the stop.
-
-    The handler notes the first signal's number and nothing else.  Python runs it in the
-    main thread between two bytecodes, possibly in the middle of a callback or of the bag's
-    close, so it takes no lock, raises nothing and makes no middleware call; the spin loop
-    of a recording process (:func:`record`, :func:`main`) checks :attr:`signum`.  Further
-    signals change nothing: once the stop has begun, nothing interrupts closing the bag
-    (SIGKILL still does: then ``degwec bag repair`` recovers the bag).
-    """
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self) -> None:
-        #: Number of the first signal received (0: none yet).
-        self.signum = 0
-
-    def __call__(self, signum: int, _frame: Any = None) -> None:
-        if not self.signum:
-            self.signum = signum
-
-    @contextlib.contextmanager
-    def installed(self):
-        """Handle SIGINT and SIGTERM with this object (main thread only; elsewhere the
-        process's handlers stay); restores the previous handlers afterwards."""
-        if threading.current_thread() is not threading.main_thread():
-            yield self
-            return
-        previous = {sig: signal.signal(sig, self) for sig in self.SIGNALS}
-        try:
-            yield self
-        finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-
-
 def _recording(prog: str) -> Lifecycle:
     """How a recording process runs (:func:`degwec_ros.node_main.spin_node`): its own
     SIGINT/SIGTERM handling (:class:`StopRequest`), a spin loop that ends on a stop request
@@ -486,8 +444,9 @@ def _recording(prog: str) -> Lifecycle:
     def fatal(text: str) -> None:
         print(f"{prog}: {text}", file=sys.stderr, flush=True)
 
+    # (its status needs no delivery: the bag is closed, and nobody waits for the status)
     return Lifecycle(spin=spin, before_teardown=close, signals=stop.installed,
-                     errors=(BagError,), fatal=fatal)
+                     errors=(BagError,), fatal=fatal, delivery_wait_s=0.0)
 
 
 def record(args: list[str] | None = None, parameter_overrides: list[Parameter] | None = None,

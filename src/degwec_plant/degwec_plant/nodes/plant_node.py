@@ -47,7 +47,6 @@ import math
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -72,7 +71,7 @@ from degwec_ros.messages import (
     status_bytes,
     timed_trajectory_bytes,
 )
-from degwec_ros.node_main import run_node
+from degwec_ros.node_main import run_node, wait_for_acknowledgements
 from degwec_ros.params import ParamSpec, check_change, declare_all
 from degwec_ros.timegrid import (
     DEFAULT_STEP_S,
@@ -423,12 +422,9 @@ class PlantNode(Node):
     def _exit(self) -> None:
         """End spinning (and so the process) once the readers have acknowledged the final
         instant and status, or after :data:`EXIT_LINGER_S`."""
-        deadline = self._steady.now().nanoseconds + nanoseconds_from_seconds(EXIT_LINGER_S)
-        pending = [self._pub_status, self._pub_state, self._pub_costs, self._pub_clock,
-                   self._pub_joints]
-        poll = Duration(nanoseconds=10_000_000)
-        while pending and self._steady.now().nanoseconds < deadline:
-            pending = [pub for pub in pending if not pub.wait_for_all_acked(poll)]
+        pending = wait_for_acknowledgements(
+            [self._pub_status, self._pub_state, self._pub_costs, self._pub_clock,
+             self._pub_joints], EXIT_LINGER_S)
         if pending:
             self.get_logger().warning(
                 f"not every reader acknowledged the final messages on "
