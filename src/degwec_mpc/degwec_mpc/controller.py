@@ -177,6 +177,26 @@ class MpcController:
         return self._make_solvers(str(lib), {})
 
     # -- solving ------------------------------------------------------------------------
+    def warm_up(self) -> float:
+        """Solve twice (cold, then warm) from the model's initial state with no excitation
+        and forget both: the first solve of a run then costs its iterations, not the first
+        touch of the solver's code and memory (in real time at 50x, the first step missed
+        its 10 ms deadline).  Every later result is the same bit for bit: each call builds
+        a new fatrop solver, and nothing else carries over (the warm start, the counters
+        and the last fresh plan are restored).  Returns the wall time taken [s]."""
+        start = time.perf_counter()
+        saved = (self._calls, self._fresh_u, self._fresh_call, self.solves, self.failures,
+                 self.time_limit_hits, self._inject_failures)
+        self._inject_failures = 0
+        try:
+            for _ in range(2):
+                self.solve(self.params.initial_state, 0.0, np.zeros(self.n + 1), (0.5, 0.5))
+        finally:
+            (self._calls, self._fresh_u, self._fresh_call, self.solves, self.failures,
+             self.time_limit_hits, self._inject_failures) = saved
+            self._previous = None
+        return time.perf_counter() - start
+
     def reset(self) -> None:
         """Forget the warm start (the next solve is cold); the last fresh plan, which a
         fallback plan is shifted from, stays."""

@@ -182,6 +182,30 @@ def test_injected_failure_falls_back_to_shifted_plan_then_solves_cleanly(params)
     assert mpc.failures == 1 and mpc.solves == 3
 
 
+def test_a_warm_up_changes_no_later_result(params):
+    """``warm_up`` (the MPC node's, before its first instant) leaves the controller as it
+    was: the same plans bit for bit, the same counters, the first solve still cold, and a
+    failure injected before it still to come."""
+    config = MpcConfig(horizon_s=HORIZON_S)
+    warmed, fresh = MpcController(params, config), MpcController(params, config)
+    warmed.inject_failures(1)
+    assert warmed.warm_up() > 0.0
+    assert warmed.solves == warmed.failures == 0
+    x0, forecast = _excited_case(warmed.n)
+    weights = (0.6, 0.4)
+    fresh.inject_failures(1)
+    for mpc in (warmed, fresh):
+        assert mpc.solve(x0, 0.0, forecast, weights).fallback == "zero"  # the injected one
+    u0, x = 0.0, x0
+    for k in range(8):
+        a = warmed.solve(x, u0, np.roll(forecast, -k), weights)
+        b = fresh.solve(x, u0, np.roll(forecast, -k), weights)
+        assert a.success and b.success and a.iterations == b.iterations, k
+        assert a.u.tobytes() == b.u.tobytes(), k
+        u0, x = a.u[1], a.xi[1, :5]
+    assert (warmed.solves, warmed.failures) == (fresh.solves, fresh.failures) == (9, 1)
+
+
 def test_failures_in_a_row_follow_the_last_fresh_plan_until_its_horizon_ends(params):
     mpc = MpcController(params, MpcConfig(horizon_s=HORIZON_S, retry_cold=False))
     x0, forecast = _excited_case(mpc.n)

@@ -138,6 +138,9 @@ class MpcNode(Node):
                                max_cpu_time_s=float(get("max_cpu_time_s")),
                                time_limit_s=float(get("solve_time_limit_s")))
             controller = MpcController(load_params(get("params_file") or None), config)
+            warm_up_s = controller.warm_up()  # before any instant arrives
+        else:
+            warm_up_s = 0.0  # a controller handed in is used as it is
         self._mpc = controller
         self._n = controller.n
         self.add_on_set_parameters_callback(lambda ps: check_change(self._specs, ps))
@@ -188,7 +191,7 @@ class MpcNode(Node):
             self._diagnostics.hardware_id, *self._status_report()))
         self.get_logger().info(
             f"mpc ready: N = {self._n}, step {self._step} s, NLP built in "
-            f"{controller.build_time_s:.2f} s")
+            f"{controller.build_time_s:.2f} s, solver warmed up in {1e3 * warm_up_s:.1f} ms")
 
     # -- callbacks: validate and cache only ----------------------------------------------
     def _drop(self, counter: str, what: str, exc: Exception) -> None:
