@@ -77,12 +77,12 @@ def test_the_node_entry_point_spins_on_the_executor_the_environment_names(monkey
 
     spun = []
 
-    def spin(self) -> None:
+    def spin_once(self, timeout_sec=None) -> None:  # the entry point spins once at a time
         spun.append(type(self))
-        raise KeyboardInterrupt  # the entry point's way out
+        raise KeyboardInterrupt  # a way out
 
-    monkeypatch.setattr(SingleThreadedExecutor, "spin", spin)
-    monkeypatch.setattr(LeanExecutor, "spin", spin)
+    monkeypatch.setattr(SingleThreadedExecutor, "spin_once", spin_once)
+    monkeypatch.setattr(LeanExecutor, "spin_once", spin_once)
     monkeypatch.setenv(EXECUTOR_ENV, value)
     run_node(lambda: Node("executor_probe"), "probe", args=["probe"])
     assert spun == [expected]
