@@ -180,10 +180,10 @@ class MpcController:
     def warm_up(self) -> float:
         """Solve twice (cold, then warm) from the model's initial state with no excitation
         and forget both: the first solve of a run then costs its iterations, not the first
-        touch of the solver's code and memory (in real time at 50x, the first step missed
-        its 10 ms deadline).  Every later result is the same bit for bit: each call builds
-        a new fatrop solver, and nothing else carries over (the warm start, the counters
-        and the last fresh plan are restored).  Returns the wall time taken [s]."""
+        touch of the solver's code and memory (docs/performance.md has what that is worth
+        in real time).  Every later result is the same bit for bit: each call builds a new
+        fatrop solver, and nothing else carries over (the warm start, the counters and the
+        last fresh plan are restored).  Returns the wall time taken [s]."""
         start = time.perf_counter()
         saved = (self._calls, self._fresh_u, self._fresh_call, self.solves, self.failures,
                  self.time_limit_hits, self._inject_failures)

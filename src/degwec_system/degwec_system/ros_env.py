@@ -65,9 +65,8 @@ def inspect_command(domain: int | None, range_: str, command: str = "ros2 topic 
 #: ~5 s start-up of a run on a 2-core machine.  Writers: a heartbeat every 0.2 s instead of
 #: every 3 s while a reader has not acknowledged everything, so that a reader that missed
 #: samples (a recorder that fell behind, its shared-memory queue full) asks for them again
-#: within 0.2 s: a stopping node waits for that (``degwec_ros.node_main``), and 900
-#: messages sent to a reader held with SIGSTOP were all acknowledged 0.56 s after it went
-#: on, against 2.2-5.2 s with the default.
+#: within 0.2 s; a stopping node waits for that (``degwec_ros.node_main``; what it is worth:
+#: docs/failure_behaviour.md).
 FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="degwec_quick_discovery" is_default_profile="true">
