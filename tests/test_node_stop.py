@@ -122,3 +122,32 @@ def test_a_stopped_node_waits_until_its_readers_have_what_it_sent(tmp_path: Path
                 except subprocess.TimeoutExpired:
                     proc.kill()
                     proc.wait()
+
+
+_SIGNAL_ON_THE_WAY_OUT = """
+import os, signal, sys, time
+from rclpy.node import Node
+from degwec_ros.node_main import spin_node
+
+class Probe(Node):
+    def __init__(self):
+        super().__init__("stop_way_out_probe")
+        self.create_timer(0.05, lambda: os.kill(os.getpid(), signal.SIGINT))  # Ctrl-C
+
+status = spin_node(Probe, "probe", ["probe"])
+os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C, once the node has finished
+time.sleep(0.2)
+print("exiting with", status, flush=True)
+sys.exit(status)
+"""
+
+
+def test_a_signal_after_the_node_has_finished_does_not_kill_the_exiting_process():
+    """A second Ctrl-C can come after the node's teardown, as the process exits (the test
+    of the recorder's double signal met it on a host that closed the bag in 7 ms, in 5 of 6
+    runs, also while the interpreter finalized): it is ignored, and the process exits with
+    its status, not killed by SIGINT (-2)."""
+    proc = subprocess.run([sys.executable, "-c", _SIGNAL_ON_THE_WAY_OUT], capture_output=True,
+                          text=True, timeout=60, env=dict(os.environ))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "exiting with 0" in proc.stdout and "KeyboardInterrupt" not in proc.stderr

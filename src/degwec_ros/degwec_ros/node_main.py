@@ -166,7 +166,11 @@ class StopRequest:
     @contextlib.contextmanager
     def installed(self):
         """Handle SIGINT and SIGTERM with this object (main thread only; elsewhere the
-        process's handlers stay); restores the previous handlers afterwards."""
+        process's handlers stay).  Afterwards the previous handlers come back, unless a stop
+        was requested: then both signals are ignored, so that a further one on the way out
+        (a second Ctrl-C after the node has finished) cannot kill the process that is
+        exiting.  (Ignored, not handled: Python's finalization puts the default action back
+        for a signal with a Python handler, not for an ignored one.)"""
         if threading.current_thread() is not threading.main_thread():
             yield self
             return
@@ -175,7 +179,7 @@ class StopRequest:
             yield self
         finally:
             for sig, handler in previous.items():
-                signal.signal(sig, handler)
+                signal.signal(sig, signal.SIG_IGN if self.signum else handler)
 
     def spin(self, executor, node) -> int:
         """Spin ``node`` until a stop request or until its context is shut down (a node that
