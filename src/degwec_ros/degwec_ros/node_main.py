@@ -181,11 +181,11 @@ class StopRequest:
             for sig, handler in previous.items():
                 signal.signal(sig, signal.SIG_IGN if self.signum else handler)
 
-    def spin(self, executor, node) -> int:
-        """Spin ``node`` until a stop request or until its context is shut down (a node that
-        ends itself); exit status 0."""
+    def spin(self, executor, node, done: Callable[[], bool] | None = None) -> int:
+        """Spin ``node`` until a stop request, until its context is shut down (a node that
+        ends itself) or until ``done()``; exit status 0."""
         context = node.context
-        while not self.signum and context.ok():
+        while not self.signum and context.ok() and not (done is not None and done()):
             executor.spin_once(timeout_sec=STOP_POLL_S)
         return 0
 

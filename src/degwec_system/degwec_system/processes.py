@@ -406,7 +406,6 @@ class _Run:
         scenario, options, system = self.scenario, self.options, self.system
         last_progress = last_done = -1
         last_change = time.monotonic()
-        paused = False
         while not self.stop.is_set() and not monitor.plant_finished \
                 and monitor.completed_steps() < scenario.n_steps:
             executor.spin_once(timeout_sec=0.05)
@@ -422,9 +421,8 @@ class _Run:
                 if monitor.plant_paused:
                     self._resume_plant(monitor)
             self._say_pause_changes(monitor)
-            paused = monitor.plant_paused
             now = time.monotonic()
-            if done != last_done or paused:  # a paused plant is not a stuck loop
+            if done != last_done or monitor.plant_paused:  # a paused plant is not stuck
                 last_done, last_change = done, now
             limit = options.startup_timeout_s if done == 0 else \
                 max(60.0, 3.0 * options.plan_timeout_s)

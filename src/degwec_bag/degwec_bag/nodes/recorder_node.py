@@ -70,12 +70,12 @@ from degwec_bag.ros_glue import (
 from degwec_bag.schema import SchemaError
 from degwec_ros import topics as itf
 from degwec_ros.diagnostics import NO_HARDWARE, NodeDiagnostics
-from degwec_ros.node_main import STOP_POLL_S, Lifecycle, StopRequest, run_node, spin_node
+from degwec_ros.node_main import Lifecycle, StopRequest, run_node, spin_node
 from degwec_ros.params import ParamSpec, check_change, declare_all
 from degwec_ros.params import values as parameter_values
 from degwec_ros.polling import PolledGroup, never_called, take_all
 
-__all__ = ["STATUS_TOPIC", "PARAMS", "RecorderNode", "StopRequest", "default_bag_name", "main",
+__all__ = ["STATUS_TOPIC", "PARAMS", "RecorderNode", "default_bag_name", "main",
            "record"]
 
 #: The recorder's parameters (all fixed at start-up).
@@ -430,8 +430,7 @@ def _recording(prog: str) -> Lifecycle:
     stop = StopRequest()
 
     def spin(executor, node: RecorderNode) -> int:
-        while not stop.signum and not node.done.done():
-            executor.spin_once(timeout_sec=STOP_POLL_S)
+        stop.spin(executor, node, done=node.done.done)
         if stop.signum:
             node.get_logger().info(
                 f"{signal.Signals(stop.signum).name} received: closing the bag")
